@@ -1,0 +1,45 @@
+//! The command line: one file per subcommand.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod ltl;
+
+/// Teach many co-safe LTL tasks at once to an RL agent (LPOPL, AAMAS 2018).
+#[derive(Parser)]
+#[command(name = "lpopl", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parse, progress and check formulas; extract sub-tasks.
+    #[command(subcommand)]
+    Ltl(ltl::LtlCommand),
+}
+
+/// Parses the arguments, runs the command and maps errors to exit codes:
+/// 0 ok, 1 failure, 2 usage.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let result = match cli.command {
+        Command::Ltl(c) => ltl::run(c),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

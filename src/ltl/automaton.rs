@@ -1,0 +1,389 @@
+//! Sub-task extraction (the paper's Algorithm 2) and the minimised automaton.
+//!
+//! Starting from the tasks, every formula is progressed over every label of the
+//! alphabet until no new formula appears. The formulas and the table
+//! (formula, label) → formula form a deterministic automaton; states with the same
+//! future behaviour over every label are merged (Moore's partition refinement), so
+//! equivalent sub-tasks are one state and the number of sub-tasks is the smallest
+//! possible. Each state keeps the smallest of its formulas, for display.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+
+use thiserror::Error;
+
+use super::formula::{FormulaId, Store};
+use super::vocab::{Label, Vocab};
+
+/// The index of an automaton state.
+pub type StateId = usize;
+
+/// The most propositions over which [`Alphabet::AllLabels`] enumerates labels.
+pub const MAX_ENUMERATED_PROPS: usize = 20;
+
+/// The labels over which sub-tasks are extracted.
+#[derive(Clone, Debug)]
+pub enum Alphabet {
+    /// Every subset of the propositions that occur in the tasks (2^|P| labels).
+    AllLabels,
+    /// Only these labels (for instance, those an environment can produce).
+    Labels(Vec<Label>),
+}
+
+/// An error in building an automaton.
+#[derive(Debug, Error, PartialEq, Eq)]
+pub enum AutomatonError {
+    /// Too many propositions to enumerate every label.
+    #[error(
+        "the tasks use {0} propositions: too many to enumerate all 2^{0} labels \
+         (at most {MAX_ENUMERATED_PROPS}); extract over the environment's labels instead"
+    )]
+    TooManyProps(usize),
+    /// No tasks.
+    #[error("the task set is empty")]
+    NoTasks,
+}
+
+/// A state of the automaton: a sub-task, or `true` / `false`.
+#[derive(Clone, Debug)]
+pub struct State {
+    /// The smallest formula of this state.
+    pub formula: FormulaId,
+    /// That formula in the text syntax.
+    pub text: String,
+}
+
+/// The automaton of a task set: states Φ⁺ ∪ {true, false} and the transition table.
+#[derive(Clone, Debug)]
+pub struct Automaton {
+    states: Vec<State>,
+    tasks: Vec<StateId>,
+    mask: Label,
+    classes: Vec<Label>,
+    class_index: HashMap<Label, u32>,
+    delta: Vec<u32>,
+    of_formula: HashMap<FormulaId, StateId>,
+    /// The number of distinct formulas found before merging.
+    pub unmerged: usize,
+}
+
+impl Automaton {
+    /// The accepting state, `true`.
+    pub const TRUE: StateId = 0;
+    /// The rejecting state, `false`.
+    pub const FALSE: StateId = 1;
+
+    /// Extracts the sub-tasks of `tasks` and builds the minimised automaton.
+    pub fn build(
+        store: &mut Store,
+        vocab: &Vocab,
+        tasks: &[FormulaId],
+        alphabet: &Alphabet,
+    ) -> Result<Automaton, AutomatonError> {
+        if tasks.is_empty() {
+            return Err(AutomatonError::NoTasks);
+        }
+        let mask = Label(tasks.iter().fold(0, |m, &t| m | store.props(t).0));
+        let classes: Vec<Label> = match alphabet {
+            Alphabet::AllLabels => {
+                let bits: Vec<u64> = mask.props().map(|p| 1u64 << p.0).collect();
+                if bits.len() > MAX_ENUMERATED_PROPS {
+                    return Err(AutomatonError::TooManyProps(bits.len()));
+                }
+                (0u64..1 << bits.len())
+                    .map(|i| {
+                        Label(
+                            bits.iter()
+                                .enumerate()
+                                .filter(|(j, _)| i >> j & 1 == 1)
+                                .fold(0, |l, (_, b)| l | b),
+                        )
+                    })
+                    .collect()
+            }
+            Alphabet::Labels(ls) => {
+                let mut ls: Vec<Label> = ls.iter().map(|l| l.restrict(mask)).collect();
+                ls.sort_unstable();
+                ls.dedup();
+                ls
+            }
+        };
+        let nc = classes.len();
+
+        // Algorithm 2: progress to a fixed point. Formula 0 and 1 are true and false.
+        let mut formulas = vec![Store::TRUE, Store::FALSE];
+        let mut index: HashMap<FormulaId, u32> =
+            HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)]);
+        for &t in tasks {
+            if let std::collections::hash_map::Entry::Vacant(e) = index.entry(t) {
+                e.insert(formulas.len() as u32);
+                formulas.push(t);
+            }
+        }
+        let mut table: Vec<u32> = Vec::new();
+        let mut i = 0;
+        while i < formulas.len() {
+            let f = formulas[i];
+            for &l in &classes {
+                let g = store.progress(f, l);
+                let next = formulas.len() as u32;
+                let j = *index.entry(g).or_insert(next);
+                if j == next {
+                    formulas.push(g);
+                }
+                table.push(j);
+            }
+            i += 1;
+        }
+        let unmerged = formulas.len() - 2;
+
+        // Moore's partition refinement, starting from {true}, {false}, {the rest}.
+        let n = formulas.len();
+        let mut block: Vec<u32> = (0..n).map(|q| q.min(2) as u32).collect();
+        let mut count = block.iter().collect::<std::collections::HashSet<_>>().len();
+        loop {
+            let mut sigs: HashMap<Vec<u32>, u32> = HashMap::new();
+            let next_block: Vec<u32> = (0..n)
+                .map(|q| {
+                    let mut sig = Vec::with_capacity(nc + 1);
+                    sig.push(block[q]);
+                    sig.extend(
+                        table[q * nc..(q + 1) * nc]
+                            .iter()
+                            .map(|&r| block[r as usize]),
+                    );
+                    let len = sigs.len() as u32;
+                    *sigs.entry(sig).or_insert(len)
+                })
+                .collect();
+            let new_count = sigs.len();
+            block = next_block;
+            if new_count == count {
+                break;
+            }
+            count = new_count;
+        }
+
+        // Number the blocks: true, false, then in order of discovery; keep the
+        // smallest formula of each block.
+        let mut state_of_block: HashMap<u32, StateId> = HashMap::new();
+        let mut reps: Vec<usize> = Vec::new();
+        for q in 0..n {
+            let s = *state_of_block.entry(block[q]).or_insert_with(|| {
+                reps.push(q);
+                reps.len() - 1
+            });
+            let r = reps[s];
+            let key = |f: FormulaId| (store.size(f), f);
+            if key(formulas[q]) < key(formulas[r]) {
+                reps[s] = q;
+            }
+        }
+        let state = |q: usize| state_of_block[&block[q]];
+        let mut delta = vec![0u32; reps.len() * nc];
+        for q in 0..n {
+            let s = state(q);
+            for c in 0..nc {
+                delta[s * nc + c] = state(table[q * nc + c] as usize) as u32;
+            }
+        }
+        let states = reps
+            .iter()
+            .map(|&q| State {
+                formula: formulas[q],
+                text: store.display(formulas[q], vocab).to_string(),
+            })
+            .collect();
+        let of_formula = formulas
+            .iter()
+            .enumerate()
+            .map(|(q, &f)| (f, state(q)))
+            .collect();
+        Ok(Automaton {
+            states,
+            tasks: tasks.iter().map(|t| state(index[t] as usize)).collect(),
+            mask,
+            class_index: classes
+                .iter()
+                .enumerate()
+                .map(|(i, &l)| (l, i as u32))
+                .collect(),
+            classes,
+            delta,
+            of_formula,
+            unmerged,
+        })
+    }
+
+    /// All states: `true` (0), `false` (1), then the sub-tasks.
+    pub fn states(&self) -> &[State] {
+        &self.states
+    }
+
+    /// The number of states, `true` and `false` included.
+    pub fn num_states(&self) -> usize {
+        self.states.len()
+    }
+
+    /// The number of sub-tasks: the states other than `true` and `false`.
+    pub fn num_subtasks(&self) -> usize {
+        self.states.len() - 2
+    }
+
+    /// The sub-task states, in order.
+    pub fn subtasks(&self) -> std::ops::Range<StateId> {
+        2..self.states.len()
+    }
+
+    /// Whether `q` is `true` or `false`.
+    pub fn is_terminal(q: StateId) -> bool {
+        q < 2
+    }
+
+    /// The initial state of each task, in task order.
+    pub fn tasks(&self) -> &[StateId] {
+        &self.tasks
+    }
+
+    /// The propositions the tasks mention.
+    pub fn mask(&self) -> Label {
+        self.mask
+    }
+
+    /// The labels of the alphabet (restricted to [`Automaton::mask`]), one a class.
+    pub fn classes(&self) -> &[Label] {
+        &self.classes
+    }
+
+    /// The class of `label`, or `None` when the alphabet does not hold it.
+    pub fn class_of(&self, label: Label) -> Option<usize> {
+        self.class_index
+            .get(&label.restrict(self.mask))
+            .map(|&c| c as usize)
+    }
+
+    /// The successor of `q` on the label of class `class`.
+    #[inline]
+    pub fn next(&self, q: StateId, class: usize) -> StateId {
+        self.delta[q * self.classes.len() + class] as usize
+    }
+
+    /// The successor of `q` on `label` (`None` when the label is not in the alphabet).
+    pub fn step(&self, q: StateId, label: Label) -> Option<StateId> {
+        self.class_of(label).map(|c| self.next(q, c))
+    }
+
+    /// The state of formula `f`, if `f` was met during extraction.
+    pub fn state_of(&self, f: FormulaId) -> Option<StateId> {
+        self.of_formula.get(&f).copied()
+    }
+
+    /// The automaton in Graphviz DOT; an edge lists its labels when there are few.
+    pub fn to_dot(&self, vocab: &Vocab) -> String {
+        let mut out = String::from("digraph automaton {\n  rankdir=LR;\n  node [shape=box];\n");
+        let esc = |s: &str| s.replace('\\', "\\\\").replace('"', "\\\"");
+        for (q, s) in self.states.iter().enumerate() {
+            let shape = match q {
+                Automaton::TRUE => ", shape=doublecircle",
+                Automaton::FALSE => ", shape=circle",
+                _ => "",
+            };
+            let _ = writeln!(out, "  q{q} [label=\"{q}: {}\"{shape}];", esc(&s.text));
+        }
+        for (t, &q) in self.tasks.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "  task{t} [shape=plaintext, label=\"task {t}\"];\n  task{t} -> q{q};"
+            );
+        }
+        let nc = self.classes.len();
+        for q in 2..self.states.len() {
+            let mut by_target: Vec<(usize, Vec<Label>)> = Vec::new();
+            for c in 0..nc {
+                let r = self.next(q, c);
+                match by_target.iter_mut().find(|(t, _)| *t == r) {
+                    Some((_, ls)) => ls.push(self.classes[c]),
+                    None => by_target.push((r, vec![self.classes[c]])),
+                }
+            }
+            for (r, ls) in by_target {
+                let label = if ls.len() <= 4 {
+                    ls.iter()
+                        .map(|&l| vocab.format_label(l))
+                        .collect::<Vec<_>>()
+                        .join(" ; ")
+                } else {
+                    format!("{} labels", ls.len())
+                };
+                let _ = writeln!(out, "  q{q} -> q{r} [label=\"{}\"];", esc(&label));
+            }
+        }
+        out.push_str("}\n");
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{parse_formula, Names};
+    use super::*;
+
+    fn build(tasks: &[&str]) -> (Automaton, Store, Vocab) {
+        let mut store = Store::new();
+        let mut vocab = Vocab::new();
+        let fs: Vec<_> = tasks
+            .iter()
+            .map(|t| parse_formula(t, &mut Names::Infer(&mut vocab), &mut store).unwrap())
+            .collect();
+        let a = Automaton::build(&mut store, &vocab, &fs, &Alphabet::AllLabels).unwrap();
+        (a, store, vocab)
+    }
+
+    #[test]
+    fn equivalent_formulas_are_one_state() {
+        // F b | F(a & F b) is F b: the task and its progression merge.
+        let (a, _, _) = build(&["F b | F (a & F b)", "F b"]);
+        assert_eq!(a.tasks()[0], a.tasks()[1]);
+        assert_eq!(a.num_subtasks(), 1);
+        assert_eq!(a.states()[a.tasks()[0]].text, "F b");
+    }
+
+    #[test]
+    fn a_sequence_of_n_has_n_subtasks() {
+        let (a, _, _) = build(&["F (a & F (b & F c))"]);
+        assert_eq!(a.num_subtasks(), 3);
+        let (a, _, vocab) = build(&["F (a & F b)", "F (a & F c)"]);
+        assert_eq!(a.num_subtasks(), 4);
+        let q = a.tasks()[0];
+        let qa = a.step(q, vocab.parse_label("a").unwrap()).unwrap();
+        assert_eq!(a.states()[qa].text, "F b");
+        assert_eq!(
+            a.step(qa, vocab.parse_label("b").unwrap()),
+            Some(Automaton::TRUE)
+        );
+    }
+
+    #[test]
+    fn too_many_props_to_enumerate_is_an_error() {
+        let t: Vec<String> = (0..25).map(|i| format!("p{i}")).collect();
+        let mut store = Store::new();
+        let mut vocab = Vocab::new();
+        let f = parse_formula(
+            &format!("F ({})", t.join(" & ")),
+            &mut Names::Infer(&mut vocab),
+            &mut store,
+        )
+        .unwrap();
+        let e = Automaton::build(&mut store, &vocab, &[f], &Alphabet::AllLabels).unwrap_err();
+        assert_eq!(e, AutomatonError::TooManyProps(25));
+        // Over a given alphabet it works.
+        let a = Automaton::build(
+            &mut store,
+            &vocab,
+            &[f],
+            &Alphabet::Labels(vec![Label(0), vocab.all()]),
+        )
+        .unwrap();
+        assert_eq!(a.num_subtasks(), 1);
+    }
+}

@@ -1,0 +1,496 @@
+//! The interning store of co-safe formulas in negation normal form.
+//!
+//! Formulas are built only through the smart constructors of [`Store`], which keep
+//! them simplified (constants folded, `&`/`|` flattened, sorted and deduplicated,
+//! absorption, `X true = true`, ...), so that two formulas that simplify to the same
+//! form are one [`FormulaId`] and compare in O(1).
+
+use std::collections::HashMap;
+use std::fmt;
+
+use super::vocab::{Label, Prop, Vocab};
+
+/// The identity of a formula in its [`Store`].
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
+pub struct FormulaId(pub(crate) u32);
+
+impl FormulaId {
+    /// The index of this formula in its store.
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// One node of a co-safe formula in negation normal form.
+#[derive(Clone, PartialEq, Eq, Hash, Debug)]
+pub enum Node {
+    /// `true`.
+    True,
+    /// `false`.
+    False,
+    /// A proposition.
+    Prop(Prop),
+    /// A negated proposition.
+    NotProp(Prop),
+    /// A conjunction of two or more formulas, sorted by id.
+    And(Box<[FormulaId]>),
+    /// A disjunction of two or more formulas, sorted by id.
+    Or(Box<[FormulaId]>),
+    /// `X φ`.
+    Next(FormulaId),
+    /// `φ U ψ`; `F ψ` is `true U ψ`.
+    Until(FormulaId, FormulaId),
+}
+
+/// An interning store of formulas with memoised progression.
+#[derive(Clone, Debug)]
+pub struct Store {
+    nodes: Vec<Node>,
+    props: Vec<Label>,
+    sizes: Vec<u32>,
+    index: HashMap<Node, FormulaId>,
+    memo: HashMap<(FormulaId, Label), FormulaId>,
+}
+
+impl Default for Store {
+    fn default() -> Self {
+        Store::new()
+    }
+}
+
+impl Store {
+    /// The formula `true`.
+    pub const TRUE: FormulaId = FormulaId(0);
+    /// The formula `false`.
+    pub const FALSE: FormulaId = FormulaId(1);
+
+    /// A store holding only `true` and `false`.
+    pub fn new() -> Store {
+        let mut s = Store {
+            nodes: Vec::new(),
+            props: Vec::new(),
+            sizes: Vec::new(),
+            index: HashMap::new(),
+            memo: HashMap::new(),
+        };
+        s.intern(Node::True);
+        s.intern(Node::False);
+        s
+    }
+
+    /// The number of formulas interned so far.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Whether the store holds only `true` and `false`.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.len() <= 2
+    }
+
+    /// The node of formula `f`.
+    pub fn node(&self, f: FormulaId) -> &Node {
+        &self.nodes[f.index()]
+    }
+
+    /// The propositions that occur in `f`.
+    pub fn props(&self, f: FormulaId) -> Label {
+        self.props[f.index()]
+    }
+
+    /// The number of nodes of `f` as a tree.
+    pub fn size(&self, f: FormulaId) -> u32 {
+        self.sizes[f.index()]
+    }
+
+    fn intern(&mut self, node: Node) -> FormulaId {
+        if let Some(&id) = self.index.get(&node) {
+            return id;
+        }
+        let (props, size) = match &node {
+            Node::True | Node::False => (Label::EMPTY, 1),
+            Node::Prop(p) | Node::NotProp(p) => (Label::single(*p), 1),
+            Node::And(xs) | Node::Or(xs) => xs.iter().fold((Label::EMPTY, 1), |(l, n), x| {
+                (Label(l.0 | self.props(*x).0), n + self.size(*x))
+            }),
+            Node::Next(a) => (self.props(*a), 1 + self.size(*a)),
+            Node::Until(a, b) => (
+                Label(self.props(*a).0 | self.props(*b).0),
+                1 + self.size(*a) + self.size(*b),
+            ),
+        };
+        let id = FormulaId(self.nodes.len() as u32);
+        self.nodes.push(node.clone());
+        self.props.push(props);
+        self.sizes.push(size);
+        self.index.insert(node, id);
+        id
+    }
+
+    /// `p`.
+    pub fn prop(&mut self, p: Prop) -> FormulaId {
+        self.intern(Node::Prop(p))
+    }
+
+    /// `!p`.
+    pub fn not_prop(&mut self, p: Prop) -> FormulaId {
+        self.intern(Node::NotProp(p))
+    }
+
+    /// `X a`, with `X true = true` and `X false = false`.
+    pub fn next(&mut self, a: FormulaId) -> FormulaId {
+        if a == Store::TRUE || a == Store::FALSE {
+            return a;
+        }
+        self.intern(Node::Next(a))
+    }
+
+    /// `a U b`, simplified: `a U true = true`, `a U false = false`,
+    /// `false U b = b`, `a U a = a`, `F F b = F b`.
+    pub fn until(&mut self, a: FormulaId, b: FormulaId) -> FormulaId {
+        if b == Store::TRUE || b == Store::FALSE || a == Store::FALSE || a == b {
+            return b;
+        }
+        if a == Store::TRUE {
+            if let Node::Until(Store::TRUE, _) = self.node(b) {
+                return b;
+            }
+        }
+        self.intern(Node::Until(a, b))
+    }
+
+    /// `F a`, that is `true U a`.
+    pub fn eventually(&mut self, a: FormulaId) -> FormulaId {
+        self.until(Store::TRUE, a)
+    }
+
+    /// `a & b`.
+    pub fn and2(&mut self, a: FormulaId, b: FormulaId) -> FormulaId {
+        self.and(vec![a, b])
+    }
+
+    /// `a | b`.
+    pub fn or2(&mut self, a: FormulaId, b: FormulaId) -> FormulaId {
+        self.or(vec![a, b])
+    }
+
+    /// The conjunction of `xs` (`true` when empty).
+    pub fn and(&mut self, xs: Vec<FormulaId>) -> FormulaId {
+        self.junction(xs, true)
+    }
+
+    /// The disjunction of `xs` (`false` when empty).
+    pub fn or(&mut self, xs: Vec<FormulaId>) -> FormulaId {
+        self.junction(xs, false)
+    }
+
+    /// The members of `f` when it is a conjunction (`is_and`) or disjunction.
+    fn members(&self, f: FormulaId, is_and: bool) -> Option<&[FormulaId]> {
+        match (self.node(f), is_and) {
+            (Node::And(xs), true) | (Node::Or(xs), false) => Some(xs),
+            _ => None,
+        }
+    }
+
+    /// Builds a conjunction (`is_and`) or a disjunction. The result depends only on
+    /// the set of flattened members, so rebuilding a printed formula gives it back.
+    fn junction(&mut self, xs: Vec<FormulaId>, is_and: bool) -> FormulaId {
+        let (unit, zero) = if is_and {
+            (Store::TRUE, Store::FALSE)
+        } else {
+            (Store::FALSE, Store::TRUE)
+        };
+        let mut flat = Vec::with_capacity(xs.len());
+        for x in xs {
+            match self.members(x, is_and) {
+                Some(ms) => flat.extend_from_slice(ms),
+                None => flat.push(x),
+            }
+        }
+        if flat.contains(&zero) {
+            return zero;
+        }
+        flat.retain(|&x| x != unit);
+        flat.sort_unstable();
+        flat.dedup();
+        // p and !p together.
+        for &x in &flat {
+            if let Node::Prop(p) = self.node(x) {
+                let neg = Node::NotProp(*p);
+                if let Some(n) = self.index.get(&neg) {
+                    if flat.binary_search(n).is_ok() {
+                        return zero;
+                    }
+                }
+            }
+        }
+        // Subsumption (which includes absorption, a & (a | b) = a): in a conjunction,
+        // drop a member implied by another; in a disjunction, a member that implies
+        // another. Of two members that imply each other, the larger id goes.
+        let redundant: Vec<bool> = flat
+            .iter()
+            .map(|&c| {
+                flat.iter().any(|&m| {
+                    m != c && {
+                        let (strong, weak) = if is_and { (m, c) } else { (c, m) };
+                        self.implies(strong, weak, 8) && (m < c || !self.implies(weak, strong, 8))
+                    }
+                })
+            })
+            .collect();
+        let mut i = 0;
+        flat.retain(|_| {
+            i += 1;
+            !redundant[i - 1]
+        });
+        match flat.len() {
+            0 => unit,
+            1 => flat[0],
+            _ => {
+                let b = flat.into_boxed_slice();
+                self.intern(if is_and { Node::And(b) } else { Node::Or(b) })
+            }
+        }
+    }
+
+    /// A sound, incomplete syntactic check that `a` implies `b` (every trace that
+    /// satisfies `a` satisfies `b`), looking at most `depth` levels down.
+    pub fn implies(&self, a: FormulaId, b: FormulaId, depth: u32) -> bool {
+        if a == b || b == Store::TRUE || a == Store::FALSE {
+            return true;
+        }
+        if depth == 0 {
+            return false;
+        }
+        let d = depth - 1;
+        match (self.node(a), self.node(b)) {
+            (Node::Or(xs), _) => xs.iter().all(|&x| self.implies(x, b, d)),
+            (_, Node::And(ys)) => ys.iter().all(|&y| self.implies(a, y, d)),
+            (Node::And(xs), _) if xs.iter().any(|&x| self.implies(x, b, d)) => true,
+            (_, Node::Or(ys)) if ys.iter().any(|&y| self.implies(a, y, d)) => true,
+            (Node::Next(x), Node::Next(y)) => self.implies(*x, *y, d),
+            // x1 U y1 implies x2 U y2 when x1 implies x2, and y1 implies y2 or the
+            // whole of x2 U y2 (x2 holds until y1, from where x2 U y2 holds).
+            (Node::Until(x1, y1), Node::Until(x2, y2))
+                if self.implies(*x1, *x2, d)
+                    && (self.implies(*y1, *y2, d) || self.implies(*y1, b, d)) =>
+            {
+                true
+            }
+            // Anything that implies e implies c U e.
+            (_, Node::Until(_, y)) => self.implies(a, *y, d),
+            _ => false,
+        }
+    }
+
+    /// Progression prog(σ, f) (Bacchus & Kabanza), memoised on (formula, label).
+    pub fn progress(&mut self, f: FormulaId, label: Label) -> FormulaId {
+        let label = label.restrict(self.props(f));
+        if let Some(&r) = self.memo.get(&(f, label)) {
+            return r;
+        }
+        let r = match self.node(f).clone() {
+            Node::True | Node::False => f,
+            Node::Prop(p) => self.constant(label.contains(p)),
+            Node::NotProp(p) => self.constant(!label.contains(p)),
+            Node::And(xs) => {
+                let ys = xs.iter().map(|&x| self.progress(x, label)).collect();
+                self.and(ys)
+            }
+            Node::Or(xs) => {
+                let ys = xs.iter().map(|&x| self.progress(x, label)).collect();
+                self.or(ys)
+            }
+            Node::Next(a) => a,
+            Node::Until(a, b) => {
+                let pb = self.progress(b, label);
+                let pa = self.progress(a, label);
+                let keep = self.and2(pa, f);
+                self.or2(pb, keep)
+            }
+        };
+        self.memo.insert((f, label), r);
+        r
+    }
+
+    /// Progresses `f` through every label of `trace` in turn, stopping at `true` or
+    /// `false`. Returns the formula and the number of labels consumed.
+    pub fn progress_trace(&mut self, mut f: FormulaId, trace: &[Label]) -> (FormulaId, usize) {
+        for (i, &l) in trace.iter().enumerate() {
+            if f == Store::TRUE || f == Store::FALSE {
+                return (f, i);
+            }
+            f = self.progress(f, l);
+        }
+        (f, trace.len())
+    }
+
+    fn constant(&self, b: bool) -> FormulaId {
+        if b {
+            Store::TRUE
+        } else {
+            Store::FALSE
+        }
+    }
+
+    /// `f` in the text syntax, with the propositions' names from `vocab`.
+    pub fn display<'a>(&'a self, f: FormulaId, vocab: &'a Vocab) -> Display<'a> {
+        Display {
+            store: self,
+            vocab,
+            f,
+        }
+    }
+}
+
+/// A formula printed in the text syntax; see [`Store::display`].
+pub struct Display<'a> {
+    store: &'a Store,
+    vocab: &'a Vocab,
+    f: FormulaId,
+}
+
+/// Binding strength in the printer, loosest first.
+#[derive(Clone, Copy, PartialEq, PartialOrd)]
+enum Prec {
+    Or,
+    And,
+    Until,
+    Prefix,
+}
+
+impl Display<'_> {
+    fn write(&self, out: &mut fmt::Formatter<'_>, f: FormulaId, ctx: Prec) -> fmt::Result {
+        let prec = match self.store.node(f) {
+            Node::Or(_) => Prec::Or,
+            Node::And(_) => Prec::And,
+            Node::Until(Store::TRUE, _) => Prec::Prefix,
+            Node::Until(..) => Prec::Until,
+            _ => Prec::Prefix,
+        };
+        let paren = prec < ctx;
+        if paren {
+            out.write_str("(")?;
+        }
+        match self.store.node(f) {
+            Node::True => out.write_str("true")?,
+            Node::False => out.write_str("false")?,
+            Node::Prop(p) => out.write_str(self.name(*p))?,
+            Node::NotProp(p) => write!(out, "!{}", self.name(*p))?,
+            Node::And(xs) | Node::Or(xs) => {
+                let sep = if prec == Prec::And { " & " } else { " | " };
+                // Print propositions before temporal members, smaller first; the
+                // order does not matter to identity (parsing sorts by id).
+                let mut xs = xs.to_vec();
+                xs.sort_by_key(|&x| (self.store.size(x), x));
+                for (i, &x) in xs.iter().enumerate() {
+                    if i > 0 {
+                        out.write_str(sep)?;
+                    }
+                    // Members of a junction are parenthesised unless they bind at
+                    // least as tightly as U (junctions are flattened, so an `&`
+                    // never stands directly in an `&`).
+                    self.write(out, x, Prec::Until)?;
+                }
+            }
+            Node::Next(a) => {
+                out.write_str("X ")?;
+                self.write(out, *a, Prec::Prefix)?;
+            }
+            Node::Until(Store::TRUE, b) => {
+                out.write_str("F ")?;
+                self.write(out, *b, Prec::Prefix)?;
+            }
+            Node::Until(a, b) => {
+                // U is right-associative: the left operand needs parentheses if it
+                // is itself an until.
+                self.write(out, *a, Prec::Prefix)?;
+                out.write_str(" U ")?;
+                self.write(out, *b, Prec::Until)?;
+            }
+        }
+        if paren {
+            out.write_str(")")?;
+        }
+        Ok(())
+    }
+
+    fn name(&self, p: Prop) -> &str {
+        if (p.0 as usize) < self.vocab.len() {
+            self.vocab.name(p)
+        } else {
+            "?"
+        }
+    }
+}
+
+impl fmt::Display for Display<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write(f, self.f, Prec::Or)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn props(n: u8) -> (Store, Vec<FormulaId>) {
+        let mut s = Store::new();
+        let ps = (0..n).map(|i| s.prop(Prop(i))).collect();
+        (s, ps)
+    }
+
+    #[test]
+    fn constants_fold_and_junctions_flatten_sort_dedup() {
+        let (mut s, p) = props(3);
+        assert_eq!(s.and2(Store::TRUE, p[0]), p[0]);
+        assert_eq!(s.and2(Store::FALSE, p[0]), Store::FALSE);
+        assert_eq!(s.or2(Store::TRUE, p[0]), Store::TRUE);
+        let ab = s.and2(p[0], p[1]);
+        let ba = s.and2(p[1], p[0]);
+        assert_eq!(ab, ba);
+        let abc1 = s.and2(ab, p[2]);
+        let bc = s.and2(p[1], p[2]);
+        let abc2 = s.and(vec![p[0], bc, p[0]]);
+        assert_eq!(abc1, abc2);
+        let np = s.not_prop(Prop(0));
+        assert_eq!(s.and2(p[0], np), Store::FALSE);
+        assert_eq!(s.or2(p[0], np), Store::TRUE);
+    }
+
+    #[test]
+    fn absorption() {
+        let (mut s, p) = props(3);
+        let a_or_b = s.or2(p[0], p[1]);
+        assert_eq!(s.and2(p[0], a_or_b), p[0]);
+        let a_and_b = s.and2(p[0], p[1]);
+        assert_eq!(s.or2(p[0], a_and_b), p[0]);
+        let abc = s.and(vec![p[0], p[1], p[2]]);
+        assert_eq!(s.or2(a_and_b, abc), a_and_b);
+    }
+
+    #[test]
+    fn temporal_simplifications() {
+        let (mut s, p) = props(2);
+        assert_eq!(s.next(Store::TRUE), Store::TRUE);
+        assert_eq!(s.until(p[0], Store::TRUE), Store::TRUE);
+        assert_eq!(s.until(Store::FALSE, p[1]), p[1]);
+        let fb = s.eventually(p[1]);
+        assert_eq!(s.eventually(fb), fb);
+    }
+
+    #[test]
+    fn progression_of_a_sequence() {
+        let (mut s, p) = props(2);
+        let fb = s.eventually(p[1]);
+        let a_fb = s.and2(p[0], fb);
+        let task = s.eventually(a_fb);
+        assert_eq!(s.progress(task, Label::EMPTY), task);
+        assert_eq!(s.progress(task, Label(0b01)), fb);
+        assert_eq!(s.progress(fb, Label(0b10)), Store::TRUE);
+        // b before a does not count.
+        assert_eq!(s.progress(task, Label(0b10)), task);
+        let (f, n) = s.progress_trace(task, &[Label(0b10), Label(0b01), Label(0), Label(0b10)]);
+        assert_eq!((f, n), (Store::TRUE, 4));
+    }
+}

@@ -1,0 +1,231 @@
+//! Task sets: files of co-safe formulas, one per line, and the paper's built-in sets.
+
+use std::fmt;
+use std::path::Path;
+
+use thiserror::Error;
+
+use super::{parse_formula, FormulaId, LtlError, Names, Store, Vocab};
+
+/// The built-in task sets, by name, with their file text.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("sequence", include_str!("../../tasks/sequence.ltl")),
+    ("interleaving", include_str!("../../tasks/interleaving.ltl")),
+    ("safety", include_str!("../../tasks/safety.ltl")),
+];
+
+/// One task of a set.
+#[derive(Clone, Debug)]
+pub struct Task {
+    /// The formula as written in the file.
+    pub source: String,
+    /// The comment after it on its line, if any (the paper's task name).
+    pub comment: Option<String>,
+    /// The formula in the store.
+    pub formula: FormulaId,
+}
+
+/// A set of tasks over one vocabulary, with the store that holds their formulas.
+#[derive(Clone, Debug)]
+pub struct TaskSet {
+    /// The set's name: a built-in name, or the file's stem.
+    pub name: String,
+    /// The propositions.
+    pub vocab: Vocab,
+    /// The store of formulas.
+    pub store: Store,
+    /// The tasks, in file order.
+    pub tasks: Vec<Task>,
+}
+
+/// An error in reading a task set.
+#[derive(Debug, Error)]
+pub enum TaskError {
+    /// The file could not be read.
+    #[error("cannot read task file {path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A formula in the file is wrong.
+    #[error("{origin}:{line}: {error}")]
+    Formula {
+        /// The file or built-in set.
+        origin: String,
+        /// The 1-based line.
+        line: usize,
+        /// The error in the formula.
+        error: LtlError,
+    },
+    /// The file holds no task.
+    #[error("{0}: no tasks (every line is empty or a comment)")]
+    Empty(String),
+}
+
+impl TaskSet {
+    /// Reads a task set: `spec` is a built-in name (`sequence`, `interleaving`,
+    /// `safety`) or a path. With `vocab`, propositions must be known to it; without,
+    /// the vocabulary is inferred from the formulas.
+    pub fn load(spec: &str, vocab: Option<&Vocab>) -> Result<TaskSet, TaskError> {
+        if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == spec) {
+            return TaskSet::parse(name, text, vocab);
+        }
+        let text = std::fs::read_to_string(spec).map_err(|source| TaskError::Io {
+            path: spec.to_string(),
+            source,
+        })?;
+        let name = Path::new(spec)
+            .file_stem()
+            .map_or_else(|| spec.to_string(), |s| s.to_string_lossy().into_owned());
+        TaskSet::parse(&name, &text, vocab).map_err(|e| match e {
+            TaskError::Formula { line, error, .. } => TaskError::Formula {
+                origin: spec.to_string(),
+                line,
+                error,
+            },
+            TaskError::Empty(_) => TaskError::Empty(spec.to_string()),
+            e => e,
+        })
+    }
+
+    /// Parses the text of a task file.
+    pub fn parse(name: &str, text: &str, vocab: Option<&Vocab>) -> Result<TaskSet, TaskError> {
+        let mut inferred = vocab.cloned().unwrap_or_default();
+        let mut store = Store::new();
+        let mut tasks = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let (formula_text, comment) = match line.split_once('#') {
+                Some((f, c)) => (f, Some(c.trim().to_string()).filter(|c| !c.is_empty())),
+                None => (line, None),
+            };
+            if formula_text.trim().is_empty() {
+                continue;
+            }
+            let mut names = match vocab {
+                Some(v) => Names::Known(v),
+                None => Names::Infer(&mut inferred),
+            };
+            let formula = parse_formula(formula_text, &mut names, &mut store).map_err(|error| {
+                TaskError::Formula {
+                    origin: name.to_string(),
+                    line: i + 1,
+                    error,
+                }
+            })?;
+            tasks.push(Task {
+                source: formula_text.trim().to_string(),
+                comment,
+                formula,
+            });
+        }
+        if tasks.is_empty() {
+            return Err(TaskError::Empty(name.to_string()));
+        }
+        Ok(TaskSet {
+            name: name.to_string(),
+            vocab: inferred,
+            store,
+            tasks,
+        })
+    }
+
+    /// The formulas, in task order.
+    pub fn formulas(&self) -> Vec<FormulaId> {
+        self.tasks.iter().map(|t| t.formula).collect()
+    }
+
+    /// A short name for task `i`: its comment's first word, else `task<i>`.
+    pub fn task_name(&self, i: usize) -> String {
+        self.tasks[i]
+            .comment
+            .as_deref()
+            .and_then(|c| c.split(|ch: char| ch == ':' || ch.is_whitespace()).next())
+            .filter(|w| !w.is_empty())
+            .map_or_else(|| format!("task{i}"), str::to_string)
+    }
+}
+
+impl fmt::Display for TaskSet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for t in &self.tasks {
+            writeln!(f, "{}", self.store.display(t.formula, &self.vocab))?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Alphabet, Automaton, Node};
+    use super::*;
+
+    /// The safety rewrite of SPEC.md §3, applied to a formula in the store.
+    fn safety(store: &mut Store, vocab: &Vocab, f: FormulaId) -> FormulaId {
+        match store.node(f).clone() {
+            Node::Until(Store::TRUE, phi) => {
+                let inner = safety(store, vocab, phi);
+                let night = store.not_prop(vocab.lookup("is_night").unwrap());
+                let shelter = store.prop(vocab.lookup("at_shelter").unwrap());
+                let c = store.or2(night, shelter);
+                let body = store.and2(inner, c);
+                store.until(c, body)
+            }
+            Node::And(xs) => {
+                let ys = xs.iter().map(|&x| safety(store, vocab, x)).collect();
+                store.and(ys)
+            }
+            _ => f,
+        }
+    }
+
+    #[test]
+    fn safety_file_is_the_interleaving_file_rewritten() {
+        let mut safe = TaskSet::load("safety", None).unwrap();
+        let inter = TaskSet::load("interleaving", Some(&safe.vocab)).unwrap();
+        assert_eq!(inter.tasks.len(), 10);
+        for (i, t) in inter.tasks.iter().enumerate() {
+            let mut names = Names::Known(&safe.vocab);
+            let f = parse_formula(&t.source, &mut names, &mut safe.store).unwrap();
+            let vocab = safe.vocab.clone();
+            let rewritten = safety(&mut safe.store, &vocab, f);
+            assert_eq!(rewritten, safe.tasks[i].formula, "task {i}");
+        }
+    }
+
+    #[test]
+    fn interleaving_starts_with_the_first_four_sequences() {
+        let s = TaskSet::load("sequence", None).unwrap();
+        let i = TaskSet::load("interleaving", Some(&s.vocab)).unwrap();
+        for k in 0..4 {
+            assert_eq!(s.tasks[k].source, i.tasks[k].source);
+        }
+        assert_eq!(s.task_name(9), "gem");
+    }
+
+    #[test]
+    fn builtin_sets_have_the_expected_subtask_counts() {
+        for (name, want) in [("sequence", 27), ("interleaving", 34), ("safety", 34)] {
+            let mut t = TaskSet::load(name, None).unwrap();
+            let fs = t.formulas();
+            let a = Automaton::build(&mut t.store, &t.vocab, &fs, &Alphabet::AllLabels).unwrap();
+            assert_eq!(a.num_subtasks(), want, "{name}");
+        }
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let e = TaskSet::parse("t", "# c\nF a\nG b\n", None).unwrap_err();
+        assert!(
+            e.to_string().starts_with("t:3: formula is not co-safe"),
+            "{e}"
+        );
+        assert!(matches!(
+            TaskSet::parse("t", "# only\n\n", None),
+            Err(TaskError::Empty(_))
+        ));
+        let e = TaskSet::load("/no/such/file.ltl", None).unwrap_err();
+        assert!(e.to_string().contains("cannot read task file"), "{e}");
+    }
+}

@@ -1,0 +1,9 @@
+//! The `lpopl` command line.
+
+use std::process::ExitCode;
+
+mod cli;
+
+fn main() -> ExitCode {
+    cli::main()
+}
