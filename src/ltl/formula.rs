@@ -50,6 +50,7 @@ pub struct Store {
     sizes: Vec<u32>,
     index: HashMap<Node, FormulaId>,
     memo: HashMap<(FormulaId, Label), FormulaId>,
+    implies_memo: HashMap<(FormulaId, FormulaId, u32), bool>,
 }
 
 impl Default for Store {
@@ -72,6 +73,7 @@ impl Store {
             sizes: Vec::new(),
             index: HashMap::new(),
             memo: HashMap::new(),
+            implies_memo: HashMap::new(),
         };
         s.intern(Node::True);
         s.intern(Node::False);
@@ -255,30 +257,38 @@ impl Store {
 
     /// A sound, incomplete syntactic check that `a` implies `b` (every trace that
     /// satisfies `a` satisfies `b`), looking at most `depth` levels down.
-    pub fn implies(&self, a: FormulaId, b: FormulaId, depth: u32) -> bool {
+    pub fn implies(&mut self, a: FormulaId, b: FormulaId, depth: u32) -> bool {
         if a == b || b == Store::TRUE || a == Store::FALSE {
             return true;
         }
         if depth == 0 {
             return false;
         }
-        let d = depth - 1;
-        match (self.node(a), self.node(b)) {
+        if let Some(&r) = self.implies_memo.get(&(a, b, depth)) {
+            return r;
+        }
+        let r = self.implies_uncached(a, b, depth - 1);
+        self.implies_memo.insert((a, b, depth), r);
+        r
+    }
+
+    fn implies_uncached(&mut self, a: FormulaId, b: FormulaId, d: u32) -> bool {
+        match (self.node(a).clone(), self.node(b).clone()) {
             (Node::Or(xs), _) => xs.iter().all(|&x| self.implies(x, b, d)),
             (_, Node::And(ys)) => ys.iter().all(|&y| self.implies(a, y, d)),
             (Node::And(xs), _) if xs.iter().any(|&x| self.implies(x, b, d)) => true,
             (_, Node::Or(ys)) if ys.iter().any(|&y| self.implies(a, y, d)) => true,
-            (Node::Next(x), Node::Next(y)) => self.implies(*x, *y, d),
+            (Node::Next(x), Node::Next(y)) => self.implies(x, y, d),
             // x1 U y1 implies x2 U y2 when x1 implies x2, and y1 implies y2 or the
             // whole of x2 U y2 (x2 holds until y1, from where x2 U y2 holds).
             (Node::Until(x1, y1), Node::Until(x2, y2))
-                if self.implies(*x1, *x2, d)
-                    && (self.implies(*y1, *y2, d) || self.implies(*y1, b, d)) =>
+                if self.implies(x1, x2, d)
+                    && (self.implies(y1, y2, d) || self.implies(y1, b, d)) =>
             {
                 true
             }
             // Anything that implies e implies c U e.
-            (_, Node::Until(_, y)) => self.implies(a, *y, d),
+            (_, Node::Until(_, y)) => self.implies(a, y, d),
             _ => false,
         }
     }
