@@ -3,6 +3,9 @@
 //! An environment reports labels (the true propositions of a state); rewards and
 //! episode ends come from the task, not from the environment.
 
+pub mod craft;
+pub mod generate;
+
 use crate::ltl::{Label, Vocab};
 
 /// What one [`Env::step`] reports.

@@ -1,0 +1,326 @@
+//! Exact optimal values of a task on a [`Model`], by search over the product of the
+//! model's states and the task's automaton states. Computed on demand, nothing
+//! stored.
+//!
+//! Conventions (SPEC §2 and §5):
+//! - The start state's label is progressed first, before any action: the search
+//!   starts from `(start, next(task, class(L(start))))`. If that is already `true`,
+//!   the task takes 0 steps.
+//! - A step is one action; after it, the task progresses over the new state's label.
+//!   Reward 1 on the step whose progression gives `true`, else 0; episodes end at
+//!   `true` or `false`, so `false` is dead and `true` is worth nothing further.
+//! - A state whose label is not in the automaton's alphabet counts as falsifying.
+//! - A deterministic task satisfied on step `t ≥ 1` is worth `γ^(t−1)`; one
+//!   satisfied at the start (`t = 0`) is worth 1 (the reward is not discounted
+//!   below the first step).
+
+use std::collections::VecDeque;
+
+use crate::env::Model;
+use crate::ltl::{Automaton, Label, StateId};
+
+const NO_CLASS: u32 = u32::MAX;
+
+/// The automaton class of every state's label (`NO_CLASS` when not in the alphabet).
+fn state_classes<M: Model + ?Sized>(model: &M, automaton: &Automaton) -> Vec<u32> {
+    (0..model.num_states())
+        .map(|s| {
+            automaton
+                .class_of(model.state_label(s))
+                .map_or(NO_CLASS, |c| c as u32)
+        })
+        .collect()
+}
+
+#[inline]
+fn advance(automaton: &Automaton, q: StateId, class: u32) -> StateId {
+    if class == NO_CLASS {
+        Automaton::FALSE
+    } else {
+        automaton.next(q, class as usize)
+    }
+}
+
+/// The distinct labels of a model's states, sorted (an alphabet for
+/// [`crate::ltl::Alphabet::Labels`]).
+pub fn model_labels<M: Model + ?Sized>(model: &M) -> Vec<Label> {
+    let mut ls: Vec<Label> = (0..model.num_states())
+        .map(|s| model.state_label(s))
+        .collect();
+    ls.sort_unstable();
+    ls.dedup();
+    ls
+}
+
+/// The automaton state at the start, after progressing the start state's label.
+pub fn start_task_state<M: Model + ?Sized>(
+    model: &M,
+    automaton: &Automaton,
+    task: StateId,
+) -> StateId {
+    let c = automaton
+        .class_of(model.state_label(model.start_state()))
+        .map_or(NO_CLASS, |c| c as u32);
+    advance(automaton, task, c)
+}
+
+/// The fewest steps that progress `task` to `true` from the model's start state
+/// (breadth-first over (state, automaton state); with a stochastic model, over the
+/// successors of positive probability). `Some(0)` when the start label already
+/// satisfies it; `None` when no sequence of actions does.
+pub fn optimal_steps<M: Model + ?Sized>(
+    model: &M,
+    automaton: &Automaton,
+    task: StateId,
+) -> Option<u32> {
+    let nq = automaton.num_states();
+    if task >= nq {
+        return None;
+    }
+    let q0 = start_task_state(model, automaton, task);
+    match q0 {
+        Automaton::TRUE => return Some(0),
+        Automaton::FALSE => return None,
+        _ => {}
+    }
+    let classes = state_classes(model, automaton);
+    let ns = model.num_states();
+    let mut seen = vec![false; ns * nq];
+    let mut queue = VecDeque::new();
+    let s0 = model.start_state();
+    seen[s0 * nq + q0] = true;
+    queue.push_back((s0 as u32, q0 as u32, 0u32));
+    let mut succ = Vec::with_capacity(8);
+    while let Some((s, q, d)) = queue.pop_front() {
+        for a in 0..model.num_actions() {
+            succ.clear();
+            model.successors(s as usize, a, &mut succ);
+            for &(t, p) in &succ {
+                if p <= 0.0 || t >= ns {
+                    continue;
+                }
+                match advance(automaton, q as usize, classes[t]) {
+                    Automaton::TRUE => return Some(d + 1),
+                    Automaton::FALSE => {}
+                    r => {
+                        let i = t * nq + r;
+                        if !seen[i] {
+                            seen[i] = true;
+                            queue.push_back((t as u32, r as u32, d + 1));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+/// The discounted value of a deterministic task satisfied in `steps`: `γ^(t−1)`
+/// (1 for `t = 0`), 0 when unsatisfiable.
+pub fn value_of_steps(steps: Option<u32>, gamma: f64) -> f64 {
+    match steps {
+        Some(t) => gamma.powi(t.saturating_sub(1) as i32),
+        None => 0.0,
+    }
+}
+
+/// The stopping threshold of value iteration on the largest change of a sweep.
+const TOLERANCE: f64 = 1e-14;
+/// The most sweeps of value iteration.
+const MAX_SWEEPS: usize = 100_000;
+
+/// The optimal expected discounted return of `task` from the start state:
+/// `V(s, q) = max_a Σ p(s'|s, a) (r + γ V(s', q'))` with `q' = next(q, L(s'))`,
+/// `r = 1` iff `q' = true`, and `V = 0` at `true` and `false`. For a deterministic
+/// model this is `γ^(t*−1)` (see the module's conventions for `t* = 0`).
+///
+/// Gauss–Seidel value iteration over the product states reachable from the start
+/// that can reach `true`, swept in breadth-first order of their distance to `true`
+/// (one sweep is exact for a deterministic model), until the largest change is below
+/// 1e-14.
+pub fn optimal_value<M: Model + ?Sized>(
+    model: &M,
+    automaton: &Automaton,
+    task: StateId,
+    gamma: f64,
+) -> f64 {
+    let nq = automaton.num_states();
+    if task >= nq {
+        return 0.0;
+    }
+    let q0 = start_task_state(model, automaton, task);
+    match q0 {
+        Automaton::TRUE => return 1.0,
+        Automaton::FALSE => return 0.0,
+        _ => {}
+    }
+    let classes = state_classes(model, automaton);
+    let ns = model.num_states();
+    let na = model.num_actions();
+    let s0 = model.start_state();
+
+    // Forward: the reachable product states, their edges (u → v, non-terminal v) and
+    // the states with a transition into `true`.
+    const UNSEEN: u32 = u32::MAX;
+    let mut id = vec![UNSEEN; ns * nq];
+    let mut states: Vec<u32> = Vec::new(); // product index s * nq + q
+    let mut edges: Vec<(u32, u32)> = Vec::new();
+    let mut goal_adjacent: Vec<u32> = Vec::new();
+    id[s0 * nq + q0] = 0;
+    states.push((s0 * nq + q0) as u32);
+    let mut succ = Vec::with_capacity(8);
+    let mut local: Vec<u32> = Vec::with_capacity(16);
+    let mut i = 0;
+    while i < states.len() {
+        let (s, q) = (states[i] as usize / nq, states[i] as usize % nq);
+        let mut to_goal = false;
+        for a in 0..na {
+            succ.clear();
+            model.successors(s, a, &mut succ);
+            for &(t, p) in &succ {
+                if p <= 0.0 || t >= ns {
+                    continue;
+                }
+                match advance(automaton, q, classes[t]) {
+                    Automaton::TRUE => to_goal = true,
+                    Automaton::FALSE => {}
+                    r => {
+                        let k = t * nq + r;
+                        if id[k] == UNSEEN {
+                            id[k] = states.len() as u32;
+                            states.push(k as u32);
+                        }
+                        local.push(id[k]);
+                    }
+                }
+            }
+        }
+        local.sort_unstable();
+        local.dedup();
+        edges.extend(local.drain(..).map(|v| (i as u32, v)));
+        if to_goal {
+            goal_adjacent.push(i as u32);
+        }
+        i += 1;
+    }
+    let n = states.len();
+
+    // Backward breadth-first from the goal-adjacent states: the sweep order.
+    let mut start_of = vec![0u32; n + 1];
+    for &(_, v) in &edges {
+        start_of[v as usize + 1] += 1;
+    }
+    for k in 0..n {
+        start_of[k + 1] += start_of[k];
+    }
+    let mut fill = start_of.clone();
+    let mut preds = vec![0u32; edges.len()];
+    for &(u, v) in &edges {
+        preds[fill[v as usize] as usize] = u;
+        fill[v as usize] += 1;
+    }
+    drop(edges);
+    let mut in_order = vec![false; n];
+    let mut order: Vec<u32> = Vec::new();
+    for &g in &goal_adjacent {
+        if !in_order[g as usize] {
+            in_order[g as usize] = true;
+            order.push(g);
+        }
+    }
+    let mut k = 0;
+    while k < order.len() {
+        let v = order[k] as usize;
+        for &u in &preds[start_of[v] as usize..start_of[v + 1] as usize] {
+            if !in_order[u as usize] {
+                in_order[u as usize] = true;
+                order.push(u);
+            }
+        }
+        k += 1;
+    }
+    if !in_order[0] {
+        return 0.0;
+    }
+
+    // Gauss–Seidel sweeps; states that cannot reach `true` keep value 0.
+    let mut value = vec![0.0f64; n];
+    for _ in 0..MAX_SWEEPS {
+        let mut delta: f64 = 0.0;
+        for &u in &order {
+            let (s, q) = (
+                states[u as usize] as usize / nq,
+                states[u as usize] as usize % nq,
+            );
+            let mut best: f64 = 0.0;
+            for a in 0..na {
+                succ.clear();
+                model.successors(s, a, &mut succ);
+                let mut v = 0.0;
+                for &(t, p) in &succ {
+                    if p <= 0.0 || t >= ns {
+                        continue;
+                    }
+                    v += p * match advance(automaton, q, classes[t]) {
+                        Automaton::TRUE => 1.0,
+                        Automaton::FALSE => 0.0,
+                        r => gamma * value[id[t * nq + r] as usize],
+                    };
+                }
+                best = best.max(v);
+            }
+            delta = delta.max((best - value[u as usize]).abs());
+            value[u as usize] = best;
+        }
+        if delta < TOLERANCE {
+            break;
+        }
+    }
+    value[0]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::craft::{vocab, CraftConfig, CraftMap, CraftWorld};
+    use crate::ltl::{Alphabet, TaskSet};
+
+    fn setup(map: &str, tasks: &str, slip: f64) -> (CraftWorld, Automaton) {
+        let mut set = TaskSet::load(tasks, Some(&vocab())).unwrap();
+        let fs = set.formulas();
+        let a = Automaton::build(&mut set.store, &set.vocab, &fs, &Alphabet::AllLabels).unwrap();
+        let config = CraftConfig {
+            slip,
+            ..CraftConfig::for_tasks(a.mask())
+        };
+        let w = CraftWorld::new(CraftMap::load(map).unwrap(), config).unwrap();
+        (w, a)
+    }
+
+    #[test]
+    fn deterministic_value_is_gamma_to_the_steps_minus_one() {
+        for tasks in ["sequence", "safety"] {
+            let (w, a) = setup("0", tasks, 0.0);
+            for &t in a.tasks() {
+                let steps = optimal_steps(&w, &a, t);
+                let v = optimal_value(&w, &a, t, 0.9);
+                assert!(
+                    (v - value_of_steps(steps, 0.9)).abs() < 1e-12,
+                    "{tasks} {t}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn slip_lowers_the_value() {
+        let (w, a) = setup("0", "sequence", 0.0);
+        let (ws, _) = setup("0", "sequence", 0.2);
+        let t = a.tasks()[0];
+        let v = optimal_value(&w, &a, t, 0.9);
+        let vs = optimal_value(&ws, &a, t, 0.9);
+        assert!(vs < v && vs > 0.0, "{vs} {v}");
+        assert_eq!(optimal_steps(&ws, &a, t), optimal_steps(&w, &a, t));
+    }
+}
