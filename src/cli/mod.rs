@@ -5,6 +5,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod ltl;
+mod map;
+mod optimal;
+mod play;
 
 /// Teach many co-safe LTL tasks at once to an RL agent (LPOPL, AAMAS 2018).
 #[derive(Parser)]
@@ -19,6 +22,13 @@ enum Command {
     /// Parse, progress and check formulas; extract sub-tasks.
     #[command(subcommand)]
     Ltl(ltl::LtlCommand),
+    /// The fewest steps and optimal value of every task of a set on a craft map.
+    Optimal(optimal::OptimalArgs),
+    /// Generate, search and show craft maps.
+    #[command(subcommand)]
+    Map(map::MapCommand),
+    /// Walk a craft map from the terminal (w/a/s/d, q to quit).
+    Play(play::PlayArgs),
 }
 
 /// Parses the arguments, runs the command and maps errors to exit codes:
@@ -34,6 +44,9 @@ pub fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Ltl(c) => ltl::run(c),
+        Command::Optimal(a) => optimal::run(a),
+        Command::Map(c) => map::run(c),
+        Command::Play(a) => play::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,79 @@
+//! `lpopl optimal`: the fewest steps and optimal value of every task on a map.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+
+use lpopl::env::craft::{vocab, CraftConfig, CraftMap, CraftWorld};
+use lpopl::eval::optimal::{model_labels, optimal_steps, optimal_value, value_of_steps};
+use lpopl::ltl::{Alphabet, Automaton, TaskSet};
+
+/// The discount of the values printed.
+const GAMMA: f64 = 0.9;
+
+#[derive(Args)]
+pub struct OptimalArgs {
+    /// A task file, or `sequence`, `interleaving`, `safety`.
+    #[arg(long)]
+    tasks: String,
+    /// A map file, or `0`..`9` for the paper's maps.
+    #[arg(long)]
+    map: String,
+    /// The slip probability (values by value iteration when positive).
+    #[arg(long, default_value_t = 0.0)]
+    slip: f64,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: OptimalArgs) -> Result<()> {
+    let mut set = TaskSet::load(&args.tasks, Some(&vocab()))
+        .with_context(|| format!("cannot load tasks `{}`", args.tasks))?;
+    let map =
+        CraftMap::load(&args.map).with_context(|| format!("cannot load map `{}`", args.map))?;
+    let fs = set.formulas();
+    let mask = fs.iter().fold(0, |m, &f| m | set.store.props(f).0);
+    let config = CraftConfig {
+        slip: args.slip,
+        ..CraftConfig::for_tasks(lpopl::ltl::Label(mask))
+    };
+    let world = CraftWorld::new(map, config)?;
+    let started = std::time::Instant::now();
+    let automaton = Automaton::build(
+        &mut set.store,
+        &set.vocab,
+        &fs,
+        &Alphabet::Labels(model_labels(&world)),
+    )?;
+    let rows: Vec<(Option<u32>, f64)> = automaton
+        .tasks()
+        .iter()
+        .map(|&t| {
+            let steps = optimal_steps(&world, &automaton, t);
+            let value = if args.slip > 0.0 {
+                optimal_value(&world, &automaton, t, GAMMA)
+            } else {
+                value_of_steps(steps, GAMMA)
+            };
+            (steps, value)
+        })
+        .collect();
+    let seconds = started.elapsed().as_secs_f64();
+    if args.json {
+        let tasks: Vec<_> = set
+            .tasks
+            .iter()
+            .zip(&rows)
+            .map(|(t, (steps, value))| json!({"formula": t.source, "steps": steps, "value": value}))
+            .collect();
+        println!("{}", json!({ "tasks": tasks }));
+    } else {
+        for (i, (steps, value)) in rows.iter().enumerate() {
+            let steps = steps.map_or_else(|| "-".to_string(), |s| s.to_string());
+            println!("{i:>2}  {:<8} {steps:>4}  {value:.6}", set.task_name(i));
+        }
+        eprintln!("computed in {:.1} ms", seconds * 1e3);
+    }
+    Ok(())
+}
