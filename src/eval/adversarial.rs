@@ -149,7 +149,7 @@ pub fn search(
         all.push(score(&generate(s), &automaton, s));
         progress();
     }
-    all.sort_by(|a, b| b.loss.cmp(&a.loss));
+    all.sort_by_key(|c| std::cmp::Reverse(c.loss));
     all.truncate(keep);
     Ok(all)
 }
