@@ -33,6 +33,17 @@
 //! task is satisfied or falsified, or at the learner's step limit. There are no dead
 //! ends in this domain ([`Env::is_dead_end`] is always false): every cell can be
 //! left and the clock always comes back to day.
+//!
+//! ```
+//! use lpopl::env::craft::{CraftConfig, CraftMap, CraftWorld, AT_SHELTER};
+//! use lpopl::env::Env;
+//!
+//! let map = CraftMap::load("0").unwrap();
+//! let mut world = CraftWorld::new(map, CraftConfig::default()).unwrap();
+//! world.reset(0);
+//! let step = world.step(1); // right, onto a shelter cell
+//! assert!(step.label.contains(AT_SHELTER));
+//! ```
 
 mod map;
 
