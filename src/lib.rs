@@ -2,8 +2,12 @@
 //!
 //! The pipeline follows the data: [`ltl`] parses tasks, checks they are co-safe,
 //! progresses them and extracts the automaton of sub-tasks; [`env`] holds the
-//! environments that label states with propositions.
+//! environments that label states with propositions; [`experiment`] lays out the
+//! grid of training runs and runs it; [`eval`] reads the run folders back into
+//! tables and figures.
 #![deny(missing_docs)]
 
 pub mod env;
+pub mod eval;
+pub mod experiment;
 pub mod ltl;

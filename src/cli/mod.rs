@@ -5,6 +5,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod ltl;
+mod plot;
+mod report;
+mod reproduce;
 
 /// Teach many co-safe LTL tasks at once to an RL agent (LPOPL, AAMAS 2018).
 #[derive(Parser)]
@@ -19,6 +22,12 @@ enum Command {
     /// Parse, progress and check formulas; extract sub-tasks.
     #[command(subcommand)]
     Ltl(ltl::LtlCommand),
+    /// Print a markdown table of final scores of the runs under a grid root.
+    Report(report::ReportArgs),
+    /// Draw learning curves of the runs under a grid root (PNG or SVG).
+    Plot(plot::PlotArgs),
+    /// Run or list the experiment grid (task set × algorithm × map × seed).
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 /// Parses the arguments, runs the command and maps errors to exit codes:
@@ -34,6 +43,9 @@ pub fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Ltl(c) => ltl::run(c),
+        Command::Report(a) => report::run(a),
+        Command::Plot(a) => plot::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

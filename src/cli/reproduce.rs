@@ -1,0 +1,139 @@
+//! `lpopl reproduce`: run (or list) the paper's grid of training runs.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use lpopl::experiment::grid::{
+    is_done, parse_maps, run_grid, shell_quote, spawn_train, GridSpec, Learner, Shard, ALGOS,
+    EXPERIMENTS,
+};
+
+#[derive(Args)]
+pub struct ReproduceArgs {
+    /// Task sets: sequence, interleaving, safety, comma-separated, or all.
+    #[arg(long, default_value = "all")]
+    experiment: String,
+    /// Algorithms, comma-separated.
+    #[arg(long, default_value = "lpopl,dqn-l,hrl-e,hrl-l")]
+    algos: String,
+    /// Maps: numbers and ranges, e.g. `0-9`, `0,5`. [default: 0-9; --quick: 0,5]
+    #[arg(long)]
+    maps: Option<String>,
+    /// Seeds per map (seeds 0..N). [default: 3; --quick: 1]
+    #[arg(long)]
+    seeds: Option<u32>,
+    /// `dqn` or `tabular`. [default: dqn; --quick: tabular]
+    #[arg(long)]
+    learner: Option<Learner>,
+    /// Training steps per run. [default: 100000; --quick: 20000]
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Runs at a time. [default: the number of cores]
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Only this slice of the grid: `I/N` takes runs I, I+N, I+2N, … (0-based).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<Shard>,
+    /// Print one `lpopl train …` command per run on stdout instead of running.
+    #[arg(long)]
+    list: bool,
+    /// With --list: leave out runs that are already done.
+    #[arg(long, requires = "list")]
+    pending: bool,
+    /// A small smoke grid: tabular learner, 20 000 steps, maps 0 and 5, one seed
+    /// (each can still be overridden by its own flag).
+    #[arg(long)]
+    quick: bool,
+    /// The grid root; run folders are `DIR/<tasks>/<algo>/map<m>/seed<s>/`.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Further arguments for every `lpopl train`, after `--`.
+    #[arg(last = true, value_name = "TRAIN_ARGS")]
+    extra: Vec<String>,
+}
+
+fn list(s: &str) -> Vec<String> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|t| !t.is_empty())
+        .map(str::to_string)
+        .collect()
+}
+
+impl ReproduceArgs {
+    fn spec(&self) -> Result<GridSpec> {
+        let q = self.quick;
+        let experiments = if self.experiment.trim() == "all" {
+            EXPERIMENTS.iter().map(|s| s.to_string()).collect()
+        } else {
+            list(&self.experiment)
+        };
+        let algos = if self.algos.trim() == "all" {
+            ALGOS.iter().map(|s| s.to_string()).collect()
+        } else {
+            list(&self.algos)
+        };
+        let maps = self
+            .maps
+            .as_deref()
+            .unwrap_or(if q { "0,5" } else { "0-9" });
+        let spec = GridSpec {
+            experiments,
+            algos,
+            maps: parse_maps(maps).context("--maps")?,
+            seeds: self.seeds.unwrap_or(if q { 1 } else { 3 }),
+            learner: self
+                .learner
+                .unwrap_or(if q { Learner::Tabular } else { Learner::Dqn }),
+            steps: self.steps.unwrap_or(if q { 20_000 } else { 100_000 }),
+            extra: self.extra.clone(),
+        };
+        spec.validate()?;
+        Ok(spec)
+    }
+}
+
+pub fn run(args: ReproduceArgs) -> Result<()> {
+    let spec = args.spec()?;
+    let runs = args.shard.unwrap_or(Shard::ALL).select(&spec.runs());
+    let root = &args.out;
+    if args.list {
+        for run in runs
+            .iter()
+            .filter(|r| !args.pending || !is_done(&r.dir(root)))
+        {
+            let words: Vec<String> = std::iter::once("lpopl".to_string())
+                .chain(run.train_args(root).iter().map(|a| shell_quote(a)))
+                .collect();
+            println!("{}", words.join(" "));
+        }
+        return Ok(());
+    }
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let exe = std::env::current_exe().context("finding the lpopl executable")?;
+    std::fs::create_dir_all(root).with_context(|| format!("creating {}", root.display()))?;
+    eprintln!(
+        "{} runs ({} jobs at a time) under {}",
+        runs.len(),
+        jobs,
+        root.display()
+    );
+    let outcome = run_grid(&runs, root, jobs, &|run| spawn_train(&exe, root, run));
+    eprintln!(
+        "{} runs done now, {} were done already, {} failed",
+        outcome.succeeded,
+        outcome.skipped,
+        outcome.failed.len()
+    );
+    if !outcome.failed.is_empty() {
+        for (run, e) in &outcome.failed {
+            eprintln!("  {run}: {e:#}");
+        }
+        anyhow::bail!("{} of {} runs failed", outcome.failed.len(), runs.len());
+    }
+    Ok(())
+}
