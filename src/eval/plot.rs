@@ -170,10 +170,13 @@ fn register_font() -> Result<(), PlotError> {
     }
 }
 
+/// One algorithm in one panel: its name, its band and how many runs made it.
+type Entry<'a> = (&'a str, Band, usize);
+
 /// One task set's figure: per panel, per algorithm, a band.
 struct Figure<'a> {
     tasks: &'a str,
-    panels: [(MapGroup, Vec<(&'a str, Band, usize)>); 2],
+    panels: [(MapGroup, Vec<Entry<'a>>); 2],
     max_step: u64,
 }
 
