@@ -8,6 +8,9 @@ mod ltl;
 mod map;
 mod optimal;
 mod play;
+mod plot;
+mod report;
+mod reproduce;
 
 /// Teach many co-safe LTL tasks at once to an RL agent (LPOPL, AAMAS 2018).
 #[derive(Parser)]
@@ -29,6 +32,12 @@ enum Command {
     Map(map::MapCommand),
     /// Walk a craft map from the terminal (w/a/s/d, q to quit).
     Play(play::PlayArgs),
+    /// Print a markdown table of final scores of the runs under a grid root.
+    Report(report::ReportArgs),
+    /// Draw learning curves of the runs under a grid root (PNG or SVG).
+    Plot(plot::PlotArgs),
+    /// Run or list the experiment grid (task set × algorithm × map × seed).
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 /// Parses the arguments, runs the command and maps errors to exit codes:
@@ -47,6 +56,9 @@ pub fn main() -> ExitCode {
         Command::Optimal(a) => optimal::run(a),
         Command::Map(c) => map::run(c),
         Command::Play(a) => play::run(a),
+        Command::Report(a) => report::run(a),
+        Command::Plot(a) => plot::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
