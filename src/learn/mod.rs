@@ -1,0 +1,18 @@
+//! Function approximation for the learners: the batched DQN policy bank and its
+//! replay buffer.
+//!
+//! LPOPL keeps one Q-function per sub-task (one per formula of Φ⁺) and updates all
+//! of them from every transition. With a deep network that is K independent MLPs
+//! trained on the same minibatch, each against its own targets. [`bank::Bank`] holds
+//! those K networks side by side so that the work shared between them (every member
+//! reads the same input features) is done as one matrix product, and
+//! [`replay::Replay`] stores the transitions they are trained on.
+//!
+//! Neither module knows about formulas: the caller turns the stored label class of
+//! s′ into each member's next sub-task and its target value.
+
+pub mod bank;
+pub mod replay;
+
+pub use bank::{Bank, BankConfig, BankError, Init};
+pub use replay::{Minibatch, Replay, ReplayError};
