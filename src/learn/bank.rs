@@ -255,6 +255,22 @@ fn matvec(x: &[f32], w: &[f32], stride: usize, b: &[f32], y: &mut [f32], relu: b
     }
 }
 
+/// One Adam update (TensorFlow's form: the bias corrections are folded into
+/// `lr_t`, ε is added to √v) of a block of parameters.
+#[inline]
+fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) {
+    let (b1, b2) = (s.beta1, s.beta2);
+    let (c1, c2) = (1.0 - b1, 1.0 - b2);
+    let n = p.len();
+    let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+    for i in 0..n {
+        let gi = g[i];
+        m[i] = b1 * m[i] + c1 * gi;
+        v[i] = b2 * v[i] + c2 * gi * gi;
+        p[i] -= s.lr_t * m[i] / (v[i].sqrt() + s.eps);
+    }
+}
+
 /// Which per-parameter array to read or write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Buf {
@@ -302,6 +318,10 @@ struct Part {
     loss: Vec<f64>,
     one_a: Vec<f32>,
     one_b: Vec<f32>,
+    /// Output layer's weights of one member, transposed (`[n_out][h_last]`).
+    wt: Vec<f32>,
+    /// Its gradient, transposed likewise.
+    gwt: Vec<f32>,
 }
 
 impl Part {
@@ -333,6 +353,8 @@ impl Part {
             loss: vec![0.0; k],
             one_a: vec![0.0; widest],
             one_b: vec![0.0; widest],
+            wt: vec![0.0; widths[nl - 1] * widths[nl]],
+            gwt: vec![0.0; widths[nl - 1] * widths[nl]],
         };
         part.reserve(cap);
         part
@@ -423,8 +445,7 @@ impl Part {
         self.reserve(batch);
         self.forward(x, batch);
         if task == Task::Train {
-            self.backward(x, actions, targets, batch);
-            self.adam(adam);
+            self.backward(x, actions, targets, batch, adam);
         }
     }
 
@@ -477,7 +498,10 @@ impl Part {
         }
     }
 
-    fn backward(&mut self, x: &[f32], actions: &[u32], targets: &[f32], b: usize) {
+    /// Gradients of every member's loss, each block of parameters updated by Adam
+    /// as soon as its gradient is complete and its weights are no longer needed
+    /// (while the gradient is still in cache).
+    fn backward(&mut self, x: &[f32], actions: &[u32], targets: &[f32], b: usize, adam: AdamStep) {
         let nl = self.widths.len() - 1;
         let last = nl - 1;
         let n_in = self.widths[0];
@@ -488,7 +512,7 @@ impl Part {
         {
             let (hw, aw) = (self.widths[last], self.widths[last + 1]);
             let (w_off, b_off) = (self.w_off[last], self.b_off[last]);
-            self.grads[w_off..b_off + self.k * aw].fill(0.0);
+            self.grads[b_off..b_off + self.k * aw].fill(0.0);
             let q_all = &self.acts[last];
             let hprev_all = &self.acts[last - 1];
             let dprev_all = &mut self.deltas[last - 1];
@@ -499,10 +523,15 @@ impl Part {
                 } else {
                     (m * b * hw, hw)
                 };
+                // Work on Wᵀ so that the taken action's column is contiguous.
                 let w = &self.params[w_off + m * hw * aw..][..hw * aw];
-                let (gw_all, gb_all) = self.grads.split_at_mut(b_off);
-                let gw = &mut gw_all[w_off + m * hw * aw..][..hw * aw];
-                let gb = &mut gb_all[m * aw..(m + 1) * aw];
+                for u in 0..hw {
+                    for a in 0..aw {
+                        self.wt[a * hw + u] = w[u * aw + a];
+                    }
+                }
+                self.gwt.fill(0.0);
+                let gb = &mut self.grads[b_off + m * aw..][..aw];
                 let t = &targets[m * b..(m + 1) * b];
                 let mut loss = 0.0f64;
                 for j in 0..b {
@@ -513,10 +542,29 @@ impl Part {
                     gb[a] += g;
                     let h = &hprev_all[off + j * stride..][..hw];
                     let d = &mut dprev_all[off + j * stride..][..hw];
+                    let wa = &self.wt[a * hw..][..hw];
+                    let ga = &mut self.gwt[a * hw..][..hw];
                     for u in 0..hw {
-                        gw[u * aw + a] += h[u] * g;
-                        d[u] = if h[u] > 0.0 { g * w[u * aw + a] } else { 0.0 };
+                        ga[u] += h[u] * g;
+                        d[u] = if h[u] > 0.0 { g * wa[u] } else { 0.0 };
                     }
+                }
+                let gw = &mut self.grads[w_off + m * hw * aw..][..hw * aw];
+                for u in 0..hw {
+                    for a in 0..aw {
+                        gw[u * aw + a] = self.gwt[a * hw + u];
+                    }
+                }
+                let wr = w_off + m * hw * aw..w_off + (m + 1) * hw * aw;
+                let br = b_off + m * aw..b_off + (m + 1) * aw;
+                for r in [wr, br] {
+                    adam_update(
+                        &mut self.params[r.clone()],
+                        &self.grads[r.clone()],
+                        &mut self.adam_m[r.clone()],
+                        &mut self.adam_v[r],
+                        adam,
+                    );
                 }
                 self.loss[m] = loss;
             }
@@ -562,10 +610,19 @@ impl Part {
                 for j in 0..b {
                     let h = &hprev_all[off + j * stride..][..inw];
                     for (dv, hv) in d[j * stride..j * stride + inw].iter_mut().zip(h) {
-                        if *hv <= 0.0 {
-                            *dv = 0.0;
-                        }
+                        *dv = if *hv > 0.0 { *dv } else { 0.0 };
                     }
+                }
+                let wr = w_off + m * inw * outw..w_off + (m + 1) * inw * outw;
+                let br = b_off + m * outw..b_off + (m + 1) * outw;
+                for r in [wr, br] {
+                    adam_update(
+                        &mut self.params[r.clone()],
+                        &self.grads[r.clone()],
+                        &mut self.adam_m[r.clone()],
+                        &mut self.adam_v[r],
+                        adam,
+                    );
                 }
             }
         }
@@ -588,23 +645,14 @@ impl Part {
             n0,
         );
         col_sum(dz0, b, n0, &mut gb[..n0]);
-    }
-
-    fn adam(&mut self, s: AdamStep) {
-        let (b1, b2) = (s.beta1, s.beta2);
-        let (c1, c2) = (1.0 - b1, 1.0 - b2);
-        for (((p, g), m), v) in self
-            .params
-            .iter_mut()
-            .zip(&self.grads)
-            .zip(self.adam_m.iter_mut())
-            .zip(self.adam_v.iter_mut())
-        {
-            let g = *g;
-            *m = b1 * *m + c1 * g;
-            *v = b2 * *v + c2 * g * g;
-            *p -= s.lr_t * *m / (v.sqrt() + s.eps);
-        }
+        let r = self.w_off[0]..self.b_off[0] + n0;
+        adam_update(
+            &mut self.params[r.clone()],
+            &self.grads[r.clone()],
+            &mut self.adam_m[r.clone()],
+            &mut self.adam_v[r],
+            adam,
+        );
     }
 
     fn forward_one(&mut self, m: usize, x: &[f32], out: &mut [f32]) {

@@ -146,9 +146,7 @@ fn lex(input: &str) -> Result<Vec<(Tok, Range<usize>)>, LtlError> {
                     ))
                 }
             }
-        } else if two("<->") {
-            (Tok::Bin(BinOp::Iff), 3)
-        } else if two("<=>") {
+        } else if two("<->") || two("<=>") {
             (Tok::Bin(BinOp::Iff), 3)
         } else if two("->") || two("=>") {
             (Tok::Bin(BinOp::Implies), 2)
