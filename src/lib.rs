@@ -9,6 +9,7 @@
 //! training runs and runs it.
 #![deny(missing_docs)]
 
+pub mod algo;
 pub mod env;
 pub mod eval;
 pub mod experiment;

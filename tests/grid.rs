@@ -108,7 +108,7 @@ fn list_prints_one_train_command_per_run() {
     assert_eq!(
         lines[0],
         "lpopl train --algo lpopl --learner dqn --tasks sequence --map 0 --seed 0 \
-         --steps 100000 --out runs --threads 1"
+         --steps 100000 --out runs/sequence/lpopl/map0/seed0 --threads 1"
     );
 
     let out = lpopl(&[

@@ -124,9 +124,9 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
                     .props()
                     .map(|q| p.vocab.name(q))
                     .collect();
-                println!("{}", json!({ "formula": text, "props": props }));
+                outln!("{}", json!({ "formula": text, "props": props }));
             } else {
-                println!("{text}");
+                outln!("{text}");
             }
         }
         LtlCommand::Progress {
@@ -139,7 +139,7 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
             let g = p.store.progress(p.formula, l);
             let text = p.store.display(g, &p.vocab).to_string();
             if opts.json {
-                println!(
+                outln!(
                     "{}",
                     json!({
                         "formula": p.store.display(p.formula, &p.vocab).to_string(),
@@ -148,7 +148,7 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
                     })
                 );
             } else {
-                println!("{text}");
+                outln!("{text}");
             }
         }
         LtlCommand::Check {
@@ -169,14 +169,14 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
             };
             let text = p.store.display(g, &p.vocab).to_string();
             if opts.json {
-                println!(
+                outln!(
                     "{}",
                     json!({ "status": status, "step": step, "formula": text })
                 );
             } else {
                 match step {
-                    Some(s) => println!("{status} at step {s}"),
-                    None => println!("pending: {text}"),
+                    Some(s) => outln!("{status} at step {s}"),
+                    None => outln!("pending: {text}"),
                 }
             }
         }
@@ -189,7 +189,7 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
             if let Some(path) = dot {
                 let text = a.to_dot(&set.vocab);
                 if path == "-" {
-                    print!("{text}");
+                    out!("{text}");
                     return Ok(());
                 }
                 std::fs::write(&path, text).with_context(|| format!("cannot write {path}"))?;
@@ -199,7 +199,7 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
                     .subtasks()
                     .map(|q| json!({ "id": q, "formula": a.states()[q].text }))
                     .collect();
-                println!(
+                outln!(
                     "{}",
                     json!({
                         "count": a.num_subtasks(),
@@ -211,9 +211,9 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
                 );
             } else {
                 for q in a.subtasks() {
-                    println!("{q:>3}  {}", a.states()[q].text);
+                    outln!("{q:>3}  {}", a.states()[q].text);
                 }
-                println!(
+                outln!(
                     "{} sub-tasks ({} formulas before merging)",
                     a.num_subtasks(),
                     a.unmerged

@@ -68,7 +68,7 @@ pub fn run(cmd: MapCommand) -> Result<()> {
             match output {
                 Some(path) => std::fs::write(&path, text)
                     .with_context(|| format!("cannot write {}", path.display()))?,
-                None => print!("{text}"),
+                None => out!("{text}"),
             }
         }
         MapCommand::Adversarial {
@@ -86,20 +86,20 @@ pub fn run(cmd: MapCommand) -> Result<()> {
             bar.finish_and_clear();
             std::fs::create_dir_all(&out)
                 .with_context(|| format!("cannot create {}", out.display()))?;
-            println!("rank  seed                  loss  file");
+            outln!("rank  seed                  loss  file");
             for (i, c) in kept.iter().enumerate() {
                 let path = out.join(format!("adversarial_{i}.txt"));
                 std::fs::write(&path, c.map.to_string())
                     .with_context(|| format!("cannot write {}", path.display()))?;
-                println!("{i:>4}  {:<20}  {:>4}  {}", c.seed, c.loss, path.display());
+                outln!("{i:>4}  {:<20}  {:>4}  {}", c.seed, c.loss, path.display());
             }
         }
         MapCommand::Show { map, svg } => {
             let m = CraftMap::load(&map).with_context(|| format!("cannot load map `{map}`"))?;
-            print!("{m}");
-            println!("A agent   X wall");
+            out!("{m}");
+            outln!("A agent   X wall");
             for (l, name, _) in LEGEND {
-                println!("{l} {name}");
+                outln!("{l} {name}");
             }
             if let Some(path) = svg {
                 std::fs::write(&path, to_svg(&m))

@@ -4,6 +4,36 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// `println!` to stdout that ends the program quietly when stdout is closed (a
+/// pipe into `head`), instead of panicking.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($t)*) {
+            $crate::cli::stdout_failed(e);
+        }
+    }};
+}
+
+/// `print!` with the same handling as [`outln!`].
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = write!(std::io::stdout(), $($t)*) {
+            $crate::cli::stdout_failed(e);
+        }
+    }};
+}
+
+/// Exits when stdout cannot be written: 0 when its reader went away, else 1.
+pub fn stdout_failed(e: std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(0);
+    }
+    eprintln!("error: cannot write to stdout: {e}");
+    std::process::exit(1);
+}
+
 mod ltl;
 mod map;
 mod optimal;
@@ -11,6 +41,7 @@ mod play;
 mod plot;
 mod report;
 mod reproduce;
+mod train;
 
 /// Teach many co-safe LTL tasks at once to an RL agent (LPOPL, AAMAS 2018).
 #[derive(Parser)]
@@ -36,6 +67,8 @@ enum Command {
     Report(report::ReportArgs),
     /// Draw learning curves of the runs under a grid root (PNG or SVG).
     Plot(plot::PlotArgs),
+    /// Train one agent and write its run folder (config, learning curve, summary).
+    Train(train::TrainArgs),
     /// Run or list the experiment grid (task set × algorithm × map × seed).
     Reproduce(reproduce::ReproduceArgs),
 }
@@ -59,6 +92,7 @@ pub fn main() -> ExitCode {
         Command::Report(a) => report::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Train(a) => train::run_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

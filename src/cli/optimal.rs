@@ -67,11 +67,11 @@ pub fn run(args: OptimalArgs) -> Result<()> {
             .zip(&rows)
             .map(|(t, (steps, value))| json!({"formula": t.source, "steps": steps, "value": value}))
             .collect();
-        println!("{}", json!({ "tasks": tasks }));
+        outln!("{}", json!({ "tasks": tasks }));
     } else {
         for (i, (steps, value)) in rows.iter().enumerate() {
             let steps = steps.map_or_else(|| "-".to_string(), |s| s.to_string());
-            println!("{i:>2}  {:<8} {steps:>4}  {value:.6}", set.task_name(i));
+            outln!("{i:>2}  {:<8} {steps:>4}  {value:.6}", set.task_name(i));
         }
         eprintln!("computed in {:.1} ms", seconds * 1e3);
     }

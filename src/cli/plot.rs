@@ -28,7 +28,7 @@ pub fn run(args: PlotArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     for path in written {
-        println!("{}", path.display());
+        outln!("{}", path.display());
     }
     Ok(())
 }

@@ -22,6 +22,6 @@ pub fn run(args: ReportArgs) -> Result<()> {
     if loaded.runs.is_empty() {
         anyhow::bail!("no runs under {}", args.dir.display());
     }
-    print!("{}", markdown(&summarise(&loaded.runs)));
+    out!("{}", markdown(&summarise(&loaded.runs)));
     Ok(())
 }

@@ -107,7 +107,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             let words: Vec<String> = std::iter::once("lpopl".to_string())
                 .chain(run.train_args(root).iter().map(|a| shell_quote(a)))
                 .collect();
-            println!("{}", words.join(" "));
+            outln!("{}", words.join(" "));
         }
         return Ok(());
     }

@@ -57,7 +57,10 @@ pub enum GridError {
 }
 
 /// The function approximator of a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum Learner {
     /// Tabular Q-learning (exact, fast on small maps).
     Tabular,
@@ -196,8 +199,8 @@ impl RunSpec {
     }
 
     /// The arguments of the `lpopl train` command for this run (without the program
-    /// name). `--out` is the grid root; `lpopl train` derives the run folder from
-    /// it by the same contract as [`RunSpec::dir`]. Each run uses one thread: the
+    /// name). `--out` is the run folder under `root` ([`RunSpec::dir`]). Each run
+    /// uses one thread: the
     /// grid gets its parallelism from running many runs at once.
     pub fn train_args(&self, root: &Path) -> Vec<String> {
         let mut args: Vec<String> = [
@@ -215,7 +218,7 @@ impl RunSpec {
             "--steps",
             &self.steps.to_string(),
             "--out",
-            &root.to_string_lossy(),
+            &self.dir(root).to_string_lossy(),
             "--threads",
             "1",
         ]
@@ -503,7 +506,7 @@ mod tests {
         assert_eq!(
             args.join(" "),
             "train --algo lpopl --learner tabular --tasks sequence --map 5 --seed 1 \
-             --steps 1000 --out out --threads 1 --gamma 0.9"
+             --steps 1000 --out out/sequence/lpopl/map5/seed1 --threads 1 --gamma 0.9"
         );
     }
 

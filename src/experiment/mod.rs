@@ -8,3 +8,14 @@
 //! presence means the run is done) and `config.toml`.
 
 pub mod grid;
+pub mod train;
+
+use anyhow::{bail, Result};
+
+/// Builds the agent of `cfg.algo` with the DQN learner.
+pub fn dqn_agent(
+    _cfg: &train::RunConfig,
+    _setup: &mut train::Setup,
+) -> Result<Box<dyn crate::algo::Agent>> {
+    bail!("the DQN learner is not wired into the algorithms yet")
+}

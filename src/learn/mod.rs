@@ -1,5 +1,5 @@
-//! Function approximation for the learners: the batched DQN policy bank and its
-//! replay buffer.
+//! The learners: tabular Q-functions ([`tabular`]), the batched DQN policy bank and
+//! its replay buffer, and schedules ([`schedule`]).
 //!
 //! LPOPL keeps one Q-function per sub-task (one per formula of Φ⁺) and updates all
 //! of them from every transition. With a deep network that is K independent MLPs
@@ -12,7 +12,13 @@
 //! s′ into each member's next sub-task and its target value.
 
 pub mod bank;
+pub mod qfun;
 pub mod replay;
+pub mod schedule;
+pub mod tabular;
 
 pub use bank::{Bank, BankConfig, BankError, Init};
+pub use qfun::{Members, Next, Obs, QFunctions, Successors, TabularConfig, TabularQ};
 pub use replay::{Minibatch, Replay, ReplayError};
+pub use schedule::{Schedule, Steps};
+pub use tabular::QTable;

@@ -1,0 +1,154 @@
+//! The curriculum of the paper: tasks in a fixed order, each practised until it is
+//! solved often enough.
+
+use serde::{Deserialize, Serialize};
+
+/// Settings of the curriculum.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CurriculumConfig {
+    /// Success rate a task must exceed before moving on.
+    /// [default: 0.9; 0.5 for tasks that mention `is_night` — the paper's safety setting]
+    pub p_succ: Option<f64>,
+    /// An episode counts as solved if it satisfies its task within this many steps.
+    /// [default: 100, the paper's n_max]
+    pub n_max: u64,
+    /// The fewest steps of a visit to a task. [default: 1 000]
+    pub min_steps: u64,
+    /// The most steps of a visit to a task. [default: 50 000]
+    pub visit_cap: u64,
+}
+
+impl Default for CurriculumConfig {
+    fn default() -> Self {
+        CurriculumConfig {
+            p_succ: None,
+            n_max: 100,
+            min_steps: 1_000,
+            visit_cap: 50_000,
+        }
+    }
+}
+
+/// The state of the curriculum.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Curriculum {
+    cfg: CurriculumConfig,
+    p_succ: f64,
+    tasks: usize,
+    current: usize,
+    visit_steps: u64,
+    solved: Vec<u64>,
+    episodes: Vec<u64>,
+    visits: u64,
+}
+
+impl Curriculum {
+    /// A curriculum over `tasks` tasks with success threshold `p_succ`, at task 0.
+    pub fn new(cfg: CurriculumConfig, tasks: usize, p_succ: f64) -> Curriculum {
+        Curriculum {
+            cfg,
+            p_succ,
+            tasks,
+            current: 0,
+            visit_steps: 0,
+            solved: vec![0; tasks],
+            episodes: vec![0; tasks],
+            visits: 1,
+        }
+    }
+
+    /// The task being practised.
+    pub fn task(&self) -> usize {
+        self.current
+    }
+
+    /// The steps spent in the current visit.
+    pub fn visit_steps(&self) -> u64 {
+        self.visit_steps
+    }
+
+    /// The number of visits so far, the current one included.
+    pub fn visits(&self) -> u64 {
+        self.visits
+    }
+
+    /// The success rate of task `t` over all its episodes (0 before any).
+    pub fn success_rate(&self, t: usize) -> f64 {
+        if self.episodes[t] == 0 {
+            0.0
+        } else {
+            self.solved[t] as f64 / self.episodes[t] as f64
+        }
+    }
+
+    /// The step budget within which an episode counts as solved.
+    pub fn n_max(&self) -> u64 {
+        self.cfg.n_max
+    }
+
+    /// Records an episode of the current task.
+    pub fn record_episode(&mut self, solved: bool) {
+        self.episodes[self.current] += 1;
+        self.solved[self.current] += u64::from(solved);
+    }
+
+    /// Counts one step; returns true when the visit ends (and moves to the next task).
+    pub fn step(&mut self) -> bool {
+        self.visit_steps += 1;
+        let done = self.visit_steps >= self.cfg.visit_cap
+            || (self.visit_steps >= self.cfg.min_steps
+                && self.success_rate(self.current) > self.p_succ);
+        if done {
+            self.current = (self.current + 1) % self.tasks;
+            self.visit_steps = 0;
+            self.visits += 1;
+        }
+        done
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stays_until_min_steps_and_success_then_moves_on() {
+        let cfg = CurriculumConfig {
+            min_steps: 10,
+            visit_cap: 100,
+            ..Default::default()
+        };
+        let mut c = Curriculum::new(cfg, 3, 0.9);
+        c.record_episode(true);
+        for _ in 0..9 {
+            assert!(!c.step());
+        }
+        assert!(c.step(), "10 steps and success rate 1.0 > 0.9");
+        assert_eq!(c.task(), 1);
+        // Task 1 never succeeds: the visit ends at the cap.
+        c.record_episode(false);
+        for _ in 0..99 {
+            assert!(!c.step());
+        }
+        assert!(c.step());
+        assert_eq!(c.task(), 2);
+        assert_eq!(c.visits(), 3);
+    }
+
+    #[test]
+    fn success_rate_must_exceed_the_threshold() {
+        let cfg = CurriculumConfig {
+            min_steps: 1,
+            visit_cap: 1000,
+            ..Default::default()
+        };
+        let mut c = Curriculum::new(cfg, 2, 0.5);
+        c.record_episode(true);
+        c.record_episode(false);
+        assert!(!c.step(), "0.5 does not exceed 0.5");
+        c.record_episode(true);
+        assert!(c.step());
+        // Rates are over all visits of a task: back on task 0 later it keeps them.
+        assert_eq!(c.success_rate(0), 2.0 / 3.0);
+    }
+}

@@ -1,0 +1,273 @@
+//! HRL-E and HRL-L: options with a tabular SMDP meta-controller.
+//!
+//! One option per object proposition p; the option's policy is a Q-function for
+//! `F p` (in the safety experiment its safe version), learned off-policy from every
+//! transition like LPOPL's members. The meta-controller is tabular over
+//! (environment state, progressed task) — in the craft world the cell (and hour)
+//! determines the true propositions — and learns by SMDP Q-learning. An option runs
+//! until its proposition holds or the episode ends; options whose proposition
+//! already holds are not offered. HRL-L offers only options whose proposition
+//! would progress the task to something other than itself and other than false.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::env::Model;
+use crate::learn::{Members, Obs, QFunctions, Successors};
+use crate::ltl::{Automaton, Label, Prop, StateId};
+
+use super::{flat::lpopl_successors, Agent, Mode, NO_CLASS};
+
+/// Settings of the meta-controller.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HrlConfig {
+    /// Meta-controller learning rate. [default: 0.7, the paper]
+    pub alpha: f64,
+    /// Meta-controller exploration. [default: 0.1, the paper]
+    pub epsilon: f64,
+    /// Initial meta Q-value. [default: 1.0, the paper]
+    pub init: f64,
+}
+
+impl Default for HrlConfig {
+    fn default() -> Self {
+        HrlConfig {
+            alpha: 0.7,
+            epsilon: 0.1,
+            init: 1.0,
+        }
+    }
+}
+
+/// The option being executed, and what it has gathered so far.
+#[derive(Clone, Copy, Debug, Default)]
+struct Running {
+    option: Option<usize>,
+    meta_state: usize,
+    reward: f64,
+    discount: f64,
+}
+
+/// An HRL agent (HRL-E, or HRL-L with `prune`).
+pub struct HrlAgent<Q> {
+    options_q: Q,
+    option_props: Vec<Prop>,
+    option_member: Vec<usize>,
+    option_successors: Successors,
+    option_classes: Vec<u32>,
+    /// `useful[q * n + o]`: option o progresses task state q (HRL-L's filter).
+    useful: Vec<bool>,
+    prune: bool,
+    nq: usize,
+    meta: Vec<f64>,
+    cfg: HrlConfig,
+    gamma: f64,
+    train: Running,
+    test: Running,
+    offered: Vec<usize>,
+}
+
+impl<Q: QFunctions> HrlAgent<Q> {
+    /// An agent for the tasks of `automaton` on `model`, with one option per
+    /// proposition of `option_props`, whose formulas are the tasks of
+    /// `options` (in the same order). `options_q` needs one member per sub-task of
+    /// `options`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new<M: Model>(
+        model: &M,
+        automaton: &Automaton,
+        options: &Automaton,
+        option_props: Vec<Prop>,
+        options_q: Q,
+        cfg: HrlConfig,
+        gamma: f64,
+        prune: bool,
+    ) -> HrlAgent<Q> {
+        let n = option_props.len();
+        let nq = automaton.num_states();
+        let option_classes = (0..model.num_states())
+            .map(|s| {
+                options
+                    .class_of(model.state_label(s))
+                    .map_or(NO_CLASS, |c| c as u32)
+            })
+            .collect();
+        let useful = (0..nq)
+            .flat_map(|q| {
+                option_props.iter().map(move |&p| {
+                    let r = automaton
+                        .step(q, Label::single(p))
+                        .unwrap_or(Automaton::FALSE);
+                    r != q && r != Automaton::FALSE
+                })
+            })
+            .collect();
+        HrlAgent {
+            option_member: options.tasks().iter().map(|&q| q - 2).collect(),
+            option_successors: lpopl_successors(options),
+            options_q,
+            option_classes,
+            useful,
+            prune,
+            nq,
+            meta: vec![cfg.init; model.num_states() * nq * n],
+            cfg,
+            gamma,
+            train: Running::default(),
+            test: Running::default(),
+            offered: Vec::with_capacity(n),
+            option_props,
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.option_props.len()
+    }
+
+    /// Fills `self.offered` with the options offered in env state `s`, task state
+    /// `q`, with label `label`.
+    fn offer(&mut self, q: StateId, label: Label) {
+        self.offered.clear();
+        let n = self.n();
+        for o in 0..n {
+            let holds = label.contains(self.option_props[o]);
+            if !holds && (!self.prune || self.useful[q * n + o]) {
+                self.offered.push(o);
+            }
+        }
+        if self.offered.is_empty() {
+            // Nothing useful is on offer (the task cannot progress by any single
+            // proposition): offer every option not already done.
+            self.offered
+                .extend((0..n).filter(|&o| !label.contains(self.option_props[o])));
+        }
+        if self.offered.is_empty() {
+            self.offered.extend(0..n);
+        }
+    }
+
+    fn best_offered(&self, meta_state: usize, tie: Option<f32>) -> (usize, f64) {
+        let n = self.n();
+        let v = |o: usize| self.meta[meta_state * n + o];
+        let best = self
+            .offered
+            .iter()
+            .map(|&o| v(o))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let ties: Vec<usize> = self
+            .offered
+            .iter()
+            .copied()
+            .filter(|&o| v(o) == best)
+            .collect();
+        let pick = match tie {
+            Some(r) => ((r * ties.len() as f32) as usize).min(ties.len() - 1),
+            None => 0,
+        };
+        (ties[pick], best)
+    }
+}
+
+impl<Q: QFunctions> Agent for HrlAgent<Q> {
+    fn needs_features(&self) -> bool {
+        self.options_q.needs_features()
+    }
+
+    fn begin(&mut self, _task: usize, _q: StateId, _obs: &Obs<'_>, test: bool) {
+        let slot = if test {
+            &mut self.test
+        } else {
+            &mut self.train
+        };
+        *slot = Running::default();
+    }
+
+    fn act(&mut self, _task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
+        let test = matches!(mode, Mode::Test);
+        let running = if test { self.test } else { self.train };
+        let done = running
+            .option
+            .is_none_or(|o| obs.label.contains(self.option_props[o]));
+        let mut running = running;
+        if done {
+            self.offer(q, obs.label);
+            let meta_state = obs.state * self.nq + q;
+            // In a test the best option; in training it is drawn below.
+            let option = self.best_offered(meta_state, None).0;
+            running = Running {
+                option: Some(option),
+                meta_state,
+                reward: 0.0,
+                discount: 1.0,
+            };
+        }
+        match mode {
+            Mode::Test => {
+                self.test = running;
+                let m = self.option_member[running.option.expect("set above")];
+                self.options_q.greedy(m, obs, None)
+            }
+            Mode::Train { epsilon, rng } => {
+                if done {
+                    let o = if rng.random::<f64>() < self.cfg.epsilon {
+                        self.offered[rng.random_range(0..self.offered.len())]
+                    } else {
+                        self.best_offered(running.meta_state, Some(rng.random::<f32>()))
+                            .0
+                    };
+                    running.option = Some(o);
+                }
+                self.train = running;
+                let m = self.option_member[running.option.expect("set above")];
+                if rng.random::<f64>() < epsilon {
+                    rng.random_range(0..self.options_q.num_actions())
+                } else {
+                    let r = rng.random::<f32>();
+                    self.options_q.greedy(m, obs, Some(r))
+                }
+            }
+        }
+    }
+
+    fn observe(
+        &mut self,
+        _task: usize,
+        _q: StateId,
+        obs: &Obs<'_>,
+        action: usize,
+        obs2: &Obs<'_>,
+        _class: u32,
+        q2: StateId,
+    ) {
+        let c = self.option_classes[obs2.state];
+        if c != NO_CLASS {
+            self.options_q
+                .observe(obs, action, obs2, c, Members::All, &self.option_successors);
+        }
+        let Some(o) = self.train.option else {
+            return;
+        };
+        self.options_q.end_step(self.option_member[o]);
+        let r = if q2 == Automaton::TRUE { 1.0 } else { 0.0 };
+        self.train.reward += self.train.discount * r;
+        self.train.discount *= self.gamma;
+        let terminal = Automaton::is_terminal(q2);
+        if terminal || obs2.label.contains(self.option_props[o]) {
+            let bootstrap = if terminal {
+                0.0
+            } else {
+                self.offer(q2, obs2.label);
+                let m2 = obs2.state * self.nq + q2;
+                self.train.discount * self.best_offered(m2, None).1
+            };
+            let i = self.train.meta_state * self.n() + o;
+            let target = self.train.reward + bootstrap;
+            self.meta[i] += self.cfg.alpha * (target - self.meta[i]);
+            self.train.option = None;
+        }
+    }
+
+    fn num_members(&self) -> usize {
+        self.options_q.members()
+    }
+}

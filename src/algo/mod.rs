@@ -1,0 +1,379 @@
+//! The algorithms: LPOPL and the baselines DQN-L, HRL-E and HRL-L, the curriculum,
+//! and the training loop with periodic greedy tests.
+//!
+//! Every algorithm is an [`Agent`]; the learner of its Q-functions (tabular or DQN)
+//! is a parameter. [`train`] runs the paper's loop: the curriculum picks the task,
+//! episodes run until the task progresses to true or false, every transition is
+//! handed to the agent, and every `test_every` steps each task is run greedily from
+//! the start and scored against its exact optimal value.
+
+pub mod curriculum;
+pub mod flat;
+pub mod hrl;
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::env::{Env, Model};
+use crate::learn::{Obs, Schedule};
+use crate::ltl::{Automaton, StateId};
+
+pub use curriculum::{Curriculum, CurriculumConfig};
+
+/// The algorithms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// LTL progression for off-policy learning: one Q-function per sub-task, all
+    /// updated from every transition.
+    Lpopl,
+    /// Q-learning on the product of the environment and each task's automaton, one
+    /// learner per task, from its own episodes only.
+    #[value(name = "dqn-l")]
+    DqnL,
+    /// Options for every object proposition with a meta-controller.
+    #[value(name = "hrl-e")]
+    HrlE,
+    /// HRL-E offering only options that progress the task.
+    #[value(name = "hrl-l")]
+    HrlL,
+}
+
+impl Algo {
+    /// The name used in commands and run folders.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Lpopl => "lpopl",
+            Algo::DqnL => "dqn-l",
+            Algo::HrlE => "hrl-e",
+            Algo::HrlL => "hrl-l",
+        }
+    }
+}
+
+/// Settings of the training loop shared by all algorithms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// Training steps of a run. [default: 100 000, the paper]
+    pub steps: u64,
+    /// Discount γ. [default: 0.9, the paper]
+    pub gamma: f64,
+    /// Test every this many training steps. [default: 100, the paper; its code: 1 000]
+    pub test_every: u64,
+    /// The most steps of a greedy test episode. [default: 100, the paper]
+    pub test_steps: u64,
+    /// The seed of the run's random generator. [default: 0]
+    pub seed: u64,
+    /// Exploration ε over the steps of each curriculum visit.
+    /// [default: 1.0 → 0.02 over 5 000 steps, the paper]
+    pub epsilon: Schedule,
+    /// The curriculum. [default: the paper's]
+    pub curriculum: CurriculumConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            steps: 100_000,
+            gamma: 0.9,
+            test_every: 100,
+            test_steps: 100,
+            seed: 0,
+            epsilon: Schedule {
+                start: 1.0,
+                end: 0.02,
+                steps: 5_000,
+            },
+            curriculum: CurriculumConfig::default(),
+        }
+    }
+}
+
+/// A learning problem: an environment, the automaton of the task set, the
+/// tasks' initial states and their optimal values.
+pub struct Problem<E> {
+    /// The environment.
+    pub env: E,
+    /// The automaton of all tasks.
+    pub automaton: Automaton,
+    /// The label class of every environment state.
+    pub classes: Vec<u32>,
+    /// The optimal discounted return of each task from the start (normaliser).
+    pub optimal: Vec<f64>,
+}
+
+impl<E: Env + Model> Problem<E> {
+    /// Builds a problem; `optimal` holds each task's optimal value from the start.
+    pub fn new(env: E, automaton: Automaton, optimal: Vec<f64>) -> Problem<E> {
+        let classes = (0..Model::num_states(&env))
+            .map(|s| {
+                automaton
+                    .class_of(env.state_label(s))
+                    .map_or(NO_CLASS, |c| c as u32)
+            })
+            .collect();
+        Problem {
+            env,
+            automaton,
+            classes,
+            optimal,
+        }
+    }
+
+    /// The number of tasks.
+    pub fn num_tasks(&self) -> usize {
+        self.automaton.tasks().len()
+    }
+
+    /// The automaton state after `q` reads the label of environment state `s`
+    /// (a label outside the alphabet falsifies).
+    #[inline]
+    pub fn advance(&self, q: StateId, s: usize) -> StateId {
+        match self.classes[s] {
+            NO_CLASS => Automaton::FALSE,
+            c => self.automaton.next(q, c as usize),
+        }
+    }
+}
+
+/// The class code of a label the automaton's alphabet does not hold.
+pub const NO_CLASS: u32 = u32::MAX;
+
+/// Whether an action is chosen for training (with exploration) or for a test.
+pub enum Mode<'a> {
+    /// Training: explore with probability `epsilon`.
+    Train {
+        /// The exploration rate.
+        epsilon: f64,
+        /// The run's random generator.
+        rng: &'a mut ChaCha8Rng,
+    },
+    /// A greedy test.
+    Test,
+}
+
+/// An agent: picks actions for a task and learns from transitions.
+pub trait Agent {
+    /// Whether observations must carry features.
+    fn needs_features(&self) -> bool;
+    /// An episode of `task` starts in automaton state `q` at `obs`.
+    fn begin(&mut self, task: usize, q: StateId, obs: &Obs<'_>, test: bool);
+    /// The action for `task` in automaton state `q` at `obs`.
+    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize;
+    /// Learns from a training transition: `obs` in `q`, `action`, then `obs2` whose
+    /// label has class `class`, the task now in `q2`.
+    #[allow(clippy::too_many_arguments)]
+    fn observe(
+        &mut self,
+        task: usize,
+        q: StateId,
+        obs: &Obs<'_>,
+        action: usize,
+        obs2: &Obs<'_>,
+        class: u32,
+        q2: StateId,
+    );
+    /// The number of Q-functions the agent learns (sub-tasks, options, ...).
+    fn num_members(&self) -> usize;
+}
+
+/// One test point: the training step and each task's normalised reward.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TestPoint {
+    /// The training step after which the test ran.
+    pub step: u64,
+    /// Each task's normalised discounted reward, in task order.
+    pub rewards: Vec<f64>,
+}
+
+impl TestPoint {
+    /// The mean over tasks.
+    pub fn mean(&self) -> f64 {
+        self.rewards.iter().sum::<f64>() / self.rewards.len().max(1) as f64
+    }
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainStats {
+    /// Training steps taken.
+    pub steps: u64,
+    /// Episodes started.
+    pub episodes: u64,
+    /// Seconds spent training, tests excluded.
+    pub train_seconds: f64,
+    /// Seconds spent testing.
+    pub test_seconds: f64,
+    /// Curriculum visits.
+    pub visits: u64,
+}
+
+/// Runs the greedy policy of every task from the start for at most
+/// `cfg.test_steps` steps and returns each task's discounted reward γ^(t−1)
+/// (t the step that satisfied it; 0 if none), divided by its optimal value.
+pub fn test<E: Env + Model + Clone, A: Agent + ?Sized>(
+    problem: &Problem<E>,
+    agent: &mut A,
+    cfg: &TrainConfig,
+    env: &mut E,
+    features: &mut Vec<f32>,
+) -> Vec<f64> {
+    (0..problem.num_tasks())
+        .map(|task| {
+            let reward = run_episode(problem, agent, cfg, env, features, task, cfg.seed, |_| {});
+            normalise(reward, problem.optimal[task])
+        })
+        .collect()
+}
+
+/// `reward / optimal`; a task that cannot be satisfied scores 1 (nothing to gain).
+pub fn normalise(reward: f64, optimal: f64) -> f64 {
+    if optimal > 0.0 {
+        reward / optimal
+    } else {
+        1.0
+    }
+}
+
+/// Runs one greedy episode of `task`; returns its discounted reward. `on_step`
+/// sees the environment after every step.
+#[allow(clippy::too_many_arguments)]
+pub fn run_episode<E: Env + Model, A: Agent + ?Sized>(
+    problem: &Problem<E>,
+    agent: &mut A,
+    cfg: &TrainConfig,
+    env: &mut E,
+    features: &mut Vec<f32>,
+    task: usize,
+    seed: u64,
+    mut on_step: impl FnMut(&E),
+) -> f64 {
+    let want = agent.needs_features();
+    env.reset(seed);
+    let mut q = problem.advance(problem.automaton.tasks()[task], env.state_index());
+    if q == Automaton::TRUE {
+        return 1.0;
+    }
+    let obs = observe(env, want, features);
+    agent.begin(task, q, &obs, true);
+    let mut discount = 1.0;
+    for _ in 0..cfg.test_steps {
+        if q == Automaton::FALSE {
+            break;
+        }
+        let obs = observe(env, want, features);
+        let a = agent.act(task, q, &obs, Mode::Test);
+        env.step(a);
+        on_step(env);
+        q = problem.advance(q, env.state_index());
+        if q == Automaton::TRUE {
+            return discount;
+        }
+        discount *= cfg.gamma;
+    }
+    0.0
+}
+
+fn observe<'a, E: Env>(env: &E, want: bool, features: &'a mut Vec<f32>) -> Obs<'a> {
+    if want {
+        features.resize(env.num_features(), 0.0);
+        env.features(features);
+    }
+    Obs {
+        state: env.state_index(),
+        label: env.label(),
+        features: if want { features } else { &[] },
+    }
+}
+
+/// Trains `agent` on `problem` for `cfg.steps` steps; `on_test` receives every test
+/// point as it is measured (so results can be written as they come).
+pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
+    problem: &Problem<E>,
+    agent: &mut A,
+    cfg: &TrainConfig,
+    p_succ: f64,
+    mut on_test: impl FnMut(&TestPoint) -> anyhow::Result<()>,
+) -> anyhow::Result<TrainStats> {
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut env = problem.env.clone();
+    let mut test_env = problem.env.clone();
+    let mut curriculum = Curriculum::new(cfg.curriculum, problem.num_tasks(), p_succ);
+    let want = agent.needs_features();
+    let (mut f1, mut f2, mut ft) = (Vec::new(), Vec::new(), Vec::new());
+    let mut stats = TrainStats {
+        steps: 0,
+        episodes: 0,
+        train_seconds: 0.0,
+        test_seconds: 0.0,
+        visits: 0,
+    };
+    let started = Instant::now();
+    let task_states = problem.automaton.tasks();
+    'run: while stats.steps < cfg.steps {
+        let task = curriculum.task();
+        env.reset(rng.random());
+        stats.episodes += 1;
+        let mut q = problem.advance(task_states[task], env.state_index());
+        if Automaton::is_terminal(q) {
+            // Satisfied or falsified by the start label alone: nothing to learn here;
+            // count the step so that the run still ends.
+            curriculum.record_episode(q == Automaton::TRUE);
+            curriculum.step();
+            stats.steps += 1;
+            continue;
+        }
+        agent.begin(task, q, &observe(&env, want, &mut f1), false);
+        let mut len = 0u64;
+        loop {
+            let obs = observe(&env, want, &mut f1);
+            let epsilon = cfg.epsilon.at(curriculum.visit_steps());
+            let a = agent.act(
+                task,
+                q,
+                &obs,
+                Mode::Train {
+                    epsilon,
+                    rng: &mut rng,
+                },
+            );
+            let step = env.step(a);
+            let s2 = env.state_index();
+            let q2 = problem.advance(q, s2);
+            let obs2 = observe(&env, want, &mut f2);
+            agent.observe(task, q, &obs, a, &obs2, problem.classes[s2], q2);
+            stats.steps += 1;
+            len += 1;
+            let n_max = curriculum.n_max();
+            let ended = Automaton::is_terminal(q2) || step.terminated || step.truncated;
+            if ended && len <= n_max {
+                curriculum.record_episode(q2 == Automaton::TRUE);
+            } else if !ended && len == n_max {
+                curriculum.record_episode(false);
+            }
+            if stats.steps.is_multiple_of(cfg.test_every) {
+                let t0 = Instant::now();
+                let rewards = test(problem, agent, cfg, &mut test_env, &mut ft);
+                stats.test_seconds += t0.elapsed().as_secs_f64();
+                on_test(&TestPoint {
+                    step: stats.steps,
+                    rewards,
+                })?;
+            }
+            let switched = curriculum.step();
+            if stats.steps >= cfg.steps {
+                break 'run;
+            }
+            if ended || switched {
+                break;
+            }
+            q = q2;
+        }
+    }
+    stats.visits = curriculum.visits();
+    stats.train_seconds = started.elapsed().as_secs_f64() - stats.test_seconds;
+    Ok(stats)
+}

@@ -1,0 +1,274 @@
+//! Q-functions of many members learned off-policy from every transition.
+//!
+//! A *member* is one Q-function: a sub-task of LPOPL, an option of HRL, or one
+//! (task, automaton state) pair of DQN-L. [`Successors`] says, for a member and the
+//! label class of s′, which member's value the target bootstraps from (or that the
+//! member's formula became true or false). [`QFunctions`] is implemented by the
+//! tabular learner here and by the DQN learner in [`crate::learn::dqn`].
+
+use crate::ltl::Label;
+
+use super::tabular::{argmax_random_tie, QTable};
+
+/// What an agent sees of a state.
+#[derive(Clone, Copy, Debug)]
+pub struct Obs<'a> {
+    /// The environment's dense state index.
+    pub state: usize,
+    /// The label of the state.
+    pub label: Label,
+    /// The feature vector (empty when the learner does not use features).
+    pub features: &'a [f32],
+}
+
+/// The successor of a member on a label class.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Next {
+    /// The member's formula progressed to `true`: reward 1, no bootstrap.
+    True,
+    /// It progressed to `false`: reward 0, no bootstrap.
+    False,
+    /// Bootstrap from this member.
+    Member(usize),
+}
+
+const TRUE_CODE: u32 = u32::MAX;
+const FALSE_CODE: u32 = u32::MAX - 1;
+
+/// The successor table of a set of members: `members × classes` entries.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Successors {
+    classes: usize,
+    table: Vec<u32>,
+}
+
+impl Successors {
+    /// A table from `next(member, class)` for `members` members and `classes` classes.
+    pub fn from_fn(
+        members: usize,
+        classes: usize,
+        mut next: impl FnMut(usize, usize) -> Next,
+    ) -> Successors {
+        let mut table = Vec::with_capacity(members * classes);
+        for m in 0..members {
+            for c in 0..classes {
+                table.push(match next(m, c) {
+                    Next::True => TRUE_CODE,
+                    Next::False => FALSE_CODE,
+                    Next::Member(j) => {
+                        assert!(j < members, "successor {j} of member {m} is not a member");
+                        j as u32
+                    }
+                });
+            }
+        }
+        Successors { classes, table }
+    }
+
+    /// The number of members.
+    pub fn members(&self) -> usize {
+        self.table.len().checked_div(self.classes).unwrap_or(0)
+    }
+
+    /// The number of label classes.
+    pub fn classes(&self) -> usize {
+        self.classes
+    }
+
+    /// The successor of member `m` on class `class`.
+    #[inline]
+    pub fn get(&self, m: usize, class: u32) -> Next {
+        match self.table[m * self.classes + class as usize] {
+            TRUE_CODE => Next::True,
+            FALSE_CODE => Next::False,
+            j => Next::Member(j as usize),
+        }
+    }
+}
+
+/// Which members a transition updates.
+#[derive(Clone, Copy, Debug)]
+pub enum Members<'a> {
+    /// Every member (LPOPL, HRL options).
+    All,
+    /// Only these (DQN-L: the current task's current automaton state).
+    Only(&'a [usize]),
+}
+
+/// Q-functions of many members.
+pub trait QFunctions {
+    /// Whether observations must carry features.
+    fn needs_features(&self) -> bool;
+    /// The number of members.
+    fn members(&self) -> usize;
+    /// Writes the action values of `member` at `obs` into `out`.
+    fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]);
+    /// Learns from the transition (s, a, s′) whose s′ label has class `class`.
+    fn observe(
+        &mut self,
+        s: &Obs<'_>,
+        action: usize,
+        s2: &Obs<'_>,
+        class: u32,
+        members: Members<'_>,
+        successors: &Successors,
+    );
+    /// Called once per environment step after [`QFunctions::observe`], for learners
+    /// that train on a schedule (the DQN learner); `member_hint` is the member the
+    /// behaviour policy follows.
+    fn end_step(&mut self, _member_hint: usize) {}
+
+    /// The greedy action of `member` (ties: the first), or with `rand01` in [0, 1),
+    /// a uniformly random one among the ties.
+    fn greedy(&mut self, member: usize, obs: &Obs<'_>, rand01: Option<f32>) -> usize {
+        let mut v = [0f32; 16];
+        let n = self.num_actions().min(16);
+        self.values(member, obs, &mut v[..n]);
+        match rand01 {
+            Some(r) => argmax_random_tie(&v[..n], r),
+            None => super::tabular::argmax(&v[..n]),
+        }
+    }
+    /// The number of actions.
+    fn num_actions(&self) -> usize;
+}
+
+/// Settings of the tabular learner.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TabularConfig {
+    /// Learning rate α. [default: 1.0 — exact for this deterministic world]
+    pub alpha: f32,
+    /// Initial Q-value. [default: 0.0]
+    pub init: f32,
+}
+
+impl Default for TabularConfig {
+    fn default() -> Self {
+        TabularConfig {
+            alpha: 1.0,
+            init: 0.0,
+        }
+    }
+}
+
+/// Tabular Q-functions over the environment's dense state index.
+#[derive(Clone, Debug)]
+pub struct TabularQ {
+    table: QTable,
+    gamma: f32,
+    alpha: f32,
+    members: usize,
+    targets: Vec<f32>,
+}
+
+impl TabularQ {
+    /// `members` Q-functions over `states` states and `actions` actions.
+    pub fn new(
+        cfg: TabularConfig,
+        members: usize,
+        states: usize,
+        actions: usize,
+        gamma: f32,
+    ) -> TabularQ {
+        TabularQ {
+            table: QTable::new(members, states, actions, cfg.init),
+            gamma,
+            alpha: cfg.alpha,
+            members,
+            targets: vec![0.0; members],
+        }
+    }
+
+    /// The table.
+    pub fn table(&self) -> &QTable {
+        &self.table
+    }
+
+    #[inline]
+    fn target(&self, next: Next, s2: usize) -> f32 {
+        match next {
+            Next::True => 1.0,
+            Next::False => 0.0,
+            Next::Member(j) => self.gamma * self.table.max(j, s2),
+        }
+    }
+}
+
+impl QFunctions for TabularQ {
+    fn needs_features(&self) -> bool {
+        false
+    }
+
+    fn members(&self) -> usize {
+        self.members
+    }
+
+    fn num_actions(&self) -> usize {
+        self.table.num_actions()
+    }
+
+    fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]) {
+        out.copy_from_slice(self.table.values(member, obs.state));
+    }
+
+    fn observe(
+        &mut self,
+        s: &Obs<'_>,
+        action: usize,
+        s2: &Obs<'_>,
+        class: u32,
+        members: Members<'_>,
+        successors: &Successors,
+    ) {
+        // Targets first, then updates: every member bootstraps from the values
+        // before this transition (a synchronous update, as one batch).
+        match members {
+            Members::All => {
+                for m in 0..self.members {
+                    self.targets[m] = self.target(successors.get(m, class), s2.state);
+                }
+                for m in 0..self.members {
+                    let t = self.targets[m];
+                    self.table.update(m, s.state, action, t, self.alpha);
+                }
+            }
+            Members::Only(ms) => {
+                for &m in ms {
+                    let t = self.target(successors.get(m, class), s2.state);
+                    self.table.update(m, s.state, action, t, self.alpha);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn targets_follow_the_successor_table() {
+        // Member 0 is done on class 1, else stays; member 1 moves to 0 on class 1.
+        let succ = Successors::from_fn(2, 2, |m, c| match (m, c) {
+            (0, 1) => Next::True,
+            (1, 1) => Next::Member(0),
+            (m, _) => Next::Member(m),
+        });
+        let mut q = TabularQ::new(TabularConfig::default(), 2, 3, 2, 0.9);
+        let obs = |s| Obs {
+            state: s,
+            label: Label::EMPTY,
+            features: &[],
+        };
+        q.observe(&obs(0), 1, &obs(1), 1, Members::All, &succ);
+        assert_eq!(q.table().values(0, 0), &[0.0, 1.0]);
+        // Member 1 bootstraps from member 0 at s′ = 1 (still 0 before this step).
+        assert_eq!(q.table().values(1, 0), &[0.0, 0.0]);
+        q.observe(&obs(2), 0, &obs(0), 1, Members::All, &succ);
+        assert_eq!(q.table().values(1, 2), &[0.9, 0.0]);
+        // Only member 1 learns: member 0's action 1 at state 2 stays untouched.
+        q.observe(&obs(2), 1, &obs(0), 1, Members::Only(&[1]), &succ);
+        assert_eq!(q.table().values(0, 2), &[1.0, 0.0]);
+        assert_eq!(q.table().values(1, 2), &[0.9, 0.9]);
+    }
+}
