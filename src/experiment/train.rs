@@ -205,8 +205,8 @@ pub struct Summary {
     pub algo: String,
     /// The task set.
     pub tasks: String,
-    /// The map.
-    pub map: String,
+    /// The map: its number for the paper's maps, else the path.
+    pub map: serde_json::Value,
     /// The seed.
     pub seed: u64,
     /// The learner.
@@ -285,7 +285,10 @@ pub fn run(cfg: &RunConfig, out: &Path, mut progress: impl FnMut(&TestPoint)) ->
         visits: stats.visits,
         algo: cfg.algo.name().into(),
         tasks: setup.tasks.name.clone(),
-        map: cfg.map.clone(),
+        map: cfg
+            .map
+            .parse::<u32>()
+            .map_or_else(|_| cfg.map.clone().into(), Into::into),
         seed: cfg.train.seed,
         learner: cfg.learner.as_str().into(),
         optimal_steps: setup.optimal_steps.clone(),

@@ -1,0 +1,227 @@
+//! Learning tests on tiny budgets: tabular agents learn, the tester's normalisation
+//! is exact, and the same seed gives the same run.
+
+use std::fs;
+use std::path::Path;
+
+use lpopl::algo::{self, Agent, Algo, Mode, Problem, TrainConfig};
+use lpopl::env::craft::CraftWorld;
+use lpopl::env::Model;
+use lpopl::experiment::train::{run, setup, tabular_agent, RunConfig};
+use lpopl::learn::Obs;
+use lpopl::ltl::{Automaton, StateId};
+
+const SMALL_MAP: &str = "\
+XXXXXXX
+X a   X
+X  A  X
+X   b X
+XXXXXXX
+";
+
+const TWO_TASKS: &str = "\
+F (got_wood & F used_toolshed)  # ab
+F (used_toolshed & F got_wood)  # ba
+";
+
+/// A run configuration on the small map and the two-task set, in `dir`.
+fn small(dir: &Path, algo: Algo, steps: u64) -> RunConfig {
+    let map = dir.join("small.txt");
+    let tasks = dir.join("two.ltl");
+    fs::write(&map, SMALL_MAP).unwrap();
+    fs::write(&tasks, TWO_TASKS).unwrap();
+    let mut cfg = RunConfig {
+        algo,
+        tasks: tasks.to_string_lossy().into_owned(),
+        map: map.to_string_lossy().into_owned(),
+        ..RunConfig::default()
+    };
+    cfg.train.steps = steps;
+    cfg.train.test_every = 50;
+    cfg
+}
+
+#[test]
+fn tabular_lpopl_learns_a_small_map_within_a_few_thousand_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small(dir.path(), Algo::Lpopl, 3_000);
+    let s = run(&cfg, &dir.path().join("run"), |_| {}).unwrap();
+    assert_eq!(s.final_score, 1.0);
+    assert!(s.steps_to_1.unwrap() <= 3_000);
+    assert_eq!(s.subtasks, 4);
+}
+
+#[test]
+fn every_tabular_algorithm_runs_and_scores_in_range() {
+    let dir = tempfile::tempdir().unwrap();
+    for algo in [Algo::DqnL, Algo::HrlE, Algo::HrlL] {
+        let cfg = small(dir.path(), algo, 20_000);
+        let s = run(&cfg, &dir.path().join(algo.name()), |_| {}).unwrap();
+        assert!(
+            (0.0..=1.0).contains(&s.final_score),
+            "{}: {}",
+            algo.name(),
+            s.final_score
+        );
+        // On a map this small every method finds both objects.
+        assert!(s.final_score > 0.5, "{}: {}", algo.name(), s.final_score);
+    }
+}
+
+#[test]
+fn same_seed_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    for algo in [Algo::Lpopl, Algo::HrlL] {
+        let mut cfg = small(dir.path(), algo, 2_000);
+        cfg.train.seed = 7;
+        let a = dir.path().join("a");
+        let b = dir.path().join("b");
+        run(&cfg, &a, |_| {}).unwrap();
+        run(&cfg, &b, |_| {}).unwrap();
+        for f in ["curve.csv", "config.toml"] {
+            assert_eq!(
+                fs::read(a.join(f)).unwrap(),
+                fs::read(b.join(f)).unwrap(),
+                "{f}"
+            );
+        }
+        cfg.train.seed = 8;
+        run(&cfg, &b, |_| {}).unwrap();
+        // A different seed explores differently (the curves differ somewhere).
+        assert_ne!(
+            fs::read(a.join("curve.csv")).unwrap(),
+            fs::read(b.join("curve.csv")).unwrap()
+        );
+    }
+}
+
+/// An agent that follows a shortest path found by breadth-first search backwards
+/// over (state, automaton state): the optimal policy of a deterministic world.
+struct Oracle {
+    dist: Vec<u32>,
+    nq: usize,
+    next: Vec<usize>,
+    na: usize,
+}
+
+impl Oracle {
+    fn new(p: &Problem<CraftWorld>) -> Oracle {
+        let (ns, nq, na) = (
+            Model::num_states(&p.env),
+            p.automaton.num_states(),
+            Model::num_actions(&p.env),
+        );
+        let mut next = vec![0; ns * na];
+        let mut succ = Vec::new();
+        for s in 0..ns {
+            for a in 0..na {
+                succ.clear();
+                p.env.successors(s, a, &mut succ);
+                next[s * na + a] = succ[0].0;
+            }
+        }
+        // dist[(s, q)]: fewest steps to true from state s with task state q, by
+        // value iteration to a fixed point (small enough here).
+        let mut dist = vec![u32::MAX; ns * nq];
+        loop {
+            let mut changed = false;
+            for s in 0..ns {
+                for q in 2..nq {
+                    for a in 0..na {
+                        let t = next[s * na + a];
+                        let r = p.advance(q, t);
+                        let d = match r {
+                            Automaton::TRUE => 1,
+                            Automaton::FALSE => continue,
+                            r => dist[t * nq + r].saturating_add(1),
+                        };
+                        if d < dist[s * nq + q] {
+                            dist[s * nq + q] = d;
+                            changed = true;
+                        }
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        Oracle { dist, nq, next, na }
+    }
+}
+
+#[test]
+fn the_testers_normalisation_is_one_for_an_optimal_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    for tasks in ["sequence", "safety"] {
+        let mut cfg = small(dir.path(), Algo::Lpopl, 1);
+        cfg.tasks = tasks.into();
+        cfg.map = "0".into();
+        let su = setup(&cfg).unwrap();
+        let p = &su.problem;
+        let mut oracle = Oracle::new(p);
+        let mut env = p.env.clone();
+        let mut features = Vec::new();
+        let scores = algo::test(
+            p,
+            &mut OracleBy(&mut oracle, p),
+            &cfg.train,
+            &mut env,
+            &mut features,
+        );
+        assert!(
+            scores.iter().all(|&s| (s - 1.0).abs() < 1e-12),
+            "{tasks}: {scores:?}"
+        );
+    }
+    // And a policy that never moves towards anything scores 0.
+    let cfg = small(dir.path(), Algo::Lpopl, 1);
+    let mut su = setup(&cfg).unwrap();
+    let mut agent = tabular_agent(&cfg, &mut su).unwrap();
+    let mut env = su.problem.env.clone();
+    let scores = algo::test(
+        &su.problem,
+        agent.as_mut(),
+        &TrainConfig::default(),
+        &mut env,
+        &mut Vec::new(),
+    );
+    assert_eq!(scores, vec![0.0, 0.0]);
+}
+
+/// The oracle's choice: the action whose successor is closest to `true`.
+struct OracleBy<'a>(&'a mut Oracle, &'a Problem<CraftWorld>);
+
+impl Agent for OracleBy<'_> {
+    fn needs_features(&self) -> bool {
+        false
+    }
+    fn begin(&mut self, _: usize, _: StateId, _: &Obs<'_>, _: bool) {}
+    fn act(&mut self, _: usize, q: StateId, obs: &Obs<'_>, _: Mode<'_>) -> usize {
+        let o = &*self.0;
+        (0..o.na)
+            .min_by_key(|&a| {
+                let t = o.next[obs.state * o.na + a];
+                match self.1.advance(q, t) {
+                    Automaton::TRUE => 0,
+                    Automaton::FALSE => u32::MAX,
+                    r => o.dist[t * o.nq + r].saturating_add(1),
+                }
+            })
+            .expect("at least one action")
+    }
+    fn observe(
+        &mut self,
+        _: usize,
+        _: StateId,
+        _: &Obs<'_>,
+        _: usize,
+        _: &Obs<'_>,
+        _: u32,
+        _: StateId,
+    ) {
+    }
+    fn num_members(&self) -> usize {
+        0
+    }
+}
