@@ -21,6 +21,16 @@ pub type StateId = usize;
 /// The most propositions over which [`Alphabet::AllLabels`] enumerates labels.
 pub const MAX_ENUMERATED_PROPS: usize = 20;
 
+/// The most formulas sub-task extraction may find before it gives up with
+/// [`AutomatonError::TooManyStates`]. The store's simplification keeps progression
+/// finite on every formula met so far, but the number of sub-tasks can be
+/// exponential in the size of the tasks, and user input must never make the
+/// extraction run without end.
+pub const MAX_FORMULAS: usize = 100_000;
+
+/// The most transitions (formulas × labels) sub-task extraction may tabulate.
+pub const MAX_TRANSITIONS: usize = 1 << 24;
+
 /// The labels over which sub-tasks are extracted.
 #[derive(Clone, Debug)]
 pub enum Alphabet {
@@ -42,6 +52,17 @@ pub enum AutomatonError {
     /// No tasks.
     #[error("the task set is empty")]
     NoTasks,
+    /// Extraction found more formulas (or transitions) than the bound.
+    #[error(
+        "sub-task extraction stopped after {formulas} formulas over {labels} labels: \
+         more than the limit of {MAX_FORMULAS} formulas and {MAX_TRANSITIONS} transitions"
+    )]
+    TooManyStates {
+        /// The formulas found when extraction stopped.
+        formulas: usize,
+        /// The labels of the alphabet.
+        labels: usize,
+    },
 }
 
 /// A state of the automaton: a sub-task, or `true` / `false`.
@@ -74,6 +95,9 @@ impl Automaton {
     pub const FALSE: StateId = 1;
 
     /// Extracts the sub-tasks of `tasks` and builds the minimised automaton.
+    ///
+    /// Fails with [`AutomatonError::TooManyStates`] rather than run on when more
+    /// than [`MAX_FORMULAS`] formulas or [`MAX_TRANSITIONS`] transitions appear.
     pub fn build(
         store: &mut Store,
         vocab: &Vocab,
@@ -123,6 +147,13 @@ impl Automaton {
         let mut table: Vec<u32> = Vec::new();
         let mut i = 0;
         while i < formulas.len() {
+            if formulas.len() > MAX_FORMULAS || formulas.len().saturating_mul(nc) > MAX_TRANSITIONS
+            {
+                return Err(AutomatonError::TooManyStates {
+                    formulas: formulas.len(),
+                    labels: nc,
+                });
+            }
             let f = formulas[i];
             for &l in &classes {
                 let g = store.progress(f, l);
@@ -361,6 +392,36 @@ mod tests {
             a.step(qa, vocab.parse_label("b").unwrap()),
             Some(Automaton::TRUE)
         );
+    }
+
+    #[test]
+    fn nested_until_progression_is_finite() {
+        // Regression: without simplification in context, progressing this over {a}
+        // nested `!b U !a | (F c & (!b U !a | (F c & ...)))` for ever.
+        let (a, _, _) = build(&["F c U (!b U !a)"]);
+        assert!(a.unmerged <= 4, "{}", a.unmerged);
+        assert_eq!(a.num_subtasks(), 3);
+    }
+
+    #[test]
+    fn too_many_formulas_is_an_error_not_a_hang() {
+        // F(a & X^k b) remembers each of the last k+1 steps where a held: 2^(k+1)
+        // sub-tasks, too many for k = 17.
+        let k = 17;
+        let mut text = "b".to_string();
+        for _ in 0..k {
+            text = format!("X {text}");
+        }
+        let mut store = Store::new();
+        let mut vocab = Vocab::new();
+        let f = parse_formula(
+            &format!("F (a & {text})"),
+            &mut Names::Infer(&mut vocab),
+            &mut store,
+        )
+        .unwrap();
+        let e = Automaton::build(&mut store, &vocab, &[f], &Alphabet::AllLabels).unwrap_err();
+        assert!(matches!(e, AutomatonError::TooManyStates { .. }), "{e}");
     }
 
     #[test]

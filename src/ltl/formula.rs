@@ -196,62 +196,164 @@ impl Store {
 
     /// Builds a conjunction (`is_and`) or a disjunction. The result depends only on
     /// the set of flattened members, so rebuilding a printed formula gives it back.
+    ///
+    /// Besides constants, flattening, sorting, deduplication and subsumption, each
+    /// member is simplified in the context of the others: in `a | g`, the occurrences
+    /// of `a` (and `true` for `!a`, when `a` is a proposition) at Boolean positions of
+    /// `g` (not under `X` or `U`) are replaced by `false`, since `g` only matters where
+    /// `a` is false; dually `a & g` puts `true` for `a` in `g`. This is what keeps
+    /// progression finite on formulas like `F c U (a U b)`, whose progressions would
+    /// otherwise nest `a U b | (F c & (a U b | (F c & ...)))` without end. The rules
+    /// are applied until none changes the members, so the result is a fixed point and
+    /// building it again from its members gives it back.
     fn junction(&mut self, xs: Vec<FormulaId>, is_and: bool) -> FormulaId {
         let (unit, zero) = if is_and {
             (Store::TRUE, Store::FALSE)
         } else {
             (Store::FALSE, Store::TRUE)
         };
-        let mut flat = Vec::with_capacity(xs.len());
-        for x in xs {
-            match self.members(x, is_and) {
-                Some(ms) => flat.extend_from_slice(ms),
-                None => flat.push(x),
+        let mut xs = xs;
+        loop {
+            let mut flat = Vec::with_capacity(xs.len());
+            for x in xs {
+                match self.members(x, is_and) {
+                    Some(ms) => flat.extend_from_slice(ms),
+                    None => flat.push(x),
+                }
             }
-        }
-        if flat.contains(&zero) {
-            return zero;
-        }
-        flat.retain(|&x| x != unit);
-        flat.sort_unstable();
-        flat.dedup();
-        // p and !p together.
-        for &x in &flat {
-            if let Node::Prop(p) = self.node(x) {
-                let neg = Node::NotProp(*p);
-                if let Some(n) = self.index.get(&neg) {
-                    if flat.binary_search(n).is_ok() {
-                        return zero;
+            if flat.contains(&zero) {
+                return zero;
+            }
+            flat.retain(|&x| x != unit);
+            flat.sort_unstable();
+            flat.dedup();
+            // p and !p together.
+            for &x in &flat {
+                if let Node::Prop(p) = self.node(x) {
+                    let neg = Node::NotProp(*p);
+                    if let Some(n) = self.index.get(&neg) {
+                        if flat.binary_search(n).is_ok() {
+                            return zero;
+                        }
                     }
                 }
             }
-        }
-        // Subsumption (which includes absorption, a & (a | b) = a): in a conjunction,
-        // drop a member implied by another; in a disjunction, a member that implies
-        // another. Of two members that imply each other, the larger id goes.
-        let redundant: Vec<bool> = flat
-            .iter()
-            .map(|&c| {
-                flat.iter().any(|&m| {
-                    m != c && {
-                        let (strong, weak) = if is_and { (m, c) } else { (c, m) };
-                        self.implies(strong, weak, 8) && (m < c || !self.implies(weak, strong, 8))
-                    }
+            // Subsumption (which includes absorption, a & (a | b) = a): in a
+            // conjunction, drop a member implied by another; in a disjunction, a
+            // member that implies another. Of two members that imply each other, the
+            // larger id goes.
+            let redundant: Vec<bool> = flat
+                .iter()
+                .map(|&c| {
+                    flat.iter().any(|&m| {
+                        m != c && {
+                            let (strong, weak) = if is_and { (m, c) } else { (c, m) };
+                            self.implies(strong, weak, 8)
+                                && (m < c || !self.implies(weak, strong, 8))
+                        }
+                    })
                 })
+                .collect();
+            let mut i = 0;
+            flat.retain(|_| {
+                i += 1;
+                !redundant[i - 1]
+            });
+            if flat.len() < 2 {
+                return flat.first().copied().unwrap_or(unit);
+            }
+            match self.in_context(&flat, is_and) {
+                Some(changed) => xs = changed,
+                None => {
+                    let b = flat.into_boxed_slice();
+                    return self.intern(if is_and { Node::And(b) } else { Node::Or(b) });
+                }
+            }
+        }
+    }
+
+    /// Simplifies each member of the junction `flat` (sorted) in the context of the
+    /// others (see [`Store::junction`]); `None` when no member changes. Each member
+    /// only has smaller members replaced inside it, so the members stay equivalent as
+    /// a whole even though they are rewritten at once.
+    fn in_context(&mut self, flat: &[FormulaId], is_and: bool) -> Option<Vec<FormulaId>> {
+        // A member can only occur inside a member with more Boolean structure, so
+        // there is nothing to do unless some member is itself a junction.
+        if !flat
+            .iter()
+            .any(|&m| matches!(self.node(m), Node::And(_) | Node::Or(_)))
+        {
+            return None;
+        }
+        let (known, other) = if is_and {
+            (Store::TRUE, Store::FALSE)
+        } else {
+            (Store::FALSE, Store::TRUE)
+        };
+        // (formula, value in context), sorted by formula.
+        let mut subst: Vec<(FormulaId, FormulaId)> = Vec::with_capacity(flat.len());
+        for &m in flat {
+            subst.push((m, known));
+            let neg = match self.node(m) {
+                Node::Prop(p) => self.index.get(&Node::NotProp(*p)),
+                Node::NotProp(p) => self.index.get(&Node::Prop(*p)),
+                _ => None,
+            };
+            if let Some(&n) = neg {
+                subst.push((n, other));
+            }
+        }
+        subst.sort_unstable();
+        let mut out = flat.to_vec();
+        let mut changed = false;
+        for x in out.iter_mut() {
+            let y = match self.node(*x).clone() {
+                Node::And(ms) | Node::Or(ms) => {
+                    let is_and_x = matches!(self.node(*x), Node::And(_));
+                    self.substitute_members(*x, &ms, is_and_x, &subst)
+                }
+                _ => *x,
+            };
+            if y != *x {
+                *x = y;
+                changed = true;
+            }
+        }
+        changed.then_some(out)
+    }
+
+    /// `f` (a junction with members `ms`) with the formulas of `subst` replaced at
+    /// Boolean positions.
+    fn substitute_members(
+        &mut self,
+        f: FormulaId,
+        ms: &[FormulaId],
+        is_and: bool,
+        subst: &[(FormulaId, FormulaId)],
+    ) -> FormulaId {
+        let mut changed = false;
+        let ys: Vec<FormulaId> = ms
+            .iter()
+            .map(|&m| {
+                let y = self.substitute(m, subst);
+                changed |= y != m;
+                y
             })
             .collect();
-        let mut i = 0;
-        flat.retain(|_| {
-            i += 1;
-            !redundant[i - 1]
-        });
-        match flat.len() {
-            0 => unit,
-            1 => flat[0],
-            _ => {
-                let b = flat.into_boxed_slice();
-                self.intern(if is_and { Node::And(b) } else { Node::Or(b) })
-            }
+        if !changed {
+            return f;
+        }
+        self.junction(ys, is_and)
+    }
+
+    fn substitute(&mut self, f: FormulaId, subst: &[(FormulaId, FormulaId)]) -> FormulaId {
+        if let Ok(i) = subst.binary_search_by_key(&f, |&(g, _)| g) {
+            return subst[i].1;
+        }
+        match self.node(f).clone() {
+            Node::And(ms) => self.substitute_members(f, &ms, true, subst),
+            Node::Or(ms) => self.substitute_members(f, &ms, false, subst),
+            _ => f,
         }
     }
 
