@@ -91,7 +91,9 @@ fn eval(g: &G, word: &[Label], loop_start: usize) -> Vec<bool> {
         G::And(a, b) | G::Or(a, b) => {
             let (x, y) = (eval(a, word, loop_start), eval(b, word, loop_start));
             let and = matches!(g, G::And(..));
-            (0..n).map(|i| if and { x[i] && y[i] } else { x[i] || y[i] }).collect()
+            (0..n)
+                .map(|i| if and { x[i] && y[i] } else { x[i] || y[i] })
+                .collect()
         }
         G::Next(a) => {
             let x = eval(a, word, loop_start);
