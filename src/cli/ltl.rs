@@ -189,8 +189,14 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
             if let Some(path) = dot {
                 let text = a.to_dot(&set.vocab);
                 if path == "-" {
-                    print!("{text}");
-                    return Ok(());
+                    use std::io::Write as _;
+                    // A closed pipe (`| head`) is not an error.
+                    return match std::io::stdout().lock().write_all(text.as_bytes()) {
+                        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                            Err(e).context("cannot write the automaton to stdout")
+                        }
+                        _ => Ok(()),
+                    };
                 }
                 std::fs::write(&path, text).with_context(|| format!("cannot write {path}"))?;
             }

@@ -42,7 +42,7 @@ pub struct TaskSet {
 #[derive(Debug, Error)]
 pub enum TaskError {
     /// The file could not be read.
-    #[error("cannot read task file {path}: {source}")]
+    #[error("cannot read task file {path}")]
     Io {
         /// The path.
         path: String,
