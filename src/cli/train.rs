@@ -39,6 +39,9 @@ pub struct TrainArgs {
     /// Tabular learning rate.
     #[arg(long, default_value_t = 1.0)]
     alpha: f32,
+    /// Initial tabular Q-value (the paper: 0; 1 is optimistic and explores more).
+    #[arg(long, default_value_t = 0.0)]
+    q_init: f32,
     /// Threads for one run (the DQN learner uses 2 where it pays).
     #[arg(long, default_value_t = 1)]
     threads: usize,
@@ -67,6 +70,7 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
     anyhow::ensure!((1..=2).contains(&a.threads), "--threads must be 1 or 2");
     cfg.train.test_every = a.test_every;
     cfg.tabular.alpha = a.alpha;
+    cfg.tabular.init = a.q_init;
     let out = a.out.unwrap_or_else(|| default_out(&cfg));
     let bar = if a.quiet {
         ProgressBar::hidden()
