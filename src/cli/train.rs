@@ -67,6 +67,7 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
     anyhow::ensure!((1..=2).contains(&a.threads), "--threads must be 1 or 2");
     cfg.train.test_every = a.test_every;
     cfg.tabular.alpha = a.alpha;
+    cfg.dqn.threads = a.threads;
     let out = a.out.unwrap_or_else(|| default_out(&cfg));
     let bar = if a.quiet {
         ProgressBar::hidden()

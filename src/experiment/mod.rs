@@ -10,12 +10,79 @@
 pub mod grid;
 pub mod train;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
+
+use crate::algo::flat::{lpopl_successors, FlatAgent, Product};
+use crate::algo::hrl::HrlAgent;
+use crate::algo::{Agent, Algo};
+use crate::env::craft;
+use crate::env::Env;
+use crate::learn::{DqnConfig, DqnQ, ProductDqnQ};
+use crate::ltl::{Alphabet, Automaton};
+
+/// The DQN settings of a run, resolved against its problem: γ from the training
+/// loop, the feature divisor (0 = the map's width + height).
+pub fn resolved_dqn_config(cfg: &train::RunConfig, setup: &train::Setup) -> DqnConfig {
+    let map = setup.problem.env.map();
+    let mut dqn = cfg.dqn.clone();
+    dqn.gamma = cfg.train.gamma as f32;
+    if dqn.feature_divisor == 0.0 {
+        dqn.feature_divisor = (map.width() + map.height()) as f32;
+    }
+    dqn
+}
 
 /// Builds the agent of `cfg.algo` with the DQN learner.
-pub fn dqn_agent(
-    _cfg: &train::RunConfig,
-    _setup: &mut train::Setup,
-) -> Result<Box<dyn crate::algo::Agent>> {
-    bail!("the DQN learner is not wired into the algorithms yet")
+pub fn dqn_agent(cfg: &train::RunConfig, setup: &mut train::Setup) -> Result<Box<dyn Agent>> {
+    let dqn = resolved_dqn_config(cfg, setup);
+    let p = &setup.problem;
+    let n_features = Env::num_features(&p.env);
+    let actions = Env::num_actions(&p.env);
+    let seed = cfg.train.seed;
+    Ok(match cfg.algo {
+        Algo::Lpopl => {
+            let q = DqnQ::new(
+                dqn,
+                lpopl_successors(&p.automaton),
+                n_features,
+                actions,
+                seed,
+            )?;
+            Box::new(FlatAgent::lpopl(q, &p.automaton))
+        }
+        Algo::DqnL => {
+            let product = Product::new(&p.automaton);
+            let q = ProductDqnQ::new(
+                dqn,
+                &product.pairs,
+                product.successors(&p.automaton),
+                n_features,
+                actions,
+                seed,
+            )?;
+            Box::new(FlatAgent::dqn_l(q, &p.automaton, product))
+        }
+        Algo::HrlE | Algo::HrlL => {
+            let vocab = craft::vocab();
+            let (props, formulas) =
+                train::option_formulas(&mut setup.tasks.store, p.automaton.mask());
+            let options = Automaton::build(
+                &mut setup.tasks.store,
+                &vocab,
+                &formulas,
+                &Alphabet::AllLabels,
+            )?;
+            let q = DqnQ::new(dqn, lpopl_successors(&options), n_features, actions, seed)?;
+            Box::new(HrlAgent::new(
+                &p.env,
+                &p.automaton,
+                &options,
+                props,
+                q,
+                cfg.hrl,
+                cfg.train.gamma,
+                cfg.algo == Algo::HrlL,
+            ))
+        }
+    })
 }

@@ -16,7 +16,7 @@ use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::experiment::grid::Learner;
-use crate::learn::{TabularConfig, TabularQ};
+use crate::learn::{DqnConfig, TabularConfig, TabularQ};
 use crate::ltl::{Alphabet, Automaton, FormulaId, Prop, Store, TaskSet};
 
 /// Everything that defines a run; written to `config.toml` in the run folder.
@@ -38,6 +38,9 @@ pub struct RunConfig {
     pub tabular: TabularConfig,
     /// The HRL meta-controller.
     pub hrl: HrlConfig,
+    /// The DQN learner (used with `learner = "dqn"`).
+    #[serde(default)]
+    pub dqn: DqnConfig,
 }
 
 impl Default for RunConfig {
@@ -51,6 +54,7 @@ impl Default for RunConfig {
             train: TrainConfig::default(),
             tabular: TabularConfig::default(),
             hrl: HrlConfig::default(),
+            dqn: DqnConfig::default(),
         }
     }
 }
@@ -234,7 +238,14 @@ pub fn run(cfg: &RunConfig, out: &Path, mut progress: impl FnMut(&TestPoint)) ->
     };
     fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let _ = fs::remove_file(out.join("summary.json"));
-    write_atomic(&out.join("config.toml"), toml::to_string(cfg)?.as_bytes())?;
+    let mut written = cfg.clone();
+    if cfg.learner == Learner::Dqn {
+        written.dqn = crate::experiment::resolved_dqn_config(cfg, &setup);
+    }
+    write_atomic(
+        &out.join("config.toml"),
+        toml::to_string(&written)?.as_bytes(),
+    )?;
     let curve_path = out.join("curve.csv");
     let mut curve = std::io::BufWriter::new(
         fs::File::create(&curve_path)

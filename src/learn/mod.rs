@@ -12,12 +12,14 @@
 //! s′ into each member's next sub-task and its target value.
 
 pub mod bank;
+pub mod dqn;
 pub mod qfun;
 pub mod replay;
 pub mod schedule;
 pub mod tabular;
 
 pub use bank::{Bank, BankConfig, BankError, Init};
+pub use dqn::{DqnConfig, DqnQ, ProductDqnQ};
 pub use qfun::{Members, Next, Obs, QFunctions, Successors, TabularConfig, TabularQ};
 pub use replay::{Minibatch, Replay, ReplayError};
 pub use schedule::{Schedule, Steps};
