@@ -322,3 +322,64 @@ pub fn default_out(cfg: &RunConfig) -> PathBuf {
         .join(format!("map{map}"))
         .join(format!("seed{}", cfg.train.seed))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::BankConfig;
+
+    const MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
+    const TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
+
+    fn tiny_dqn(dir: &Path, algo: Algo) -> RunConfig {
+        let map = dir.join("tiny.map");
+        let tasks = dir.join("tiny.ltl");
+        fs::write(&map, MAP).unwrap();
+        fs::write(&tasks, TASKS).unwrap();
+        let mut cfg = RunConfig {
+            algo,
+            learner: Learner::Dqn,
+            tasks: tasks.to_string_lossy().into_owned(),
+            map: map.to_string_lossy().into_owned(),
+            ..RunConfig::default()
+        };
+        cfg.train.steps = 4_000;
+        cfg.train.test_every = 500;
+        cfg.train.seed = 7;
+        cfg.train.epsilon.steps = 1_000;
+        cfg.train.curriculum.min_steps = 500;
+        cfg.dqn.learning_starts = 200;
+        cfg.dqn.bank = BankConfig {
+            hidden: vec![32, 32],
+            lr: 1e-3,
+            ..BankConfig::default()
+        };
+        cfg
+    }
+
+    #[test]
+    fn dqn_lpopl_solves_a_tiny_map_deterministically() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = tiny_dqn(dir.path(), Algo::Lpopl);
+        let a = run(&cfg, &dir.path().join("a"), |_| {}).unwrap();
+        assert_eq!(a.final_score, 1.0, "DQN LPOPL did not learn the tiny map");
+        run(&cfg, &dir.path().join("b"), |_| {}).unwrap();
+        let curve = |r: &str| fs::read_to_string(dir.path().join(r).join("curve.csv")).unwrap();
+        assert_eq!(curve("a"), curve("b"), "same seed, different curves");
+        let written = fs::read_to_string(dir.path().join("a").join("config.toml")).unwrap();
+        let back: RunConfig = toml::from_str(&written).unwrap();
+        assert_eq!(back.dqn.feature_divisor, 12.0);
+        assert_eq!(back.dqn.learning_starts, 200);
+    }
+
+    #[test]
+    fn dqn_l_and_hrl_run_with_the_dqn_learner() {
+        let dir = tempfile::tempdir().unwrap();
+        for (i, algo) in [Algo::DqnL, Algo::HrlE, Algo::HrlL].into_iter().enumerate() {
+            let mut cfg = tiny_dqn(dir.path(), algo);
+            cfg.train.steps = 1_000;
+            let s = run(&cfg, &dir.path().join(i.to_string()), |_| {}).unwrap();
+            assert_eq!(s.steps, 1_000);
+        }
+    }
+}

@@ -491,18 +491,25 @@ mod tests {
             (m, _) => Next::Member(m),
         });
         let mut q = DqnQ::new(cfg(), succ.clone(), 1, 2, 3).unwrap();
-        // From feature 1, action 1 leads to class 1 at feature 0; action 0 stays.
+        // One state: action 1 gives class 1, action 0 class 0.
         for i in 0..3000 {
             let a = i % 2;
             let class = a as u32;
-            q.observe(&obs(&[1.0]), a, &obs(&[0.0]), class, Members::All, &succ);
+            q.observe(&obs(&[1.0]), a, &obs(&[1.0]), class, Members::All, &succ);
             q.end_step(0);
         }
         let mut v = [0.0; 2];
         q.values(0, &obs(&[1.0]), &mut v);
-        assert!((v[1] - 1.0).abs() < 0.1, "member 0: {v:?}");
+        // Q*_0 = [0.9, 1], Q*_1 = [0.81, 0.9].
+        assert!(
+            (v[1] - 1.0).abs() < 0.05 && (v[0] - 0.9).abs() < 0.05,
+            "member 0: {v:?}"
+        );
         q.values(1, &obs(&[1.0]), &mut v);
-        assert!(v[1] > 0.7 && v[1] < 1.0, "member 1: {v:?}");
+        assert!(
+            (v[1] - 0.9).abs() < 0.05 && (v[0] - 0.81).abs() < 0.05,
+            "member 1: {v:?}"
+        );
     }
 
     #[test]
@@ -513,13 +520,13 @@ mod tests {
             (m, _) => Next::Member(m),
         });
         let mut q = ProductDqnQ::new(cfg(), &[(0, 2), (1, 2)], succ.clone(), 1, 2, 3).unwrap();
-        for i in 0..3000 {
+        for i in 0..4000 {
             let a = i % 2;
             let m = (i / 7) % 2;
             q.observe(
                 &obs(&[1.0]),
                 a,
-                &obs(&[0.0]),
+                &obs(&[1.0]),
                 a as u32,
                 Members::Only(&[m]),
                 &succ,
@@ -528,8 +535,15 @@ mod tests {
         }
         let mut v = [0.0; 2];
         q.values(0, &obs(&[1.0]), &mut v);
-        assert!(v[1] > v[0] + 0.5, "task 0: {v:?}");
+        // Q*_0 = [0.9, 1], Q*_1 = [1, 0.9].
+        assert!(
+            (v[1] - 1.0).abs() < 0.05 && (v[0] - 0.9).abs() < 0.05,
+            "task 0: {v:?}"
+        );
         q.values(1, &obs(&[1.0]), &mut v);
-        assert!(v[0] > v[1] + 0.5, "task 1: {v:?}");
+        assert!(
+            (v[0] - 1.0).abs() < 0.05 && (v[1] - 0.9).abs() < 0.05,
+            "task 1: {v:?}"
+        );
     }
 }
