@@ -151,7 +151,7 @@ impl DqnQ {
             targets: vec![0.0; k * cfg.batch],
             maxes: vec![0.0; k * cfg.batch],
             successors,
-            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_2E9_1A7),
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F2E_91A7),
             steps: 0,
             scale: 1.0 / cfg.feature_divisor,
             x: vec![0.0; n_features],
@@ -240,10 +240,10 @@ impl QFunctions for DqnQ {
         if t <= self.cfg.learning_starts || self.replay.is_empty() {
             return;
         }
-        if t % self.cfg.train_every == 0 {
+        if t.is_multiple_of(self.cfg.train_every) {
             self.train();
         }
-        if t % self.cfg.target_every == 0 {
+        if t.is_multiple_of(self.cfg.target_every) {
             self.target.copy_from(&self.online);
         }
     }
@@ -338,7 +338,7 @@ impl ProductDqnQ {
         Ok(ProductDqnQ {
             members,
             successors,
-            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_2E9_1A7),
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F2E_91A7),
             scale: 1.0 / cfg.feature_divisor,
             n_features,
             n_actions,
@@ -445,10 +445,10 @@ impl QFunctions for ProductDqnQ {
         if s <= self.cfg.learning_starts || net.replay.is_empty() {
             return;
         }
-        if s % self.cfg.train_every == 0 {
+        if s.is_multiple_of(self.cfg.train_every) {
             self.train(t);
         }
-        if s % self.cfg.target_every == 0 {
+        if s.is_multiple_of(self.cfg.target_every) {
             let net = &mut self.nets[t];
             net.target.copy_from(&net.online);
         }
