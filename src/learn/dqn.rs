@@ -42,10 +42,10 @@ pub struct DqnConfig {
     /// Threads of a network bank's step. [default: 1]
     pub threads: usize,
     /// The features (Manhattan distances, hours to sunset) are divided by this
-    /// before they enter a network; 0 means the map's width + height. The paper does
-    /// not say; raw distances up to ~40 would saturate ReLU layers at lr 1e-4.
-    /// [default: 0, i.e. width + height — a departure from the paper's code, which
-    /// feeds unscaled features]
+    /// before they enter a network; 0 means the map's width + height (so they lie in
+    /// [0, 1]). The paper does not say how features are scaled; if its code feeds raw
+    /// distances (0–40), this is a departure (not checked against that code).
+    /// [default: 0, i.e. width + height]
     pub feature_divisor: f32,
 }
 
