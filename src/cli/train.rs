@@ -71,6 +71,7 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
     cfg.train.test_every = a.test_every;
     cfg.tabular.alpha = a.alpha;
     cfg.tabular.init = a.q_init;
+    cfg.dqn.threads = a.threads;
     let out = a.out.unwrap_or_else(|| default_out(&cfg));
     let bar = if a.quiet {
         ProgressBar::hidden()

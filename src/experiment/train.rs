@@ -16,7 +16,7 @@ use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::experiment::grid::Learner;
-use crate::learn::{TabularConfig, TabularQ};
+use crate::learn::{DqnConfig, TabularConfig, TabularQ};
 use crate::ltl::{Alphabet, Automaton, FormulaId, Prop, Store, TaskSet};
 
 /// Everything that defines a run; written to `config.toml` in the run folder.
@@ -38,6 +38,9 @@ pub struct RunConfig {
     pub tabular: TabularConfig,
     /// The HRL meta-controller.
     pub hrl: HrlConfig,
+    /// The DQN learner (used with `learner = "dqn"`).
+    #[serde(default)]
+    pub dqn: DqnConfig,
 }
 
 impl Default for RunConfig {
@@ -51,6 +54,7 @@ impl Default for RunConfig {
             train: TrainConfig::default(),
             tabular: TabularConfig::default(),
             hrl: HrlConfig::default(),
+            dqn: DqnConfig::default(),
         }
     }
 }
@@ -234,7 +238,14 @@ pub fn run(cfg: &RunConfig, out: &Path, mut progress: impl FnMut(&TestPoint)) ->
     };
     fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let _ = fs::remove_file(out.join("summary.json"));
-    write_atomic(&out.join("config.toml"), toml::to_string(cfg)?.as_bytes())?;
+    let mut written = cfg.clone();
+    if cfg.learner == Learner::Dqn {
+        written.dqn = crate::experiment::resolved_dqn_config(cfg, &setup);
+    }
+    write_atomic(
+        &out.join("config.toml"),
+        toml::to_string(&written)?.as_bytes(),
+    )?;
     let curve_path = out.join("curve.csv");
     let mut curve = std::io::BufWriter::new(
         fs::File::create(&curve_path)
@@ -313,4 +324,65 @@ pub fn default_out(cfg: &RunConfig) -> PathBuf {
         .join(cfg.algo.name())
         .join(format!("map{map}"))
         .join(format!("seed{}", cfg.train.seed))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::BankConfig;
+
+    const MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
+    const TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
+
+    fn tiny_dqn(dir: &Path, algo: Algo) -> RunConfig {
+        let map = dir.join("tiny.map");
+        let tasks = dir.join("tiny.ltl");
+        fs::write(&map, MAP).unwrap();
+        fs::write(&tasks, TASKS).unwrap();
+        let mut cfg = RunConfig {
+            algo,
+            learner: Learner::Dqn,
+            tasks: tasks.to_string_lossy().into_owned(),
+            map: map.to_string_lossy().into_owned(),
+            ..RunConfig::default()
+        };
+        cfg.train.steps = 4_000;
+        cfg.train.test_every = 500;
+        cfg.train.seed = 7;
+        cfg.train.epsilon.steps = 1_000;
+        cfg.train.curriculum.min_steps = 500;
+        cfg.dqn.learning_starts = 200;
+        cfg.dqn.bank = BankConfig {
+            hidden: vec![32, 32],
+            lr: 1e-3,
+            ..BankConfig::default()
+        };
+        cfg
+    }
+
+    #[test]
+    fn dqn_lpopl_solves_a_tiny_map_deterministically() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = tiny_dqn(dir.path(), Algo::Lpopl);
+        let a = run(&cfg, &dir.path().join("a"), |_| {}).unwrap();
+        assert_eq!(a.final_score, 1.0, "DQN LPOPL did not learn the tiny map");
+        run(&cfg, &dir.path().join("b"), |_| {}).unwrap();
+        let curve = |r: &str| fs::read_to_string(dir.path().join(r).join("curve.csv")).unwrap();
+        assert_eq!(curve("a"), curve("b"), "same seed, different curves");
+        let written = fs::read_to_string(dir.path().join("a").join("config.toml")).unwrap();
+        let back: RunConfig = toml::from_str(&written).unwrap();
+        assert_eq!(back.dqn.feature_divisor, 12.0);
+        assert_eq!(back.dqn.learning_starts, 200);
+    }
+
+    #[test]
+    fn dqn_l_and_hrl_run_with_the_dqn_learner() {
+        let dir = tempfile::tempdir().unwrap();
+        for (i, algo) in [Algo::DqnL, Algo::HrlE, Algo::HrlL].into_iter().enumerate() {
+            let mut cfg = tiny_dqn(dir.path(), algo);
+            cfg.train.steps = 1_000;
+            let s = run(&cfg, &dir.path().join(i.to_string()), |_| {}).unwrap();
+            assert_eq!(s.steps, 1_000);
+        }
+    }
 }
