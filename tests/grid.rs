@@ -439,3 +439,47 @@ fn report_and_plot_commands_print_and_fail_cleanly() {
     let out = lpopl(&["plot", root_s, "-o", "f.jpg"]);
     assert_eq!(out.status.code(), Some(1));
 }
+
+#[test]
+fn quick_preset_runs_end_to_end_and_a_second_call_skips_everything() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("runs");
+    let root_s = root.to_str().unwrap();
+    let out = lpopl(&[
+        "reproduce",
+        "--quick",
+        "--steps",
+        "2000",
+        "--jobs",
+        "2",
+        "--out",
+        root_s,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summaries = lpopl::eval::report::load_runs(&root).unwrap();
+    // 3 task sets × 4 algorithms × maps 0 and 5 × 1 seed, each with a summary.
+    assert_eq!(summaries.runs.len(), 24);
+    let out = lpopl(&["report", root_s]);
+    assert!(out.status.success());
+    assert!(String::from_utf8(out.stdout)
+        .unwrap()
+        .contains("| sequence | random (0–4) | lpopl |"));
+    let png = dir.path().join("fig.png");
+    assert!(lpopl(&[
+        "plot",
+        root_s,
+        "-o",
+        png.to_str().unwrap(),
+        "--tasks",
+        "sequence"
+    ])
+    .status
+    .success());
+    assert!(png.exists());
+    let again = lpopl(&["reproduce", "--quick", "--steps", "2000", "--out", root_s]);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("24 were done already"));
+}

@@ -15,8 +15,8 @@ pub struct TrainArgs {
     /// The algorithm.
     #[arg(long, value_enum, default_value = "lpopl")]
     algo: Algo,
-    /// The learner of the Q-functions.
-    #[arg(long, value_enum, default_value = "tabular")]
+    /// The learner of the Q-functions (the paper's: dqn).
+    #[arg(long, value_enum, default_value = "dqn")]
     learner: Learner,
     /// The task set: `sequence`, `interleaving`, `safety` or a task file.
     #[arg(long, default_value = "sequence")]
