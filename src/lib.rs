@@ -10,6 +10,7 @@
 #![deny(missing_docs)]
 
 pub mod algo;
+pub mod checkpoint;
 pub mod env;
 pub mod eval;
 pub mod experiment;

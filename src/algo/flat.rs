@@ -164,4 +164,12 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
     fn num_members(&self) -> usize {
         self.q.members()
     }
+
+    fn save(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        self.q.save(w)
+    }
+
+    fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
+        self.q.load(r)
+    }
 }

@@ -270,4 +270,37 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
     fn num_members(&self) -> usize {
         self.options_q.members()
     }
+
+    fn save(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        use crate::checkpoint as ck;
+        self.options_q.save(w)?;
+        ck::put_f64s(w, &self.meta)?;
+        let t = self.train;
+        ck::put_u64(w, t.option.map_or(u64::MAX, |o| o as u64))?;
+        ck::put_u64(w, t.meta_state as u64)?;
+        ck::put_f64(w, t.reward)?;
+        ck::put_f64(w, t.discount)
+    }
+
+    fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
+        use crate::checkpoint as ck;
+        self.options_q.load(r)?;
+        ck::get_f64s_into(r, &mut self.meta)?;
+        let option = match ck::get_u64(r)? {
+            u64::MAX => None,
+            o if (o as usize) < self.n() => Some(o as usize),
+            _ => return Err(ck::invalid("option out of range")),
+        };
+        let meta_state = ck::get_u64(r)? as usize;
+        if meta_state * self.n() >= self.meta.len().max(1) {
+            return Err(ck::invalid("meta state out of range"));
+        }
+        self.train = Running {
+            option,
+            meta_state,
+            reward: ck::get_f64(r)?,
+            discount: ck::get_f64(r)?,
+        };
+        Ok(())
+    }
 }

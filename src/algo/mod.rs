@@ -11,6 +11,7 @@ pub mod curriculum;
 pub mod flat;
 pub mod hrl;
 
+use std::io::{self, Read, Write};
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
@@ -72,6 +73,20 @@ pub struct TrainConfig {
     pub epsilon: Schedule,
     /// The curriculum. [default: the paper's]
     pub curriculum: CurriculumConfig,
+    /// Save a checkpoint (the whole state of the run, so that an interrupted run
+    /// resumes and ends as if never stopped) every this many training steps; 0:
+    /// never. [default: 10 000, for the tabular and the DQN learner]
+    #[serde(default = "default_checkpoint_every")]
+    pub checkpoint_every: u64,
+    /// Test hook: stop with an error right after the first checkpoint at or after
+    /// this step, as if the process were killed there. Not part of the written
+    /// configuration. [default: none]
+    #[serde(skip)]
+    pub stop_after: Option<u64>,
+}
+
+fn default_checkpoint_every() -> u64 {
+    10_000
 }
 
 impl Default for TrainConfig {
@@ -88,6 +103,8 @@ impl Default for TrainConfig {
                 steps: 5_000,
             },
             curriculum: CurriculumConfig::default(),
+            checkpoint_every: default_checkpoint_every(),
+            stop_after: None,
         }
     }
 }
@@ -178,6 +195,15 @@ pub trait Agent {
     );
     /// The number of Q-functions the agent learns (sub-tasks, options, ...).
     fn num_members(&self) -> usize;
+    /// Writes everything the agent has learned and the state of its current
+    /// training episode, for a checkpoint. [default: not supported]
+    fn save(&self, _w: &mut dyn Write) -> io::Result<()> {
+        Err(crate::checkpoint::unsupported("this agent"))
+    }
+    /// Restores a state written by [`Agent::save`] into an agent built the same way.
+    fn load(&mut self, _r: &mut dyn Read) -> io::Result<()> {
+        Err(crate::checkpoint::unsupported("this agent"))
+    }
 }
 
 /// One test point: the training step and each task's normalised reward.
@@ -289,19 +315,106 @@ fn observe<'a, E: Env>(env: &E, want: bool, features: &'a mut Vec<f32>) -> Obs<'
     }
 }
 
+/// What [`train_with`] reports as it goes.
+pub trait Hooks {
+    /// A test point, as it is measured (so results can be written as they come).
+    fn on_test(&mut self, point: &TestPoint) -> anyhow::Result<()>;
+    /// A checkpoint at training step `step`: the bytes [`restore`] takes.
+    fn on_checkpoint(&mut self, _step: u64, _state: &[u8]) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+struct TestOnly<F>(F);
+
+impl<F: FnMut(&TestPoint) -> anyhow::Result<()>> Hooks for TestOnly<F> {
+    fn on_test(&mut self, point: &TestPoint) -> anyhow::Result<()> {
+        (self.0)(point)
+    }
+}
+
+/// The state of the training loop at a checkpoint (the agent's is separate).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct LoopState {
+    rng: ChaCha8Rng,
+    curriculum: Curriculum,
+    steps: u64,
+    episodes: u64,
+    train_seconds: f64,
+    test_seconds: f64,
+    /// The episode under way: (task, automaton state, length so far).
+    episode: Option<(usize, StateId, u64)>,
+    /// The training environment's state ([`Env::save_state`]).
+    env: Vec<u8>,
+}
+
+/// A checkpoint read back by [`restore`], to continue with [`train_with`].
+#[derive(Debug)]
+pub struct Resumed {
+    state: LoopState,
+}
+
+impl Resumed {
+    /// The training step of the checkpoint.
+    pub fn step(&self) -> u64 {
+        self.state.steps
+    }
+}
+
+/// Reads a checkpoint written through [`Hooks::on_checkpoint`]: restores `agent`
+/// (built as for the original run) and returns the loop state. On an error the
+/// agent may be half restored: build it anew.
+pub fn restore<E: Env + Model + Clone, A: Agent + ?Sized>(
+    problem: &Problem<E>,
+    agent: &mut A,
+    mut bytes: &[u8],
+) -> io::Result<Resumed> {
+    let r: &mut dyn Read = &mut bytes;
+    let state: LoopState = crate::checkpoint::get_json(r)?;
+    let mut env = problem.env.clone();
+    env.load_state(&mut &state.env[..])?;
+    if let Some((task, q, _)) = state.episode {
+        if task >= problem.num_tasks() || q >= problem.automaton.num_states() {
+            return Err(crate::checkpoint::invalid("episode state out of range"));
+        }
+    }
+    agent.load(r)?;
+    if !bytes.is_empty() {
+        return Err(crate::checkpoint::invalid("trailing bytes after the agent"));
+    }
+    Ok(Resumed { state })
+}
+
 /// Trains `agent` on `problem` for `cfg.steps` steps; `on_test` receives every test
-/// point as it is measured (so results can be written as they come).
+/// point as it is measured (so results can be written as they come). No checkpoints.
 pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
     p_succ: f64,
-    mut on_test: impl FnMut(&TestPoint) -> anyhow::Result<()>,
+    on_test: impl FnMut(&TestPoint) -> anyhow::Result<()>,
 ) -> anyhow::Result<TrainStats> {
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let cfg = TrainConfig {
+        checkpoint_every: 0,
+        ..cfg.clone()
+    };
+    train_with(problem, agent, &cfg, p_succ, None, &mut TestOnly(on_test))
+}
+
+/// Like [`train`], continuing from `resumed` if given, and handing a checkpoint to
+/// `hooks` every `cfg.checkpoint_every` steps (at a step boundary, after that
+/// step's test). Resuming from a checkpoint of the same configuration gives the
+/// same test points as the run that wrote it.
+pub fn train_with<E: Env + Model + Clone, A: Agent + ?Sized>(
+    problem: &Problem<E>,
+    agent: &mut A,
+    cfg: &TrainConfig,
+    p_succ: f64,
+    resumed: Option<Resumed>,
+    hooks: &mut dyn Hooks,
+) -> anyhow::Result<TrainStats> {
     let mut env = problem.env.clone();
     let mut test_env = problem.env.clone();
-    let mut curriculum = Curriculum::new(cfg.curriculum, problem.num_tasks(), p_succ);
     let want = agent.needs_features();
     let (mut f1, mut f2, mut ft) = (Vec::new(), Vec::new(), Vec::new());
     let mut stats = TrainStats {
@@ -311,23 +424,51 @@ pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
         test_seconds: 0.0,
         visits: 0,
     };
+    let (mut rng, mut curriculum, mut pending, prior_train) = match resumed {
+        Some(Resumed { state }) => {
+            env.load_state(&mut &state.env[..])?;
+            stats.steps = state.steps;
+            stats.episodes = state.episodes;
+            stats.test_seconds = state.test_seconds;
+            (
+                state.rng,
+                state.curriculum,
+                state.episode,
+                state.train_seconds,
+            )
+        }
+        None => (
+            ChaCha8Rng::seed_from_u64(cfg.seed),
+            Curriculum::new(cfg.curriculum, problem.num_tasks(), p_succ),
+            None,
+            0.0,
+        ),
+    };
     let started = Instant::now();
+    let prior_test = stats.test_seconds;
+    let train_seconds = |stats: &TrainStats| {
+        prior_train + started.elapsed().as_secs_f64() - (stats.test_seconds - prior_test)
+    };
     let task_states = problem.automaton.tasks();
     'run: while stats.steps < cfg.steps {
-        let task = curriculum.task();
-        env.reset(rng.random());
-        stats.episodes += 1;
-        let mut q = problem.advance(task_states[task], env.state_index());
-        if Automaton::is_terminal(q) {
-            // Satisfied or falsified by the start label alone: nothing to learn here;
-            // count the step so that the run still ends.
-            curriculum.record_episode(q == Automaton::TRUE);
-            curriculum.step();
-            stats.steps += 1;
-            continue;
-        }
-        agent.begin(task, q, &observe(&env, want, &mut f1), false);
-        let mut len = 0u64;
+        let (task, mut q, mut len) = if let Some(episode) = pending.take() {
+            episode
+        } else {
+            let task = curriculum.task();
+            env.reset(rng.random());
+            stats.episodes += 1;
+            let q = problem.advance(task_states[task], env.state_index());
+            if Automaton::is_terminal(q) {
+                // Satisfied or falsified by the start label alone: nothing to learn
+                // here; count the step so that the run still ends.
+                curriculum.record_episode(q == Automaton::TRUE);
+                curriculum.step();
+                stats.steps += 1;
+                continue;
+            }
+            agent.begin(task, q, &observe(&env, want, &mut f1), false);
+            (task, q, 0u64)
+        };
         loop {
             let obs = observe(&env, want, &mut f1);
             let epsilon = cfg.epsilon.at(curriculum.visit_steps());
@@ -358,7 +499,7 @@ pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
                 let t0 = Instant::now();
                 let rewards = test(problem, agent, cfg, &mut test_env, &mut ft);
                 stats.test_seconds += t0.elapsed().as_secs_f64();
-                on_test(&TestPoint {
+                hooks.on_test(&TestPoint {
                     step: stats.steps,
                     rewards,
                 })?;
@@ -367,6 +508,29 @@ pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
             if stats.steps >= cfg.steps {
                 break 'run;
             }
+            if cfg.checkpoint_every > 0 && stats.steps.is_multiple_of(cfg.checkpoint_every) {
+                let state = LoopState {
+                    rng: rng.clone(),
+                    curriculum: curriculum.clone(),
+                    steps: stats.steps,
+                    episodes: stats.episodes,
+                    train_seconds: train_seconds(&stats),
+                    test_seconds: stats.test_seconds,
+                    episode: (!(ended || switched)).then_some((task, q2, len)),
+                    env: {
+                        let mut b = Vec::new();
+                        env.save_state(&mut b)?;
+                        b
+                    },
+                };
+                let mut bytes = Vec::new();
+                crate::checkpoint::put_json(&mut bytes, &state)?;
+                agent.save(&mut bytes)?;
+                hooks.on_checkpoint(stats.steps, &bytes)?;
+                if cfg.stop_after.is_some_and(|n| stats.steps >= n) {
+                    anyhow::bail!("stopped after the checkpoint at step {}", stats.steps);
+                }
+            }
             if ended || switched {
                 break;
             }
@@ -374,6 +538,6 @@ pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
         }
     }
     stats.visits = curriculum.visits();
-    stats.train_seconds = started.elapsed().as_secs_f64() - stats.test_seconds;
+    stats.train_seconds = train_seconds(&stats);
     Ok(stats)
 }

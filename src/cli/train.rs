@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use lpopl::algo::Algo;
 use lpopl::experiment::grid::Learner;
-use lpopl::experiment::train::{default_out, run, RunConfig};
+use lpopl::experiment::train::{default_out, run_with, RunConfig, RunOptions};
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -48,6 +48,13 @@ pub struct TrainArgs {
     /// The run folder [default: runs/<tasks>/<algo>/map<m>/seed<s>].
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Save a checkpoint every this many steps (0: never); an interrupted run
+    /// started again with the same arguments resumes from its last checkpoint.
+    #[arg(long, default_value_t = 10_000)]
+    checkpoint_every: u64,
+    /// Ignore a checkpoint in the run folder: start afresh.
+    #[arg(long)]
+    fresh: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -69,6 +76,7 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
     anyhow::ensure!(a.alpha > 0.0 && a.alpha <= 1.0, "--alpha must be in (0, 1]");
     anyhow::ensure!((1..=2).contains(&a.threads), "--threads must be 1 or 2");
     cfg.train.test_every = a.test_every;
+    cfg.train.checkpoint_every = a.checkpoint_every;
     cfg.tabular.alpha = a.alpha;
     cfg.tabular.init = a.q_init;
     cfg.dqn.threads = a.threads;
@@ -85,7 +93,8 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
         .expect("a valid template")
         .progress_chars("=> "),
     );
-    let summary = run(&cfg, &out, |p| {
+    let opts = RunOptions { fresh: a.fresh };
+    let summary = run_with(&cfg, &out, opts, |p| {
         bar.set_position(p.step);
         bar.set_message(format!("score {:.3}", p.mean()));
     })?;

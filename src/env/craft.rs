@@ -302,6 +302,19 @@ impl Env for CraftWorld {
         Self::NUM_ACTIONS
     }
 
+    fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        crate::checkpoint::put_json(w, &(self.cell, self.hour, &self.rng))
+    }
+
+    fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
+        let (cell, hour, rng): (u32, u8, ChaCha8Rng) = crate::checkpoint::get_json(r)?;
+        if cell as usize >= self.cell_label.len() || hour >= 24 {
+            return Err(crate::checkpoint::invalid("craft world state out of range"));
+        }
+        (self.cell, self.hour, self.rng) = (cell, hour, rng);
+        Ok(())
+    }
+
     fn reset(&mut self, seed: u64) -> Label {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.cell = self.start;

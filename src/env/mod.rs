@@ -45,6 +45,15 @@ pub trait Env {
     fn state_index(&self) -> usize;
     /// Whether the current state is a dead end (no way to go on).
     fn is_dead_end(&self) -> bool;
+    /// Writes the state of the current episode (position, clock, random generator)
+    /// for a checkpoint. [default: not supported]
+    fn save_state(&self, _w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        Err(crate::checkpoint::unsupported("this environment"))
+    }
+    /// Restores a state written by [`Env::save_state`].
+    fn load_state(&mut self, _r: &mut dyn std::io::Read) -> std::io::Result<()> {
+        Err(crate::checkpoint::unsupported("this environment"))
+    }
 }
 
 /// An environment whose dynamics can be enumerated, for exact planning.

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::algo::flat::{FlatAgent, Product};
 use crate::algo::hrl::{HrlAgent, HrlConfig};
 use crate::algo::{self, Agent, Algo, Problem, TestPoint, TrainConfig};
+use crate::checkpoint as ck;
 use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
@@ -227,64 +228,273 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
 }
 
+/// How [`run_with`] treats an existing checkpoint.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Ignore a checkpoint in the run folder and start afresh.
+    pub fresh: bool,
+}
+
+/// The checkpoint file of a run folder.
+pub const CHECKPOINT: &str = "checkpoint.bin";
+const CHECKPOINT_MAGIC: &[u8; 8] = b"LPOPLCK\0";
+const CHECKPOINT_VERSION: u64 = 1;
+
+/// FNV-1a over `bytes` (detects a corrupt checkpoint body).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// What a checkpoint holds besides the training state: what `run` needs to
+/// finish the run folder as an uninterrupted run would.
+#[derive(Debug, Serialize, Deserialize)]
+struct RunProgress {
+    /// `config.toml` as written.
+    config: String,
+    /// Curve rows (after the header) written up to the checkpoint.
+    rows: u64,
+    steps_to_1: Option<u64>,
+    /// The last test point (step, rewards).
+    last: Option<(u64, Vec<f64>)>,
+}
+
+/// A checkpoint file: magic, version, body length, body checksum, body; the body
+/// is the [`RunProgress`] then the training state.
+fn encode_checkpoint(progress: &RunProgress, state: &[u8]) -> Result<Vec<u8>> {
+    let mut body = Vec::with_capacity(state.len() + 1024);
+    ck::put_json(&mut body, progress)?;
+    ck::put_bytes(&mut body, state)?;
+    let mut out = Vec::with_capacity(body.len() + 32);
+    out.extend_from_slice(CHECKPOINT_MAGIC);
+    out.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    out.extend_from_slice(&fnv1a(&body).to_le_bytes());
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+/// Reads a checkpoint file; any defect is an error (never a panic).
+fn decode_checkpoint(bytes: &[u8]) -> std::result::Result<(RunProgress, Vec<u8>), String> {
+    if bytes.len() < 32 || &bytes[..8] != CHECKPOINT_MAGIC {
+        return Err("not a checkpoint (bad magic or too short)".into());
+    }
+    let word = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().expect("8 bytes"));
+    if word(8) != CHECKPOINT_VERSION {
+        return Err(format!(
+            "checkpoint version {} (expected {CHECKPOINT_VERSION})",
+            word(8)
+        ));
+    }
+    let body = &bytes[32..];
+    if word(16) != body.len() as u64 {
+        return Err(format!(
+            "truncated checkpoint ({} of {} bytes)",
+            body.len(),
+            word(16)
+        ));
+    }
+    if word(24) != fnv1a(body) {
+        return Err("corrupt checkpoint (checksum mismatch)".into());
+    }
+    let mut r = body;
+    let progress: RunProgress = ck::get_json(&mut r).map_err(|e| e.to_string())?;
+    let state = ck::get_bytes(&mut r, u64::MAX).map_err(|e| e.to_string())?;
+    Ok((progress, state))
+}
+
+/// Writes `bytes` to `path` through `path.tmp`, synced, then a rename.
+fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".tmp");
+    let tmp = PathBuf::from(name);
+    let mut f =
+        fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    fs::rename(&tmp, path)
+        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+}
+
+/// The first `1 + rows` lines of `curve.csv` (header and rows), if it has them.
+fn curve_prefix(path: &Path, rows: u64) -> Option<String> {
+    let text = fs::read_to_string(path).ok()?;
+    let mut end = 0;
+    for _ in 0..=rows {
+        let nl = text[end..].find('\n')?;
+        end += nl + 1;
+    }
+    Some(text[..end].to_string())
+}
+
+/// The run folder's writers, called by the training loop.
+struct RunHooks<P> {
+    curve: std::io::BufWriter<fs::File>,
+    checkpoint: PathBuf,
+    progress: RunProgress,
+    report: P,
+}
+
+impl<P: FnMut(&TestPoint)> algo::Hooks for RunHooks<P> {
+    fn on_test(&mut self, point: &TestPoint) -> Result<()> {
+        let cells: Vec<String> = point.rewards.iter().map(|r| format!("{r:.6}")).collect();
+        writeln!(
+            self.curve,
+            "{},{},{:.6}",
+            point.step,
+            cells.join(","),
+            point.mean()
+        )?;
+        self.curve.flush()?;
+        self.progress.rows += 1;
+        if self.progress.steps_to_1.is_none() && point.mean() >= 1.0 - 1e-9 {
+            self.progress.steps_to_1 = Some(point.step);
+        }
+        (self.report)(point);
+        self.progress.last = Some((point.step, point.rewards.clone()));
+        Ok(())
+    }
+
+    fn on_checkpoint(&mut self, _step: u64, state: &[u8]) -> Result<()> {
+        // The curve rows the checkpoint counts must survive a power loss too.
+        self.curve.get_ref().sync_data()?;
+        write_synced(&self.checkpoint, &encode_checkpoint(&self.progress, state)?)
+    }
+}
+
+/// Builds the agent of `cfg`.
+fn build_agent(cfg: &RunConfig, setup: &mut Setup) -> Result<Box<dyn Agent>> {
+    match cfg.learner {
+        Learner::Tabular => tabular_agent(cfg, setup),
+        Learner::Dqn => crate::experiment::dqn_agent(cfg, setup),
+    }
+}
+
 /// Trains as `cfg` says and writes the run folder `out`. `progress` is told the
-/// step and mean score at every test.
-pub fn run(cfg: &RunConfig, out: &Path, mut progress: impl FnMut(&TestPoint)) -> Result<Summary> {
+/// step and mean score at every test. Resumes from a checkpoint in `out` (see
+/// [`run_with`]).
+pub fn run(cfg: &RunConfig, out: &Path, progress: impl FnMut(&TestPoint)) -> Result<Summary> {
+    run_with(cfg, out, RunOptions::default(), progress)
+}
+
+/// Like [`run`]. Unless `opts.fresh`, a checkpoint in `out` (written every
+/// `cfg.train.checkpoint_every` steps) whose configuration is `config.toml` and
+/// this run's exactly is resumed: `curve.csv` is cut back to the rows it counts and
+/// training continues, so the folder ends as an uninterrupted run's would (timings
+/// aside). An unusable checkpoint means a fresh start, with a note on stderr. The
+/// checkpoint is deleted once `summary.json` is written.
+pub fn run_with(
+    cfg: &RunConfig,
+    out: &Path,
+    opts: RunOptions,
+    progress: impl FnMut(&TestPoint),
+) -> Result<Summary> {
     let started = Instant::now();
     let mut setup = setup(cfg)?;
-    let mut agent = match cfg.learner {
-        Learner::Tabular => tabular_agent(cfg, &mut setup)?,
-        Learner::Dqn => crate::experiment::dqn_agent(cfg, &mut setup)?,
-    };
+    let mut agent = build_agent(cfg, &mut setup)?;
     fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let _ = fs::remove_file(out.join("summary.json"));
     let mut written = cfg.clone();
     if cfg.learner == Learner::Dqn {
         written.dqn = crate::experiment::resolved_dqn_config(cfg, &setup);
     }
-    write_atomic(
-        &out.join("config.toml"),
-        toml::to_string(&written)?.as_bytes(),
-    )?;
+    let config_text = toml::to_string(&written)?;
+    let config_path = out.join("config.toml");
+    let ckpt_path = out.join(CHECKPOINT);
     let curve_path = out.join("curve.csv");
-    let mut curve = std::io::BufWriter::new(
-        fs::File::create(&curve_path)
-            .with_context(|| format!("cannot create {}", curve_path.display()))?,
-    );
-    let names: Vec<String> = (0..setup.tasks.tasks.len())
-        .map(|i| setup.tasks.task_name(i))
-        .collect();
-    writeln!(curve, "step,{},mean", names.join(","))?;
-    curve.flush()?;
-    let mut last: Option<TestPoint> = None;
-    let mut steps_to_1 = None;
-    let stats = algo::train(
+
+    let mut resumed = None;
+    let mut run_progress = RunProgress {
+        config: config_text.clone(),
+        rows: 0,
+        steps_to_1: None,
+        last: None,
+    };
+    if !opts.fresh && ckpt_path.exists() {
+        let attempt = (|| -> std::result::Result<_, String> {
+            let bytes = fs::read(&ckpt_path).map_err(|e| e.to_string())?;
+            let (saved, state) = decode_checkpoint(&bytes)?;
+            let on_disk = fs::read_to_string(&config_path).unwrap_or_default();
+            if saved.config != config_text || on_disk != config_text {
+                return Err("its configuration is not this run's".into());
+            }
+            let prefix = curve_prefix(&curve_path, saved.rows)
+                .ok_or("curve.csv has fewer rows than the checkpoint counts")?;
+            let r = algo::restore(&setup.problem, agent.as_mut(), &state)
+                .map_err(|e| format!("cannot restore: {e}"))?;
+            Ok((saved, prefix, r))
+        })();
+        match attempt {
+            Ok((saved, prefix, r)) => {
+                fs::write(&curve_path, prefix)
+                    .with_context(|| format!("cannot write {}", curve_path.display()))?;
+                eprintln!(
+                    "{}: resuming from the checkpoint at step {}",
+                    out.display(),
+                    r.step()
+                );
+                run_progress = saved;
+                resumed = Some(r);
+            }
+            Err(why) => {
+                eprintln!(
+                    "{}: not resuming from {CHECKPOINT} ({why}); starting afresh",
+                    out.display()
+                );
+                // The agent may be half restored.
+                agent = build_agent(cfg, &mut setup)?;
+            }
+        }
+    }
+    let curve = if resumed.is_some() {
+        fs::OpenOptions::new()
+            .append(true)
+            .open(&curve_path)
+            .with_context(|| format!("cannot open {}", curve_path.display()))?
+    } else {
+        let _ = fs::remove_file(&ckpt_path);
+        write_atomic(&config_path, config_text.as_bytes())?;
+        let mut f = fs::File::create(&curve_path)
+            .with_context(|| format!("cannot create {}", curve_path.display()))?;
+        let names: Vec<String> = (0..setup.tasks.tasks.len())
+            .map(|i| setup.tasks.task_name(i))
+            .collect();
+        writeln!(f, "step,{},mean", names.join(","))?;
+        f
+    };
+    let mut hooks = RunHooks {
+        curve: std::io::BufWriter::new(curve),
+        checkpoint: ckpt_path.clone(),
+        progress: run_progress,
+        report: progress,
+    };
+    let stats = algo::train_with(
         &setup.problem,
         agent.as_mut(),
         &cfg.train,
         setup.p_succ,
-        |point| {
-            let cells: Vec<String> = point.rewards.iter().map(|r| format!("{r:.6}")).collect();
-            writeln!(
-                curve,
-                "{},{},{:.6}",
-                point.step,
-                cells.join(","),
-                point.mean()
-            )?;
-            curve.flush()?;
-            if steps_to_1.is_none() && point.mean() >= 1.0 - 1e-9 {
-                steps_to_1 = Some(point.step);
-            }
-            progress(point);
-            last = Some(point.clone());
-            Ok(())
-        },
+        resumed,
+        &mut hooks,
     )?;
-    drop(curve);
+    hooks.curve.flush()?;
+    let RunProgress {
+        steps_to_1, last, ..
+    } = hooks.progress;
+    drop(hooks.curve);
     let seconds = started.elapsed().as_secs_f64();
     let summary = Summary {
-        final_score: last.as_ref().map_or(0.0, TestPoint::mean),
+        final_score: last.as_ref().map_or(0.0, |(step, rewards)| {
+            TestPoint {
+                step: *step,
+                rewards: rewards.clone(),
+            }
+            .mean()
+        }),
         steps_to_1,
         steps: stats.steps,
         steps_per_second: stats.steps as f64 / stats.train_seconds.max(1e-9),
@@ -308,6 +518,7 @@ pub fn run(cfg: &RunConfig, out: &Path, mut progress: impl FnMut(&TestPoint)) ->
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
+    let _ = fs::remove_file(&ckpt_path);
     Ok(summary)
 }
 

@@ -1125,7 +1125,7 @@ impl Bank {
         md
     }
 
-    fn write(&self, path: &Path, full: bool) -> Result<(), BankError> {
+    fn tensors(&self, full: bool) -> Vec<(String, Vec<usize>, Vec<u8>)> {
         let widths = self.widths();
         let mut bufs = vec![Buf::Params];
         if full {
@@ -1154,28 +1154,54 @@ impl Bank {
                 ));
             }
         }
+        named
+    }
+
+    /// Serialises to a file at `path`, or to bytes when `path` is None.
+    fn serialize(&self, path: Option<&Path>, full: bool) -> Result<Vec<u8>, BankError> {
+        let named = self.tensors(full);
+        let shown = path.unwrap_or(Path::new("<memory>"));
         let mut views = Vec::with_capacity(named.len());
         for (name, shape, bytes) in &named {
             let view = TensorView::new(Dtype::F32, shape.clone(), bytes).map_err(|source| {
                 BankError::Format {
-                    path: path.to_path_buf(),
+                    path: shown.to_path_buf(),
                     source,
                 }
             })?;
             views.push((name.clone(), view));
         }
-        safetensors::serialize_to_file(views, &Some(self.metadata(full)), path).map_err(|source| {
-            match source {
-                SafeTensorError::IoError(source) => BankError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                },
-                source => BankError::Format {
-                    path: path.to_path_buf(),
-                    source,
-                },
-            }
+        let md = Some(self.metadata(full));
+        let done = match path {
+            Some(path) => safetensors::serialize_to_file(views, &md, path).map(|()| Vec::new()),
+            None => safetensors::serialize(views, &md),
+        };
+        done.map_err(|source| match source {
+            SafeTensorError::IoError(source) => BankError::Io {
+                path: shown.to_path_buf(),
+                source,
+            },
+            source => BankError::Format {
+                path: shown.to_path_buf(),
+                source,
+            },
         })
+    }
+
+    fn write(&self, path: &Path, full: bool) -> Result<(), BankError> {
+        self.serialize(Some(path), full).map(drop)
+    }
+
+    /// The bytes [`Bank::save_full`] would write (weights, Adam state and step).
+    pub fn to_bytes_full(&self) -> Result<Vec<u8>, BankError> {
+        self.serialize(None, true)
+    }
+
+    /// Like [`Bank::load_weights`] from bytes written by [`Bank::to_bytes_full`].
+    pub fn load_weights_from_bytes(&mut self, bytes: &[u8]) -> Result<(), BankError> {
+        let path = Path::new("<checkpoint>");
+        let (st, md) = parse(path, bytes)?;
+        self.read_tensors(path, &st, &md)
     }
 
     /// Writes the weights to `path` in safetensors format: tensors

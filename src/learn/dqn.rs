@@ -10,6 +10,8 @@
 //!
 //! Neither allocates per step once built.
 
+use std::io::{self, Read, Write};
+
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -17,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::bank::{Bank, BankConfig, BankError};
 use super::qfun::{Members, Next, Obs, QFunctions, Successors};
 use super::replay::{Minibatch, Replay};
+use crate::checkpoint::{self as ck, invalid};
 
 /// Settings of the DQN learner.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -104,6 +107,28 @@ fn row_max(q: &[f32], a: usize, out: &mut [f32]) {
     for (o, row) in out.iter_mut().zip(q.chunks_exact(a)) {
         *o = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     }
+}
+
+/// Writes a bank (weights, Adam state) for a checkpoint.
+fn save_bank(w: &mut dyn Write, bank: &Bank) -> io::Result<()> {
+    let bytes = bank.to_bytes_full().map_err(io::Error::other)?;
+    ck::put_bytes(w, &bytes)
+}
+
+/// Restores a bank written by [`save_bank`] (same shape).
+fn load_bank(r: &mut dyn Read, bank: &mut Bank) -> io::Result<()> {
+    let bytes = ck::get_bytes(r, 1 << 36)?;
+    bank.load_weights_from_bytes(&bytes)
+        .map_err(|e| invalid(e.to_string()))
+}
+
+/// Restores a replay buffer written by [`Replay::write_to`] with `like`'s shape.
+fn load_replay(r: &mut dyn Read, like: &Replay) -> io::Result<Replay> {
+    let replay = Replay::read_from(&mut *r).map_err(|e| invalid(e.to_string()))?;
+    if replay.capacity() != like.capacity() || replay.n_features() != like.n_features() {
+        return Err(invalid("replay buffer of another shape"));
+    }
+    Ok(replay)
 }
 
 /// Members as one bank of networks over the features, all trained on every
@@ -218,6 +243,23 @@ impl QFunctions for DqnQ {
     fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]) {
         scale_into(obs.features, self.scale, &mut self.x);
         self.online.forward_one(member, &self.x, out);
+    }
+
+    fn save(&self, w: &mut dyn Write) -> io::Result<()> {
+        save_bank(w, &self.online)?;
+        save_bank(w, &self.target)?;
+        self.replay.write_to(&mut *w).map_err(io::Error::other)?;
+        ck::put_json(w, &(&self.rng, self.steps, self.last_loss.to_bits()))
+    }
+
+    fn load(&mut self, r: &mut dyn Read) -> io::Result<()> {
+        load_bank(r, &mut self.online)?;
+        load_bank(r, &mut self.target)?;
+        self.replay = load_replay(r, &self.replay)?;
+        let loss: u32;
+        (self.rng, self.steps, loss) = ck::get_json(r)?;
+        self.last_loss = f32::from_bits(loss);
+        Ok(())
     }
 
     fn observe(
@@ -400,6 +442,31 @@ impl QFunctions for ProductDqnQ {
         self.encode(obs.features, Some(l), states, false);
         let n = self.n_features + states;
         self.nets[t].online.forward_one(0, &self.x[..n], out);
+    }
+
+    fn save(&self, w: &mut dyn Write) -> io::Result<()> {
+        ck::put_u64(w, self.nets.len() as u64)?;
+        for net in &self.nets {
+            save_bank(w, &net.online)?;
+            save_bank(w, &net.target)?;
+            net.replay.write_to(&mut *w).map_err(io::Error::other)?;
+            ck::put_u64(w, net.steps)?;
+        }
+        ck::put_json(w, &self.rng)
+    }
+
+    fn load(&mut self, r: &mut dyn Read) -> io::Result<()> {
+        if ck::get_u64(r)? != self.nets.len() as u64 {
+            return Err(invalid("another number of task networks"));
+        }
+        for net in &mut self.nets {
+            load_bank(r, &mut net.online)?;
+            load_bank(r, &mut net.target)?;
+            net.replay = load_replay(r, &net.replay)?;
+            net.steps = ck::get_u64(r)?;
+        }
+        self.rng = ck::get_json(r)?;
+        Ok(())
     }
 
     fn observe(

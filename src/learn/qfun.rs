@@ -6,6 +6,9 @@
 //! member's formula became true or false). [`QFunctions`] is implemented by the
 //! tabular learner here and by the DQN learner in [`crate::learn::dqn`].
 
+use std::io::{self, Read, Write};
+
+use crate::checkpoint;
 use crate::ltl::Label;
 
 use super::tabular::{argmax_random_tie, QTable};
@@ -131,6 +134,12 @@ pub trait QFunctions {
     }
     /// The number of actions.
     fn num_actions(&self) -> usize;
+    /// Writes the learned state (values, networks, buffers, counters) for a
+    /// checkpoint.
+    fn save(&self, w: &mut dyn Write) -> io::Result<()>;
+    /// Restores a state written by [`QFunctions::save`] into a learner built with
+    /// the same settings.
+    fn load(&mut self, r: &mut dyn Read) -> io::Result<()>;
 }
 
 /// Settings of the tabular learner.
@@ -209,6 +218,14 @@ impl QFunctions for TabularQ {
 
     fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]) {
         out.copy_from_slice(self.table.values(member, obs.state));
+    }
+
+    fn save(&self, w: &mut dyn Write) -> io::Result<()> {
+        checkpoint::put_f32s(w, self.table.as_slice())
+    }
+
+    fn load(&mut self, r: &mut dyn Read) -> io::Result<()> {
+        checkpoint::get_f32s_into(r, self.table.as_mut_slice())
     }
 
     fn observe(

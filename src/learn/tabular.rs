@@ -64,6 +64,11 @@ impl QTable {
     pub fn as_slice(&self) -> &[f32] {
         &self.q
     }
+
+    /// All values, flat and mutable (for restoring a checkpoint).
+    pub fn as_mut_slice(&mut self) -> &mut [f32] {
+        &mut self.q
+    }
 }
 
 /// The first index of the largest value.

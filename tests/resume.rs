@@ -1,0 +1,246 @@
+//! Resumable runs: a run interrupted after a checkpoint and started again ends
+//! with the files of an uninterrupted run; a bad checkpoint means a fresh start.
+
+use std::fs;
+use std::path::Path;
+
+use lpopl::algo::Algo;
+use lpopl::experiment::grid::Learner;
+use lpopl::experiment::train::{run, run_with, RunConfig, RunOptions, CHECKPOINT};
+use lpopl::learn::BankConfig;
+
+const SMALL_MAP: &str = "\
+XXXXXXX
+X a   X
+X  A  X
+X   b X
+XXXXXXX
+";
+
+const TWO_TASKS: &str = "\
+F (got_wood & F used_toolshed)  # ab
+F (used_toolshed & F got_wood)  # ba
+";
+
+const TINY_MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
+const TINY_TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
+
+fn config(dir: &Path, map: &str, tasks: &str, algo: Algo) -> RunConfig {
+    let map_path = dir.join("map.txt");
+    let tasks_path = dir.join("tasks.ltl");
+    fs::write(&map_path, map).unwrap();
+    fs::write(&tasks_path, tasks).unwrap();
+    let mut cfg = RunConfig {
+        algo,
+        tasks: tasks_path.to_string_lossy().into_owned(),
+        map: map_path.to_string_lossy().into_owned(),
+        ..RunConfig::default()
+    };
+    cfg.train.seed = 3;
+    cfg
+}
+
+fn tabular(dir: &Path, algo: Algo) -> RunConfig {
+    let mut cfg = config(dir, SMALL_MAP, TWO_TASKS, algo);
+    cfg.train.steps = 3_000;
+    cfg.train.test_every = 50;
+    // Not a multiple of the test period: checkpoints fall between tests and
+    // inside episodes.
+    cfg.train.checkpoint_every = 333;
+    cfg.train.epsilon.steps = 1_000;
+    cfg.train.curriculum.min_steps = 300;
+    cfg
+}
+
+fn tiny_dqn(dir: &Path) -> RunConfig {
+    let mut cfg = config(dir, TINY_MAP, TINY_TASKS, Algo::Lpopl);
+    cfg.learner = Learner::Dqn;
+    cfg.train.steps = 1_500;
+    cfg.train.test_every = 100;
+    cfg.train.checkpoint_every = 350;
+    cfg.train.epsilon.steps = 500;
+    cfg.train.curriculum.min_steps = 300;
+    cfg.dqn.learning_starts = 200;
+    cfg.dqn.target_every = 50;
+    cfg.dqn.replay = 2_000;
+    cfg.dqn.bank = BankConfig {
+        hidden: vec![16, 16],
+        lr: 1e-3,
+        ..BankConfig::default()
+    };
+    cfg
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let m = v.as_object_mut().unwrap();
+    for timing in ["seconds", "test_seconds", "steps_per_second"] {
+        assert!(m.remove(timing).is_some(), "{timing}");
+    }
+    v
+}
+
+fn same_files(a: &Path, b: &Path) {
+    assert_eq!(
+        fs::read(a.join("curve.csv")).unwrap(),
+        fs::read(b.join("curve.csv")).unwrap(),
+        "curve.csv"
+    );
+    assert_eq!(
+        fs::read(a.join("config.toml")).unwrap(),
+        fs::read(b.join("config.toml")).unwrap(),
+        "config.toml"
+    );
+    assert_eq!(summary(a), summary(b), "summary.json");
+    assert!(
+        !b.join(CHECKPOINT).exists(),
+        "the checkpoint outlives the run"
+    );
+}
+
+/// Runs `cfg` into `b`, killed right after the checkpoints at or after each of
+/// `stops`, then to the end; each interrupted run leaves a stray curve row behind
+/// (as if killed after writing it) that the resume must cut.
+fn interrupted(cfg: &RunConfig, b: &Path, stops: &[u64]) {
+    let mut resumed_after = None;
+    for &stop in stops {
+        let mut c = cfg.clone();
+        c.train.stop_after = Some(stop);
+        let mut first = None;
+        let err = run(&c, b, |p| {
+            first.get_or_insert(p.step);
+        })
+        .unwrap_err();
+        if let Some(prev) = resumed_after {
+            assert!(first.unwrap() > prev, "did not resume after step {prev}");
+        }
+        resumed_after = Some(stop);
+        assert!(err.to_string().contains("stopped after"), "{err}");
+        assert!(b.join(CHECKPOINT).exists());
+        assert!(!b.join("summary.json").exists());
+        let mut curve = fs::read_to_string(b.join("curve.csv")).unwrap();
+        curve.push_str("999999,0.5,0.5,0.5\n");
+        fs::write(b.join("curve.csv"), curve).unwrap();
+    }
+    let mut first = None;
+    run(cfg, b, |p| {
+        first.get_or_insert(p.step);
+    })
+    .unwrap();
+    assert!(first.unwrap() > *stops.last().unwrap(), "did not resume");
+}
+
+/// Runs `cfg` into `b` and asserts that it started from step 0.
+fn fresh_run(cfg: &RunConfig, b: &Path) {
+    let mut first = None;
+    run_with(cfg, b, RunOptions::default(), |p| {
+        first.get_or_insert(p.step);
+    })
+    .unwrap();
+    assert_eq!(first, Some(cfg.train.test_every), "did not start afresh");
+}
+
+#[test]
+fn tabular_lpopl_and_hrl_l_resume_to_the_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    for algo in [Algo::Lpopl, Algo::HrlL] {
+        let cfg = tabular(dir.path(), algo);
+        let a = dir.path().join(format!("{}-a", algo.name()));
+        let b = dir.path().join(format!("{}-b", algo.name()));
+        run(&cfg, &a, |_| {}).unwrap();
+        assert!(!a.join(CHECKPOINT).exists());
+        interrupted(&cfg, &b, &[700, 1_500, 2_400]);
+        same_files(&a, &b);
+    }
+}
+
+#[test]
+fn dqn_lpopl_and_dqn_l_resume_to_the_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    for algo in [Algo::Lpopl, Algo::DqnL] {
+        let mut cfg = tiny_dqn(dir.path());
+        cfg.algo = algo;
+        let a = dir.path().join(format!("{}-a", algo.name()));
+        let b = dir.path().join(format!("{}-b", algo.name()));
+        run(&cfg, &a, |_| {}).unwrap();
+        // Both checkpoints fall after learning starts (Adam state, replay in use).
+        interrupted(&cfg, &b, &[300, 1_000]);
+        same_files(&a, &b);
+    }
+}
+
+#[test]
+fn a_bad_checkpoint_means_a_fresh_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tabular(dir.path(), Algo::Lpopl);
+    let a = dir.path().join("a");
+    run(&cfg, &a, |_| {}).unwrap();
+    let stopped = |b: &Path| {
+        let mut c = cfg.clone();
+        c.train.stop_after = Some(1_000);
+        run(&c, b, |_| {}).unwrap_err();
+        fs::read(b.join(CHECKPOINT)).unwrap()
+    };
+    type Damage = fn(&mut Vec<u8>);
+    let damages: [(&str, Damage); 4] = [
+        ("truncated", |b| b.truncate(b.len() / 2)),
+        ("flipped", |b| {
+            let i = b.len() - 5;
+            b[i] ^= 0x40;
+        }),
+        ("empty", |b| b.clear()),
+        ("garbage", |b| *b = vec![7; 100]),
+    ];
+    for (name, damage) in damages {
+        let b = dir.path().join(name);
+        let mut bytes = stopped(&b);
+        damage(&mut bytes);
+        fs::write(b.join(CHECKPOINT), bytes).unwrap();
+        fresh_run(&cfg, &b);
+        same_files(&a, &b);
+    }
+    // A leftover temporary file is ignored.
+    let b = dir.path().join("tmp");
+    stopped(&b);
+    fs::write(b.join("checkpoint.bin.tmp"), b"half").unwrap();
+    let mut first = None;
+    run(&cfg, &b, |p| {
+        first.get_or_insert(p.step);
+    })
+    .unwrap();
+    assert!(first.unwrap() > 1_000, "did not resume");
+    same_files(&a, &b);
+}
+
+#[test]
+fn another_configuration_or_fresh_ignores_the_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tabular(dir.path(), Algo::Lpopl);
+    let a = dir.path().join("a");
+    run(&cfg, &a, |_| {}).unwrap();
+    // A checkpoint of seed 4 in the folder: the seed-3 run starts afresh.
+    let b = dir.path().join("b");
+    let mut other = cfg.clone();
+    other.train.seed = 4;
+    other.train.stop_after = Some(1_000);
+    run(&other, &b, |_| {}).unwrap_err();
+    fresh_run(&cfg, &b);
+    same_files(&a, &b);
+    // `fresh` ignores a good checkpoint (and the result is the same).
+    let c = dir.path().join("c");
+    let mut stop = cfg.clone();
+    stop.train.stop_after = Some(1_000);
+    run(&stop, &c, |_| {}).unwrap_err();
+    let mut first = None;
+    run_with(&cfg, &c, RunOptions { fresh: true }, |p| {
+        first.get_or_insert(p.step);
+    })
+    .unwrap();
+    assert_eq!(
+        first,
+        Some(cfg.train.test_every),
+        "fresh did not start afresh"
+    );
+    same_files(&a, &c);
+}
