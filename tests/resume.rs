@@ -244,3 +244,77 @@ fn another_configuration_or_fresh_ignores_the_checkpoint() {
     );
     same_files(&a, &c);
 }
+
+/// The size and cost of one checkpoint of a DQN sequence run (K = 27) and a
+/// tabular safety run on map 0 (`cargo test --test resume -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn checkpoint_cost() {
+    use lpopl::algo::{self, Hooks, TestPoint};
+    use lpopl::experiment::{dqn_agent, train::setup, train::tabular_agent};
+    use std::io::Write;
+    use std::time::Instant;
+
+    struct Timer {
+        tested: Instant,
+        file: std::path::PathBuf,
+        report: Option<(usize, f64, f64)>,
+    }
+    impl Hooks for Timer {
+        fn on_test(&mut self, _: &TestPoint) -> anyhow::Result<()> {
+            self.tested = Instant::now();
+            Ok(())
+        }
+        fn on_checkpoint(&mut self, _: u64, state: &[u8]) -> anyhow::Result<()> {
+            let serialise = self.tested.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let mut f = fs::File::create(&self.file)?;
+            f.write_all(state)?;
+            f.sync_all()?;
+            self.report = Some((state.len(), serialise, t.elapsed().as_secs_f64()));
+            Ok(())
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for (tasks, learner, at) in [
+        ("sequence", Learner::Dqn, 2_000),
+        ("safety", Learner::Tabular, 10_000),
+    ] {
+        let mut cfg = RunConfig {
+            tasks: tasks.into(),
+            learner,
+            ..RunConfig::default()
+        };
+        cfg.train.checkpoint_every = at;
+        cfg.train.test_every = at;
+        cfg.train.stop_after = Some(at);
+        let mut su = setup(&cfg).unwrap();
+        let mut agent = match learner {
+            Learner::Dqn => dqn_agent(&cfg, &mut su).unwrap(),
+            Learner::Tabular => tabular_agent(&cfg, &mut su).unwrap(),
+        };
+        let mut timer = Timer {
+            tested: Instant::now(),
+            file: dir.path().join("ck"),
+            report: None,
+        };
+        let r = algo::train_with(
+            &su.problem,
+            agent.as_mut(),
+            &cfg.train,
+            su.p_succ,
+            None,
+            &mut timer,
+        );
+        assert!(r.is_err());
+        let (bytes, ser, write) = timer.report.unwrap();
+        println!(
+            "{tasks} {}: K = {}, checkpoint {:.2} MB, serialise {:.1} ms, write+sync {:.1} ms",
+            learner.as_str(),
+            agent.num_members(),
+            bytes as f64 / 1e6,
+            ser * 1e3,
+            write * 1e3
+        );
+    }
+}
