@@ -13,12 +13,9 @@ pub mod train;
 use anyhow::Result;
 
 use crate::algo::flat::{lpopl_successors, FlatAgent, Product};
-use crate::algo::hrl::HrlAgent;
 use crate::algo::{Agent, Algo};
-use crate::env::craft;
 use crate::env::Env;
 use crate::learn::{DqnConfig, DqnQ, ProductDqnQ};
-use crate::ltl::{Alphabet, Automaton};
 
 /// The DQN settings of a run, resolved against its problem: γ from the training
 /// loop, the feature divisor (0 = the map's width + height).
@@ -63,26 +60,9 @@ pub fn dqn_agent(cfg: &train::RunConfig, setup: &mut train::Setup) -> Result<Box
             Box::new(FlatAgent::dqn_l(q, &p.automaton, product))
         }
         Algo::HrlE | Algo::HrlL => {
-            let vocab = craft::vocab();
-            let (props, formulas) =
-                train::option_formulas(&mut setup.tasks.store, p.automaton.mask());
-            let options = Automaton::build(
-                &mut setup.tasks.store,
-                &vocab,
-                &formulas,
-                &Alphabet::AllLabels,
-            )?;
+            let (props, options) = train::option_automaton(setup)?;
             let q = DqnQ::new(dqn, lpopl_successors(&options), n_features, actions, seed)?;
-            Box::new(HrlAgent::new(
-                &p.env,
-                &p.automaton,
-                &options,
-                props,
-                q,
-                cfg.hrl,
-                cfg.train.gamma,
-                cfg.algo == Algo::HrlL,
-            ))
+            train::hrl_agent(cfg, &setup.problem, &options, props, q)
         }
     })
 }

@@ -17,7 +17,7 @@ use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::experiment::grid::Learner;
-use crate::learn::{DqnConfig, TabularConfig, TabularQ};
+use crate::learn::{DqnConfig, QFunctions, TabularConfig, TabularQ};
 use crate::ltl::{Alphabet, Automaton, FormulaId, Prop, Store, TaskSet};
 
 /// Everything that defines a run; written to `config.toml` in the run folder.
@@ -139,6 +139,39 @@ pub fn option_formulas(store: &mut Store, mask: crate::ltl::Label) -> (Vec<Prop>
     (props, formulas)
 }
 
+/// The options of HRL: their propositions and the automaton of their formulas.
+pub fn option_automaton(setup: &mut Setup) -> Result<(Vec<Prop>, Automaton)> {
+    let mask = setup.problem.automaton.mask();
+    let (props, formulas) = option_formulas(&mut setup.tasks.store, mask);
+    let options = Automaton::build(
+        &mut setup.tasks.store,
+        &craft::vocab(),
+        &formulas,
+        &Alphabet::AllLabels,
+    )?;
+    Ok((props, options))
+}
+
+/// An HRL-E or HRL-L agent (as `cfg.algo` says) whose options learn with `q`.
+pub fn hrl_agent<Q: QFunctions + 'static>(
+    cfg: &RunConfig,
+    problem: &Problem<CraftWorld>,
+    options: &Automaton,
+    props: Vec<Prop>,
+    q: Q,
+) -> Box<dyn Agent> {
+    Box::new(HrlAgent::new(
+        &problem.env,
+        &problem.automaton,
+        options,
+        props,
+        q,
+        cfg.hrl,
+        cfg.train.gamma,
+        cfg.algo == Algo::HrlL,
+    ))
+}
+
 /// Builds the agent of `cfg.algo` with the tabular learner.
 pub fn tabular_agent(cfg: &RunConfig, setup: &mut Setup) -> Result<Box<dyn Agent>> {
     let p = &setup.problem;
@@ -160,25 +193,9 @@ pub fn tabular_agent(cfg: &RunConfig, setup: &mut Setup) -> Result<Box<dyn Agent
             ))
         }
         Algo::HrlE | Algo::HrlL => {
-            let vocab = craft::vocab();
-            let (props, formulas) = option_formulas(&mut setup.tasks.store, p.automaton.mask());
-            let options = Automaton::build(
-                &mut setup.tasks.store,
-                &vocab,
-                &formulas,
-                &Alphabet::AllLabels,
-            )?;
+            let (props, options) = option_automaton(setup)?;
             let options_q = q(options.num_subtasks());
-            Box::new(HrlAgent::new(
-                &p.env,
-                &p.automaton,
-                &options,
-                props,
-                options_q,
-                cfg.hrl,
-                cfg.train.gamma,
-                cfg.algo == Algo::HrlL,
-            ))
+            hrl_agent(cfg, &setup.problem, &options, props, options_q)
         }
     })
 }
