@@ -225,3 +225,65 @@ impl Agent for OracleBy<'_> {
         0
     }
 }
+
+/// The last row of a run's `curve.csv`, as numbers (the mean left out).
+fn last_test(dir: &Path) -> Vec<f64> {
+    let text = fs::read_to_string(dir.join("curve.csv")).unwrap();
+    let row = text.lines().last().unwrap();
+    let cells: Vec<f64> = row.split(',').skip(1).map(|c| c.parse().unwrap()).collect();
+    cells[..cells.len() - 1].to_vec()
+}
+
+#[test]
+fn save_then_load_gives_the_same_greedy_policy() {
+    use lpopl::experiment::grid::Learner;
+    use lpopl::experiment::train::{load_agent, run_with, RunOptions};
+    let dir = tempfile::tempdir().unwrap();
+    for (learner, algo) in [
+        (Learner::Tabular, Algo::Lpopl),
+        (Learner::Tabular, Algo::HrlL),
+        (Learner::Dqn, Algo::Lpopl),
+    ] {
+        let mut cfg = small(dir.path(), algo, 1_500);
+        cfg.learner = learner;
+        cfg.train.test_every = 1_500;
+        let out = dir
+            .path()
+            .join(format!("{}-{}", learner.as_str(), algo.name()));
+        run_with(
+            &cfg,
+            &out,
+            RunOptions {
+                fresh: true,
+                save: true,
+            },
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(
+            out.join("weights.safetensors").exists(),
+            learner == Learner::Dqn
+        );
+        let (cfg2, su, mut agent) = load_agent(&out, None).unwrap();
+        assert_eq!(
+            (cfg2.algo, cfg2.learner, &cfg2.train),
+            (cfg.algo, cfg.learner, &cfg.train)
+        );
+        let mut env = su.problem.env.clone();
+        let scores = algo::test(
+            &su.problem,
+            agent.as_mut(),
+            &cfg.train,
+            &mut env,
+            &mut Vec::new(),
+        );
+        let rounded: Vec<f64> = scores.iter().map(|s| (s * 1e6).round() / 1e6).collect();
+        assert_eq!(
+            rounded,
+            last_test(&out),
+            "{} {}",
+            learner.as_str(),
+            algo.name()
+        );
+    }
+}

@@ -169,6 +169,10 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
         self.q.save(w)
     }
 
+    fn export_weights(&self, dir: &std::path::Path) -> std::io::Result<()> {
+        self.q.export_weights(dir)
+    }
+
     fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
         self.q.load(r)
     }

@@ -282,6 +282,10 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
         ck::put_f64(w, t.discount)
     }
 
+    fn export_weights(&self, dir: &std::path::Path) -> std::io::Result<()> {
+        self.options_q.export_weights(dir)
+    }
+
     fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
         use crate::checkpoint as ck;
         self.options_q.load(r)?;

@@ -204,6 +204,10 @@ pub trait Agent {
     fn load(&mut self, _r: &mut dyn Read) -> io::Result<()> {
         Err(crate::checkpoint::unsupported("this agent"))
     }
+    /// Writes network weights into `dir` (safetensors). [default: nothing]
+    fn export_weights(&self, _dir: &std::path::Path) -> io::Result<()> {
+        Ok(())
+    }
 }
 
 /// One test point: the training step and each task's normalised reward.

@@ -34,6 +34,7 @@ pub fn stdout_failed(e: std::io::Error) -> ! {
     std::process::exit(1);
 }
 
+mod eval;
 mod ltl;
 mod map;
 mod optimal;
@@ -67,6 +68,8 @@ enum Command {
     Report(report::ReportArgs),
     /// Draw learning curves of the runs under a grid root (PNG or SVG).
     Plot(plot::PlotArgs),
+    /// Run a saved agent's greedy policy on each task and show the trajectories.
+    Eval(eval::EvalArgs),
     /// Train one agent and write its run folder (config, learning curve, summary).
     Train(train::TrainArgs),
     /// Run or list the experiment grid (task set × algorithm × map × seed).
@@ -93,6 +96,7 @@ pub fn main() -> ExitCode {
         Command::Plot(a) => plot::run(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Train(a) => train::run_cmd(a),
+        Command::Eval(a) => eval::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -52,6 +52,10 @@ pub struct TrainArgs {
     /// started again with the same arguments resumes from its last checkpoint.
     #[arg(long, default_value_t = 10_000)]
     checkpoint_every: u64,
+    /// Keep the trained agent in the run folder (`agent.bin`, safetensors weights),
+    /// for `lpopl eval --load`.
+    #[arg(long)]
+    save: bool,
     /// Ignore a checkpoint in the run folder: start afresh.
     #[arg(long)]
     fresh: bool,
@@ -93,7 +97,10 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
         .expect("a valid template")
         .progress_chars("=> "),
     );
-    let opts = RunOptions { fresh: a.fresh };
+    let opts = RunOptions {
+        fresh: a.fresh,
+        save: a.save,
+    };
     let summary = run_with(&cfg, &out, opts, |p| {
         bar.set_position(p.step);
         bar.set_message(format!("score {:.3}", p.mean()));

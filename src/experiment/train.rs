@@ -250,6 +250,39 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 pub struct RunOptions {
     /// Ignore a checkpoint in the run folder and start afresh.
     pub fresh: bool,
+    /// Save the trained agent at the end: `agent.bin` (what [`load_agent`] reads),
+    /// network weights as `weights*.safetensors`, and `subtasks.json`.
+    pub save: bool,
+}
+
+/// The saved agent of a run folder.
+pub const AGENT_FILE: &str = "agent.bin";
+
+/// Rebuilds the agent saved in the run folder `dir` (by a run with
+/// [`RunOptions::save`]), on the map `map` if given (it must have the same objects'
+/// layout size for a DQN agent, and the same size for a tabular one).
+pub fn load_agent(dir: &Path, map: Option<&str>) -> Result<(RunConfig, Setup, Box<dyn Agent>)> {
+    let path = dir.join("config.toml");
+    let text =
+        fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut cfg: RunConfig = toml::from_str(&text)
+        .with_context(|| format!("{} is not a run configuration", path.display()))?;
+    if let Some(m) = map {
+        cfg.map = m.to_string();
+    }
+    let mut su = setup(&cfg)?;
+    let mut agent = build_agent(&cfg, &mut su)?;
+    let path = dir.join(AGENT_FILE);
+    let bytes = fs::read(&path).with_context(|| {
+        format!(
+            "cannot read {} (train with --save to keep the agent)",
+            path.display()
+        )
+    })?;
+    agent
+        .load(&mut bytes.as_slice())
+        .with_context(|| format!("{} does not fit this configuration and map", path.display()))?;
+    Ok((cfg, su, agent))
 }
 
 /// The checkpoint file of a run folder.
@@ -531,6 +564,20 @@ pub fn run_with(
         learner: cfg.learner.as_str().into(),
         optimal_steps: setup.optimal_steps.clone(),
     };
+    if opts.save {
+        let mut bytes = Vec::new();
+        agent.save(&mut bytes).context("cannot save the agent")?;
+        write_atomic(&out.join(AGENT_FILE), &bytes)?;
+        agent
+            .export_weights(out)
+            .context("cannot write the network weights")?;
+        let a = &setup.problem.automaton;
+        let subtasks: Vec<&str> = a.subtasks().map(|q| a.states()[q].text.as_str()).collect();
+        write_atomic(
+            &out.join("subtasks.json"),
+            serde_json::to_string_pretty(&subtasks)?.as_bytes(),
+        )?;
+    }
     write_atomic(
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),

@@ -228,6 +228,12 @@ impl DqnQ {
 }
 
 impl QFunctions for DqnQ {
+    fn export_weights(&self, dir: &std::path::Path) -> io::Result<()> {
+        self.online
+            .save(&dir.join("weights.safetensors"))
+            .map_err(io::Error::other)
+    }
+
     fn needs_features(&self) -> bool {
         true
     }
@@ -424,6 +430,15 @@ impl ProductDqnQ {
 }
 
 impl QFunctions for ProductDqnQ {
+    fn export_weights(&self, dir: &std::path::Path) -> io::Result<()> {
+        for (t, net) in self.nets.iter().enumerate() {
+            net.online
+                .save(&dir.join(format!("weights-task{t}.safetensors")))
+                .map_err(io::Error::other)?;
+        }
+        Ok(())
+    }
+
     fn needs_features(&self) -> bool {
         true
     }

@@ -137,6 +137,11 @@ pub trait QFunctions {
     /// Writes the learned state (values, networks, buffers, counters) for a
     /// checkpoint.
     fn save(&self, w: &mut dyn Write) -> io::Result<()>;
+    /// Writes the network weights into `dir` in safetensors format, for tools
+    /// outside lpopl. [default: nothing to write (tabular)]
+    fn export_weights(&self, _dir: &std::path::Path) -> io::Result<()> {
+        Ok(())
+    }
     /// Restores a state written by [`QFunctions::save`] into a learner built with
     /// the same settings.
     fn load(&mut self, r: &mut dyn Read) -> io::Result<()>;
