@@ -233,9 +233,17 @@ fn another_configuration_or_fresh_ignores_the_checkpoint() {
     stop.train.stop_after = Some(1_000);
     run(&stop, &c, |_| {}).unwrap_err();
     let mut first = None;
-    run_with(&cfg, &c, RunOptions { fresh: true }, |p| {
-        first.get_or_insert(p.step);
-    })
+    run_with(
+        &cfg,
+        &c,
+        RunOptions {
+            fresh: true,
+            save: false,
+        },
+        |p| {
+            first.get_or_insert(p.step);
+        },
+    )
     .unwrap();
     assert_eq!(
         first,
