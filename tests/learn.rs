@@ -11,31 +11,12 @@ use lpopl::experiment::train::{run, setup, tabular_agent, RunConfig};
 use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, StateId};
 
-const SMALL_MAP: &str = "\
-XXXXXXX
-X a   X
-X  A  X
-X   b X
-XXXXXXX
-";
-
-const TWO_TASKS: &str = "\
-F (got_wood & F used_toolshed)  # ab
-F (used_toolshed & F got_wood)  # ba
-";
+mod common;
+use common::{SMALL_MAP, TWO_TASKS};
 
 /// A run configuration on the small map and the two-task set, in `dir`.
 fn small(dir: &Path, algo: Algo, steps: u64) -> RunConfig {
-    let map = dir.join("small.txt");
-    let tasks = dir.join("two.ltl");
-    fs::write(&map, SMALL_MAP).unwrap();
-    fs::write(&tasks, TWO_TASKS).unwrap();
-    let mut cfg = RunConfig {
-        algo,
-        tasks: tasks.to_string_lossy().into_owned(),
-        map: map.to_string_lossy().into_owned(),
-        ..RunConfig::default()
-    };
+    let mut cfg = common::config(dir, SMALL_MAP, TWO_TASKS, algo);
     cfg.train.steps = steps;
     cfg.train.test_every = 50;
     cfg

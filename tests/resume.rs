@@ -9,33 +9,14 @@ use lpopl::experiment::grid::Learner;
 use lpopl::experiment::train::{run, run_with, RunConfig, RunOptions, CHECKPOINT};
 use lpopl::learn::BankConfig;
 
-const SMALL_MAP: &str = "\
-XXXXXXX
-X a   X
-X  A  X
-X   b X
-XXXXXXX
-";
-
-const TWO_TASKS: &str = "\
-F (got_wood & F used_toolshed)  # ab
-F (used_toolshed & F got_wood)  # ba
-";
+mod common;
+use common::{SMALL_MAP, TWO_TASKS};
 
 const TINY_MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
 const TINY_TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
 
 fn config(dir: &Path, map: &str, tasks: &str, algo: Algo) -> RunConfig {
-    let map_path = dir.join("map.txt");
-    let tasks_path = dir.join("tasks.ltl");
-    fs::write(&map_path, map).unwrap();
-    fs::write(&tasks_path, tasks).unwrap();
-    let mut cfg = RunConfig {
-        algo,
-        tasks: tasks_path.to_string_lossy().into_owned(),
-        map: map_path.to_string_lossy().into_owned(),
-        ..RunConfig::default()
-    };
+    let mut cfg = common::config(dir, map, tasks, algo);
     cfg.train.seed = 3;
     cfg
 }

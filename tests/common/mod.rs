@@ -1,0 +1,37 @@
+//! What the integration tests share: a small map, a two-task set, and a run
+//! configuration over them.
+
+use std::fs;
+use std::path::Path;
+
+use lpopl::algo::Algo;
+use lpopl::experiment::train::RunConfig;
+
+/// A 3×5 room with a tree and a toolshed.
+pub const SMALL_MAP: &str = "\
+XXXXXXX
+X a   X
+X  A  X
+X   b X
+XXXXXXX
+";
+
+/// Two sequences over the small map's objects.
+pub const TWO_TASKS: &str = "\
+F (got_wood & F used_toolshed)  # ab
+F (used_toolshed & F got_wood)  # ba
+";
+
+/// A run configuration of `algo` on `map` and `tasks`, written into `dir`.
+pub fn config(dir: &Path, map: &str, tasks: &str, algo: Algo) -> RunConfig {
+    let map_path = dir.join("map.txt");
+    let tasks_path = dir.join("tasks.ltl");
+    fs::write(&map_path, map).unwrap();
+    fs::write(&tasks_path, tasks).unwrap();
+    RunConfig {
+        algo,
+        tasks: tasks_path.to_string_lossy().into_owned(),
+        map: map_path.to_string_lossy().into_owned(),
+        ..RunConfig::default()
+    }
+}
