@@ -41,7 +41,10 @@ const FALSE_CODE: u32 = u32::MAX - 1;
 /// The successor table of a set of members: `members × classes` entries.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Successors {
+    members: usize,
     classes: usize,
+    /// `table[class * members + member]`: class-major, so the successors of all
+    /// members on one class (what a transition reads) are contiguous.
     table: Vec<u32>,
 }
 
@@ -52,25 +55,29 @@ impl Successors {
         classes: usize,
         mut next: impl FnMut(usize, usize) -> Next,
     ) -> Successors {
-        let mut table = Vec::with_capacity(members * classes);
+        let mut table = vec![0; members * classes];
         for m in 0..members {
             for c in 0..classes {
-                table.push(match next(m, c) {
+                table[c * members + m] = match next(m, c) {
                     Next::True => TRUE_CODE,
                     Next::False => FALSE_CODE,
                     Next::Member(j) => {
                         assert!(j < members, "successor {j} of member {m} is not a member");
                         j as u32
                     }
-                });
+                };
             }
         }
-        Successors { classes, table }
+        Successors {
+            members,
+            classes,
+            table,
+        }
     }
 
     /// The number of members.
     pub fn members(&self) -> usize {
-        self.table.len().checked_div(self.classes).unwrap_or(0)
+        self.members
     }
 
     /// The number of label classes.
@@ -81,7 +88,7 @@ impl Successors {
     /// The successor of member `m` on class `class`.
     #[inline]
     pub fn get(&self, m: usize, class: u32) -> Next {
-        match self.table[m * self.classes + class as usize] {
+        match self.table[class as usize * self.members + m] {
             TRUE_CODE => Next::True,
             FALSE_CODE => Next::False,
             j => Next::Member(j as usize),
