@@ -154,17 +154,12 @@ impl<Q: QFunctions> HrlAgent<Q> {
             .iter()
             .map(|&o| v(o))
             .fold(f64::NEG_INFINITY, f64::max);
-        let ties: Vec<usize> = self
-            .offered
-            .iter()
-            .copied()
-            .filter(|&o| v(o) == best)
-            .collect();
-        let pick = match tie {
-            Some(r) => ((r * ties.len() as f32) as usize).min(ties.len() - 1),
-            None => 0,
-        };
-        (ties[pick], best)
+        // The ties, in offer order, counted and then picked without allocating.
+        let is_best = |o: &usize| v(*o) == best;
+        let ties = self.offered.iter().filter(|o| is_best(o)).count();
+        let pick = tie.map_or(0, |r| ((r * ties as f32) as usize).min(ties - 1));
+        let option = self.offered.iter().copied().filter(is_best).nth(pick);
+        (option.expect("at least one option is offered"), best)
     }
 }
 

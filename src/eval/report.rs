@@ -168,29 +168,49 @@ fn parse_row(line: &str, width: usize) -> Result<(u64, f64), String> {
     Ok((step, mean))
 }
 
-/// The `summary.json` of a finished run (further fields are ignored).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+/// The `summary.json` of a finished run: written by
+/// [`crate::experiment::train::run`], read here. Fields past the file contract's
+/// minimum default when absent, and unknown fields are ignored.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, Deserialize)]
 pub struct Summary {
-    /// The mean normalised reward at the end of training.
+    /// Mean normalised reward at the last test.
     pub final_score: f64,
-    /// Training steps taken.
+    /// The first test step at which the mean reached 1.0 (None: never).
+    #[serde(default)]
+    pub steps_to_1: Option<u64>,
+    /// Training steps.
     pub steps: u64,
-    /// Training throughput.
+    /// Training steps per second, tests excluded.
     pub steps_per_second: f64,
-    /// The number of sub-tasks (automaton states) learnt.
-    pub subtasks: u64,
-    /// Wall-clock seconds of the run.
+    /// Sub-tasks of the task set's automaton.
+    pub subtasks: usize,
+    /// Q-functions the agent learned.
+    #[serde(default)]
+    pub members: usize,
+    /// Wall time of the whole run, seconds.
     pub seconds: f64,
+    /// Seconds spent in tests.
+    #[serde(default)]
+    pub test_seconds: f64,
+    /// Episodes started.
+    #[serde(default)]
+    pub episodes: u64,
+    /// Curriculum visits.
+    #[serde(default)]
+    pub visits: u64,
     /// The algorithm.
     pub algo: String,
     /// The task set.
     pub tasks: String,
-    /// The map number.
-    pub map: u32,
+    /// The map: its number for the paper's maps, else the path.
+    pub map: serde_json::Value,
     /// The seed.
     pub seed: u64,
-    /// `tabular` or `dqn`.
+    /// The learner.
     pub learner: String,
+    /// The fewest steps of each task.
+    #[serde(default)]
+    pub optimal_steps: Vec<Option<u32>>,
 }
 
 /// The random maps and the adversarial maps are reported apart, as in the paper.
@@ -368,22 +388,11 @@ pub fn load_runs(root: &Path) -> Result<Loaded, ReadError> {
         }
     }
     loaded.runs.sort_by(|a, b| {
-        (
-            rank(&EXPERIMENTS, &a.tasks),
-            &a.tasks,
-            rank(&ALGOS, &a.algo),
-            &a.algo,
-            a.map,
-            a.seed,
-        )
-            .cmp(&(
-                rank(&EXPERIMENTS, &b.tasks),
-                &b.tasks,
-                rank(&ALGOS, &b.algo),
-                &b.algo,
-                b.map,
-                b.seed,
-            ))
+        let key = |r: &RunRecord| {
+            let tasks = (rank(&EXPERIMENTS, &r.tasks), r.tasks.clone());
+            (tasks, rank(&ALGOS, &r.algo), r.algo.clone(), r.map, r.seed)
+        };
+        key(a).cmp(&key(b))
     });
     Ok(loaded)
 }

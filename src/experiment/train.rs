@@ -16,6 +16,7 @@ use crate::checkpoint as ck;
 use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
+pub use crate::eval::report::Summary;
 use crate::experiment::grid::Learner;
 use crate::learn::{DqnConfig, QFunctions, TabularConfig, TabularQ};
 use crate::ltl::{Alphabet, Automaton, FormulaId, Prop, Store, TaskSet};
@@ -198,43 +199,6 @@ pub fn tabular_agent(cfg: &RunConfig, setup: &mut Setup) -> Result<Box<dyn Agent
             hrl_agent(cfg, &setup.problem, &options, props, options_q)
         }
     })
-}
-
-/// What `summary.json` holds.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Summary {
-    /// Mean normalised reward at the last test.
-    pub final_score: f64,
-    /// The first test step at which the mean reached 1.0 (None: never).
-    pub steps_to_1: Option<u64>,
-    /// Training steps.
-    pub steps: u64,
-    /// Training steps per second, tests excluded.
-    pub steps_per_second: f64,
-    /// Sub-tasks of the task set's automaton.
-    pub subtasks: usize,
-    /// Q-functions the agent learned.
-    pub members: usize,
-    /// Wall time of the whole run, seconds.
-    pub seconds: f64,
-    /// Seconds spent in tests.
-    pub test_seconds: f64,
-    /// Episodes started.
-    pub episodes: u64,
-    /// Curriculum visits.
-    pub visits: u64,
-    /// The algorithm.
-    pub algo: String,
-    /// The task set.
-    pub tasks: String,
-    /// The map: its number for the paper's maps, else the path.
-    pub map: serde_json::Value,
-    /// The seed.
-    pub seed: u64,
-    /// The learner.
-    pub learner: String,
-    /// The fewest steps of each task.
-    pub optimal_steps: Vec<Option<u32>>,
 }
 
 /// Writes `bytes` to `path` atomically (a temporary file, then a rename).

@@ -52,6 +52,21 @@ pub struct DqnConfig {
     pub feature_divisor: f32,
 }
 
+impl DqnConfig {
+    /// After `steps` environment steps of a learner: whether to train now, and
+    /// whether to copy the online network into the target one. Nothing is due
+    /// before `learning_starts` steps or while the buffer is empty.
+    fn due(&self, steps: u64, buffer_empty: bool) -> (bool, bool) {
+        if steps <= self.learning_starts || buffer_empty {
+            return (false, false);
+        }
+        (
+            steps.is_multiple_of(self.train_every),
+            steps.is_multiple_of(self.target_every),
+        )
+    }
+}
+
 impl Default for DqnConfig {
     fn default() -> Self {
         DqnConfig {
@@ -284,14 +299,11 @@ impl QFunctions for DqnQ {
 
     fn end_step(&mut self, _member_hint: usize) {
         self.steps += 1;
-        let t = self.steps;
-        if t <= self.cfg.learning_starts || self.replay.is_empty() {
-            return;
-        }
-        if t.is_multiple_of(self.cfg.train_every) {
+        let (train, copy) = self.cfg.due(self.steps, self.replay.is_empty());
+        if train {
             self.train();
         }
-        if t.is_multiple_of(self.cfg.target_every) {
+        if copy {
             self.target.copy_from(&self.online);
         }
     }
@@ -523,14 +535,11 @@ impl QFunctions for ProductDqnQ {
         let t = self.members[member_hint].0;
         let net = &mut self.nets[t];
         net.steps += 1;
-        let s = net.steps;
-        if s <= self.cfg.learning_starts || net.replay.is_empty() {
-            return;
-        }
-        if s.is_multiple_of(self.cfg.train_every) {
+        let (train, copy) = self.cfg.due(net.steps, net.replay.is_empty());
+        if train {
             self.train(t);
         }
-        if s.is_multiple_of(self.cfg.target_every) {
+        if copy {
             let net = &mut self.nets[t];
             net.target.copy_from(&net.online);
         }
