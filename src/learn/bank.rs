@@ -32,7 +32,17 @@
 //!
 //! A training step allocates nothing in this module once the scratch is sized for
 //! the batch (at construction for [`BankConfig::batch`], or on the first larger
-//! batch). `matrixmultiply` itself allocates its small packing buffer per call.
+//! batch). On CPUs without AVX-512F, `matrixmultiply` allocates its small packing
+//! buffer per call.
+//!
+//! # Speed
+//!
+//! On x86-64 the step runs in a copy compiled for AVX-512F when the CPU has it
+//! (detected at run time) with the products of [`super::kernels`], and with the
+//! flush-to-zero and denormals-are-zero modes set, as TensorFlow sets them: Adam's
+//! moments of parameters whose gradient is zero (dead ReLU units) decay into
+//! subnormal numbers, each of which costs the CPU a hundred cycles or more, and
+//! which made a whole LPOPL run 1.5–2× slower.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -43,6 +53,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use safetensors::tensor::{Dtype, SafeTensorError, SafeTensors, TensorView, View};
 use thiserror::Error;
+
+use super::kernels::{self, gemm};
 
 /// How the weights are initialised (biases always start at zero).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -146,70 +158,8 @@ pub enum BankError {
     },
 }
 
-/// `C ← A·B + β·C` on strided views, bounds-checked so the call below is sound.
-///
-/// `C` must be row-major with unit column stride and `rsc ≥ n` (no element is
-/// reached twice); `A` and `B` may have any strides. The slices borrow-check as
-/// disjoint, so `C` cannot alias `A` or `B`.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    rsa: usize,
-    csa: usize,
-    b: &[f32],
-    rsb: usize,
-    csb: usize,
-    beta: f32,
-    c: &mut [f32],
-    rsc: usize,
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    assert!(
-        rsc >= n && (m - 1) * rsc + n <= c.len(),
-        "gemm: C out of bounds"
-    );
-    if k > 0 {
-        assert!(
-            (m - 1) * rsa + (k - 1) * csa < a.len(),
-            "gemm: A out of bounds"
-        );
-        assert!(
-            (k - 1) * rsb + (n - 1) * csb < b.len(),
-            "gemm: B out of bounds"
-        );
-    }
-    // SAFETY: every index the routine reads in `a` and `b` and writes in `c` was
-    // checked to lie inside the slices above; `c` is a unique borrow, disjoint from
-    // `a` and `b`, and no element of `c` is addressed twice (unit column stride,
-    // row stride ≥ n). matrixmultiply is built without its threading feature.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            rsc as isize,
-            1,
-        );
-    }
-}
-
 /// Adds the bias to every row and applies ReLU if asked.
-#[inline]
+#[inline(always)]
 fn bias_act(z: &mut [f32], rows: usize, stride: usize, bias: &[f32], relu: bool) {
     let n = bias.len();
     for r in 0..rows {
@@ -227,7 +177,7 @@ fn bias_act(z: &mut [f32], rows: usize, stride: usize, bias: &[f32], relu: bool)
 }
 
 /// `out[c] = Σ_r z[r·stride + c]`.
-#[inline]
+#[inline(always)]
 fn col_sum(z: &[f32], rows: usize, stride: usize, out: &mut [f32]) {
     out.fill(0.0);
     let n = out.len();
@@ -257,7 +207,7 @@ fn matvec(x: &[f32], w: &[f32], stride: usize, b: &[f32], y: &mut [f32], relu: b
 
 /// One Adam update (TensorFlow's form: the bias corrections are folded into
 /// `lr_t`, ε is added to √v) of a block of parameters.
-#[inline]
+#[inline(always)]
 fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) {
     let (b1, b2) = (s.beta1, s.beta2);
     let (c1, c2) = (1.0 - b1, 1.0 - b2);
@@ -268,6 +218,44 @@ fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamSt
         m[i] = b1 * m[i] + c1 * gi;
         v[i] = b2 * v[i] + c2 * gi * gi;
         p[i] -= s.lr_t * m[i] / (v[i].sqrt() + s.eps);
+    }
+}
+
+/// Sets the x86 flush-to-zero and denormals-are-zero modes for the current
+/// thread while alive, and restores the previous mode when dropped.
+struct FlushDenormals {
+    #[cfg(target_arch = "x86_64")]
+    saved: u32,
+}
+
+impl FlushDenormals {
+    #[inline]
+    fn new() -> FlushDenormals {
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[allow(deprecated)]
+            // SAFETY: reading and writing MXCSR only changes this thread's
+            // floating-point modes; FTZ (bit 15) and DAZ (bit 6) are defined bits.
+            unsafe {
+                let saved = std::arch::x86_64::_mm_getcsr();
+                std::arch::x86_64::_mm_setcsr(saved | 0x8040);
+                FlushDenormals { saved }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        FlushDenormals {}
+    }
+}
+
+impl Drop for FlushDenormals {
+    #[inline]
+    fn drop(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        #[allow(deprecated)]
+        // SAFETY: restores the mode read in `new`.
+        unsafe {
+            std::arch::x86_64::_mm_setcsr(self.saved);
+        }
     }
 }
 
@@ -322,6 +310,8 @@ struct Part {
     wt: Vec<f32>,
     /// Its gradient, transposed likewise.
     gwt: Vec<f32>,
+    /// A hidden layer's weights of one member, transposed (`[out][in]`).
+    wt_hidden: Vec<f32>,
 }
 
 impl Part {
@@ -355,6 +345,13 @@ impl Part {
             one_b: vec![0.0; widest],
             wt: vec![0.0; widths[nl - 1] * widths[nl]],
             gwt: vec![0.0; widths[nl - 1] * widths[nl]],
+            wt_hidden: vec![
+                0.0;
+                (1..nl)
+                    .map(|l| widths[l] * widths[l + 1])
+                    .max()
+                    .unwrap_or(0)
+            ],
         };
         part.reserve(cap);
         part
@@ -442,13 +439,54 @@ impl Part {
         batch: usize,
         adam: AdamStep,
     ) {
+        let _ftz = FlushDenormals::new();
         self.reserve(batch);
+        #[cfg(target_arch = "x86_64")]
+        if kernels::avx512() {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            unsafe { self.run_avx512(task, x, actions, targets, batch, adam) };
+            return;
+        }
+        self.step(task, x, actions, targets, batch, adam);
+    }
+
+    /// [`Part::step`] compiled for AVX-512, so that its element-wise loops (Adam,
+    /// biases, masks, the output layer) are vectorised 16 lanes wide. The same
+    /// float operations run in the same order as in the portable copy.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512(
+        &mut self,
+        task: Task,
+        x: &[f32],
+        actions: &[u32],
+        targets: &[f32],
+        batch: usize,
+        adam: AdamStep,
+    ) {
+        self.step(task, x, actions, targets, batch, adam);
+    }
+
+    #[inline(always)]
+    fn step(
+        &mut self,
+        task: Task,
+        x: &[f32],
+        actions: &[u32],
+        targets: &[f32],
+        batch: usize,
+        adam: AdamStep,
+    ) {
         self.forward(x, batch);
         if task == Task::Train {
             self.backward(x, actions, targets, batch, adam);
         }
     }
 
+    #[inline(always)]
     fn forward(&mut self, x: &[f32], b: usize) {
         let nl = self.widths.len() - 1;
         let n_in = self.widths[0];
@@ -466,7 +504,6 @@ impl Part {
                 &self.params[self.w_off[0]..],
                 n0,
                 1,
-                0.0,
                 z,
                 n0,
             );
@@ -486,7 +523,7 @@ impl Part {
                 };
                 let c = &mut cur[m * b * outw..(m + 1) * b * outw];
                 let w = &self.params[self.w_off[l] + m * inw * outw..][..inw * outw];
-                gemm(b, inw, outw, a, rsa, 1, w, outw, 1, 0.0, c, outw);
+                gemm(b, inw, outw, a, rsa, 1, w, outw, 1, c, outw);
                 bias_act(
                     c,
                     b,
@@ -501,6 +538,7 @@ impl Part {
     /// Gradients of every member's loss, each block of parameters updated by Adam
     /// as soon as its gradient is complete and its weights are no longer needed
     /// (while the gradient is still in cache).
+    #[inline(always)]
     fn backward(&mut self, x: &[f32], actions: &[u32], targets: &[f32], b: usize, adam: AdamStep) {
         let nl = self.widths.len() - 1;
         let last = nl - 1;
@@ -544,9 +582,9 @@ impl Part {
                     let d = &mut dprev_all[off + j * stride..][..hw];
                     let wa = &self.wt[a * hw..][..hw];
                     let ga = &mut self.gwt[a * hw..][..hw];
-                    for u in 0..hw {
-                        ga[u] += h[u] * g;
-                        d[u] = if h[u] > 0.0 { g * wa[u] } else { 0.0 };
+                    for (((gu, du), &hu), &wu) in ga.iter_mut().zip(d.iter_mut()).zip(h).zip(wa) {
+                        *gu += hu * g;
+                        *du = if hu > 0.0 { g * wu } else { 0.0 };
                     }
                 }
                 let gw = &mut self.grads[w_off + m * hw * aw..][..hw * aw];
@@ -598,15 +636,21 @@ impl Part {
                     dz,
                     outw,
                     1,
-                    0.0,
                     gw,
                     outw,
                 );
                 col_sum(dz, b, outw, &mut gb_all[m * outw..(m + 1) * outw]);
-                // dHprev = dZ · Wᵀ, then the ReLU mask.
+                // dHprev = dZ · Wᵀ (Wᵀ copied out so that its rows are contiguous),
+                // then the ReLU mask.
                 let w = &self.params[w_off + m * inw * outw..][..inw * outw];
+                let wt = &mut self.wt_hidden[..inw * outw];
+                for (i, row) in w.chunks_exact(outw).enumerate() {
+                    for (o, &v) in row.iter().enumerate() {
+                        wt[o * inw + i] = v;
+                    }
+                }
                 let d = &mut dprev_all[off..];
-                gemm(b, outw, inw, dz, outw, 1, w, 1, outw, 0.0, d, stride);
+                gemm(b, outw, inw, dz, outw, 1, wt, inw, 1, d, stride);
                 for j in 0..b {
                     let h = &hprev_all[off + j * stride..][..inw];
                     for (dv, hv) in d[j * stride..j * stride + inw].iter_mut().zip(h) {
@@ -640,7 +684,6 @@ impl Part {
             dz0,
             n0,
             1,
-            0.0,
             &mut gw[self.w_off[0]..],
             n0,
         );

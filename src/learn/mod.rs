@@ -13,6 +13,7 @@
 
 pub mod bank;
 pub mod dqn;
+mod kernels;
 pub mod qfun;
 pub mod replay;
 pub mod schedule;

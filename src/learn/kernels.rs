@@ -1,0 +1,317 @@
+//! The bank's matrix product, `C ← A·B`, on strided row-major views.
+//!
+//! On x86-64 CPUs with AVX-512F (detected at run time, so the build needs no
+//! `target-cpu` flag) a product whose B has contiguous rows runs on a
+//! register-blocked kernel that reads A and B where they lie: the bank's matrices
+//! are small (32 rows, 64-wide blocks), and copying them into packed panels, as a
+//! general GEMM does, cost about a fifth of a training step. Every other case goes
+//! to `matrixmultiply`.
+//!
+//! The kernel keeps an 8×32 block of C in sixteen registers and adds one rank-1
+//! update per element of the shared dimension, in order; a column remainder
+//! narrower than 16 uses masked loads and stores. The order of the float
+//! operations depends only on the shapes, so results are the same on every call.
+
+/// Whether this CPU runs the AVX-512 paths (the bank's kernel here, and the
+/// vectorised copy of the training step in `bank`).
+#[inline]
+pub(crate) fn avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// `C ← A·B`: A is `m×k` with strides `(rsa, csa)`, B is `k×n` with strides
+/// `(rsb, csb)`, C is `m×n` row-major with row stride `rsc ≥ n`.
+///
+/// Bounds-checked, so the unsafe calls below are sound whatever the arguments.
+/// The slices borrow-check as disjoint, so `C` cannot alias `A` or `B`.
+///
+/// # Panics
+/// If a view reaches outside its slice.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: usize,
+    csa: usize,
+    b: &[f32],
+    rsb: usize,
+    csb: usize,
+    c: &mut [f32],
+    rsc: usize,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    assert!(
+        rsc >= n && (m - 1) * rsc + n <= c.len(),
+        "gemm: C out of bounds"
+    );
+    if k == 0 {
+        for r in 0..m {
+            c[r * rsc..r * rsc + n].fill(0.0);
+        }
+        return;
+    }
+    assert!(
+        (m - 1) * rsa + (k - 1) * csa < a.len(),
+        "gemm: A out of bounds"
+    );
+    assert!(
+        (k - 1) * rsb + (n - 1) * csb < b.len(),
+        "gemm: B out of bounds"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if csb == 1 && avx512() {
+        // SAFETY: AVX-512F is present (checked above); every element the kernel
+        // reads in `a` and `b` and writes in `c` lies inside the slices (the
+        // asserts above), and `c` is a unique borrow disjoint from `a` and `b`.
+        unsafe {
+            avx512::gemm(
+                m,
+                k,
+                n,
+                a.as_ptr(),
+                rsa,
+                csa,
+                b.as_ptr(),
+                rsb,
+                c.as_mut_ptr(),
+                rsc,
+            );
+        }
+        return;
+    }
+    // SAFETY: as above; no element of `c` is addressed twice (unit column stride,
+    // row stride ≥ n). matrixmultiply is built without its threading feature.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa as isize,
+            csa as isize,
+            b.as_ptr(),
+            rsb as isize,
+            csb as isize,
+            0.0,
+            c.as_mut_ptr(),
+            rsc as isize,
+            1,
+        );
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::{
+        __m512, __mmask16, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_mask_storeu_ps,
+        _mm512_maskz_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
+    };
+
+    /// Rows of C per block.
+    const MR: usize = 8;
+
+    /// The strided product of [`super::gemm`] with `csb = 1` and `k ≥ 1`.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F; `a`, `b` and `c` are valid for every element the views
+    /// address, and `c` does not overlap `a` or `b`.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn gemm(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: *const f32,
+        rsa: usize,
+        csa: usize,
+        b: *const f32,
+        rsb: usize,
+        c: *mut f32,
+        rsc: usize,
+    ) {
+        let mut j = 0;
+        while j + 32 <= n {
+            rows::<2>(m, k, a, rsa, csa, b.add(j), rsb, c.add(j), rsc, 0xffff);
+            j += 32;
+        }
+        if j + 16 <= n {
+            rows::<1>(m, k, a, rsa, csa, b.add(j), rsb, c.add(j), rsc, 0xffff);
+            j += 16;
+        }
+        if j < n {
+            let mask: __mmask16 = (1u16 << (n - j)) - 1;
+            rows::<1>(m, k, a, rsa, csa, b.add(j), rsb, c.add(j), rsc, mask);
+        }
+    }
+
+    /// One column strip of `16·NV` columns (the last vector masked by `last`), all
+    /// rows.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rows<const NV: usize>(
+        m: usize,
+        k: usize,
+        a: *const f32,
+        rsa: usize,
+        csa: usize,
+        b: *const f32,
+        rsb: usize,
+        c: *mut f32,
+        rsc: usize,
+        last: __mmask16,
+    ) {
+        let mut i = 0;
+        while i + MR <= m {
+            block::<MR, NV>(
+                k,
+                a.add(i * rsa),
+                rsa,
+                csa,
+                b,
+                rsb,
+                c.add(i * rsc),
+                rsc,
+                last,
+            );
+            i += MR;
+        }
+        let (a, c) = (a.add(i * rsa), c.add(i * rsc));
+        match m - i {
+            0 => {}
+            1 => block::<1, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+            2 => block::<2, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+            3 => block::<3, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+            4 => block::<4, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+            5 => block::<5, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+            6 => block::<6, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+            _ => block::<7, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+        }
+    }
+
+    /// `R` rows by `16·NV` columns of C, accumulated in registers over all of k.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn block<const R: usize, const NV: usize>(
+        k: usize,
+        a: *const f32,
+        rsa: usize,
+        csa: usize,
+        b: *const f32,
+        rsb: usize,
+        c: *mut f32,
+        rsc: usize,
+        last: __mmask16,
+    ) {
+        let mut acc: [[__m512; NV]; R] = [[_mm512_setzero_ps(); NV]; R];
+        for p in 0..k {
+            let bp = b.add(p * rsb);
+            let mut bv: [__m512; NV] = [_mm512_setzero_ps(); NV];
+            for (v, slot) in bv.iter_mut().enumerate() {
+                *slot = if v + 1 == NV {
+                    _mm512_maskz_loadu_ps(last, bp.add(16 * v))
+                } else {
+                    _mm512_loadu_ps(bp.add(16 * v))
+                };
+            }
+            let ap = a.add(p * csa);
+            for (r, row) in acc.iter_mut().enumerate() {
+                let av = _mm512_set1_ps(*ap.add(r * rsa));
+                for (slot, bvv) in row.iter_mut().zip(&bv) {
+                    *slot = _mm512_fmadd_ps(av, *bvv, *slot);
+                }
+            }
+        }
+        for (r, row) in acc.iter().enumerate() {
+            let cp = c.add(r * rsc);
+            for (v, val) in row.iter().enumerate() {
+                if v + 1 == NV {
+                    _mm512_mask_storeu_ps(cp.add(16 * v), last, *val);
+                } else {
+                    _mm512_storeu_ps(cp.add(16 * v), *val);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn naive(
+        (m, k, n): (usize, usize, usize),
+        a: &[f32],
+        (rsa, csa): (usize, usize),
+        b: &[f32],
+        (rsb, csb): (usize, usize),
+    ) -> Vec<f64> {
+        let mut c = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                for p in 0..k {
+                    c[i * n + j] +=
+                        f64::from(a[i * rsa + p * csa]) * f64::from(b[p * rsb + j * csb]);
+                }
+            }
+        }
+        c
+    }
+
+    /// Every remainder of rows and columns, both layouts of A and B, against a
+    /// product in f64.
+    #[test]
+    fn matches_a_naive_product() {
+        let mut seed = 1u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1 << 24) as f32 - 0.5
+        };
+        for &(m, k, n) in &[
+            (1, 1, 1),
+            (9, 5, 3),
+            (32, 80, 64),
+            (17, 33, 47),
+            (80, 32, 96),
+            (3, 7, 20),
+        ] {
+            for a_t in [false, true] {
+                for b_t in [false, true] {
+                    let a: Vec<f32> = (0..m * k + 3).map(|_| next()).collect();
+                    let b: Vec<f32> = (0..k * n + 3).map(|_| next()).collect();
+                    let sa = if a_t { (1, m) } else { (k, 1) };
+                    let sb = if b_t { (1, k) } else { (n, 1) };
+                    let rsc = n + 2;
+                    let mut c = vec![f32::NAN; m * rsc];
+                    gemm(m, k, n, &a, sa.0, sa.1, &b, sb.0, sb.1, &mut c, rsc);
+                    let want = naive((m, k, n), &a, sa, &b, sb);
+                    for i in 0..m {
+                        for j in 0..n {
+                            let (got, w) = (f64::from(c[i * rsc + j]), want[i * n + j]);
+                            assert!(
+                                (got - w).abs() < 1e-5 * (k as f64),
+                                "{m}×{k}×{n} at ({i},{j}): {got} vs {w}"
+                            );
+                        }
+                        for j in n..rsc.min(c.len() - i * rsc) {
+                            assert!(c[i * rsc + j].is_nan(), "wrote past column {n}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
