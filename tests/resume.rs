@@ -307,3 +307,19 @@ fn checkpoint_cost() {
         );
     }
 }
+
+#[test]
+fn a_run_folder_in_use_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tabular(dir.path(), Algo::Lpopl);
+    let out = dir.path().join("run");
+    fs::create_dir_all(&out).unwrap();
+    let held = fs::File::create(out.join(lpopl::experiment::train::LOCK)).unwrap();
+    held.lock().unwrap();
+    let err = run(&cfg, &out, |_| {}).unwrap_err();
+    assert!(format!("{err:#}").contains("is in use"), "{err:#}");
+    assert!(!out.join("curve.csv").exists());
+    drop(held);
+    run(&cfg, &out, |_| {}).unwrap();
+    assert!(out.join("summary.json").exists());
+}

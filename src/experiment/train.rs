@@ -396,6 +396,32 @@ pub fn run(cfg: &RunConfig, out: &Path, progress: impl FnMut(&TestPoint)) -> Res
     run_with(cfg, out, RunOptions::default(), progress)
 }
 
+/// Takes the run folder's lock file, held until the returned file is dropped (or
+/// the process ends, however it ends), so that two processes never train into one
+/// folder: a second `lpopl train` or `lpopl reproduce` on it fails at once.
+fn lock_run_folder(out: &Path) -> Result<fs::File> {
+    let path = out.join(LOCK);
+    let file = fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .with_context(|| format!("cannot open {}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(fs::TryLockError::WouldBlock) => anyhow::bail!(
+            "{} is in use: another process is training into it (wait for it, or stop it)",
+            out.display()
+        ),
+        Err(fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("cannot lock {}", path.display()))
+        }
+    }
+}
+
+/// The lock file in a run folder (see [`run_with`]).
+pub const LOCK: &str = "lock";
+
 /// Like [`run`]. Unless `opts.fresh`, a checkpoint in `out` (written every
 /// `cfg.train.checkpoint_every` steps) whose configuration is `config.toml` and
 /// this run's exactly is resumed: `curve.csv` is cut back to the rows it counts and
@@ -412,6 +438,7 @@ pub fn run_with(
     let mut setup = setup(cfg)?;
     let mut agent = build_agent(cfg, &mut setup)?;
     fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let _lock = lock_run_folder(out)?;
     let _ = fs::remove_file(out.join("summary.json"));
     let mut written = cfg.clone();
     if cfg.learner == Learner::Dqn {
