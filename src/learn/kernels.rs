@@ -12,18 +12,21 @@
 //! narrower than 16 uses masked loads and stores. The order of the float
 //! operations depends only on the shapes, so results are the same on every call.
 
-/// Whether this CPU runs the AVX-512 paths (the bank's kernel here, and the
-/// vectorised copy of the training step in `bank`).
+/// Whether the AVX-512 paths run (the bank's kernel here, and the vectorised copy
+/// of the training step in `bank`): the CPU has AVX-512F and the environment
+/// variable `LPOPL_PORTABLE` is unset or empty. Setting it forces the portable
+/// code, to test it or to compare speeds on one machine.
 #[inline]
 pub(crate) fn avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    static FAST: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *FAST.get_or_init(|| {
+        let forced_off = std::env::var_os("LPOPL_PORTABLE").is_some_and(|v| !v.is_empty());
+        #[cfg(target_arch = "x86_64")]
+        let has = std::arch::is_x86_feature_detected!("avx512f");
+        #[cfg(not(target_arch = "x86_64"))]
+        let has = false;
+        has && !forced_off
+    })
 }
 
 /// `C ← A·B`: A is `m×k` with strides `(rsa, csa)`, B is `k×n` with strides
