@@ -56,6 +56,15 @@ fn summary(dir: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let m = v.as_object_mut().unwrap();
+    // The wall time counts every process of the run, resumed or not.
+    let time = |k: &str| m[k].as_f64().unwrap();
+    let train_seconds = time("steps") / time("steps_per_second");
+    assert!(
+        time("seconds") >= train_seconds + time("test_seconds") - 1e-9,
+        "wall time {} < train {train_seconds} + test {}",
+        time("seconds"),
+        time("test_seconds")
+    );
     for timing in ["seconds", "test_seconds", "steps_per_second"] {
         assert!(m.remove(timing).is_some(), "{timing}");
     }

@@ -363,6 +363,11 @@ impl Resumed {
     pub fn step(&self) -> u64 {
         self.state.steps
     }
+
+    /// Seconds spent training and testing before the checkpoint.
+    pub fn seconds(&self) -> f64 {
+        self.state.train_seconds + self.state.test_seconds
+    }
 }
 
 /// Reads a checkpoint written through [`Hooks::on_checkpoint`]: restores `agent`

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algo::flat::{FlatAgent, Product};
 use crate::algo::hrl::{HrlAgent, HrlConfig};
-use crate::algo::{self, Agent, Algo, Problem, TestPoint, TrainConfig};
+use crate::algo::{self, Agent, Algo, Problem, Resumed, TestPoint, TrainConfig};
 use crate::checkpoint as ck;
 use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::Env;
@@ -492,6 +492,8 @@ pub fn run_with(
             }
         }
     }
+    // Wall time of the run's earlier processes, up to the checkpoint resumed.
+    let earlier = resumed.as_ref().map_or(0.0, Resumed::seconds);
     let curve = if resumed.is_some() {
         fs::OpenOptions::new()
             .append(true)
@@ -527,7 +529,7 @@ pub fn run_with(
         steps_to_1, last, ..
     } = hooks.progress;
     drop(hooks.curve);
-    let seconds = started.elapsed().as_secs_f64();
+    let seconds = earlier + started.elapsed().as_secs_f64();
     let summary = Summary {
         final_score: last.as_ref().map_or(0.0, |(step, rewards)| {
             TestPoint {
