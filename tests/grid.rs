@@ -356,7 +356,14 @@ fn report_medians_are_right_on_hand_made_numbers() {
     assert!(close(r.seconds, 5.0));
 
     let table = markdown(&rows);
-    assert_eq!(table.lines().count(), 2 + 4);
+    // 4 + 4 + 2 + 1 done runs, 40 + 20 + 40 + 5 seconds.
+    assert!(
+        table.ends_with(
+            "\n11 runs done; their compute time (the sum of their wall times): 1m 45s.\n"
+        ),
+        "{table}"
+    );
+    assert_eq!(table.lines().count(), 2 + 4 + 2);
     assert!(
         table.contains(
             "| sequence | random (0–4) | lpopl | 0.950 | 0.875 | 1.000 | 200 | 40.0s | 4 |"
@@ -427,7 +434,7 @@ fn report_and_plot_commands_print_and_fail_cleanly() {
     assert!(out.status.success());
     let stdout = String::from_utf8(out.stdout).unwrap();
     assert!(stdout.starts_with("| tasks | maps | algorithm |"));
-    assert_eq!(stdout.lines().count(), 6);
+    assert_eq!(stdout.lines().count(), 8);
 
     let fig = tmp.path().join("f.svg");
     let out = lpopl(&["plot", root_s, "-o", fig.to_str().unwrap()]);

@@ -540,6 +540,13 @@ pub fn markdown(rows: &[Row]) -> String {
             runs
         );
     }
+    let done: usize = rows.iter().map(|r| r.runs - r.in_progress).sum();
+    let seconds: f64 = rows.iter().map(|r| r.seconds).sum();
+    let _ = writeln!(
+        out,
+        "\n{done} runs done; their compute time (the sum of their wall times): {}.",
+        format_duration(seconds)
+    );
     out
 }
 
