@@ -644,11 +644,7 @@ impl Part {
                 // then the ReLU mask.
                 let w = &self.params[w_off + m * inw * outw..][..inw * outw];
                 let wt = &mut self.wt_hidden[..inw * outw];
-                for (i, row) in w.chunks_exact(outw).enumerate() {
-                    for (o, &v) in row.iter().enumerate() {
-                        wt[o * inw + i] = v;
-                    }
-                }
+                kernels::transpose(w, inw, outw, wt);
                 let d = &mut dprev_all[off..];
                 gemm(b, outw, inw, dz, outw, 1, wt, inw, 1, d, stride);
                 for j in 0..b {

@@ -116,12 +116,100 @@ pub(crate) fn gemm(
     }
 }
 
+/// `dst[c·rows + r] = src[r·cols + c]`: the transpose of the row-major
+/// `rows×cols` matrix `src`.
+///
+/// # Panics
+/// If `src` or `dst` is shorter than `rows·cols`.
+pub(crate) fn transpose(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+    let (src, dst) = (&src[..rows * cols], &mut dst[..rows * cols]);
+    #[cfg(target_arch = "x86_64")]
+    if rows.is_multiple_of(16) && cols.is_multiple_of(16) && avx512() {
+        // SAFETY: AVX-512F is present; the slices hold rows·cols elements (cut
+        // above), which is every element the 16×16 blocks address.
+        unsafe { avx512::transpose(src.as_ptr(), rows, cols, dst.as_mut_ptr()) };
+        return;
+    }
+    for (c, out) in dst.chunks_exact_mut(rows).enumerate() {
+        for (r, v) in out.iter_mut().enumerate() {
+            *v = src[r * cols + c];
+        }
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
     use std::arch::x86_64::{
-        __m512, __mmask16, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_mask_storeu_ps,
-        _mm512_maskz_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
+        __m512, __m512i, __mmask16, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_loadu_si512,
+        _mm512_mask_storeu_ps, _mm512_maskz_loadu_ps, _mm512_permutex2var_ps, _mm512_set1_ps,
+        _mm512_setzero_ps, _mm512_storeu_ps,
     };
+
+    /// Index vectors of [`transpose16`]'s four stages (half-width 8, 4, 2, 1):
+    /// the new row i (bit `h` of i clear) keeps its columns with bit `h` clear and
+    /// takes the ones with bit `h` set from row i+h's columns with bit `h` clear; row
+    /// i+h gets the rest. Entries ≥ 16 pick from the second row.
+    const fn stage(h: usize, low: bool) -> [i32; 16] {
+        let mut idx = [0i32; 16];
+        let mut c = 0;
+        while c < 16 {
+            let clear = c & h == 0;
+            idx[c] = match (low, clear) {
+                (true, true) => c as i32,
+                (true, false) => (16 + c - h) as i32,
+                (false, true) => (c + h) as i32,
+                (false, false) => (16 + c) as i32,
+            };
+            c += 1;
+        }
+        idx
+    }
+
+    const STAGES: [([i32; 16], [i32; 16], usize); 4] = [
+        (stage(8, true), stage(8, false), 8),
+        (stage(4, true), stage(4, false), 4),
+        (stage(2, true), stage(2, false), 2),
+        (stage(1, true), stage(1, false), 1),
+    ];
+
+    /// Transposes 16 rows of 16 floats in registers (swapping off-diagonal blocks
+    /// of half-width 8, 4, 2, 1 in turn).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn transpose16(rows: &mut [__m512; 16]) {
+        for (lo, hi, h) in STAGES {
+            let lo: __m512i = _mm512_loadu_si512(lo.as_ptr().cast());
+            let hi: __m512i = _mm512_loadu_si512(hi.as_ptr().cast());
+            for i in 0..16 {
+                if i & h == 0 {
+                    let (a, b) = (rows[i], rows[i + h]);
+                    rows[i] = _mm512_permutex2var_ps(a, lo, b);
+                    rows[i + h] = _mm512_permutex2var_ps(a, hi, b);
+                }
+            }
+        }
+    }
+
+    /// [`super::transpose`] for `rows` and `cols` multiples of 16.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F; `src` and `dst` hold `rows·cols` floats and do not
+    /// overlap.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn transpose(src: *const f32, rows: usize, cols: usize, dst: *mut f32) {
+        for r0 in (0..rows).step_by(16) {
+            for c0 in (0..cols).step_by(16) {
+                let mut block = [_mm512_setzero_ps(); 16];
+                for (t, v) in block.iter_mut().enumerate() {
+                    *v = _mm512_loadu_ps(src.add((r0 + t) * cols + c0));
+                }
+                transpose16(&mut block);
+                for (t, v) in block.iter().enumerate() {
+                    _mm512_storeu_ps(dst.add((c0 + t) * rows + r0), *v);
+                }
+            }
+        }
+    }
 
     /// Rows of C per block.
     const MR: usize = 8;
@@ -254,6 +342,24 @@ mod avx512 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn transposes() {
+        for (rows, cols) in [(64, 64), (16, 48), (80, 32), (3, 5), (17, 16)] {
+            let src: Vec<f32> = (0..rows * cols).map(|v| v as f32).collect();
+            let mut dst = vec![f32::NAN; rows * cols];
+            transpose(&src, rows, cols, &mut dst);
+            for r in 0..rows {
+                for c in 0..cols {
+                    assert_eq!(
+                        dst[c * rows + r],
+                        src[r * cols + c],
+                        "{rows}×{cols} at ({r},{c})"
+                    );
+                }
+            }
+        }
+    }
 
     fn naive(
         (m, k, n): (usize, usize, usize),
