@@ -42,9 +42,10 @@ pub struct TrainArgs {
     /// Initial tabular Q-value (the paper: 0; 1 is optimistic and explores more).
     #[arg(long, default_value_t = 0.0)]
     q_init: f32,
-    /// Threads for one run (the DQN learner uses 2 where it pays).
-    #[arg(long, default_value_t = 1)]
-    threads: usize,
+    /// Threads for one DQN run, 1 or 2. [default: 2 for LPOPL with at least 20
+    /// sub-tasks on a machine with 2 cores or more, where it pays; else 1]
+    #[arg(long)]
+    threads: Option<usize>,
     /// The run folder [default: runs/<tasks>/<algo>/map<m>/seed<s>].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -78,12 +79,14 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
     anyhow::ensure!(a.test_every > 0, "--test-every must be at least 1");
     anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
     anyhow::ensure!(a.alpha > 0.0 && a.alpha <= 1.0, "--alpha must be in (0, 1]");
-    anyhow::ensure!((1..=2).contains(&a.threads), "--threads must be 1 or 2");
+    if let Some(t) = a.threads {
+        anyhow::ensure!((1..=2).contains(&t), "--threads must be 1 or 2");
+    }
     cfg.train.test_every = a.test_every;
     cfg.train.checkpoint_every = a.checkpoint_every;
     cfg.tabular.alpha = a.alpha;
     cfg.tabular.init = a.q_init;
-    cfg.dqn.threads = a.threads;
+    cfg.dqn.threads = a.threads.unwrap_or(0);
     let out = a.out.unwrap_or_else(|| default_out(&cfg));
     let bar = if a.quiet {
         ProgressBar::hidden()

@@ -26,7 +26,26 @@ pub fn resolved_dqn_config(cfg: &train::RunConfig, setup: &train::Setup) -> DqnC
     if dqn.feature_divisor == 0.0 {
         dqn.feature_divisor = (map.width() + map.height()) as f32;
     }
+    if dqn.threads == 0 {
+        dqn.threads = auto_threads(cfg.algo, setup.problem.automaton.num_subtasks());
+    }
     dqn
+}
+
+/// Threads for one DQN run when none were asked for: 2 where it pays, else 1.
+///
+/// Measured on a 2-core machine (`cargo bench --bench dqn`): a second thread speeds
+/// a training step of a bank of 27 networks up by 1.2–1.4× and of 60 by 1.5–1.8×,
+/// and slows one of 10 down. So LPOPL, whose bank has one network per sub-task,
+/// takes 2 threads from 20 sub-tasks on; the baselines' banks are small (HRL:
+/// one network per proposition; DQN-L: one per task, trained one at a time).
+pub fn auto_threads(algo: Algo, subtasks: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if algo == Algo::Lpopl && subtasks >= 20 && cores >= 2 {
+        2
+    } else {
+        1
+    }
 }
 
 /// Builds the agent of `cfg.algo` with the DQN learner.

@@ -42,7 +42,8 @@ pub struct DqnConfig {
     /// Discount γ of the targets (the run sets it from `train.gamma`).
     /// [default: 0.9, paper §5]
     pub gamma: f32,
-    /// Threads of a network bank's step. [default: 1]
+    /// Threads of a network bank's step; 0 lets a run choose
+    /// (`experiment::auto_threads`). [default: 1]
     pub threads: usize,
     /// The features (Manhattan distances, hours to sunset) are divided by this
     /// before they enter a network; 0 means the map's width + height (so they lie in
