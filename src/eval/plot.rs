@@ -253,7 +253,10 @@ impl<'a> Figure<'a> {
                 chart
                     .draw_series(LineSeries::new(
                         xs.zip(band.median.iter().copied()),
-                        c.stroke_width(2),
+                        // One pixel: plotters draws wider lines as polygons
+                        // whose mitred corners overshoot far at the sharp turns
+                        // of a curve tested every 100 steps (below 0 here).
+                        c.stroke_width(1),
                     ))?
                     .label(format!("{algo} ({n})"))
                     .legend(move |(x, y)| {
