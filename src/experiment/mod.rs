@@ -85,3 +85,18 @@ pub fn dqn_agent(cfg: &train::RunConfig, setup: &mut train::Setup) -> Result<Box
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_thread_only_for_large_lpopl_banks() {
+        let two_cores = std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2;
+        assert_eq!(auto_threads(Algo::Lpopl, 27), if two_cores { 2 } else { 1 });
+        assert_eq!(auto_threads(Algo::Lpopl, 19), 1);
+        for algo in [Algo::DqnL, Algo::HrlE, Algo::HrlL] {
+            assert_eq!(auto_threads(algo, 34), 1, "{algo:?}");
+        }
+    }
+}
