@@ -268,6 +268,17 @@ enum Buf {
     AdamV,
 }
 
+/// What a part's step reads: the task, the batch `x` (`[batch][n_in]`), and for
+/// training the taken actions and this part's targets (`[k][batch]`).
+struct StepArgs<'a> {
+    task: Task,
+    x: &'a [f32],
+    actions: &'a [u32],
+    targets: &'a [f32],
+    batch: usize,
+    adam: AdamStep,
+}
+
 /// One Adam update's constants, the same for every part.
 #[derive(Clone, Copy, Debug)]
 struct AdamStep {
@@ -429,25 +440,17 @@ impl Part {
         }
     }
 
-    /// Runs one task on this part. `targets` holds this part's rows, `[k][batch]`.
-    fn run(
-        &mut self,
-        task: Task,
-        x: &[f32],
-        actions: &[u32],
-        targets: &[f32],
-        batch: usize,
-        adam: AdamStep,
-    ) {
+    /// Runs one task on this part.
+    fn run(&mut self, s: &StepArgs) {
         let _ftz = FlushDenormals::new();
-        self.reserve(batch);
+        self.reserve(s.batch);
         #[cfg(target_arch = "x86_64")]
         if kernels::avx512() {
             // SAFETY: the CPU has AVX-512F (checked just above).
-            unsafe { self.run_avx512(task, x, actions, targets, batch, adam) };
+            unsafe { self.run_avx512(s) };
             return;
         }
-        self.step(task, x, actions, targets, batch, adam);
+        self.step(s);
     }
 
     /// [`Part::step`] compiled for AVX-512, so that its element-wise loops (Adam,
@@ -458,31 +461,15 @@ impl Part {
     /// The CPU has AVX-512F.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn run_avx512(
-        &mut self,
-        task: Task,
-        x: &[f32],
-        actions: &[u32],
-        targets: &[f32],
-        batch: usize,
-        adam: AdamStep,
-    ) {
-        self.step(task, x, actions, targets, batch, adam);
+    unsafe fn run_avx512(&mut self, s: &StepArgs) {
+        self.step(s);
     }
 
     #[inline(always)]
-    fn step(
-        &mut self,
-        task: Task,
-        x: &[f32],
-        actions: &[u32],
-        targets: &[f32],
-        batch: usize,
-        adam: AdamStep,
-    ) {
-        self.forward(x, batch);
-        if task == Task::Train {
-            self.backward(x, actions, targets, batch, adam);
+    fn step(&mut self, s: &StepArgs) {
+        self.forward(s.x, s.batch);
+        if s.task == Task::Train {
+            self.backward(s.x, s.actions, s.targets, s.batch, s.adam);
         }
     }
 
@@ -757,14 +744,14 @@ impl Worker {
             .spawn(move || {
                 while let Ok(mut job) = job_rx.recv() {
                     let inp = &job.inputs;
-                    job.part.run(
-                        job.task,
-                        &inp.x,
-                        &inp.actions,
-                        &inp.targets,
-                        job.batch,
-                        job.adam,
-                    );
+                    job.part.run(&StepArgs {
+                        task: job.task,
+                        x: &inp.x,
+                        actions: &inp.actions,
+                        targets: &inp.targets,
+                        batch: job.batch,
+                        adam: job.adam,
+                    });
                     if done_tx.send(job).is_err() {
                         break;
                     }
@@ -1099,7 +1086,14 @@ impl Bank {
             } else {
                 &[]
             };
-            part.run(task, x, actions, t0, batch, adam);
+            part.run(&StepArgs {
+                task,
+                x,
+                actions,
+                targets: t0,
+                batch,
+                adam,
+            });
         }
         for (i, worker) in self.workers.iter_mut().enumerate() {
             let job = worker.rx.recv().expect("bank worker thread died");

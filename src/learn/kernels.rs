@@ -79,18 +79,16 @@ pub(crate) fn gemm(
         // reads in `a` and `b` and writes in `c` lies inside the slices (the
         // asserts above), and `c` is a unique borrow disjoint from `a` and `b`.
         unsafe {
-            avx512::gemm(
-                m,
-                k,
-                n,
-                a.as_ptr(),
+            let views = avx512::Views {
+                a: a.as_ptr(),
                 rsa,
                 csa,
-                b.as_ptr(),
+                b: b.as_ptr(),
                 rsb,
-                c.as_mut_ptr(),
+                c: c.as_mut_ptr(),
                 rsc,
-            );
+            };
+            avx512::gemm(m, k, n, views);
         }
         return;
     }
@@ -214,99 +212,91 @@ mod avx512 {
     /// Rows of C per block.
     const MR: usize = 8;
 
+    /// A, B and C of a product: A with strides `(rsa, csa)`, B with rows `rsb`
+    /// apart and contiguous columns, C row-major with rows `rsc` apart.
+    #[derive(Clone, Copy)]
+    pub(super) struct Views {
+        pub a: *const f32,
+        pub rsa: usize,
+        pub csa: usize,
+        pub b: *const f32,
+        pub rsb: usize,
+        pub c: *mut f32,
+        pub rsc: usize,
+    }
+
+    impl Views {
+        /// The views of the sub-product from row `i` and column `j` of C on.
+        ///
+        /// # Safety
+        /// The offsets stay inside the matrices the pointers address.
+        unsafe fn at(self, i: usize, j: usize) -> Views {
+            Views {
+                a: self.a.add(i * self.rsa),
+                b: self.b.add(j),
+                c: self.c.add(i * self.rsc + j),
+                ..self
+            }
+        }
+    }
+
     /// The strided product of [`super::gemm`] with `csb = 1` and `k ≥ 1`.
     ///
     /// # Safety
-    /// The CPU has AVX-512F; `a`, `b` and `c` are valid for every element the views
-    /// address, and `c` does not overlap `a` or `b`.
+    /// The CPU has AVX-512F; the views are valid for every element of the
+    /// `m×k`, `k×n` and `m×n` matrices they address, and C overlaps neither A nor B.
     #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn gemm(
-        m: usize,
-        k: usize,
-        n: usize,
-        a: *const f32,
-        rsa: usize,
-        csa: usize,
-        b: *const f32,
-        rsb: usize,
-        c: *mut f32,
-        rsc: usize,
-    ) {
+    pub(super) unsafe fn gemm(m: usize, k: usize, n: usize, v: Views) {
         let mut j = 0;
         while j + 32 <= n {
-            rows::<2>(m, k, a, rsa, csa, b.add(j), rsb, c.add(j), rsc, 0xffff);
+            rows::<2>(m, k, v.at(0, j), 0xffff);
             j += 32;
         }
         if j + 16 <= n {
-            rows::<1>(m, k, a, rsa, csa, b.add(j), rsb, c.add(j), rsc, 0xffff);
+            rows::<1>(m, k, v.at(0, j), 0xffff);
             j += 16;
         }
         if j < n {
             let mask: __mmask16 = (1u16 << (n - j)) - 1;
-            rows::<1>(m, k, a, rsa, csa, b.add(j), rsb, c.add(j), rsc, mask);
+            rows::<1>(m, k, v.at(0, j), mask);
         }
     }
 
     /// One column strip of `16·NV` columns (the last vector masked by `last`), all
     /// rows.
     #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn rows<const NV: usize>(
-        m: usize,
-        k: usize,
-        a: *const f32,
-        rsa: usize,
-        csa: usize,
-        b: *const f32,
-        rsb: usize,
-        c: *mut f32,
-        rsc: usize,
-        last: __mmask16,
-    ) {
+    unsafe fn rows<const NV: usize>(m: usize, k: usize, v: Views, last: __mmask16) {
         let mut i = 0;
         while i + MR <= m {
-            block::<MR, NV>(
-                k,
-                a.add(i * rsa),
-                rsa,
-                csa,
-                b,
-                rsb,
-                c.add(i * rsc),
-                rsc,
-                last,
-            );
+            block::<MR, NV>(k, v.at(i, 0), last);
             i += MR;
         }
-        let (a, c) = (a.add(i * rsa), c.add(i * rsc));
+        let v = v.at(i, 0);
         match m - i {
             0 => {}
-            1 => block::<1, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
-            2 => block::<2, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
-            3 => block::<3, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
-            4 => block::<4, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
-            5 => block::<5, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
-            6 => block::<6, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
-            _ => block::<7, NV>(k, a, rsa, csa, b, rsb, c, rsc, last),
+            1 => block::<1, NV>(k, v, last),
+            2 => block::<2, NV>(k, v, last),
+            3 => block::<3, NV>(k, v, last),
+            4 => block::<4, NV>(k, v, last),
+            5 => block::<5, NV>(k, v, last),
+            6 => block::<6, NV>(k, v, last),
+            _ => block::<7, NV>(k, v, last),
         }
     }
 
     /// `R` rows by `16·NV` columns of C, accumulated in registers over all of k.
     #[target_feature(enable = "avx512f")]
     #[inline]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn block<const R: usize, const NV: usize>(
-        k: usize,
-        a: *const f32,
-        rsa: usize,
-        csa: usize,
-        b: *const f32,
-        rsb: usize,
-        c: *mut f32,
-        rsc: usize,
-        last: __mmask16,
-    ) {
+    unsafe fn block<const R: usize, const NV: usize>(k: usize, v: Views, last: __mmask16) {
+        let Views {
+            a,
+            rsa,
+            csa,
+            b,
+            rsb,
+            c,
+            rsc,
+        } = v;
         let mut acc: [[__m512; NV]; R] = [[_mm512_setzero_ps(); NV]; R];
         for p in 0..k {
             let bp = b.add(p * rsb);
