@@ -550,11 +550,7 @@ impl Part {
                 };
                 // Work on Wᵀ so that the taken action's column is contiguous.
                 let w = &self.params[w_off + m * hw * aw..][..hw * aw];
-                for u in 0..hw {
-                    for a in 0..aw {
-                        self.wt[a * hw + u] = w[u * aw + a];
-                    }
-                }
+                kernels::transpose(w, hw, aw, &mut self.wt);
                 self.gwt.fill(0.0);
                 let gb = &mut self.grads[b_off + m * aw..][..aw];
                 let t = &targets[m * b..(m + 1) * b];
@@ -575,11 +571,7 @@ impl Part {
                     }
                 }
                 let gw = &mut self.grads[w_off + m * hw * aw..][..hw * aw];
-                for u in 0..hw {
-                    for a in 0..aw {
-                        gw[u * aw + a] = self.gwt[a * hw + u];
-                    }
-                }
+                kernels::transpose(&self.gwt, aw, hw, gw);
                 let wr = w_off + m * hw * aw..w_off + (m + 1) * hw * aw;
                 let br = b_off + m * aw..b_off + (m + 1) * aw;
                 for r in [wr, br] {
