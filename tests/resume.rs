@@ -1,5 +1,6 @@
-//! Resumable runs: a run interrupted after a checkpoint and started again ends
-//! with the files of an uninterrupted run; a bad checkpoint means a fresh start.
+//! Resumable runs: a run interrupted after a checkpoint (in process, or a killed
+//! `lpopl train`) and started again ends with the files of an uninterrupted run;
+//! a bad checkpoint means a fresh start.
 
 use std::fs;
 use std::path::Path;
@@ -331,4 +332,82 @@ fn a_run_folder_in_use_is_refused() {
     drop(held);
     run(&cfg, &out, |_| {}).unwrap();
     assert!(out.join("summary.json").exists());
+}
+
+/// Starts `lpopl train` with `args` and SIGKILLs it once its checkpoint file
+/// differs from `prev` (it has moved past the previous kill); returns the new
+/// checkpoint's bytes.
+fn kill_after_a_new_checkpoint(args: &[&str], out: &Path, prev: &[u8]) -> Vec<u8> {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_lpopl"))
+        .args(args)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let ckpt = out.join(CHECKPOINT);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let bytes = loop {
+        match fs::read(&ckpt) {
+            Ok(b) if b != prev => break b,
+            _ if std::time::Instant::now() > deadline => panic!("no new checkpoint"),
+            _ => std::thread::sleep(std::time::Duration::from_millis(5)),
+        }
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !out.join("summary.json").exists(),
+        "the run ended before it was killed: make it longer"
+    );
+    bytes
+}
+
+/// The real thing, through the command line: a run killed (SIGKILL, at whatever
+/// point it has reached) twice and started again ends with the files of a run
+/// never interrupted.
+#[test]
+fn a_killed_train_process_resumes_to_the_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "train",
+            "--learner",
+            "tabular",
+            "--map",
+            "0",
+            "--seed",
+            "4",
+            "--steps",
+            "400000",
+            "--test-every",
+            "1000",
+            "--checkpoint-every",
+            "20000",
+            "--quiet",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect()
+    };
+    let lpopl = |out: &Path| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_lpopl"))
+            .args(args(out))
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+        String::from_utf8(o.stderr).unwrap()
+    };
+    lpopl(&a);
+    let args_b = args(&b);
+    let args_b: Vec<&str> = args_b.iter().map(String::as_str).collect();
+    let first = kill_after_a_new_checkpoint(&args_b, &b, &[]);
+    kill_after_a_new_checkpoint(&args_b, &b, &first);
+    let log = lpopl(&b);
+    assert!(
+        log.contains("resuming from the checkpoint at step"),
+        "{log}"
+    );
+    same_files(&a, &b);
 }
