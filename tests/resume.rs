@@ -337,7 +337,7 @@ fn a_run_folder_in_use_is_refused() {
 /// Starts `lpopl train` with `args` and SIGKILLs it once its checkpoint file
 /// differs from `prev` (it has moved past the previous kill); returns the new
 /// checkpoint's bytes.
-fn kill_after_a_new_checkpoint(args: &[&str], out: &Path, prev: &[u8]) -> Vec<u8> {
+fn kill_after_a_new_checkpoint(args: &[String], out: &Path, prev: &[u8]) -> Vec<u8> {
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_lpopl"))
         .args(args)
         .stderr(std::process::Stdio::null())
@@ -369,27 +369,12 @@ fn a_killed_train_process_resumes_to_the_same_files() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     let args = |out: &Path| -> Vec<String> {
-        [
-            "train",
-            "--learner",
-            "tabular",
-            "--map",
-            "0",
-            "--seed",
-            "4",
-            "--steps",
-            "400000",
-            "--test-every",
-            "1000",
-            "--checkpoint-every",
-            "20000",
-            "--quiet",
-            "--out",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([out.display().to_string()])
-        .collect()
+        "train --learner tabular --map 0 --seed 4 --steps 2000000 --test-every 1000 \
+         --checkpoint-every 20000 --quiet --out"
+            .split_whitespace()
+            .map(String::from)
+            .chain([out.display().to_string()])
+            .collect()
     };
     let lpopl = |out: &Path| {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_lpopl"))
@@ -401,7 +386,6 @@ fn a_killed_train_process_resumes_to_the_same_files() {
     };
     lpopl(&a);
     let args_b = args(&b);
-    let args_b: Vec<&str> = args_b.iter().map(String::as_str).collect();
     let first = kill_after_a_new_checkpoint(&args_b, &b, &[]);
     kill_after_a_new_checkpoint(&args_b, &b, &first);
     let log = lpopl(&b);
