@@ -1,13 +1,7 @@
 //! Golden tests of `lpopl ltl`: exact stdout, exit codes and error displays.
 
-use std::process::{Command, Output};
-
-fn lpopl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_lpopl"))
-        .args(args)
-        .output()
-        .expect("run lpopl")
-}
+mod common;
+use common::lpopl;
 
 /// Runs `args`, expects exit code 0 and returns stdout.
 fn ok(args: &[&str]) -> String {

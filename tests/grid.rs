@@ -2,7 +2,6 @@
 
 use std::collections::HashSet;
 use std::path::Path;
-use std::process::Command;
 use std::sync::Mutex;
 
 use lpopl::eval::plot::{per_set_path, plot_dir};
@@ -10,6 +9,9 @@ use lpopl::eval::report::{load_runs, markdown, summarise, MapGroup};
 use lpopl::experiment::grid::{
     is_done, run_grid, spawn_train, GridSpec, Learner, RunSpec, Shard, ALGOS, EXPERIMENTS,
 };
+
+mod common;
+use common::lpopl;
 
 fn paper_grid() -> GridSpec {
     GridSpec {
@@ -88,13 +90,6 @@ fn shards_partition_the_grid_exactly_once() {
         let seen: HashSet<&RunSpec> = seen.iter().collect();
         assert_eq!(seen, distinct, "N = {n}");
     }
-}
-
-fn lpopl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_lpopl"))
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 #[test]

@@ -11,7 +11,7 @@ use lpopl::experiment::train::{run, run_with, RunConfig, RunOptions, CHECKPOINT}
 use lpopl::learn::BankConfig;
 
 mod common;
-use common::{SMALL_MAP, TWO_TASKS};
+use common::{lpopl, SMALL_MAP, TWO_TASKS};
 
 const TINY_MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
 const TINY_TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
@@ -376,19 +376,16 @@ fn a_killed_train_process_resumes_to_the_same_files() {
             .chain([out.display().to_string()])
             .collect()
     };
-    let lpopl = |out: &Path| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_lpopl"))
-            .args(args(out))
-            .output()
-            .unwrap();
+    let train = |out: &Path| {
+        let o = lpopl(&args(out));
         assert!(o.status.success());
         String::from_utf8(o.stderr).unwrap()
     };
-    lpopl(&a);
+    train(&a);
     let args_b = args(&b);
     let first = kill_after_a_new_checkpoint(&args_b, &b, &[]);
     kill_after_a_new_checkpoint(&args_b, &b, &first);
-    let log = lpopl(&b);
+    let log = train(&b);
     assert!(
         log.contains("resuming from the checkpoint at step"),
         "{log}"

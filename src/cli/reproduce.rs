@@ -111,9 +111,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let jobs = args.jobs.unwrap_or_else(lpopl::experiment::cores);
     let exe = std::env::current_exe().context("finding the lpopl executable")?;
     std::fs::create_dir_all(root).with_context(|| format!("creating {}", root.display()))?;
     eprintln!(

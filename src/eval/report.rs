@@ -387,13 +387,18 @@ pub fn load_runs(root: &Path) -> Result<Loaded, ReadError> {
             }
         }
     }
-    loaded.runs.sort_by(|a, b| {
-        let key = |r: &RunRecord| {
-            let tasks = (rank(&EXPERIMENTS, &r.tasks), r.tasks.clone());
-            (tasks, rank(&ALGOS, &r.algo), r.algo.clone(), r.map, r.seed)
-        };
-        key(a).cmp(&key(b))
-    });
+    fn key(r: &RunRecord) -> (usize, &str, usize, &str, u32, u32) {
+        let (tasks, algo) = (r.tasks.as_str(), r.algo.as_str());
+        (
+            rank(&EXPERIMENTS, tasks),
+            tasks,
+            rank(&ALGOS, algo),
+            algo,
+            r.map,
+            r.seed,
+        )
+    }
+    loaded.runs.sort_by(|a, b| key(a).cmp(&key(b)));
     Ok(loaded)
 }
 

@@ -32,6 +32,11 @@ pub fn resolved_dqn_config(cfg: &train::RunConfig, setup: &train::Setup) -> DqnC
     dqn
 }
 
+/// The cores this process may use (1 if that cannot be told).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Threads for one DQN run when none were asked for: 2 where it pays, else 1.
 ///
 /// Measured on a 2-core machine (`cargo bench --bench dqn`): a second thread speeds
@@ -40,8 +45,7 @@ pub fn resolved_dqn_config(cfg: &train::RunConfig, setup: &train::Setup) -> DqnC
 /// takes 2 threads from 20 sub-tasks on; the baselines' banks are small (HRL:
 /// one network per proposition; DQN-L: one per task, trained one at a time).
 pub fn auto_threads(algo: Algo, subtasks: usize) -> usize {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if algo == Algo::Lpopl && subtasks >= 20 && cores >= 2 {
+    if algo == Algo::Lpopl && subtasks >= 20 && cores() >= 2 {
         2
     } else {
         1
@@ -92,8 +96,7 @@ mod tests {
 
     #[test]
     fn a_second_thread_only_for_large_lpopl_banks() {
-        let two_cores = std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2;
-        assert_eq!(auto_threads(Algo::Lpopl, 27), if two_cores { 2 } else { 1 });
+        assert_eq!(auto_threads(Algo::Lpopl, 27), cores().min(2));
         assert_eq!(auto_threads(Algo::Lpopl, 19), 1);
         for algo in [Algo::DqnL, Algo::HrlE, Algo::HrlL] {
             assert_eq!(auto_threads(algo, 34), 1, "{algo:?}");

@@ -317,12 +317,12 @@ struct Part {
     loss: Vec<f64>,
     one_a: Vec<f32>,
     one_b: Vec<f32>,
-    /// Output layer's weights of one member, transposed (`[n_out][h_last]`).
+    /// One layer's weights of one member, transposed (`[out][in]`), for the
+    /// backward pass of the output layer and of the hidden layers above the first;
+    /// sized for the largest of them.
     wt: Vec<f32>,
     /// Its gradient, transposed likewise.
     gwt: Vec<f32>,
-    /// A hidden layer's weights of one member, transposed (`[out][in]`).
-    wt_hidden: Vec<f32>,
 }
 
 impl Part {
@@ -354,15 +354,14 @@ impl Part {
             loss: vec![0.0; k],
             one_a: vec![0.0; widest],
             one_b: vec![0.0; widest],
-            wt: vec![0.0; widths[nl - 1] * widths[nl]],
-            gwt: vec![0.0; widths[nl - 1] * widths[nl]],
-            wt_hidden: vec![
+            wt: vec![
                 0.0;
                 (1..nl)
                     .map(|l| widths[l] * widths[l + 1])
                     .max()
                     .unwrap_or(0)
             ],
+            gwt: vec![0.0; widths[nl - 1] * widths[nl]],
         };
         part.reserve(cap);
         part
@@ -622,7 +621,7 @@ impl Part {
                 // dHprev = dZ · Wᵀ (Wᵀ copied out so that its rows are contiguous),
                 // then the ReLU mask.
                 let w = &self.params[w_off + m * inw * outw..][..inw * outw];
-                let wt = &mut self.wt_hidden[..inw * outw];
+                let wt = &mut self.wt[..inw * outw];
                 kernels::transpose(w, inw, outw, wt);
                 let d = &mut dprev_all[off..];
                 gemm(b, outw, inw, dz, outw, 1, wt, inw, 1, d, stride);

@@ -1,8 +1,13 @@
-//! What the integration tests share: a small map, a two-task set, and a run
-//! configuration over them.
+//! What the integration tests share: a small map, a two-task set, a run
+//! configuration over them, and a way to run the `lpopl` binary.
 
+// Each test crate compiles this module and uses only part of it.
+#![allow(dead_code)]
+
+use std::ffi::OsStr;
 use std::fs;
 use std::path::Path;
+use std::process::{Command, Output};
 
 use lpopl::algo::Algo;
 use lpopl::experiment::train::RunConfig;
@@ -34,4 +39,12 @@ pub fn config(dir: &Path, map: &str, tasks: &str, algo: Algo) -> RunConfig {
         map: map_path.to_string_lossy().into_owned(),
         ..RunConfig::default()
     }
+}
+
+/// Runs this build's `lpopl` with `args` to the end and returns what it printed.
+pub fn lpopl<S: AsRef<OsStr>>(args: &[S]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lpopl"))
+        .args(args)
+        .output()
+        .expect("run lpopl")
 }
