@@ -95,6 +95,39 @@ pub fn get_f64s_into(r: &mut dyn Read, out: &mut [f64]) -> io::Result<()> {
     Ok(())
 }
 
+/// Reads `f64`s written by [`put_f64s`], however many there are.
+pub fn get_f64s(r: &mut dyn Read) -> io::Result<Vec<f64>> {
+    read_values(r, 8).map(|b| {
+        b.chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect()
+    })
+}
+
+/// Reads `f32`s written by [`put_f32s`], however many there are.
+pub fn get_f32s(r: &mut dyn Read) -> io::Result<Vec<f32>> {
+    read_values(r, 4).map(|b| {
+        b.chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+            .collect()
+    })
+}
+
+/// A count, then that many values of `size` bytes, read without trusting the
+/// count for the allocation.
+fn read_values(r: &mut dyn Read, size: u64) -> io::Result<Vec<u8>> {
+    let n = get_u64(r)?;
+    let want = n
+        .checked_mul(size)
+        .ok_or_else(|| invalid(format!("a count of {n} values")))?;
+    let mut bytes = Vec::new();
+    r.take(want).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 != want {
+        return Err(io::ErrorKind::UnexpectedEof.into());
+    }
+    Ok(bytes)
+}
+
 /// Writes `v` as length-prefixed JSON.
 pub fn put_json<T: serde::Serialize>(w: &mut dyn Write, v: &T) -> io::Result<()> {
     let s = serde_json::to_vec(v).map_err(io::Error::other)?;

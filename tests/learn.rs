@@ -112,7 +112,7 @@ impl Oracle {
                 for q in 2..nq {
                     for a in 0..na {
                         let t = next[s * na + a];
-                        let r = p.advance(q, t);
+                        let r = p.advance(q, p.env.state_label(t));
                         let d = match r {
                             Automaton::TRUE => 1,
                             Automaton::FALSE => continue,
@@ -151,7 +151,8 @@ fn the_testers_normalisation_is_one_for_an_optimal_policy() {
             &cfg.train,
             &mut env,
             &mut features,
-        );
+        )
+        .unwrap();
         assert!(
             scores.iter().all(|&s| (s - 1.0).abs() < 1e-12),
             "{tasks}: {scores:?}"
@@ -168,7 +169,8 @@ fn the_testers_normalisation_is_one_for_an_optimal_policy() {
         &TrainConfig::default(),
         &mut env,
         &mut Vec::new(),
-    );
+    )
+    .unwrap();
     assert_eq!(scores, vec![0.0, 0.0]);
 }
 
@@ -185,7 +187,7 @@ impl Agent for OracleBy<'_> {
         (0..o.na)
             .min_by_key(|&a| {
                 let t = o.next[obs.state * o.na + a];
-                match self.1.advance(q, t) {
+                match self.1.advance(q, self.1.env.state_label(t)) {
                     Automaton::TRUE => 0,
                     Automaton::FALSE => u32::MAX,
                     r => o.dist[t * o.nq + r].saturating_add(1),
@@ -260,7 +262,8 @@ fn save_then_load_gives_the_same_greedy_policy() {
             &cfg.train,
             &mut env,
             &mut Vec::new(),
-        );
+        )
+        .unwrap();
         let rounded: Vec<f64> = scores.iter().map(|s| (s * 1e6).round() / 1e6).collect();
         assert_eq!(
             rounded,

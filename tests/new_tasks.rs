@@ -5,7 +5,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use lpopl::algo::{Algo, Arrival, ArrivalTasks};
+use lpopl::algo::{Algo, Arrival, Tasks};
 use lpopl::experiment::train::{run, run_with, RunOptions};
 use lpopl::experiment::transfer::zero_shot;
 use lpopl::learn::BankConfig;
@@ -178,7 +178,9 @@ fn zero_shot_and_warm_start_need_lpopl() {
         ..RunOptions::default()
     };
     run_with(&cfg, &out, opts, |_| {}).unwrap();
-    let e = zero_shot(&out, &cfg.tasks, None).unwrap_err().to_string();
+    let e = zero_shot(&out, &cfg.tasks.to_string(), None)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("needs LPOPL"), "{e}");
     let mut warm = tabular(dir.path(), TWO_TASKS);
     warm.init_from = Some(out.to_string_lossy().into_owned());
@@ -214,7 +216,7 @@ fn a_warm_start_keeps_the_old_subtasks_values() {
     let new = "F (got_wood & F used_toolshed)  # ab\n\
                F (got_wood & F (used_toolshed & F got_wood))  # aba\n";
     let mut cfg = tabular(dir.path(), new);
-    cfg.tasks = write(dir.path(), "aba.ltl", new);
+    cfg.tasks = write(dir.path(), "aba.ltl", new).into();
     cfg.train.test_every = 10;
     cfg.train.steps = 3_000;
     let (warm, cold) = warm_and_cold(&cfg, &agent, dir.path());
@@ -245,7 +247,7 @@ fn a_dqn_warm_start_keeps_the_old_networks() {
     let new = "F (got_wood & F used_toolshed)  # plank\n\
                F (used_toolshed & F got_wood)  # ba\n";
     let mut cfg = tiny_dqn(dir.path(), new);
-    cfg.tasks = write(dir.path(), "ba.ltl", new);
+    cfg.tasks = write(dir.path(), "ba.ltl", new).into();
     cfg.train.test_every = 10;
     cfg.train.steps = 200;
     let (warm, cold) = warm_and_cold(&cfg, &agent, dir.path());
@@ -295,13 +297,13 @@ fn arriving_tasks_get_columns_from_their_step_and_resume_bit_for_bit() {
         vec![
             Arrival {
                 step: steps[0],
-                tasks: ArrivalTasks::Formulas(vec![
+                tasks: Tasks::Formulas(vec![
                     "F (got_wood & F (used_toolshed & F got_wood))  # aba".into(),
                 ]),
             },
             Arrival {
                 step: steps[1],
-                tasks: ArrivalTasks::Set(write(dir.path(), "late.ltl", "F used_toolshed  # b\n")),
+                tasks: Tasks::Set(write(dir.path(), "late.ltl", "F used_toolshed  # b\n")),
             },
         ]
     };

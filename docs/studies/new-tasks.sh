@@ -5,6 +5,7 @@
 #
 #   sh docs/studies/new-tasks.sh tabular     # maps 0-9 x 3 seeds, tabular (minutes)
 #   sh docs/studies/new-tasks.sh dqn         # maps 0 and 5 x 3 seeds, DQN (hours on 2 cores)
+#   SEEDS="1 2" sh docs/studies/new-tasks.sh dqn   # only some seeds
 #   sh docs/studies/new-tasks.sh large       # the generated set, tabular
 #   python3 docs/studies/new_tasks_summary.py runs-newtasks
 #
@@ -28,7 +29,7 @@ tabular)
 dqn)
     # One lane per map, both at once, one thread each, niced (the machine is shared).
     lane() {
-        for s in 0 1 2; do
+        for s in ${SEEDS:-0 1 2}; do
             seq=$OUT/dqn/sequence/lpopl/map$1/seed$s
             nice $L train --tasks sequence --map $1 --seed $s --threads 1 --save --quiet --out "$seq"
             mkdir -p "$OUT/dqn/zero-shot"

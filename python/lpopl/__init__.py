@@ -10,6 +10,10 @@ Python bindings of the Rust library ``lpopl``:
 - :func:`optimal_steps`, :func:`optimal_values`: exact optimal step counts and
   values of tasks on a map (``lpopl optimal``);
 - :func:`train`: one training run, as ``lpopl train``, with its run folder;
+- :class:`LPOPL`, :class:`DQNL`, :class:`HRLE`, :class:`HRLL`: the learners on
+  any Gymnasium environment with a labelling function (``learn``, ``predict``,
+  ``save``, ``load``); an exception inside the environment raises
+  :class:`EnvError`;
 - :func:`load_run`: a run folder written by ``lpopl train`` as Python objects.
 
 Errors in formulas raise :class:`LtlError` and in maps :class:`MapError`, both
@@ -31,6 +35,7 @@ from ._lpopl import (
     task_set,
 )
 from .env import ACTIONS, CraftEnv
+from .model import DQNL, HRLE, HRLL, LPOPL, EnvError
 from .run import Run, load_run, train
 
 __all__ = [
@@ -38,7 +43,12 @@ __all__ = [
     "TASK_SETS",
     "Check",
     "CraftEnv",
+    "DQNL",
+    "EnvError",
     "Formula",
+    "HRLE",
+    "HRLL",
+    "LPOPL",
     "LtlError",
     "MapError",
     "Run",

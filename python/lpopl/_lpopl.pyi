@@ -126,7 +126,7 @@ class CraftCore:
     def __init__(
         self,
         map: MapSpec,
-        task: Union[int, str, Formula],
+        task: Union[None, int, str, Formula],
         tasks: Tasks,
         clock: Optional[bool],
         slip: float,
@@ -152,4 +152,58 @@ class CraftCore:
     steps: int
     max_episode_steps: Optional[int]
     objects: list[tuple[int, int, str]]
+    propositions: list[str]
     map_text: str
+
+class EnvError(RuntimeError):
+    """An exception raised inside the user's environment (or its ``labels`` /
+    ``state`` callables) while lpopl trained or tested on it; ``__cause__`` is the
+    original exception."""
+
+class Model:
+    """The native core of :class:`lpopl.LPOPL` and the baselines; use those."""
+
+    def __init__(
+        self,
+        adapter: Any,
+        algo: str,
+        tasks: list[str],
+        learner: str,
+        seed: int,
+        config: Union[None, dict[str, Any], str, os.PathLike[str]] = None,
+        optimal: Optional[list[Optional[int]]] = None,
+        propositions: Optional[list[str]] = None,
+    ) -> None: ...
+    def learn(
+        self,
+        total_timesteps: int,
+        test_every: Optional[int] = None,
+        test_steps: Optional[int] = None,
+        out: Optional[str] = None,
+        callback: Optional[Any] = None,
+        progress: bool = True,
+        fresh: bool = False,
+        save: bool = False,
+    ) -> list[tuple[int, list[float]]]: ...
+    def predict(
+        self,
+        features: Optional[npt.NDArray[np.float32]],
+        state: int,
+        bits: int,
+        formula: str,
+    ) -> int: ...
+    def save(self, dir: str) -> None: ...
+    @staticmethod
+    def load(
+        dir: str,
+        adapter: Any,
+        optimal: Optional[list[Optional[int]]] = None,
+        propositions: Optional[list[str]] = None,
+    ) -> Model: ...
+    algo: str
+    learner: str
+    config_toml: str
+    tasks: list[str]
+    propositions: list[str]
+    subtasks: list[str]
+    needs_features: bool

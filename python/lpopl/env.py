@@ -30,7 +30,9 @@ class CraftEnv(gymnasium.Env):
       file [default: 0].
     - ``task``: an index into ``tasks``, a formula string (craft propositions or
       their one-letter aliases ``a``-``h``, ``s``) or a :class:`Formula`
-      [default: 0, the set's first task]. The environment's formulas name the
+      [default: 0, the set's first task]; or None, no task of its own (the
+      episode never terminates and the reward is 0: for :class:`lpopl.LPOPL`,
+      whose tasks give the reward). The environment's formulas name the
       propositions in full (``F (got_wood & F used_toolshed)``).
     - ``tasks``: a task set's name (``"sequence"``, ``"interleaving"``,
       ``"safety"``), a task file, or a list of formulas [default: ``"sequence"``].
@@ -70,7 +72,9 @@ class CraftEnv(gymnasium.Env):
 
     ## Info
     ``info["labels"]``: the frozenset of propositions true in the new state;
-    ``info["formula"]``: the progressed task, a :class:`Formula`.
+    ``info["formula"]``: the progressed task, a :class:`Formula`;
+    ``info["state"]``: the state's dense index (cell, and hour with the clock), as
+    the Rust environment numbers it.
 
     ## Seeding
     ``reset(seed=s)`` seeds ``self.np_random``; each reset draws the seed of the
@@ -82,7 +86,7 @@ class CraftEnv(gymnasium.Env):
     def __init__(
         self,
         map: Union[int, str] = 0,
-        task: Union[int, str, Formula] = 0,
+        task: Union[int, str, Formula, None] = 0,
         tasks: Union[str, Sequence[Union[str, Formula]]] = "sequence",
         clock: Optional[bool] = None,
         slip: float = 0.0,
@@ -173,6 +177,13 @@ class CraftEnv(gymnasium.Env):
     def elapsed_steps(self) -> int:
         """The steps taken in the current episode."""
         return self._core.steps
+
+    @property
+    def propositions(self) -> list[str]:
+        """The world's propositions in the Rust library's order (the order
+        :class:`lpopl.LPOPL` numbers them in, so that a run through Python matches
+        ``lpopl train``)."""
+        return self._core.propositions
 
     @property
     def objects(self) -> list[tuple[int, int, str]]:

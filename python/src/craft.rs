@@ -73,6 +73,8 @@ pub struct CraftCore {
     lineage: Shared,
     tasks: Vec<FormulaId>,
     task: FormulaId,
+    /// No task of its own (`task=None`): never terminates, reward 0.
+    free: bool,
     current: FormulaId,
     steps: u64,
     max_steps: Option<u64>,
@@ -121,6 +123,7 @@ impl CraftCore {
             pyo3::intern!(py, "formula"),
             self.formula_obj(py, self.current)?,
         )?;
+        info.set_item(pyo3::intern!(py, "state"), self.world.state_index())?;
         Ok((obs, info))
     }
 
@@ -162,7 +165,7 @@ impl CraftCore {
     fn py_new(
         py: Python<'_>,
         map: &Bound<'_, PyAny>,
-        task: &Bound<'_, PyAny>,
+        task: Option<&Bound<'_, PyAny>>,
         tasks: &Bound<'_, PyAny>,
         clock: Option<bool>,
         slip: f64,
@@ -177,6 +180,7 @@ impl CraftCore {
             lineage: Lineage::new(set.store, set.vocab, true),
             tasks: ids,
             task: Store::TRUE,
+            free: task.is_none(),
             current: Store::TRUE,
             steps: 0,
             max_steps: max_episode_steps,
@@ -192,7 +196,9 @@ impl CraftCore {
                 "max_episode_steps must be positive (or None for no limit)",
             ));
         }
-        core.task = core.resolve_task(py, task)?;
+        if let Some(task) = task {
+            core.task = core.resolve_task(py, task)?;
+        }
         let mask = lock(&core.lineage).store.props(core.task);
         let config = CraftConfig {
             clock: clock.unwrap_or(mask.contains(IS_NIGHT)),
@@ -252,8 +258,8 @@ impl CraftCore {
         self.steps += 1;
         let before = self.current;
         self.current = lock(&self.lineage).store.progress(before, step.label);
-        let done = self.current == Store::TRUE || self.current == Store::FALSE;
-        let reward = if self.current == Store::TRUE && before != Store::TRUE {
+        let done = !self.free && (self.current == Store::TRUE || self.current == Store::FALSE);
+        let reward = if !self.free && self.current == Store::TRUE && before != Store::TRUE {
             1.0
         } else {
             0.0
@@ -261,6 +267,33 @@ impl CraftCore {
         let truncated = !done && self.max_steps.is_some_and(|m| self.steps >= m);
         let (obs, info) = self.observe(py)?;
         Ok((obs, reward, done, truncated, info))
+    }
+
+    /// An independent copy (for `copy.deepcopy` of the environment).
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> CraftCore {
+        CraftCore {
+            world: self.world.clone(),
+            lineage: self.lineage.clone(),
+            tasks: self.tasks.clone(),
+            task: self.task,
+            free: self.free,
+            current: self.current,
+            steps: self.steps,
+            max_steps: self.max_steps,
+            features: self.features.clone(),
+            low: self.low.clone(),
+            high: self.high.clone(),
+            formulas: self
+                .formulas
+                .iter()
+                .map(|(k, v)| (*k, v.clone_ref(py)))
+                .collect(),
+            labels: self
+                .labels
+                .iter()
+                .map(|(k, v)| (*k, v.clone_ref(py)))
+                .collect(),
+        }
     }
 
     /// The map as `lpopl map show` draws it, with the agent where it is now.
@@ -346,6 +379,14 @@ impl CraftCore {
     #[getter]
     fn objects(&self) -> Vec<(usize, usize, char)> {
         self.world.map().objects().collect()
+    }
+
+    /// The world's propositions, in the Rust library's order (the bit order of
+    /// its labels).
+    #[getter]
+    fn propositions(&self) -> Vec<String> {
+        let v = self.world.vocab();
+        v.props().map(|p| v.name(p).to_string()).collect()
     }
 
     /// The map in the file syntax.

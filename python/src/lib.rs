@@ -12,6 +12,7 @@ use pyo3::prelude::*;
 mod craft;
 mod errors;
 mod ltl;
+mod model;
 mod optimal;
 mod run;
 
@@ -26,5 +27,6 @@ fn _lpopl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     craft::register(m)?;
     optimal::register(m)?;
     run::register(m)?;
+    model::register(m)?;
     Ok(())
 }

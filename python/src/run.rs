@@ -210,7 +210,7 @@ fn py_to_toml(v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     })
 }
 
-fn py_to_table(d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
+pub(crate) fn py_to_table(d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
     let mut t = toml::Table::new();
     for (k, v) in d.iter() {
         let key: String = k.extract().map_err(|_| {

@@ -54,18 +54,86 @@ pub struct Arrival {
     /// The training step after which the tasks arrive.
     pub step: u64,
     /// The tasks.
-    pub tasks: ArrivalTasks,
+    pub tasks: Tasks,
 }
 
-/// The tasks of an [`Arrival`]: a task set by name or file, or formulas inline.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The tasks of a run or of an [`Arrival`]: a task set by name or file, or
+/// formulas inline. In a file, a string or a list of strings.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
-pub enum ArrivalTasks {
+pub enum Tasks {
     /// A built-in task set (`sequence`, …) or a task file.
     Set(String),
     /// Formulas, one task each, in a task file's syntax (a `# name` comment
     /// allowed).
     Formulas(Vec<String>),
+}
+
+impl<'de> Deserialize<'de> for Tasks {
+    /// A string (or an integer: a file named so), or a list of formulas.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Tasks, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Either {
+            S(String),
+            I(i64),
+            L(Vec<String>),
+        }
+        Ok(match Either::deserialize(d) {
+            Ok(Either::S(s)) => Tasks::Set(s),
+            Ok(Either::I(i)) => Tasks::Set(i.to_string()),
+            Ok(Either::L(l)) => Tasks::Formulas(l),
+            Err(_) => {
+                return Err(serde::de::Error::custom(
+                    "expected a task set's name or file, or a list of formulas",
+                ))
+            }
+        })
+    }
+}
+
+impl Tasks {
+    /// Loads the tasks; `what` names them in messages (and names inline formulas):
+    /// `tasks` for a run's own, which messages leave unsaid.
+    pub fn load(
+        &self,
+        what: &str,
+        vocab: Option<&crate::ltl::Vocab>,
+    ) -> anyhow::Result<crate::ltl::TaskSet> {
+        use anyhow::Context;
+        Ok(match self {
+            Tasks::Set(spec) => crate::ltl::TaskSet::load(spec, vocab).with_context(|| {
+                let whose = if what == "tasks" {
+                    String::new()
+                } else {
+                    format!("{what}: ")
+                };
+                format!("{whose}cannot load tasks `{spec}`")
+            })?,
+            Tasks::Formulas(fs) => crate::ltl::TaskSet::parse(what, &fs.join("\n"), vocab)?,
+        })
+    }
+}
+
+impl std::fmt::Display for Tasks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Tasks::Set(s) => f.write_str(s),
+            Tasks::Formulas(fs) => write!(f, "{} formulas", fs.len()),
+        }
+    }
+}
+
+impl From<&str> for Tasks {
+    fn from(s: &str) -> Tasks {
+        Tasks::Set(s.to_string())
+    }
+}
+
+impl From<String> for Tasks {
+    fn from(s: String) -> Tasks {
+        Tasks::Set(s)
+    }
 }
 
 /// The state of the curriculum.

@@ -12,11 +12,10 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::Model;
 use crate::learn::{Members, Obs, QFunctions, Successors};
 use crate::ltl::{Automaton, Label, Prop, StateId};
 
-use super::{flat::lpopl_successors, Agent, Mode, NO_CLASS};
+use super::{flat::lpopl_successors, Agent, Mode};
 
 /// Settings of the meta-controller.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,11 +54,13 @@ pub struct HrlAgent<Q> {
     option_props: Vec<Prop>,
     option_member: Vec<usize>,
     option_successors: Successors,
-    option_classes: Vec<u32>,
+    /// The options' automaton (its classes label the options' transitions).
+    options: Automaton,
     /// `useful[q * n + o]`: option o progresses task state q (HRL-L's filter).
     useful: Vec<bool>,
     prune: bool,
     nq: usize,
+    /// `meta[(state * nq + q) * n + o]`, grown as environment states appear.
     meta: Vec<f64>,
     cfg: HrlConfig,
     gamma: f64,
@@ -69,13 +70,14 @@ pub struct HrlAgent<Q> {
 }
 
 impl<Q: QFunctions> HrlAgent<Q> {
-    /// An agent for the tasks of `automaton` on `model`, with one option per
-    /// proposition of `option_props`, whose formulas are the tasks of
+    /// An agent for the tasks of `automaton` on an environment of `states` dense
+    /// states (known so far: the meta-controller's table grows), with one option
+    /// per proposition of `option_props`, whose formulas are the tasks of
     /// `options` (in the same order). `options_q` needs one member per sub-task of
     /// `options`.
     #[allow(clippy::too_many_arguments)]
-    pub fn new<M: Model>(
-        model: &M,
+    pub fn new(
+        states: usize,
         automaton: &Automaton,
         options: &Automaton,
         option_props: Vec<Prop>,
@@ -86,13 +88,6 @@ impl<Q: QFunctions> HrlAgent<Q> {
     ) -> HrlAgent<Q> {
         let n = option_props.len();
         let nq = automaton.num_states();
-        let option_classes = (0..model.num_states())
-            .map(|s| {
-                options
-                    .class_of(model.state_label(s))
-                    .map_or(NO_CLASS, |c| c as u32)
-            })
-            .collect();
         let useful = (0..nq)
             .flat_map(|q| {
                 option_props.iter().map(move |&p| {
@@ -107,11 +102,11 @@ impl<Q: QFunctions> HrlAgent<Q> {
             option_member: options.tasks().iter().map(|&q| q - 2).collect(),
             option_successors: lpopl_successors(options),
             options_q,
-            option_classes,
+            options: options.clone(),
             useful,
             prune,
             nq,
-            meta: vec![cfg.init; model.num_states() * nq * n],
+            meta: vec![cfg.init; states * nq * n],
             cfg,
             gamma,
             train: Running::default(),
@@ -147,9 +142,15 @@ impl<Q: QFunctions> HrlAgent<Q> {
         }
     }
 
+    /// A meta Q-value (the initial value for a state not met yet).
+    #[inline]
+    fn meta_value(&self, i: usize) -> f64 {
+        self.meta.get(i).copied().unwrap_or(self.cfg.init)
+    }
+
     fn best_offered(&self, meta_state: usize, tie: Option<f32>) -> (usize, f64) {
         let n = self.n();
-        let v = |o: usize| self.meta[meta_state * n + o];
+        let v = |o: usize| self.meta_value(meta_state * n + o);
         let best = self
             .offered
             .iter()
@@ -235,10 +236,15 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
         _class: u32,
         q2: StateId,
     ) {
-        let c = self.option_classes[obs2.state];
-        if c != NO_CLASS {
-            self.options_q
-                .observe(obs, action, obs2, c, Members::All, &self.option_successors);
+        if let Some(c) = self.options.class_of(obs2.label) {
+            self.options_q.observe(
+                obs,
+                action,
+                obs2,
+                c as u32,
+                Members::All,
+                &self.option_successors,
+            );
         }
         let Some(o) = self.train.option else {
             return;
@@ -257,6 +263,11 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
                 self.train.discount * self.best_offered(m2, None).1
             };
             let i = self.train.meta_state * self.n() + o;
+            if i >= self.meta.len() {
+                // A state met for the first time: grow by whole states.
+                let row = self.nq * self.n();
+                self.meta.resize((i / row + 1) * row, self.cfg.init);
+            }
             let target = self.train.reward + bootstrap;
             self.meta[i] += self.cfg.alpha * (target - self.meta[i]);
             self.train.option = None;
@@ -285,14 +296,23 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
     fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
         use crate::checkpoint as ck;
         self.options_q.load(r)?;
-        ck::get_f64s_into(r, &mut self.meta)?;
+        let meta = ck::get_f64s(r)?;
+        let row = self.nq * self.n();
+        if meta.len() < self.meta.len() || !meta.len().is_multiple_of(row.max(1)) {
+            return Err(ck::invalid(format!(
+                "{} meta values where at least {} (a multiple of {row}) expected",
+                meta.len(),
+                self.meta.len()
+            )));
+        }
+        self.meta = meta;
         let option = match ck::get_u64(r)? {
             u64::MAX => None,
             o if (o as usize) < self.n() => Some(o as usize),
             _ => return Err(ck::invalid("option out of range")),
         };
         let meta_state = ck::get_u64(r)? as usize;
-        if meta_state * self.n() >= self.meta.len().max(1) {
+        if option.is_some() && meta_state * self.n() >= self.meta.len().max(1) {
             return Err(ck::invalid("meta state out of range"));
         }
         self.train = Running {

@@ -18,11 +18,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{Env, Model};
+use crate::env::Env;
 use crate::learn::{Obs, Schedule};
-use crate::ltl::{Automaton, StateId};
+use crate::ltl::{Automaton, Label, StateId};
 
-pub use curriculum::{Arrival, ArrivalTasks, Curriculum, CurriculumConfig};
+pub use curriculum::{Arrival, Curriculum, CurriculumConfig, Tasks};
 
 /// The algorithms.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -113,30 +113,21 @@ impl Default for TrainConfig {
 /// A learning problem: an environment, the automaton of the task set, the
 /// tasks' initial states and their optimal values.
 pub struct Problem<E> {
-    /// The environment.
+    /// The environment (a template: training and tests run in forks of it).
     pub env: E,
     /// The automaton of all tasks.
     pub automaton: Automaton,
-    /// The label class of every environment state.
-    pub classes: Vec<u32>,
-    /// The optimal discounted return of each task from the start (normaliser).
+    /// The optimal discounted return of each task from the start (normaliser; 1
+    /// where it is unknown, so scores are then the discounted rewards themselves).
     pub optimal: Vec<f64>,
 }
 
-impl<E: Env + Model> Problem<E> {
+impl<E> Problem<E> {
     /// Builds a problem; `optimal` holds each task's optimal value from the start.
     pub fn new(env: E, automaton: Automaton, optimal: Vec<f64>) -> Problem<E> {
-        let classes = (0..Model::num_states(&env))
-            .map(|s| {
-                automaton
-                    .class_of(env.state_label(s))
-                    .map_or(NO_CLASS, |c| c as u32)
-            })
-            .collect();
         Problem {
             env,
             automaton,
-            classes,
             optimal,
         }
     }
@@ -146,14 +137,36 @@ impl<E: Env + Model> Problem<E> {
         self.automaton.tasks().len()
     }
 
-    /// The automaton state after `q` reads the label of environment state `s`
-    /// (a label outside the alphabet falsifies).
+    /// The automaton's class of `label` ([`NO_CLASS`] outside its alphabet).
     #[inline]
-    pub fn advance(&self, q: StateId, s: usize) -> StateId {
-        match self.classes[s] {
+    pub fn class(&self, label: Label) -> u32 {
+        self.automaton
+            .class_of(label)
+            .map_or(NO_CLASS, |c| c as u32)
+    }
+
+    /// The automaton state after `q` reads a label of class `class` (a label
+    /// outside the alphabet falsifies).
+    #[inline]
+    pub fn next(&self, q: StateId, class: u32) -> StateId {
+        match class {
             NO_CLASS => Automaton::FALSE,
             c => self.automaton.next(q, c as usize),
         }
+    }
+
+    /// The automaton state after `q` reads `label`.
+    #[inline]
+    pub fn advance(&self, q: StateId, label: Label) -> StateId {
+        self.next(q, self.class(label))
+    }
+}
+
+/// The error an environment reported for its last reset or step, if any.
+fn env_error<E: Env>(env: &mut E) -> anyhow::Result<()> {
+    match env.take_error() {
+        Some(e) => Err(e),
+        None => Ok(()),
     }
 }
 
@@ -174,7 +187,7 @@ pub enum Mode<'a> {
 }
 
 /// An agent: picks actions for a task and learns from transitions.
-pub trait Agent {
+pub trait Agent: Send {
     /// Whether observations must carry features.
     fn needs_features(&self) -> bool;
     /// An episode of `task` starts in automaton state `q` at `obs`.
@@ -252,17 +265,20 @@ pub struct TrainStats {
 /// Runs the greedy policy of every task from the start for at most
 /// `cfg.test_steps` steps and returns each task's discounted reward γ^(t−1)
 /// (t the step that satisfied it; 0 if none), divided by its optimal value.
-pub fn test<E: Env + Model + Clone, A: Agent + ?Sized>(
+///
+/// # Errors
+/// The environment's, if it failed.
+pub fn test<E: Env, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
     env: &mut E,
     features: &mut Vec<f32>,
-) -> Vec<f64> {
+) -> anyhow::Result<Vec<f64>> {
     (0..problem.num_tasks())
         .map(|task| {
-            let reward = run_episode(problem, agent, cfg, env, features, task, cfg.seed, |_| {});
-            normalise(reward, problem.optimal[task])
+            let reward = run_episode(problem, agent, cfg, env, features, task, cfg.seed, |_| {})?;
+            Ok(normalise(reward, problem.optimal[task]))
         })
         .collect()
 }
@@ -277,9 +293,13 @@ pub fn normalise(reward: f64, optimal: f64) -> f64 {
 }
 
 /// Runs one greedy episode of `task`; returns its discounted reward. `on_step`
-/// sees the environment after every step.
+/// sees the environment after every step. An episode also ends where the
+/// environment terminates or truncates it.
+///
+/// # Errors
+/// The environment's, if it failed.
 #[allow(clippy::too_many_arguments)]
-pub fn run_episode<E: Env + Model, A: Agent + ?Sized>(
+pub fn run_episode<E: Env, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -288,12 +308,13 @@ pub fn run_episode<E: Env + Model, A: Agent + ?Sized>(
     task: usize,
     seed: u64,
     mut on_step: impl FnMut(&E),
-) -> f64 {
+) -> anyhow::Result<f64> {
     let want = agent.needs_features();
-    env.reset(seed);
-    let mut q = problem.advance(problem.automaton.tasks()[task], env.state_index());
+    let label = env.reset(seed);
+    env_error(env)?;
+    let mut q = problem.advance(problem.automaton.tasks()[task], label);
     if q == Automaton::TRUE {
-        return 1.0;
+        return Ok(1.0);
     }
     let obs = observe(env, want, features);
     agent.begin(task, q, &obs, true);
@@ -304,15 +325,19 @@ pub fn run_episode<E: Env + Model, A: Agent + ?Sized>(
         }
         let obs = observe(env, want, features);
         let a = agent.act(task, q, &obs, Mode::Test);
-        env.step(a);
+        let step = env.step(a);
+        env_error(env)?;
         on_step(env);
-        q = problem.advance(q, env.state_index());
+        q = problem.advance(q, step.label);
         if q == Automaton::TRUE {
-            return discount;
+            return Ok(discount);
+        }
+        if step.terminated || step.truncated {
+            break;
         }
         discount *= cfg.gamma;
     }
-    0.0
+    Ok(0.0)
 }
 
 fn observe<'a, E: Env>(env: &E, want: bool, features: &'a mut Vec<f32>) -> Obs<'a> {
@@ -404,14 +429,14 @@ impl Resumed {
 /// Reads a checkpoint written through [`Hooks::on_checkpoint`]: restores `agent`
 /// (built as for the original run) and returns the loop state. On an error the
 /// agent may be half restored: build it anew.
-pub fn restore<E: Env + Model + Clone, A: Agent + ?Sized>(
+pub fn restore<E: Env, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     mut bytes: &[u8],
 ) -> io::Result<Resumed> {
     let r: &mut dyn Read = &mut bytes;
     let state: LoopState = crate::checkpoint::get_json(r)?;
-    let mut env = problem.env.clone();
+    let mut env = problem.env.fork().map_err(io::Error::other)?;
     env.load_state(&mut &state.env[..])?;
     if let Some((task, q, _)) = state.episode {
         if task >= problem.num_tasks() || q >= problem.automaton.num_states() {
@@ -427,7 +452,7 @@ pub fn restore<E: Env + Model + Clone, A: Agent + ?Sized>(
 
 /// Trains `agent` on `problem` for `cfg.steps` steps; `on_test` receives every test
 /// point as it is measured (so results can be written as they come). No checkpoints.
-pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
+pub fn train<E: Env, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -445,7 +470,7 @@ pub fn train<E: Env + Model + Clone, A: Agent + ?Sized>(
 /// `hooks` every `cfg.checkpoint_every` steps (at a step boundary, after that
 /// step's test). Resuming from a checkpoint of the same configuration gives the
 /// same test points as the run that wrote it.
-pub fn train_with<E: Env + Model + Clone, A: Agent + ?Sized>(
+pub fn train_with<E: Env, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -460,7 +485,7 @@ pub fn train_with<E: Env + Model + Clone, A: Agent + ?Sized>(
 /// under way cut there), from which a run whose tasks grow goes on with a larger
 /// problem and agent: [`Resumed::add_tasks`], then `train_stage` again with a
 /// larger `cfg.steps`.
-pub fn train_stage<E: Env + Model + Clone, A: Agent + ?Sized>(
+pub fn train_stage<E: Env, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -468,8 +493,8 @@ pub fn train_stage<E: Env + Model + Clone, A: Agent + ?Sized>(
     resumed: Option<Resumed>,
     hooks: &mut dyn Hooks,
 ) -> anyhow::Result<(TrainStats, Resumed)> {
-    let mut env = problem.env.clone();
-    let mut test_env = problem.env.clone();
+    let mut env = problem.env.fork()?;
+    let mut test_env = problem.env.fork()?;
     let want = agent.needs_features();
     let (mut f1, mut f2, mut ft) = (Vec::new(), Vec::new(), Vec::new());
     let mut stats = TrainStats {
@@ -481,14 +506,15 @@ pub fn train_stage<E: Env + Model + Clone, A: Agent + ?Sized>(
     };
     let (mut rng, mut curriculum, mut pending, prior_train) = match resumed {
         Some(Resumed { state }) => {
-            env.load_state(&mut &state.env[..])?;
+            // An environment that cannot restore an episode starts a new one.
+            let restored = env.load_state(&mut &state.env[..])?;
             stats.steps = state.steps;
             stats.episodes = state.episodes;
             stats.test_seconds = state.test_seconds;
             (
                 state.rng,
                 state.curriculum,
-                state.episode,
+                state.episode.filter(|_| restored),
                 state.train_seconds,
             )
         }
@@ -510,9 +536,10 @@ pub fn train_stage<E: Env + Model + Clone, A: Agent + ?Sized>(
             episode
         } else {
             let task = curriculum.task();
-            env.reset(rng.random());
+            let label = env.reset(rng.random());
+            env_error(&mut env)?;
             stats.episodes += 1;
-            let q = problem.advance(task_states[task], env.state_index());
+            let q = problem.advance(task_states[task], label);
             if Automaton::is_terminal(q) {
                 // Satisfied or falsified by the start label alone: nothing to learn
                 // here; count the step so that the run still ends.
@@ -537,10 +564,11 @@ pub fn train_stage<E: Env + Model + Clone, A: Agent + ?Sized>(
                 },
             );
             let step = env.step(a);
-            let s2 = env.state_index();
-            let q2 = problem.advance(q, s2);
+            env_error(&mut env)?;
+            let class = problem.class(step.label);
+            let q2 = problem.next(q, class);
             let obs2 = observe(&env, want, &mut f2);
-            agent.observe(task, q, &obs, a, &obs2, problem.classes[s2], q2);
+            agent.observe(task, q, &obs, a, &obs2, class, q2);
             stats.steps += 1;
             len += 1;
             let n_max = curriculum.n_max();
@@ -552,7 +580,7 @@ pub fn train_stage<E: Env + Model + Clone, A: Agent + ?Sized>(
             }
             if stats.steps.is_multiple_of(cfg.test_every) {
                 let t0 = Instant::now();
-                let rewards = test(problem, agent, cfg, &mut test_env, &mut ft);
+                let rewards = test(problem, agent, cfg, &mut test_env, &mut ft)?;
                 stats.test_seconds += t0.elapsed().as_secs_f64();
                 hooks.on_test(&TestPoint {
                     step: stats.steps,

@@ -61,7 +61,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
             task,
             cfg.train.seed,
             |e: &CraftWorld| path.push(e.position()),
-        );
+        )?;
         let score = normalise(reward, p.optimal[task]);
         scores.push(score);
         let optimal = setup.optimal_steps[task].map_or("—".into(), |s| s.to_string());

@@ -308,13 +308,22 @@ impl Env for CraftWorld {
         crate::checkpoint::put_json(w, &(self.cell, self.hour, &self.rng))
     }
 
-    fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
+    fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<bool> {
         let (cell, hour, rng): (u32, u8, ChaCha8Rng) = crate::checkpoint::get_json(r)?;
         if cell as usize >= self.cell_label.len() || hour >= 24 {
             return Err(crate::checkpoint::invalid("craft world state out of range"));
         }
         (self.cell, self.hour, self.rng) = (cell, hour, rng);
-        Ok(())
+        Ok(true)
+    }
+
+    fn fork(&self) -> anyhow::Result<Self> {
+        Ok(self.clone())
+    }
+
+    /// The map's width + height, which bounds the distance features.
+    fn default_feature_divisor(&self) -> f32 {
+        (self.map.width() + self.map.height()) as f32
     }
 
     fn reset(&mut self, seed: u64) -> Label {

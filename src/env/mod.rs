@@ -21,8 +21,9 @@ pub struct Step {
 
 /// An environment in Gymnasium's vocabulary, labelled with propositions.
 ///
-/// Contract: the label is a function of [`Env::state_index`], so learners may cache
-/// per-state facts about labels.
+/// The label is read from every state as the environment reports it; the dense
+/// state index (for tabular learners) may grow as states are discovered
+/// ([`Env::num_states`] is then a hint, not a bound).
 pub trait Env {
     /// The propositions the labels speak of.
     fn vocab(&self) -> &Vocab;
@@ -39,20 +40,40 @@ pub trait Env {
     fn num_features(&self) -> usize;
     /// Writes the current state's features into `out` (length [`Env::num_features`]).
     fn features(&self, out: &mut [f32]);
-    /// The number of dense state indices.
+    /// The number of dense state indices known so far (for an environment whose
+    /// states are discovered as they come, the tables grow past it).
     fn num_states(&self) -> usize;
-    /// The current state's dense index, below [`Env::num_states`].
+    /// The current state's dense index.
     fn state_index(&self) -> usize;
     /// Whether the current state is a dead end (no way to go on).
     fn is_dead_end(&self) -> bool;
-    /// Writes the state of the current episode (position, clock, random generator)
-    /// for a checkpoint. [default: not supported]
-    fn save_state(&self, _w: &mut dyn std::io::Write) -> std::io::Result<()> {
-        Err(crate::checkpoint::unsupported("this environment"))
+    /// The divisor of the features for a DQN learner whose `feature_divisor` is 0
+    /// (automatic). [default: 1, the features as they are]
+    fn default_feature_divisor(&self) -> f32 {
+        1.0
     }
-    /// Restores a state written by [`Env::save_state`].
-    fn load_state(&mut self, _r: &mut dyn std::io::Read) -> std::io::Result<()> {
-        Err(crate::checkpoint::unsupported("this environment"))
+    /// A second environment like this one, for greedy tests that must not disturb
+    /// the training episode.
+    fn fork(&self) -> anyhow::Result<Self>
+    where
+        Self: Sized;
+    /// The error of the last [`Env::reset`] or [`Env::step`], if it failed (an
+    /// environment that calls out to user code: its step then reports `terminated`,
+    /// and the training loop stops with this error before it learns from the step).
+    /// [default: never]
+    fn take_error(&mut self) -> Option<anyhow::Error> {
+        None
+    }
+    /// Writes the state of the current episode (position, clock, random generator)
+    /// for a checkpoint. [default: nothing; the episode under way restarts on resume]
+    fn save_state(&self, _w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Restores a state written by [`Env::save_state`]; returns whether the episode
+    /// under way was restored (if not, a resumed run starts a new one).
+    /// [default: not restored]
+    fn load_state(&mut self, _r: &mut dyn std::io::Read) -> std::io::Result<bool> {
+        Ok(false)
     }
 }
 

@@ -19,13 +19,16 @@ use crate::env::Env;
 use crate::learn::{DqnConfig, DqnQ, ProductDqnQ};
 
 /// The DQN settings of a run, resolved against its problem: γ from the training
-/// loop, the feature divisor (0 = the map's width + height).
-pub fn resolved_dqn_config(cfg: &crate::run::RunConfig, setup: &train::Setup) -> DqnConfig {
-    let map = setup.problem.env.map();
+/// loop, the feature divisor (0 = the environment's
+/// [`Env::default_feature_divisor`]: in the craft world, the map's width + height).
+pub fn resolved_dqn_config<E: Env>(
+    cfg: &crate::run::RunConfig,
+    setup: &train::Setup<E>,
+) -> DqnConfig {
     let mut dqn = cfg.dqn.clone();
     dqn.gamma = cfg.train.gamma as f32;
     if dqn.feature_divisor == 0.0 {
-        dqn.feature_divisor = (map.width() + map.height()) as f32;
+        dqn.feature_divisor = setup.problem.env.default_feature_divisor();
     }
     if dqn.threads == 0 {
         dqn.threads = auto_threads(cfg.algo, setup.problem.automaton.num_subtasks());
@@ -62,7 +65,10 @@ pub fn auto_threads(algo: Algo, subtasks: usize) -> usize {
 }
 
 /// Builds the agent of `cfg.algo` with the DQN learner.
-pub fn dqn_agent(cfg: &crate::run::RunConfig, setup: &mut train::Setup) -> Result<Box<dyn Agent>> {
+pub fn dqn_agent<E: Env>(
+    cfg: &crate::run::RunConfig,
+    setup: &mut train::Setup<E>,
+) -> Result<Box<dyn Agent>> {
     let dqn = resolved_dqn_config(cfg, setup);
     let p = &setup.problem;
     let n_features = Env::num_features(&p.env);

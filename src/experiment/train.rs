@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algo::flat::{FlatAgent, Product};
 use crate::algo::hrl::HrlAgent;
-use crate::algo::{self, Agent, Algo, ArrivalTasks, Problem, Resumed, TestPoint};
+use crate::algo::{self, Agent, Algo, Problem, Resumed, Tasks, TestPoint};
 use crate::checkpoint as ck;
 use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::Env;
@@ -28,9 +28,9 @@ use crate::run::{
 };
 
 /// A built problem, with what the run folder reports about it.
-pub struct Setup {
+pub struct Setup<E = CraftWorld> {
     /// The problem.
-    pub problem: Problem<CraftWorld>,
+    pub problem: Problem<E>,
     /// The task set (formulas and names).
     pub tasks: TaskSet,
     /// The fewest steps of each task (None: unsatisfiable).
@@ -47,24 +47,72 @@ pub fn setup(cfg: &RunConfig) -> Result<Setup> {
     setup_of(cfg, tasks, n)
 }
 
+/// Where the problems of a run come from: the environment and its tasks. The run
+/// folder ([`run_in`]) and the agents are the same whatever the world; [`Craft`]
+/// is the paper's, and the Python package brings any Gymnasium environment.
+pub trait World {
+    /// The environment.
+    type Env: Env;
+    /// Every task of the run, those that arrive during it too, in one store; and
+    /// the number of tasks present in each stage of the run.
+    fn run_tasks(&self, cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)>;
+    /// The problem of the first `present` tasks of `tasks` (all of a run's tasks).
+    fn setup(&self, cfg: &RunConfig, tasks: TaskSet, present: usize) -> Result<Setup<Self::Env>>;
+    /// Every label the environment can produce (sub-tasks are matched over them
+    /// when tasks arrive during a run).
+    fn labels(&self, env: &Self::Env) -> Result<Vec<Label>>;
+    /// Warm-starts `agent` (fresh, for `cfg` on `setup`) from the agent saved in
+    /// the run folder `dir` ([`RunConfig::init_from`]).
+    fn warm_start(
+        &self,
+        cfg: &RunConfig,
+        setup: &Setup<Self::Env>,
+        agent: &mut dyn Agent,
+        dir: &Path,
+    ) -> Result<crate::experiment::transfer::Inherited>;
+}
+
+/// The craft world of the paper: tasks by name or file, maps by number or file.
+pub struct Craft;
+
+impl World for Craft {
+    type Env = CraftWorld;
+
+    fn run_tasks(&self, cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
+        run_tasks(cfg)
+    }
+
+    fn setup(&self, cfg: &RunConfig, tasks: TaskSet, present: usize) -> Result<Setup> {
+        setup_of(cfg, tasks, present)
+    }
+
+    fn labels(&self, env: &CraftWorld) -> Result<Vec<Label>> {
+        Ok(env.labels())
+    }
+
+    fn warm_start(
+        &self,
+        cfg: &RunConfig,
+        setup: &Setup,
+        agent: &mut dyn Agent,
+        dir: &Path,
+    ) -> Result<crate::experiment::transfer::Inherited> {
+        let p = &setup.problem;
+        crate::experiment::transfer::warm_start(cfg, &p.env, &p.automaton, agent, dir)
+    }
+}
+
 /// Every task of a run: `cfg.tasks`, then the tasks of each of
 /// `cfg.train.arrivals` in order, in one store; and the number of tasks present in
 /// each stage of the run (before the first arrival, after it, …).
 pub fn run_tasks(cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
     let vocab = craft::vocab();
-    let mut tasks = TaskSet::load(&cfg.tasks, Some(&vocab))
-        .with_context(|| format!("cannot load tasks `{}`", cfg.tasks))?;
+    let mut tasks = cfg.tasks.load("tasks", Some(&vocab))?;
     let mut present = vec![tasks.tasks.len()];
     for (i, a) in cfg.train.arrivals.iter().enumerate() {
-        let set = match &a.tasks {
-            ArrivalTasks::Set(spec) => TaskSet::load(spec, Some(&vocab))
-                .with_context(|| format!("train.arrivals[{i}]: cannot load tasks `{spec}`"))?,
-            ArrivalTasks::Formulas(fs) => TaskSet::parse(
-                &format!("train.arrivals[{i}]"),
-                &fs.join("\n"),
-                Some(&vocab),
-            )?,
-        };
+        let set = a
+            .tasks
+            .load(&format!("train.arrivals[{i}]"), Some(&vocab))?;
         for t in set.tasks {
             let formula = crate::ltl::parse_formula(
                 &t.source,
@@ -127,21 +175,31 @@ pub fn setup_of(cfg: &RunConfig, mut tasks: TaskSet, present: usize) -> Result<S
     })
 }
 
-/// The option formulas of HRL: `F p` for every object proposition of the tasks, or
-/// with the clock its safe version `(is_night -> at_shelter) U (p & (is_night -> at_shelter))`.
-pub fn option_formulas(store: &mut Store, mask: crate::ltl::Label) -> (Vec<Prop>, Vec<FormulaId>) {
+/// The option formulas of HRL: `F p` for every proposition of the tasks; in the
+/// craft world (a vocabulary with `is_night` and `at_shelter`), for its object
+/// propositions, and with the clock their safe version
+/// `(is_night -> at_shelter) U (p & (is_night -> at_shelter))`.
+pub fn option_formulas(
+    store: &mut Store,
+    vocab: &crate::ltl::Vocab,
+    mask: crate::ltl::Label,
+) -> (Vec<Prop>, Vec<FormulaId>) {
+    let clock = vocab
+        .lookup("is_night")
+        .zip(vocab.lookup("at_shelter"))
+        .filter(|&(n, s)| n == craft::IS_NIGHT && s == craft::AT_SHELTER);
     let props: Vec<Prop> = mask
         .props()
-        .filter(|&p| p != craft::AT_SHELTER && p != craft::IS_NIGHT)
+        .filter(|&p| clock.is_none_or(|(n, s)| p != n && p != s))
         .collect();
-    let night = mask.contains(craft::IS_NIGHT);
+    let night = clock.filter(|&(n, _)| mask.contains(n));
     let formulas = props
         .iter()
         .map(|&p| {
             let goal = store.prop(p);
-            if night {
-                let not_night = store.not_prop(craft::IS_NIGHT);
-                let shelter = store.prop(craft::AT_SHELTER);
+            if let Some((is_night, at_shelter)) = night {
+                let not_night = store.not_prop(is_night);
+                let shelter = store.prop(at_shelter);
                 let safe = store.or2(not_night, shelter);
                 let body = store.and2(goal, safe);
                 store.until(safe, body)
@@ -154,12 +212,17 @@ pub fn option_formulas(store: &mut Store, mask: crate::ltl::Label) -> (Vec<Prop>
 }
 
 /// The options of HRL: their propositions and the automaton of their formulas.
-pub fn option_automaton(setup: &mut Setup) -> Result<(Vec<Prop>, Automaton)> {
+pub fn option_automaton<E: Env>(setup: &mut Setup<E>) -> Result<(Vec<Prop>, Automaton)> {
     let mask = setup.problem.automaton.mask();
-    let (props, formulas) = option_formulas(&mut setup.tasks.store, mask);
+    let vocab = setup.problem.env.vocab().clone();
+    let (props, formulas) = option_formulas(&mut setup.tasks.store, &vocab, mask);
+    anyhow::ensure!(
+        !props.is_empty(),
+        "HRL needs a proposition to make an option of, and the tasks have none"
+    );
     let options = Automaton::build(
         &mut setup.tasks.store,
-        &craft::vocab(),
+        &vocab,
         &formulas,
         &Alphabet::AllLabels,
     )?;
@@ -167,15 +230,15 @@ pub fn option_automaton(setup: &mut Setup) -> Result<(Vec<Prop>, Automaton)> {
 }
 
 /// An HRL-E or HRL-L agent (as `cfg.algo` says) whose options learn with `q`.
-pub fn hrl_agent<Q: QFunctions + 'static>(
+pub fn hrl_agent<E: Env, Q: QFunctions + 'static>(
     cfg: &RunConfig,
-    problem: &Problem<CraftWorld>,
+    problem: &Problem<E>,
     options: &Automaton,
     props: Vec<Prop>,
     q: Q,
 ) -> Box<dyn Agent> {
     Box::new(HrlAgent::new(
-        &problem.env,
+        problem.env.num_states(),
         &problem.automaton,
         options,
         props,
@@ -187,7 +250,7 @@ pub fn hrl_agent<Q: QFunctions + 'static>(
 }
 
 /// Builds the agent of `cfg.algo` with the tabular learner.
-pub fn tabular_agent(cfg: &RunConfig, setup: &mut Setup) -> Result<Box<dyn Agent>> {
+pub fn tabular_agent<E: Env>(cfg: &RunConfig, setup: &mut Setup<E>) -> Result<Box<dyn Agent>> {
     let p = &setup.problem;
     let states = Env::num_states(&p.env);
     let actions = Env::num_actions(&p.env);
@@ -241,14 +304,31 @@ pub struct RunOptions {
 /// [`RunOptions::save`]), on the map `map` if given (it must have the same objects'
 /// layout size for a DQN agent, and the same size for a tabular one).
 pub fn load_agent(dir: &Path, map: Option<&str>) -> Result<(RunConfig, Setup, Box<dyn Agent>)> {
+    load_agent_in(&Craft, dir, |cfg| {
+        if let Some(m) = map {
+            cfg.map = m.to_string();
+        }
+    })
+}
+
+/// A saved agent read back: its configuration, problem and agent.
+pub type Loaded<E> = (RunConfig, Setup<E>, Box<dyn Agent>);
+
+/// Like [`load_agent`], in any world; `adjust` may change the configuration read
+/// from the folder before the problem is built.
+pub fn load_agent_in<W: World>(
+    world: &W,
+    dir: &Path,
+    adjust: impl FnOnce(&mut RunConfig),
+) -> Result<Loaded<W::Env>> {
     let path = dir.join(CONFIG_FILE);
     let mut cfg = crate::run::Settings::from_file(&path)
         .resolve()
         .with_context(|| format!("{} is not a run configuration", dir.display()))?;
-    if let Some(m) = map {
-        cfg.map = m.to_string();
-    }
-    let mut su = setup(&cfg)?;
+    adjust(&mut cfg);
+    let (tasks, present) = world.run_tasks(&cfg)?;
+    let n = *present.last().expect("one stage at least");
+    let mut su = world.setup(&cfg, tasks, n)?;
     let mut agent = build_agent(&cfg, &mut su)?;
     let path = dir.join(AGENT_FILE);
     let bytes = fs::read(&path).with_context(|| {
@@ -429,7 +509,7 @@ impl<P: FnMut(&TestPoint)> algo::Hooks for RunHooks<P> {
 }
 
 /// Builds the agent of `cfg`.
-fn build_agent(cfg: &RunConfig, setup: &mut Setup) -> Result<Box<dyn Agent>> {
+pub fn build_agent<E: Env>(cfg: &RunConfig, setup: &mut Setup<E>) -> Result<Box<dyn Agent>> {
     match cfg.learner {
         Learner::Tabular => tabular_agent(cfg, setup),
         Learner::Dqn => crate::experiment::dqn_agent(cfg, setup),
@@ -491,9 +571,22 @@ pub fn run_with(
     opts: RunOptions,
     progress: impl FnMut(&TestPoint),
 ) -> Result<Summary> {
+    run_in(&Craft, cfg, out, opts, progress, &mut None)
+}
+
+/// Like [`run_with`], in any world. The agent trained (to the end, or to where
+/// the run stopped with an error after its start) is left in `trained`.
+pub fn run_in<W: World>(
+    world: &W,
+    cfg: &RunConfig,
+    out: &Path,
+    opts: RunOptions,
+    progress: impl FnMut(&TestPoint),
+    trained: &mut Option<Box<dyn Agent>>,
+) -> Result<Summary> {
     let started = Instant::now();
     cfg.validate()?;
-    let (all_tasks, present) = run_tasks(cfg)?;
+    let (all_tasks, present) = world.run_tasks(cfg)?;
     // Stage j trains up to `ends[j]` with the first `present[j]` tasks.
     let ends: Vec<u64> = cfg
         .train
@@ -503,16 +596,16 @@ pub fn run_with(
         .chain([cfg.train.steps])
         .collect();
     let total = *present.last().expect("one stage at least");
-    let mut final_setup = Some(setup_of(cfg, all_tasks.clone(), total)?);
+    let mut final_setup = Some(world.setup(cfg, all_tasks.clone(), total)?);
     let mut written = cfg.clone();
     if cfg.learner == Learner::Dqn {
         let s = final_setup.as_ref().expect("just built");
         written.dqn = crate::experiment::resolved_dqn_config(cfg, s);
     }
-    let mut stage_setup = |j: usize| -> Result<Setup> {
+    let mut stage_setup = |j: usize| -> Result<Setup<W::Env>> {
         match final_setup.take() {
             Some(s) if j + 1 == present.len() => Ok(s),
-            _ => setup_of(cfg, all_tasks.clone(), present[j]),
+            _ => world.setup(cfg, all_tasks.clone(), present[j]),
         }
     };
     let config_text = written.to_toml();
@@ -589,14 +682,7 @@ pub fn run_with(
             let mut setup = stage_setup(0)?;
             let mut agent = build_agent(&written, &mut setup)?;
             if let Some(dir) = &cfg.init_from {
-                let p = &setup.problem;
-                let got = crate::experiment::transfer::warm_start(
-                    &written,
-                    &p.env,
-                    &p.automaton,
-                    agent.as_mut(),
-                    Path::new(dir),
-                )?;
+                let got = world.warm_start(&written, &setup, agent.as_mut(), Path::new(dir))?;
                 eprintln!(
                     "{}: warm start from {dir}: {} of {} sub-tasks keep their Q-functions{}",
                     out.display(),
@@ -639,40 +725,47 @@ pub fn run_with(
         columns: total,
     };
     let mut stats = None;
-    for j in first_stage..present.len() {
-        if j > first_stage {
-            // Tasks arrive: a larger automaton and agent, which keeps what the
-            // smaller one learned.
-            let mut next = stage_setup(j)?;
-            let mut grown = build_agent(&written, &mut next)?;
-            crate::experiment::transfer::inherit(
-                agent.as_mut(),
-                &setup.problem.automaton,
-                grown.as_mut(),
-                &next.problem.automaton,
-                &next.problem.env.labels(),
-                true,
-            )?;
-            (setup, agent) = (next, grown);
-            if let Some(r) = resumed.as_mut() {
-                r.add_tasks(present[j] - present[j - 1]);
+    let result = (|| -> Result<()> {
+        for j in first_stage..present.len() {
+            if j > first_stage {
+                // Tasks arrive: a larger automaton and agent, which keeps what the
+                // smaller one learned.
+                let mut next = stage_setup(j)?;
+                let mut grown = build_agent(&written, &mut next)?;
+                crate::experiment::transfer::inherit(
+                    agent.as_mut(),
+                    &setup.problem.automaton,
+                    grown.as_mut(),
+                    &next.problem.automaton,
+                    &world.labels(&next.problem.env)?,
+                    true,
+                )?;
+                (setup, agent) = (next, grown);
+                if let Some(r) = resumed.as_mut() {
+                    r.add_tasks(present[j] - present[j - 1]);
+                }
             }
+            hooks.progress.stage = j;
+            let stage_cfg = algo::TrainConfig {
+                steps: ends[j],
+                ..cfg.train.clone()
+            };
+            let (s, end) = algo::train_stage(
+                &setup.problem,
+                agent.as_mut(),
+                &stage_cfg,
+                setup.p_succ,
+                resumed.take(),
+                &mut hooks,
+            )?;
+            stats = Some(s);
+            resumed = Some(end);
         }
-        hooks.progress.stage = j;
-        let stage_cfg = algo::TrainConfig {
-            steps: ends[j],
-            ..cfg.train.clone()
-        };
-        let (s, end) = algo::train_stage(
-            &setup.problem,
-            agent.as_mut(),
-            &stage_cfg,
-            setup.p_succ,
-            resumed.take(),
-            &mut hooks,
-        )?;
-        stats = Some(s);
-        resumed = Some(end);
+        Ok(())
+    })();
+    if let Err(e) = result {
+        *trained = Some(agent);
+        return Err(e);
     }
     let stats = stats.expect("one stage at least");
     hooks.curve.flush()?;
@@ -709,25 +802,33 @@ pub fn run_with(
         optimal_steps: setup.optimal_steps.clone(),
     };
     if opts.save {
-        let mut bytes = Vec::new();
-        agent.save(&mut bytes).context("cannot save the agent")?;
-        write_atomic(&out.join(AGENT_FILE), &bytes)?;
-        agent
-            .export_weights(out)
-            .context("cannot write the network weights")?;
-        let a = &setup.problem.automaton;
-        let subtasks: Vec<&str> = a.subtasks().map(|q| a.states()[q].text.as_str()).collect();
-        write_atomic(
-            &out.join("subtasks.json"),
-            serde_json::to_string_pretty(&subtasks)?.as_bytes(),
-        )?;
+        save_agent(out, &setup.problem.automaton, agent.as_ref())?;
     }
     write_atomic(
         &summary_path,
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     let _ = fs::remove_file(&ckpt_path);
+    *trained = Some(agent);
     Ok(summary)
+}
+
+/// Writes what [`load_agent`] reads of a trained agent into the run folder `out`:
+/// `agent.bin`, the network weights (`weights*.safetensors`) and `subtasks.json`
+/// (the sub-tasks of `automaton`, in member order).
+pub fn save_agent(out: &Path, automaton: &Automaton, agent: &dyn Agent) -> Result<()> {
+    let mut bytes = Vec::new();
+    agent.save(&mut bytes).context("cannot save the agent")?;
+    write_atomic(&out.join(AGENT_FILE), &bytes)?;
+    agent
+        .export_weights(out)
+        .context("cannot write the network weights")?;
+    let a = automaton;
+    let subtasks: Vec<&str> = a.subtasks().map(|q| a.states()[q].text.as_str()).collect();
+    write_atomic(
+        &out.join("subtasks.json"),
+        serde_json::to_string_pretty(&subtasks)?.as_bytes(),
+    )
 }
 
 /// What `out` holds of an earlier run: `Ok(Some(summary))` for a finished run with
@@ -778,9 +879,12 @@ fn existing_run(out: &Path, cfg: &RunConfig, config_text: &str) -> Result<Option
 
 /// The default run folder of a configuration: `runs/<tasks>/<algo>/map<m>/seed<s>`.
 pub fn default_out(cfg: &RunConfig) -> PathBuf {
-    let tasks = Path::new(&cfg.tasks)
-        .file_stem()
-        .map_or_else(|| cfg.tasks.clone(), |s| s.to_string_lossy().into_owned());
+    let tasks = match &cfg.tasks {
+        Tasks::Set(t) => Path::new(t)
+            .file_stem()
+            .map_or_else(|| t.clone(), |s| s.to_string_lossy().into_owned()),
+        Tasks::Formulas(_) => "tasks".into(),
+    };
     let map = Path::new(&cfg.map)
         .file_stem()
         .map_or_else(|| cfg.map.clone(), |s| s.to_string_lossy().into_owned());
@@ -807,7 +911,7 @@ mod tests {
         let mut cfg = RunConfig {
             algo,
             learner: Learner::Dqn,
-            tasks: tasks.to_string_lossy().into_owned(),
+            tasks: tasks.to_string_lossy().into_owned().into(),
             map: map.to_string_lossy().into_owned(),
             ..RunConfig::default()
         };

@@ -295,7 +295,7 @@ pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot>
                 task,
                 cfg.train.seed,
                 |_| steps += 1,
-            );
+            )?;
             let best = if cfg.slip > 0.0 {
                 optimal_value(&env, &problem.automaton, q0, gamma)
             } else {

@@ -106,7 +106,7 @@ pub enum Members<'a> {
 }
 
 /// Q-functions of many members.
-pub trait QFunctions {
+pub trait QFunctions: Send {
     /// Whether observations must carry features.
     fn needs_features(&self) -> bool;
     /// The number of members.
@@ -267,6 +267,7 @@ impl QFunctions for TabularQ {
     }
 
     fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]) {
+        self.table.ensure(obs.state);
         out.copy_from_slice(self.table.values(member, obs.state));
     }
 
@@ -275,7 +276,8 @@ impl QFunctions for TabularQ {
     }
 
     fn load(&mut self, r: &mut dyn Read) -> io::Result<()> {
-        checkpoint::get_f32s_into(r, self.table.as_mut_slice())
+        let values = checkpoint::get_f32s(r)?;
+        self.table.set_values(values).map_err(checkpoint::invalid)
     }
 
     fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
@@ -293,6 +295,7 @@ impl QFunctions for TabularQ {
     ) {
         // Targets first, then updates: every member bootstraps from the values
         // before this transition (a synchronous update, as one batch).
+        self.table.ensure(s.state.max(s2.state));
         match members {
             Members::All => {
                 for m in 0..self.members {

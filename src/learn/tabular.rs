@@ -2,11 +2,14 @@
 
 /// The Q-values of several members (sub-tasks, options, or task × automaton state)
 /// over a discrete state space, laid out `[member][state][action]` so that the
-/// values of one state are contiguous.
+/// values of one state are contiguous. The state space may grow
+/// ([`QTable::ensure`]), for environments whose states are discovered as they come.
 #[derive(Clone, Debug, PartialEq)]
 pub struct QTable {
+    n_members: usize,
     n_states: usize,
     n_actions: usize,
+    init: f32,
     q: Vec<f32>,
 }
 
@@ -14,10 +17,52 @@ impl QTable {
     /// A table of `members × states × actions` values, all `init`.
     pub fn new(members: usize, states: usize, actions: usize, init: f32) -> QTable {
         QTable {
+            n_members: members,
             n_states: states,
             n_actions: actions,
+            init,
             q: vec![init; members * states * actions],
         }
+    }
+
+    /// The number of states the table holds.
+    pub fn num_states(&self) -> usize {
+        self.n_states
+    }
+
+    /// Makes room for `state` (new states hold the initial value), doubling the
+    /// table so that growth costs amortised constant time per state.
+    #[inline]
+    pub fn ensure(&mut self, state: usize) {
+        if state >= self.n_states {
+            self.grow((state + 1).max(2 * self.n_states));
+        }
+    }
+
+    #[cold]
+    fn grow(&mut self, states: usize) {
+        let (old, row) = (self.n_states * self.n_actions, states * self.n_actions);
+        let mut q = vec![self.init; self.n_members * row];
+        for m in 0..self.n_members {
+            q[m * row..m * row + old].copy_from_slice(&self.q[m * old..(m + 1) * old]);
+        }
+        (self.q, self.n_states) = (q, states);
+    }
+
+    /// Replaces all values by `values` (a checkpoint's), which hold this table's
+    /// members and actions over at least as many states.
+    pub fn set_values(&mut self, values: Vec<f32>) -> Result<(), String> {
+        let per_state = self.n_members * self.n_actions;
+        if values.len() < self.q.len() || !values.len().is_multiple_of(per_state.max(1)) {
+            return Err(format!(
+                "{} values where at least {} (a multiple of {per_state}) expected",
+                values.len(),
+                self.q.len()
+            ));
+        }
+        self.n_states = values.len() / per_state.max(1);
+        self.q = values;
+        Ok(())
     }
 
     /// The number of actions.

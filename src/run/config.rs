@@ -16,7 +16,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use thiserror::Error;
 
 use crate::algo::hrl::HrlConfig;
-use crate::algo::{Algo, TrainConfig};
+use crate::algo::{Algo, Tasks, TrainConfig};
 use crate::learn::{DqnConfig, TabularConfig};
 
 /// The function approximator of a run.
@@ -47,10 +47,9 @@ pub struct RunConfig {
     pub algo: Algo,
     /// The learner of the Q-functions. [default: dqn, the paper]
     pub learner: Learner,
-    /// The task set: a built-in name (`sequence`, `interleaving`, `safety`) or a
-    /// file. [default: sequence]
-    #[serde(deserialize_with = "string_or_integer")]
-    pub tasks: String,
+    /// The task set: a built-in name (`sequence`, `interleaving`, `safety`), a
+    /// file, or a list of formulas. [default: sequence]
+    pub tasks: Tasks,
     /// The map: `0`..`9` (the paper's) or a file. [default: 0]
     #[serde(deserialize_with = "string_or_integer")]
     pub map: String,
@@ -581,7 +580,7 @@ mod tests {
         assert_eq!(cfg.dqn.bank.hidden, vec![64, 64, 64]);
         assert_eq!(cfg.dqn.bank.lr, 1e-3);
         assert_eq!(cfg.train.steps, 7, "--set comes after the file");
-        assert_eq!(cfg.tasks, "interleaving");
+        assert_eq!(cfg.tasks, "interleaving".into());
         assert_eq!(cfg.map, "3");
         assert_eq!(cfg.algo, Algo::HrlL);
         assert_eq!(cfg.dqn.bank.init, Init::TruncatedNormal);
@@ -640,7 +639,7 @@ mod tests {
 
     #[test]
     fn arrivals_take_a_task_set_or_formulas_and_must_come_in_order() {
-        use crate::algo::{Arrival, ArrivalTasks};
+        use crate::algo::{Arrival, Tasks};
         let file = "init_from = \"runs/seq\"\n\n[[train.arrivals]]\nstep = 10\ntasks = \"interleaving\"\n\n\
                     [[train.arrivals]]\nstep = 20\ntasks = [\"F got_wood  # wood\"]\n";
         let cfg = resolve(Some(file), &[]).unwrap();
@@ -650,11 +649,11 @@ mod tests {
             [
                 Arrival {
                     step: 10,
-                    tasks: ArrivalTasks::Set("interleaving".into())
+                    tasks: Tasks::Set("interleaving".into())
                 },
                 Arrival {
                     step: 20,
-                    tasks: ArrivalTasks::Formulas(vec!["F got_wood  # wood".into()])
+                    tasks: Tasks::Formulas(vec!["F got_wood  # wood".into()])
                 },
             ]
         );

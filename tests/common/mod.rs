@@ -36,7 +36,7 @@ pub fn config(dir: &Path, map: &str, tasks: &str, algo: Algo) -> RunConfig {
     RunConfig {
         algo,
         learner: Learner::Tabular,
-        tasks: tasks_path.to_string_lossy().into_owned(),
+        tasks: tasks_path.to_string_lossy().into_owned().into(),
         map: map_path.to_string_lossy().into_owned(),
         ..RunConfig::default()
     }

@@ -1,0 +1,423 @@
+"""LPOPL and the baselines on any Gymnasium environment.
+
+The learners are the Rust library's (the same code as ``lpopl train``); the only
+Python on the hot path is the environment's own ``step`` (and the ``labels`` and
+``state`` callables). See :class:`LPOPL`.
+"""
+
+from __future__ import annotations
+
+import copy
+import numbers
+import os
+from typing import Any, Callable, Iterable, Optional, Sequence, Union
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ._lpopl import EnvError, Formula, Model
+
+__all__ = ["LPOPL", "DQNL", "HRLE", "HRLL", "EnvError"]
+
+Labels = Callable[[Any, dict], Iterable[str]]
+State = Callable[[Any, dict], int]
+
+
+def _info_labels(obs: Any, info: dict) -> Iterable[str]:
+    try:
+        return info["labels"]
+    except (KeyError, TypeError):
+        raise KeyError(
+            "the environment's info has no 'labels': pass labels=callable(obs, info) "
+            "returning the names of the propositions true in the state"
+        ) from None
+
+
+class _Adapter:
+    """What the Rust side calls: one copy of the user's environment, with the
+    observation turned into features, a dense state index and a label bit set.
+
+    Copies made by :meth:`fork` share the table of discovered states, so a state
+    has one index in training and in tests.
+    """
+
+    def __init__(
+        self,
+        template: gymnasium.Env,
+        env: Optional[gymnasium.Env],
+        labels: Labels,
+        state: Optional[State],
+        features: bool,
+        strict: bool,
+        index: Optional[dict] = None,
+        order: Optional[list] = None,
+    ) -> None:
+        self.template = template
+        self.env = env
+        self.custom_labels = labels is not _info_labels
+        self._labels = labels
+        self._state = state
+        self._features = features
+        self._strict = strict
+        self._index = {} if index is None else index
+        self._order = [] if order is None else order
+        self._bits: dict[str, int] = {}
+        self._names: list[str] = []
+        space = template.observation_space
+        self._space = space
+        self._box = isinstance(space, spaces.Box)
+        self.num_actions = int(template.action_space.n)
+        self.num_features = int(spaces.flatdim(space)) if features else 0
+        self.num_states = int(space.n) if isinstance(space, spaces.Discrete) else 0
+
+    # -- called by Rust ---------------------------------------------------------
+
+    def bind(self, names: Sequence[str]) -> None:
+        self._names = list(names)
+        self._bits = {n: 1 << i for i, n in enumerate(self._names)}
+
+    def fork(self) -> "_Adapter":
+        return _Adapter(
+            self.template,
+            _copy_env(self.template),
+            self._labels,
+            self._state,
+            self._features,
+            self._strict,
+            self._index,
+            self._order,
+        )
+
+    def reset(self, seed: int):
+        obs, info = self.env.reset(seed=seed)
+        return self._observe(obs, info)
+
+    def step(self, action: int):
+        obs, _reward, terminated, truncated, info = self.env.step(action)
+        f, s, b = self._observe(obs, info)
+        return f, s, b, bool(terminated), bool(truncated)
+
+    def states(self) -> list:
+        return list(self._order)
+
+    def set_states(self, states: Sequence[int]) -> None:
+        self._index.clear()
+        self._order.clear()
+        for s in states:
+            self._index[s] = len(self._order)
+            self._order.append(s)
+
+    # -- observation → (features, state, bits) ---------------------------------
+
+    def features(self, obs: Any) -> Optional[np.ndarray]:
+        if not self._features:
+            return None
+        if self._box:
+            return np.ascontiguousarray(obs, dtype=np.float32).reshape(-1)
+        return np.asarray(spaces.flatten(self._space, obs), dtype=np.float32)
+
+    def index(self, obs: Any, info: Optional[dict]) -> int:
+        if self._state is not None:
+            s = self._state(obs, info if info is not None else {})
+            if isinstance(s, bool) or not isinstance(s, numbers.Integral):
+                raise TypeError(f"state(obs, info) returned {s!r}, not an int")
+            s = int(s)
+        elif self.num_states:
+            s = int(obs)
+        else:
+            return 0
+        i = self._index.get(s)
+        if i is None:
+            i = self._index[s] = len(self._order)
+            self._order.append(s)
+        return i
+
+    def bits(self, obs: Any, info: Optional[dict]) -> int:
+        names = self._labels(obs, info if info is not None else {})
+        if isinstance(names, str):
+            raise TypeError(
+                f"labels(obs, info) returned the string {names!r}: return an iterable "
+                "of proposition names"
+            )
+        b = 0
+        for n in names:
+            bit = self._bits.get(n)
+            if bit is None:
+                if self._strict:
+                    raise ValueError(
+                        f"label {n!r} names no proposition of the tasks "
+                        f"({', '.join(self._names)})"
+                    )
+                continue
+            b |= bit
+        return b
+
+    def _observe(self, obs: Any, info: dict):
+        return self.features(obs), self.index(obs, info), self.bits(obs, info)
+
+
+def _copy_env(env: gymnasium.Env) -> gymnasium.Env:
+    """An independent copy of ``env``: a deep copy, else ``gymnasium.make(env.spec)``."""
+    try:
+        return copy.deepcopy(env)
+    except Exception as deep:  # noqa: BLE001 — any failure: try the registry
+        if env.spec is None:
+            raise TypeError(
+                f"cannot copy the environment ({type(deep).__name__}: {deep}); lpopl "
+                "trains and tests in copies of it: make it deep-copyable, or "
+                "register it with gymnasium so that gymnasium.make(env.spec) rebuilds it"
+            ) from deep
+        return gymnasium.make(env.spec)
+
+
+class LPOPL:
+    """LPOPL on a Gymnasium environment: one Q-function per sub-task of the tasks,
+    all learned off-policy from every transition (the paper's algorithm; the
+    learners are the Rust library's).
+
+    Arguments:
+
+    - ``env``: a Gymnasium environment with a ``Discrete`` action space. lpopl
+      trains and tests in copies of it (``copy.deepcopy``, else
+      ``gymnasium.make(env.spec)``); ``env`` itself is not stepped.
+    - ``tasks``: co-safe LTL formulas (strings or :class:`Formula`), over
+      propositions that ``labels`` reports.
+    - ``labels``: ``callable(obs, info) -> iterable of proposition names`` true in
+      the state [default: ``info["labels"]``]. A name that no task mentions is
+      ignored, unless ``strict=True``.
+    - ``learner``: ``"dqn"`` (features: the observation flattened to float32 with
+      ``gymnasium.spaces.flatten``) or ``"tabular"`` (needs a state index: the
+      observation of a ``Discrete`` space, or ``state``) [default: ``"dqn"``].
+    - ``seed``: the run's seed; the same seed gives the same run [default: 0].
+    - ``config``: settings in ``config.toml``'s schema, a dict
+      (``{"dqn": {"bank": {"hidden": [64, 64, 64]}}}``) or a TOML file. The
+      feature divisor defaults to 1 here (the features as they are).
+    - ``state``: ``callable(obs, info) -> int``, a state's identity for the
+      tabular learner and HRL's meta-controller; states are numbered as they come
+      and the tables grow.
+    - ``optimal``: the fewest steps of each task from the start (None for a task
+      that cannot be satisfied), when known: test scores are then normalised as in
+      the paper; without it they are the discounted rewards ``γ^(t-1)``.
+    - ``strict``: a label naming no proposition of the tasks raises ``ValueError``.
+    - ``propositions``: the propositions the tasks may name, in order (bit order
+      of the labels; it fixes the order of the sub-tasks, and so a DQN run's
+      initial networks) [default: ``env.unwrapped.propositions`` if the
+      environment has it, as :class:`CraftEnv` does, else the order in which the
+      tasks name them]. A task naming another proposition is an error.
+
+    The environment's reward is ignored: the tasks give the reward. An episode
+    ends when its task becomes true or false, or when the environment terminates
+    or truncates it.
+    """
+
+    _algo = "lpopl"
+
+    def __init__(
+        self,
+        env: gymnasium.Env,
+        tasks: Sequence[Union[str, Formula]],
+        labels: Optional[Labels] = None,
+        learner: str = "dqn",
+        seed: int = 0,
+        config: Union[None, dict, str, os.PathLike] = None,
+        state: Optional[State] = None,
+        optimal: Optional[Sequence[Optional[int]]] = None,
+        strict: bool = False,
+        propositions: Optional[Sequence[str]] = None,
+    ) -> None:
+        self._adapter = _make_adapter(env, labels, state, learner, strict, self._algo)
+        if isinstance(tasks, (str, Formula)):
+            tasks = [tasks]
+        texts = [str(t) for t in tasks]
+        self._core = Model(
+            self._adapter,
+            self._algo,
+            texts,
+            learner,
+            int(seed),
+            config,
+            None if optimal is None else list(optimal),
+            _propositions(env, propositions),
+        )
+        self.env = env
+
+    def learn(
+        self,
+        total_timesteps: int,
+        test_every: Optional[int] = None,
+        test_steps: Optional[int] = None,
+        out: Union[None, str, os.PathLike] = None,
+        callback: Optional[Callable[[dict], Optional[bool]]] = None,
+        progress: bool = True,
+        fresh: bool = False,
+        save: bool = False,
+    ) -> "LPOPL":
+        """Trains for ``total_timesteps`` steps with the paper's loop (curriculum,
+        ε schedule, one update of every sub-task per step), testing every task
+        greedily on a fresh ``reset`` every ``test_every`` steps (at most
+        ``test_steps`` steps each) [defaults: the configuration's, 100 and 100].
+
+        - ``callback(point)`` sees every test point, a dict with ``step``,
+          ``scores`` (one per task) and ``mean``; returning ``False`` stops.
+        - ``out``: a run folder, written as ``lpopl train`` writes it
+          (``config.toml``, ``curve.csv`` as it goes, checkpoints, ``summary.json``;
+          ``save=True`` keeps the agent too). The run starts from this model's
+          settings; an interrupted one resumes from its checkpoint (the episode
+          under way restarts), a finished one is not run again, and one with other
+          settings is refused unless ``fresh=True``.
+        - Without ``out``, training continues with what the model has learned.
+        - Ctrl-C stops at the next test point (a run folder keeps a checkpoint)
+          and raises ``KeyboardInterrupt``.
+
+        Returns the model; ``model.curve`` holds the test points of the last call.
+        """
+        points = self._core.learn(
+            int(total_timesteps),
+            test_every,
+            test_steps,
+            None if out is None else os.fspath(out),
+            callback,
+            progress,
+            fresh,
+            save,
+        )
+        self.curve = [{"step": s, "scores": r, "mean": float(np.mean(r))} for s, r in points]
+        return self
+
+    def predict(self, obs: Any, formula: Union[str, Formula], info: Optional[dict] = None) -> int:
+        """The greedy action for ``formula`` at ``obs`` (``info`` for the labels and
+        the state where those read it). ``formula`` is any task or sub-task the
+        model has learned: progress the task as you step
+        (``formula = formula.progress(labels)``) and ask again. A formula without
+        a Q-function raises ``KeyError``."""
+        a = self._adapter
+        # Without info, the default labels (info["labels"]) are empty: only HRL reads them.
+        bits = a.bits(obs, info) if info is not None or a.custom_labels else 0
+        return self._core.predict(a.features(obs), a.index(obs, info), bits, str(formula))
+
+    def save(self, path: Union[str, os.PathLike]) -> None:
+        """Writes the model into the folder ``path``: ``config.toml``, ``agent.bin``,
+        network weights as safetensors and ``subtasks.json``, as
+        ``lpopl train --save``."""
+        self._core.save(os.fspath(path))
+
+    @classmethod
+    def load(
+        cls,
+        path: Union[str, os.PathLike],
+        env: gymnasium.Env,
+        labels: Optional[Labels] = None,
+        state: Optional[State] = None,
+        optimal: Optional[Sequence[Optional[int]]] = None,
+        strict: bool = False,
+        propositions: Optional[Sequence[str]] = None,
+    ) -> "LPOPL":
+        """A model saved in ``path`` (by :meth:`save` or ``learn(out=...,
+        save=True)``), on ``env`` with the same ``labels``, ``state`` and
+        ``propositions``."""
+        from .run import load_run  # noqa: PLC0415
+
+        self = cls.__new__(cls)
+        learner = load_run(path).config.get("learner", "dqn")
+        self._adapter = _make_adapter(env, labels, state, learner, strict, cls._algo)
+        self._core = Model.load(
+            os.fspath(path),
+            self._adapter,
+            None if optimal is None else list(optimal),
+            _propositions(env, propositions),
+        )
+        if self._core.algo != cls._algo:
+            raise ValueError(
+                f"{os.fspath(path)} holds a {self._core.algo} model, not {cls._algo}: "
+                f"load it with the class of that algorithm"
+            )
+        self.env = env
+        return self
+
+    @property
+    def tasks(self) -> list[str]:
+        """The tasks."""
+        return self._core.tasks
+
+    @property
+    def subtasks(self) -> list[str]:
+        """The sub-tasks (LPOPL learns one Q-function each)."""
+        return self._core.subtasks
+
+    @property
+    def propositions(self) -> list[str]:
+        """The propositions the tasks mention."""
+        return self._core.propositions
+
+    @property
+    def config(self) -> str:
+        """The resolved settings, as ``config.toml`` holds them."""
+        return self._core.config_toml
+
+
+class DQNL(LPOPL):
+    """DQN-L: one Q-function per task over the product with its automaton, learned
+    from its own episodes only. Takes the arguments of :class:`LPOPL`."""
+
+    _algo = "dqn-l"
+
+
+class HRLE(LPOPL):
+    """HRL-E: an option per proposition (``F p``, learned off-policy from every
+    transition) and a tabular meta-controller over (state, progressed task), which
+    needs a state index (``state``, or a ``Discrete`` observation). Takes the
+    arguments of :class:`LPOPL`."""
+
+    _algo = "hrl-e"
+
+
+class HRLL(LPOPL):
+    """HRL-L: HRL-E offering only the options that progress the task. Takes the
+    arguments of :class:`LPOPL`."""
+
+    _algo = "hrl-l"
+
+
+def _propositions(env: gymnasium.Env, given: Optional[Sequence[str]]) -> Optional[list[str]]:
+    if given is not None:
+        return [str(p) for p in given]
+    own = getattr(env.unwrapped, "propositions", None)
+    return None if own is None else [str(p) for p in own]
+
+
+def _make_adapter(
+    env: gymnasium.Env,
+    labels: Optional[Labels],
+    state: Optional[State],
+    learner: str,
+    strict: bool,
+    algo: str,
+) -> _Adapter:
+    if not isinstance(getattr(env, "action_space", None), spaces.Discrete):
+        raise TypeError(
+            f"the action space is {getattr(env, 'action_space', None)!r}: lpopl's learners "
+            "take a Discrete action space"
+        )
+    if learner not in ("dqn", "tabular"):
+        raise ValueError(f"learner {learner!r} is not one of 'dqn', 'tabular'")
+    space = env.observation_space
+    discrete = isinstance(space, spaces.Discrete)
+    if state is None and not discrete and (learner == "tabular" or algo.startswith("hrl")):
+        who = "the tabular learner" if learner == "tabular" else "HRL's meta-controller"
+        raise ValueError(
+            f"{who} needs a state index: the observation space is {space!r}, not "
+            "Discrete; pass state=callable(obs, info) -> int"
+        )
+    features = learner == "dqn"
+    if features:
+        try:
+            spaces.flatdim(space)
+        except (NotImplementedError, TypeError, ValueError) as e:
+            why = str(e) or f"gymnasium cannot flatten a {type(e).__name__.lower()} space"
+            raise ValueError(
+                f"the observation space {space!r} cannot be flattened into features "
+                f"({why}); wrap the environment so that its observations are a Box, "
+                "or a Dict/Tuple of Boxes and Discretes"
+            ) from None
+    return _Adapter(env, None, labels or _info_labels, state, features, strict)

@@ -1,0 +1,816 @@
+//! The learners on a Python environment: `lpopl.LPOPL`, `DQNL`, `HRLE`, `HRLL`
+//! (python/lpopl/model.py) hold a [`Model`], which runs the library's training
+//! loop and run folder on a [`PyEnv`].
+//!
+//! A `PyEnv` calls an *adapter* (`lpopl.model._Adapter`) that wraps the user's
+//! Gymnasium environment: its `reset(seed)` and `step(action)` return the
+//! features (the observation flattened to float32, or None when the learner needs
+//! none), the dense state index (discovered as states come) and the label as a
+//! bit set over the tasks' propositions. Only those calls hold the interpreter;
+//! the learners run with it released.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use anyhow::Context;
+use numpy::PyReadonlyArray1;
+use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use lpopl::algo::{self, Agent, Algo, Hooks, Interrupted, Mode, Problem, TestPoint};
+use lpopl::env::{Env, Step};
+use lpopl::eval::optimal::value_of_steps;
+use lpopl::experiment::train::{
+    build_agent, load_agent_in, run_in, save_agent, write_atomic, RunOptions, Setup, World,
+};
+use lpopl::experiment::transfer::Inherited;
+use lpopl::learn::Obs;
+use lpopl::ltl::{Alphabet, Automaton, Label, Names, StateId, TaskSet, Vocab};
+use lpopl::run::{Learner, RunConfig, Settings, CONFIG_FILE};
+
+pyo3::create_exception!(
+    lpopl,
+    EnvError,
+    PyRuntimeError,
+    "An exception raised inside the user's environment (or its ``labels``/``state``\n\
+     callables) while lpopl trained or tested on it. ``__cause__`` is the original\n\
+     exception; the run folder keeps what was written before the failed step."
+);
+
+/// The error of a call into the adapter, kept with the Python exception.
+#[derive(Debug)]
+struct EnvFailed {
+    during: String,
+    err: PyErr,
+}
+
+impl std::fmt::Display for EnvFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the environment raised during {}: {}",
+            self.during, self.err
+        )
+    }
+}
+
+impl std::error::Error for EnvFailed {}
+
+/// An environment of the Python package (see the module's comment).
+pub struct PyEnv {
+    adapter: Py<PyAny>,
+    vocab: Vocab,
+    num_actions: usize,
+    num_features: usize,
+    num_states: usize,
+    label: Label,
+    state: usize,
+    features: Vec<f32>,
+    error: Option<anyhow::Error>,
+}
+
+type Reply<'py> = (Option<PyReadonlyArray1<'py, f32>>, usize, u64);
+
+impl PyEnv {
+    /// Binds `adapter` to the propositions of `vocab` (bit i is the i-th).
+    fn bind(py: Python<'_>, adapter: &Py<PyAny>, vocab: &Vocab) -> PyResult<PyEnv> {
+        let a = adapter.bind(py);
+        let names: Vec<&str> = vocab.props().map(|p| vocab.name(p)).collect();
+        a.call_method1("bind", (names,))?;
+        Ok(PyEnv {
+            adapter: adapter.clone_ref(py),
+            vocab: vocab.clone(),
+            num_actions: a.getattr("num_actions")?.extract()?,
+            num_features: a.getattr("num_features")?.extract()?,
+            num_states: a.getattr("num_states")?.extract()?,
+            label: Label::EMPTY,
+            state: 0,
+            features: Vec::new(),
+            error: None,
+        })
+    }
+
+    fn take(&mut self, during: impl FnOnce() -> String, r: PyResult<Reply<'_>>) -> bool {
+        match r {
+            Ok((f, s, bits)) => {
+                if let Some(f) = f {
+                    self.features.clear();
+                    match f.as_slice() {
+                        Ok(x) => self.features.extend_from_slice(x),
+                        Err(_) => self.features.extend(f.as_array().iter().copied()),
+                    }
+                }
+                self.state = s;
+                self.label = Label(bits);
+                true
+            }
+            Err(err) => {
+                self.error = Some(anyhow::Error::new(EnvFailed {
+                    during: during(),
+                    err,
+                }));
+                false
+            }
+        }
+    }
+}
+
+impl Env for PyEnv {
+    fn vocab(&self) -> &Vocab {
+        &self.vocab
+    }
+
+    fn num_actions(&self) -> usize {
+        self.num_actions
+    }
+
+    fn reset(&mut self, seed: u64) -> Label {
+        Python::attach(|py| {
+            let r = self
+                .adapter
+                .bind(py)
+                .call_method1(pyo3::intern!(py, "reset"), (seed,))
+                .and_then(|r| r.extract::<Reply<'_>>());
+            self.take(|| format!("reset(seed={seed})"), r);
+        });
+        self.label
+    }
+
+    fn step(&mut self, action: usize) -> Step {
+        Python::attach(|py| {
+            let r = self
+                .adapter
+                .bind(py)
+                .call_method1(pyo3::intern!(py, "step"), (action,))
+                .and_then(|r| {
+                    r.extract::<(Option<PyReadonlyArray1<'_, f32>>, usize, u64, bool, bool)>()
+                });
+            let (mut terminated, mut truncated) = (true, false);
+            let r = r.map(|(f, s, b, te, tr)| {
+                (terminated, truncated) = (te, tr);
+                (f, s, b)
+            });
+            self.take(|| format!("step({action})"), r);
+            Step {
+                label: self.label,
+                terminated,
+                truncated,
+            }
+        })
+    }
+
+    fn label(&self) -> Label {
+        self.label
+    }
+
+    fn num_features(&self) -> usize {
+        self.num_features
+    }
+
+    fn features(&self, out: &mut [f32]) {
+        let n = out.len().min(self.features.len());
+        out[..n].copy_from_slice(&self.features[..n]);
+    }
+
+    fn num_states(&self) -> usize {
+        self.num_states
+    }
+
+    fn state_index(&self) -> usize {
+        self.state
+    }
+
+    fn is_dead_end(&self) -> bool {
+        false
+    }
+
+    fn fork(&self) -> anyhow::Result<PyEnv> {
+        Python::attach(|py| {
+            let a = self
+                .adapter
+                .bind(py)
+                .call_method0("fork")
+                .map_err(|err| EnvFailed {
+                    during: "a copy of the environment for training and tests".into(),
+                    err,
+                })?;
+            Ok(
+                PyEnv::bind(py, &a.unbind(), &self.vocab).map_err(|err| EnvFailed {
+                    during: "the copy's setup".into(),
+                    err,
+                })?,
+            )
+        })
+    }
+
+    fn take_error(&mut self) -> Option<anyhow::Error> {
+        self.error.take()
+    }
+
+    /// The states discovered so far (their dense indices must survive a resume);
+    /// the episode itself cannot be saved, so a resumed run starts a new one.
+    fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        let states: Vec<i64> = Python::attach(|py| {
+            self.adapter
+                .bind(py)
+                .call_method0("states")
+                .and_then(|s| s.extract())
+        })
+        .map_err(|e| std::io::Error::other(e.to_string()))?;
+        lpopl::checkpoint::put_json(w, &states)
+    }
+
+    fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<bool> {
+        let states: Vec<i64> = lpopl::checkpoint::get_json(r)?;
+        Python::attach(|py| {
+            self.adapter
+                .bind(py)
+                .call_method1("set_states", (states,))
+                .map(|_| ())
+        })
+        .map_err(|e| std::io::Error::other(e.to_string()))?;
+        Ok(false)
+    }
+}
+
+/// The file of a saved model that numbers the states the adapter discovered (the
+/// tabular tables are indexed by that numbering).
+const STATES_FILE: &str = "states.json";
+
+/// Writes the adapter's discovered states into `dir`.
+fn save_states(py: Python<'_>, adapter: &Py<PyAny>, dir: &Path) -> anyhow::Result<()> {
+    let states: Vec<i64> = adapter
+        .bind(py)
+        .call_method0("states")
+        .and_then(|s| s.extract())
+        .map_err(|e| anyhow::anyhow!("cannot read the discovered states: {e}"))?;
+    write_atomic(
+        &dir.join(STATES_FILE),
+        serde_json::to_string(&states)?.as_bytes(),
+    )
+}
+
+/// Reads the states saved by [`save_states`] into the adapter (none saved: none).
+fn load_states(py: Python<'_>, adapter: &Py<PyAny>, dir: &Path) -> anyhow::Result<()> {
+    let path = dir.join(STATES_FILE);
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(());
+    };
+    let states: Vec<i64> = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a list of states", path.display()))?;
+    adapter
+        .bind(py)
+        .call_method1("set_states", (states,))
+        .map_err(|e| anyhow::anyhow!("cannot restore the discovered states: {e}"))?;
+    Ok(())
+}
+
+/// The world of a Python environment: the tasks are the configuration's formulas
+/// (their propositions are the vocabulary), the labels the adapter's.
+pub struct PyWorld {
+    adapter: Py<PyAny>,
+    /// The propositions in bit order, when given (else in order of appearance).
+    vocab: Option<Vocab>,
+    /// The fewest steps of each task, when the user knows them.
+    optimal: Option<Vec<Option<u32>>>,
+}
+
+impl World for PyWorld {
+    type Env = PyEnv;
+
+    fn run_tasks(&self, cfg: &RunConfig) -> anyhow::Result<(TaskSet, Vec<usize>)> {
+        anyhow::ensure!(
+            cfg.train.arrivals.is_empty(),
+            "tasks that arrive during a run (train.arrivals) need the craft world for now"
+        );
+        let tasks = cfg.tasks.load("tasks", self.vocab.as_ref())?;
+        let n = tasks.tasks.len();
+        if let Some(o) = &self.optimal {
+            anyhow::ensure!(
+                o.len() == n,
+                "optimal has {} step counts for {n} tasks",
+                o.len()
+            );
+        }
+        Ok((tasks, vec![n]))
+    }
+
+    fn setup(
+        &self,
+        cfg: &RunConfig,
+        mut tasks: TaskSet,
+        present: usize,
+    ) -> anyhow::Result<Setup<PyEnv>> {
+        tasks.tasks.truncate(present);
+        let formulas = tasks.formulas();
+        let automaton = Automaton::build(
+            &mut tasks.store,
+            &tasks.vocab,
+            &formulas,
+            &Alphabet::AllLabels,
+        )?;
+        let env =
+            Python::attach(|py| PyEnv::bind(py, &self.adapter, &tasks.vocab)).map_err(|err| {
+                EnvFailed {
+                    during: "the adapter's setup".into(),
+                    err,
+                }
+            })?;
+        let steps = self.optimal.clone().unwrap_or_else(|| vec![None; present]);
+        let optimal = match &self.optimal {
+            Some(o) => o
+                .iter()
+                .map(|&s| value_of_steps(s, cfg.train.gamma))
+                .collect(),
+            // Unknown optima: the scores are the discounted rewards themselves.
+            None => vec![1.0; present],
+        };
+        Ok(Setup {
+            problem: Problem::new(env, automaton, optimal),
+            tasks,
+            optimal_steps: steps,
+            p_succ: cfg.train.curriculum.p_succ.unwrap_or(0.9),
+        })
+    }
+
+    fn labels(&self, _env: &PyEnv) -> anyhow::Result<Vec<Label>> {
+        anyhow::bail!("the labels of a Python environment are not known in advance")
+    }
+
+    fn warm_start(
+        &self,
+        _cfg: &RunConfig,
+        _setup: &Setup<PyEnv>,
+        _agent: &mut dyn Agent,
+        _dir: &Path,
+    ) -> anyhow::Result<Inherited> {
+        anyhow::bail!("init_from (a warm start) needs the craft world for now")
+    }
+}
+
+/// A PyErr for a library error: the environment's own exception (as the cause of
+/// an [`EnvError`]), else a `ValueError` with the whole chain.
+fn py_error(py: Python<'_>, e: &anyhow::Error) -> PyErr {
+    if let Some(f) = e.downcast_ref::<EnvFailed>() {
+        let err = EnvError::new_err(f.to_string());
+        err.set_cause(py, Some(f.err.clone_ref(py)));
+        return err;
+    }
+    if let Some(t) = e.downcast_ref::<lpopl::ltl::TaskError>() {
+        return crate::errors::task_error(py, t);
+    }
+    PyValueError::new_err(format!("{e:#}"))
+}
+
+/// The hooks of a run without a folder: the progress bar, the callback, Ctrl-C.
+struct Feedback<'a> {
+    bar: &'a indicatif::ProgressBar,
+    callback: Option<&'a Py<PyAny>>,
+    points: Vec<(u64, Vec<f64>)>,
+    stop: Arc<AtomicBool>,
+    /// Why training stops early: Ctrl-C (its KeyboardInterrupt), or an exception
+    /// raised by the callback.
+    raised: Option<PyErr>,
+}
+
+impl Feedback<'_> {
+    /// At every test point: the bar, then the callback (False stops), then signals.
+    fn point(&mut self, p: &TestPoint) {
+        self.bar.set_position(p.step);
+        self.bar.set_message(format!("score {:.3}", p.mean()));
+        self.points.push((p.step, p.rewards.clone()));
+        Python::attach(|py| {
+            if let Some(cb) = self.callback {
+                let d = PyDict::new(py);
+                let r = (|| -> PyResult<bool> {
+                    d.set_item("step", p.step)?;
+                    d.set_item("scores", p.rewards.clone())?;
+                    d.set_item("mean", p.mean())?;
+                    let r = cb.bind(py).call1((d,))?;
+                    // None (no return) goes on; False stops.
+                    Ok(r.is_none() || r.is_truthy()?)
+                })();
+                match r {
+                    Ok(true) => {}
+                    Ok(false) => self.stop.store(true, Ordering::Relaxed),
+                    Err(e) => {
+                        self.raised = Some(e);
+                        self.stop.store(true, Ordering::Relaxed);
+                    }
+                }
+            }
+            if let Err(e) = py.check_signals() {
+                self.raised = Some(e);
+                self.stop.store(true, Ordering::Relaxed);
+            }
+        });
+    }
+}
+
+impl Hooks for Feedback<'_> {
+    fn on_test(&mut self, point: &TestPoint) -> anyhow::Result<()> {
+        self.point(point);
+        Ok(())
+    }
+
+    fn should_stop(&mut self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+fn progress_bar(show: bool, steps: u64) -> indicatif::ProgressBar {
+    let bar = if show {
+        indicatif::ProgressBar::new(steps)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} steps ({per_sec}, eta {eta}) {msg}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+/// A learner on a Python environment (see python/lpopl/model.py).
+#[pyclass(module = "lpopl._lpopl", unsendable)]
+pub struct Model {
+    world: PyWorld,
+    cfg: RunConfig,
+    setup: Setup<PyEnv>,
+    agent: Box<dyn Agent>,
+    /// The automaton state and task of the last `predict` (HRL keeps its option
+    /// while they stay).
+    last: Option<(StateId, usize)>,
+}
+
+fn algo_of(name: &str) -> PyResult<Algo> {
+    <Algo as clap::ValueEnum>::from_str(name, false)
+        .map_err(|_| PyValueError::new_err(format!("unknown algorithm `{name}`")))
+}
+
+/// The vocabulary of `propositions` (in bit order), if given.
+fn vocab_of(propositions: Option<Vec<String>>) -> PyResult<Option<Vocab>> {
+    propositions
+        .map(|names| {
+            let mut v = Vocab::new();
+            for n in &names {
+                v.add(n, None)
+                    .map_err(|e| PyValueError::new_err(format!("propositions: {e}")))?;
+            }
+            Ok(v)
+        })
+        .transpose()
+}
+
+/// The settings of a model: `config` (a dict in `config.toml`'s schema, or a
+/// file), then the model's own arguments.
+fn settings(
+    config: Option<&Bound<'_, PyAny>>,
+    own: Vec<lpopl::run::Override>,
+) -> PyResult<RunConfig> {
+    let mut s = Settings::default();
+    if let Some(c) = config {
+        if let Ok(d) = c.cast::<PyDict>() {
+            s.overrides.extend(lpopl::run::Override::all_of(
+                &crate::run::py_to_table(d)?,
+                "config=",
+            ));
+        } else {
+            s.file = Some(c.extract::<PathBuf>()?);
+        }
+    }
+    s.overrides.extend(own);
+    s.resolve()
+        .map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+impl Model {
+    fn build(py: Python<'_>, world: PyWorld, cfg: RunConfig) -> PyResult<Model> {
+        let (tasks, present) = world.run_tasks(&cfg).map_err(|e| py_error(py, &e))?;
+        let mut setup = world
+            .setup(&cfg, tasks, present[0])
+            .map_err(|e| py_error(py, &e))?;
+        let mut cfg = cfg;
+        if cfg.learner == Learner::Dqn {
+            cfg.dqn = lpopl::experiment::resolved_dqn_config(&cfg, &setup);
+        }
+        let agent = build_agent(&cfg, &mut setup).map_err(|e| py_error(py, &e))?;
+        Ok(Model {
+            world,
+            cfg,
+            setup,
+            agent,
+            last: None,
+        })
+    }
+
+    /// The first task whose automaton reaches `q` (DQN-L and HRL act per task).
+    fn task_of(&self, q: StateId) -> usize {
+        let a = &self.setup.problem.automaton;
+        let classes = a.classes().len();
+        for (t, &q0) in a.tasks().iter().enumerate() {
+            let mut seen = vec![false; a.num_states()];
+            let mut todo = vec![q0];
+            seen[q0] = true;
+            while let Some(s) = todo.pop() {
+                if s == q {
+                    return t;
+                }
+                for c in 0..classes {
+                    let r = a.next(s, c);
+                    if !seen[r] {
+                        seen[r] = true;
+                        todo.push(r);
+                    }
+                }
+            }
+        }
+        0
+    }
+}
+
+#[pymethods]
+impl Model {
+    #[new]
+    #[pyo3(signature = (adapter, algo, tasks, learner, seed, config=None, optimal=None,
+                        propositions=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn py_new(
+        py: Python<'_>,
+        adapter: Py<PyAny>,
+        algo: &str,
+        tasks: Vec<String>,
+        learner: &str,
+        seed: u64,
+        config: Option<&Bound<'_, PyAny>>,
+        optimal: Option<Vec<Option<u32>>>,
+        propositions: Option<Vec<String>>,
+    ) -> PyResult<Model> {
+        use lpopl::run::Override;
+        let algo = algo_of(algo)?;
+        let own = vec![
+            Override::new("algo", algo.name(), "algo="),
+            Override::new("learner", learner, "learner="),
+            Override::new("train.seed", seed as i64, "seed="),
+            Override::new(
+                "tasks",
+                toml::Value::Array(tasks.into_iter().map(toml::Value::String).collect()),
+                "tasks=",
+            ),
+            Override::new("map", "python", "env="),
+        ];
+        let cfg = settings(config, own)?;
+        let vocab = vocab_of(propositions)?;
+        Model::build(
+            py,
+            PyWorld {
+                adapter,
+                vocab,
+                optimal,
+            },
+            cfg,
+        )
+    }
+
+    /// Trains; see `LPOPL.learn`. Returns the test points `(step, scores)`.
+    #[pyo3(signature = (total_timesteps, test_every=None, test_steps=None, out=None,
+                        callback=None, progress=true, fresh=false, save=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn learn(
+        &mut self,
+        py: Python<'_>,
+        total_timesteps: u64,
+        test_every: Option<u64>,
+        test_steps: Option<u64>,
+        out: Option<PathBuf>,
+        callback: Option<Py<PyAny>>,
+        progress: bool,
+        fresh: bool,
+        save: bool,
+    ) -> PyResult<Vec<(u64, Vec<f64>)>> {
+        let mut cfg = self.cfg.clone();
+        cfg.train.steps = total_timesteps;
+        if let Some(n) = test_every {
+            cfg.train.test_every = n;
+        }
+        if let Some(n) = test_steps {
+            cfg.train.test_steps = n;
+        }
+        cfg.validate()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let bar = progress_bar(progress, total_timesteps);
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut fb = Feedback {
+            bar: &bar,
+            callback: callback.as_ref(),
+            points: Vec::new(),
+            stop: stop.clone(),
+            raised: None,
+        };
+        let result = match &out {
+            None => {
+                if save {
+                    return Err(PyValueError::new_err("save=True needs out= (a run folder)"));
+                }
+                let (setup, agent) = (&self.setup, &mut self.agent);
+                py.detach(|| {
+                    algo::train_with(
+                        &setup.problem,
+                        agent.as_mut(),
+                        &cfg.train,
+                        setup.p_succ,
+                        None,
+                        &mut fb,
+                    )
+                    .map(|_| ())
+                })
+            }
+            Some(dir) => {
+                let opts = RunOptions {
+                    fresh,
+                    save,
+                    stop: Some(stop.clone()),
+                };
+                let mut trained = None;
+                let world = &self.world;
+                let r = py.detach(|| {
+                    run_in(world, &cfg, dir, opts, |p| fb.point(p), &mut trained).map(|_| ())
+                });
+                if let Some(a) = trained {
+                    self.agent = a;
+                }
+                r.and_then(|()| {
+                    if save {
+                        save_states(py, &self.world.adapter, dir)?;
+                    }
+                    Ok(())
+                })
+            }
+        };
+        bar.finish_and_clear();
+        self.last = None;
+        match result {
+            Ok(()) => Ok(fb.points),
+            Err(e) if e.downcast_ref::<Interrupted>().is_some() => match fb.raised {
+                // Ctrl-C or the callback's exception; a run folder keeps its checkpoint.
+                Some(err) => Err(err),
+                // The callback returned False.
+                None => Ok(fb.points),
+            },
+            Err(e) => Err(fb.raised.unwrap_or_else(|| py_error(py, &e))),
+        }
+    }
+
+    /// The greedy action for `formula` (its text) at an observation given as
+    /// `features`, dense `state` and label `bits`.
+    #[pyo3(signature = (features, state, bits, formula))]
+    fn predict(
+        &mut self,
+        features: Option<PyReadonlyArray1<'_, f32>>,
+        state: usize,
+        bits: u64,
+        formula: &str,
+    ) -> PyResult<usize> {
+        let p = &mut self.setup;
+        let mut names = Names::Known(&p.tasks.vocab);
+        let f = lpopl::ltl::parse_formula(formula, &mut names, &mut p.tasks.store)
+            .map_err(|e| PyKeyError::new_err(format!("{formula}: {}", e.message())))?;
+        let a = &p.problem.automaton;
+        let q = a
+            .state_of(f)
+            .filter(|&q| !Automaton::is_terminal(q))
+            .ok_or_else(|| {
+                PyKeyError::new_err(format!(
+                    "`{formula}` is not a task or sub-task this model has learned \
+                     (it has {} sub-tasks: model.subtasks lists them)",
+                    a.num_subtasks()
+                ))
+            })?;
+        let fs: Vec<f32> = match &features {
+            Some(x) => x.as_array().iter().copied().collect(),
+            None => Vec::new(),
+        };
+        if self.agent.needs_features() && fs.len() != p.problem.env.num_features() {
+            return Err(PyValueError::new_err(format!(
+                "{} features where the model takes {}",
+                fs.len(),
+                p.problem.env.num_features()
+            )));
+        }
+        let obs = Obs {
+            state,
+            label: Label(bits),
+            features: &fs,
+        };
+        let task = match self.last {
+            Some((lq, t)) if lq == q => t,
+            _ => {
+                let t = self.task_of(q);
+                self.agent.begin(t, q, &obs, true);
+                t
+            }
+        };
+        self.last = Some((q, task));
+        Ok(self.agent.act(task, q, &obs, Mode::Test))
+    }
+
+    /// Writes the model into `dir` as `lpopl train --save` does.
+    fn save(&self, py: Python<'_>, dir: PathBuf) -> PyResult<()> {
+        let r = (|| -> anyhow::Result<()> {
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            write_atomic(&dir.join(CONFIG_FILE), self.cfg.to_toml().as_bytes())?;
+            save_agent(&dir, &self.setup.problem.automaton, self.agent.as_ref())?;
+            save_states(py, &self.world.adapter, &dir)
+        })();
+        r.map_err(|e| py_error(py, &e))
+    }
+
+    /// A model saved in `dir` (by `save`, or `learn(out=..., save=True)`) on the
+    /// environment of `adapter`.
+    #[staticmethod]
+    #[pyo3(signature = (dir, adapter, optimal=None, propositions=None))]
+    fn load(
+        py: Python<'_>,
+        dir: PathBuf,
+        adapter: Py<PyAny>,
+        optimal: Option<Vec<Option<u32>>>,
+        propositions: Option<Vec<String>>,
+    ) -> PyResult<Model> {
+        let world = PyWorld {
+            adapter,
+            vocab: vocab_of(propositions)?,
+            optimal,
+        };
+        let (cfg, setup, agent) = load_agent_in(&world, &dir, |_| {})
+            .and_then(|r| load_states(py, &world.adapter, &dir).map(|()| r))
+            .map_err(|e| py_error(py, &e))?;
+        Ok(Model {
+            world,
+            cfg,
+            setup,
+            agent,
+            last: None,
+        })
+    }
+
+    /// The algorithm's name.
+    #[getter]
+    fn algo(&self) -> &'static str {
+        self.cfg.algo.name()
+    }
+
+    /// The learner, `"tabular"` or `"dqn"`.
+    #[getter]
+    fn learner(&self) -> &'static str {
+        self.cfg.learner.as_str()
+    }
+
+    /// The resolved configuration, as `config.toml` holds it.
+    #[getter]
+    fn config_toml(&self) -> String {
+        self.cfg.to_toml()
+    }
+
+    /// The tasks, as written.
+    #[getter]
+    fn tasks(&self) -> Vec<String> {
+        self.setup
+            .tasks
+            .tasks
+            .iter()
+            .map(|t| t.source.clone())
+            .collect()
+    }
+
+    /// The propositions of the tasks (bit i of a label is the i-th).
+    #[getter]
+    fn propositions(&self) -> Vec<String> {
+        let v = &self.setup.tasks.vocab;
+        v.props().map(|p| v.name(p).to_string()).collect()
+    }
+
+    /// The sub-tasks, one Q-function each for LPOPL.
+    #[getter]
+    fn subtasks(&self) -> Vec<String> {
+        let a = &self.setup.problem.automaton;
+        a.subtasks().map(|q| a.states()[q].text.clone()).collect()
+    }
+
+    /// Whether the learner reads features (DQN) rather than a state index.
+    #[getter]
+    fn needs_features(&self) -> bool {
+        self.agent.needs_features()
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("EnvError", m.py().get_type::<EnvError>())?;
+    m.add_class::<Model>()?;
+    Ok(())
+}
