@@ -2,7 +2,7 @@
 objects, with a labelling function written here.
 
     pip install ./python minigrid
-    python examples/minigrid_tasks.py [--steps 30000] [--seeds 0,1,2] [--out runs-minigrid]
+    python examples/minigrid_tasks.py [--steps 50000] [--seeds 0,1,2] [--out runs-minigrid]
     lpopl plot runs-minigrid -o docs/minigrid.png
 
 The room (8 x 8 with its walls) holds a yellow key, a red ball, a blue box and the
@@ -13,7 +13,9 @@ MiniGrid ends the episode) and ``hazard`` on red floor. The agent turns left, tu
 right or moves forward (MiniGrid's first three actions). The features are the
 fully observable grid (``FullyObsWrapper`` + ``ImgObsWrapper``: object, colour
 and state of every cell, 192 numbers, divided by 10); HRL-L's meta-controller
-reads the agent's cell and direction as its state.
+reads the agent's cell and direction as its state. The DQN learning rate is 1e-3:
+with the paper's 1e-4, DQN LPOPL had learned one task of six after 30 000 steps
+(seed 0), with 1e-3 five.
 
 Six tasks over five propositions, in the paper's three kinds: sequences, an
 interleaving, and a safety task (reach the key without stepping on red floor).
@@ -42,14 +44,16 @@ from minigrid.wrappers import FullyObsWrapper, ImgObsWrapper
 
 import lpopl
 
+# Formulas with a `# name` comment, as in a task file (the curve's column names).
 TASKS = [
-    "F key",  # sequence
-    "F (key & F ball)",  # sequence
-    "F (ball & F box)",  # sequence
-    "F key & F box",  # interleaving
-    "F (box & F goal)",  # sequence, ended by the goal
-    "!hazard U key",  # safety: the key, never on red floor before it
+    "F key  # key",  # sequence
+    "F (key & F ball)  # key-ball",  # sequence
+    "F (ball & F box)  # ball-box",  # sequence
+    "F key & F box  # key+box",  # interleaving
+    "F (box & F goal)  # box-goal",  # sequence, ended by the goal
+    "!hazard U key  # safe-key",  # safety: the key, never on red floor before it
 ]
+FORMULAS = [t.split("#")[0].strip() for t in TASKS]
 
 
 class ObjectRoom(MiniGridEnv):
@@ -168,15 +172,15 @@ def optimal_steps(task: str) -> int | None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--steps", type=int, default=30_000)
+    p.add_argument("--steps", type=int, default=50_000)
     p.add_argument("--seeds", default="0,1,2")
     p.add_argument("--algos", default="lpopl,hrl-l")
     p.add_argument("--out", type=Path, default=Path("runs-minigrid"))
     args = p.parse_args()
-    optimal = [optimal_steps(t) for t in TASKS]
-    print("optimal steps:", dict(zip(TASKS, optimal)))
+    optimal = [optimal_steps(t) for t in FORMULAS]
+    print("optimal steps:", dict(zip(FORMULAS, optimal)))
     config = {
-        "dqn": {"feature_divisor": 10.0},
+        "dqn": {"feature_divisor": 10.0, "bank": {"lr": 1e-3}},
         "train": {"test_every": 500, "test_steps": 100},
     }
     classes = {"lpopl": lpopl.LPOPL, "hrl-l": lpopl.HRLL, "hrl-e": lpopl.HRLE, "dqn-l": lpopl.DQNL}

@@ -44,7 +44,8 @@ dqn)
     tar -xJf docs/data/dqn-grid.tar.xz -C "$OUT/dqn-cold" \
         interleaving/lpopl/map0 interleaving/lpopl/map5 ;;
 large)
-    python3 docs/studies/generate_tasks.py "$OUT/large"
+    mkdir -p "$OUT/large"
+    python3 tasks/generate.py --n 50 --seed 0 --held-out 5 --out "$OUT/large/large"
     for m in 0 1 2 3 4 5 6 7 8 9; do for s in 0 1 2; do
         run=$OUT/large/train/lpopl/map$m/seed$s
         $L train --learner tabular --tasks "$OUT/large/large-train.ltl" --map $m --seed $s \

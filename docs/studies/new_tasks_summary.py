@@ -84,7 +84,7 @@ def large(root):
     zs = sorted((root / "large").glob("zero-shot-*.json"))
     if not zs:
         return
-    print("## large: 36 training tasks, 12 held out\n")
+    print("## large: 40 training tasks, 10 held out\n")
     per = {}
     for p in zs:
         for t in json.loads(p.read_text())["tasks"]:

@@ -36,7 +36,7 @@ def test_the_labels_read_from_the_grid_are_the_room_s():
 def test_the_optimal_steps_are_those_of_the_room():
     # Facing the key: four steps forward along the top row (over the red floor);
     # without the red floor, around the band's lower end.
-    steps = dict(zip(ex.TASKS, [ex.optimal_steps(t) for t in ex.TASKS]))
+    steps = dict(zip(ex.FORMULAS, [ex.optimal_steps(t) for t in ex.FORMULAS]))
     assert steps["F key"] == 4
     assert steps["!hazard U key"] > steps["F key"]
     assert all(s is not None for s in steps.values())

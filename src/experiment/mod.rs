@@ -43,15 +43,13 @@ pub fn cores() -> usize {
 
 /// Threads for one DQN run when none were asked for: 2 where it pays, else 1.
 ///
-/// Measured on a 2-core machine (`cargo bench --bench dqn`): a second thread speeds
-/// a training step of a bank of 27 networks up by 1.2–1.4× and of 60 by 1.5–1.8×
-/// when the other core is free, and slows one of 10 down. Since the bank runs one
-/// member at a time (issue 15), splitting it adds no work: at K = 27–600 the CPU
-/// time of a two-thread step is that of a one-thread step (within 15%). With the
-/// other core busy (another run, a build) the second thread has nowhere to run
-/// and the step gets slower in wall time (1.0–1.5× at K = 27–600); the speed-up
-/// with a free core at K = 300 could not be measured on that shared machine.
-/// So LPOPL, whose bank
+/// Measured on a 2-core machine (`cargo bench --bench dqn`, README "Speed"): with
+/// the other core free a second thread speeds a training step up 1.61× at K = 27,
+/// 1.48× at 100, 1.66× at 300 and 1.63× at 600, and slows a bank of 10 down.
+/// Splitting the bank adds no work: the CPU time of a two-thread step is that of a
+/// one-thread step (within 15%). With the other core busy (another run, a build)
+/// the second thread has nowhere to run and the step gets slower in wall time
+/// (1.0–1.5× at K = 27–600). So LPOPL, whose bank
 /// has one network per sub-task, takes 2 threads from 20 sub-tasks on; the
 /// baselines' banks are small (HRL: one network per proposition; DQN-L: one per
 /// task, trained one at a time), and a grid of runs should ask for one thread
