@@ -226,7 +226,17 @@ impl<'a> Figure<'a> {
         root.fill(&WHITE)?;
         let root = root.titled(&format!("{} tasks", self.tasks), ("sans-serif", 26))?;
         let x_max = self.max_step.max(1) as f64;
-        for ((group, bands), area) in self.panels.iter().zip(root.split_evenly((1, 2))) {
+        // A map group without runs (a world of one map) gets no panel.
+        let mut shown: Vec<_> = self
+            .panels
+            .iter()
+            .filter(|(_, bands)| bands.iter().any(|(_, _, n)| *n > 0))
+            .collect();
+        if shown.is_empty() {
+            shown = self.panels.iter().collect();
+        }
+        let areas = root.split_evenly((1, shown.len()));
+        for ((group, bands), area) in shown.into_iter().zip(areas) {
             let runs: usize = bands.iter().map(|(_, _, n)| n).sum();
             let mut chart = ChartBuilder::on(&area)
                 .caption(
