@@ -59,13 +59,7 @@ def main():
                             )
             if not rows:
                 continue
-            print(f"{group}: steps to 0.9 and to 1.0, median (25th–75th percentile)\n")
-            print("| start | runs | to 0.9 | to 1.0 | never 1.0 |")
-            print("|---|---|---|---|---|")
-            for kind, rs in rows.items():
-                never = sum(1 for r in rs if r[1] is None)
-                print(f"| {kind} | {len(rs)} | {fmt([r[0] for r in rs])} | {fmt([r[1] for r in rs])} | {never} |")
-            print()
+            steps_table(f"{group}: steps to 0.9 and to 1.0, median (25th–75th percentile)", rows)
             if "warm" in rows and "cold" in rows:
                 cold = {r[2]: r for r in rows["cold"]}
                 ratios = [
@@ -78,6 +72,18 @@ def main():
                     print(f"per run, cold / warm steps to 0.9: median {statistics.median(ratios):.1f}×, "
                           f"range {min(ratios):.1f}–{max(ratios):.1f}×\n")
     large(root)
+
+
+def steps_table(title, rows):
+    """Prints steps to 0.9 and to 1.0 per start kind; `rows[kind]` holds
+    (steps to 0.9, steps to 1.0, ...) per run."""
+    print(f"{title}\n")
+    print("| start | runs | to 0.9 | to 1.0 | never 1.0 |")
+    print("|---|---|---|---|---|")
+    for kind, rs in rows.items():
+        never = sum(1 for r in rs if r[1] is None)
+        print(f"| {kind} | {len(rs)} | {fmt([r[0] for r in rs])} | {fmt([r[1] for r in rs])} | {never} |")
+    print()
 
 
 def large(root):
@@ -103,13 +109,8 @@ def large(root):
             c = c.parent / "curve.csv"
             rows.setdefault(kind, []).append((first_reaching(c, 0.9), first_reaching(c, 1.0)))
     if rows:
-        print("held-out tasks learned, maps 0–9 × 3 seeds: steps to 0.9 and to 1.0, median (25th–75th)\n")
-        print("| start | runs | to 0.9 | to 1.0 | never 1.0 |")
-        print("|---|---|---|---|---|")
-        for kind, rs in rows.items():
-            never = sum(1 for r in rs if r[1] is None)
-            print(f"| {kind} | {len(rs)} | {fmt([r[0] for r in rs])} | {fmt([r[1] for r in rs])} | {never} |")
-        print()
+        steps_table("held-out tasks learned, maps 0–9 × 3 seeds: steps to 0.9 and to 1.0, "
+                    "median (25th–75th)", rows)
 
 
 if __name__ == "__main__":

@@ -91,7 +91,7 @@ class _Adapter:
 
     def reset(self, seed: int):
         obs, info = self.env.reset(seed=seed)
-        return self._observe(obs, info)
+        return (*self._observe(obs, info), False, False)
 
     def step(self, action: int):
         obs, _reward, terminated, truncated, info = self.env.step(action)

@@ -71,7 +71,9 @@ pub struct PyEnv {
     error: Option<anyhow::Error>,
 }
 
-type Reply<'py> = (Option<PyReadonlyArray1<'py, f32>>, usize, u64);
+/// What the adapter's `reset` and `step` return: features (or None), dense state,
+/// label bits, terminated, truncated.
+type Reply<'py> = (Option<PyReadonlyArray1<'py, f32>>, usize, u64, bool, bool);
 
 impl PyEnv {
     /// Binds `adapter` to the propositions of `vocab` (bit i is the i-th).
@@ -92,29 +94,59 @@ impl PyEnv {
         })
     }
 
-    fn take(&mut self, during: impl FnOnce() -> String, r: PyResult<Reply<'_>>) -> bool {
-        match r {
-            Ok((f, s, bits)) => {
-                if let Some(f) = f {
-                    self.features.clear();
-                    match f.as_slice() {
-                        Ok(x) => self.features.extend_from_slice(x),
-                        Err(_) => self.features.extend(f.as_array().iter().copied()),
+    /// Calls the adapter's `reset` or `step` with `arg` and keeps what it returns;
+    /// an exception is kept for [`Env::take_error`] and ends the episode.
+    fn exchange(&mut self, method: &str, arg: u64) -> Step {
+        Python::attach(|py| {
+            let r = self
+                .adapter
+                .bind(py)
+                .call_method1(method, (arg,))
+                .and_then(|r| r.extract::<Reply<'_>>());
+            match r {
+                Ok((f, s, bits, terminated, truncated)) => {
+                    if let Some(f) = f {
+                        self.features.clear();
+                        match f.as_slice() {
+                            Ok(x) => self.features.extend_from_slice(x),
+                            Err(_) => self.features.extend(f.as_array().iter().copied()),
+                        }
+                    }
+                    self.state = s;
+                    self.label = Label(bits);
+                    Step {
+                        label: self.label,
+                        terminated,
+                        truncated,
                     }
                 }
-                self.state = s;
-                self.label = Label(bits);
-                true
+                Err(err) => {
+                    self.error = Some(anyhow::Error::new(EnvFailed {
+                        during: format!("{method}({arg})"),
+                        err,
+                    }));
+                    Step {
+                        label: self.label,
+                        terminated: true,
+                        truncated: false,
+                    }
+                }
             }
-            Err(err) => {
-                self.error = Some(anyhow::Error::new(EnvFailed {
-                    during: during(),
-                    err,
-                }));
-                false
-            }
-        }
+        })
     }
+}
+
+/// The states the adapter has discovered, in the order of their dense indices.
+fn adapter_states(py: Python<'_>, adapter: &Py<PyAny>) -> PyResult<Vec<i64>> {
+    adapter.bind(py).call_method0("states")?.extract()
+}
+
+/// Gives the adapter back the states of [`adapter_states`].
+fn set_adapter_states(py: Python<'_>, adapter: &Py<PyAny>, states: Vec<i64>) -> PyResult<()> {
+    adapter
+        .bind(py)
+        .call_method1("set_states", (states,))
+        .map(|_| ())
 }
 
 impl Env for PyEnv {
@@ -127,38 +159,11 @@ impl Env for PyEnv {
     }
 
     fn reset(&mut self, seed: u64) -> Label {
-        Python::attach(|py| {
-            let r = self
-                .adapter
-                .bind(py)
-                .call_method1(pyo3::intern!(py, "reset"), (seed,))
-                .and_then(|r| r.extract::<Reply<'_>>());
-            self.take(|| format!("reset(seed={seed})"), r);
-        });
-        self.label
+        self.exchange("reset", seed).label
     }
 
     fn step(&mut self, action: usize) -> Step {
-        Python::attach(|py| {
-            let r = self
-                .adapter
-                .bind(py)
-                .call_method1(pyo3::intern!(py, "step"), (action,))
-                .and_then(|r| {
-                    r.extract::<(Option<PyReadonlyArray1<'_, f32>>, usize, u64, bool, bool)>()
-                });
-            let (mut terminated, mut truncated) = (true, false);
-            let r = r.map(|(f, s, b, te, tr)| {
-                (terminated, truncated) = (te, tr);
-                (f, s, b)
-            });
-            self.take(|| format!("step({action})"), r);
-            Step {
-                label: self.label,
-                terminated,
-                truncated,
-            }
-        })
+        self.exchange("step", action as u64)
     }
 
     fn label(&self) -> Label {
@@ -212,25 +217,15 @@ impl Env for PyEnv {
     /// The states discovered so far (their dense indices must survive a resume);
     /// the episode itself cannot be saved, so a resumed run starts a new one.
     fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
-        let states: Vec<i64> = Python::attach(|py| {
-            self.adapter
-                .bind(py)
-                .call_method0("states")
-                .and_then(|s| s.extract())
-        })
-        .map_err(|e| std::io::Error::other(e.to_string()))?;
+        let states = Python::attach(|py| adapter_states(py, &self.adapter))
+            .map_err(|e| std::io::Error::other(e.to_string()))?;
         lpopl::checkpoint::put_json(w, &states)
     }
 
     fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<bool> {
         let states: Vec<i64> = lpopl::checkpoint::get_json(r)?;
-        Python::attach(|py| {
-            self.adapter
-                .bind(py)
-                .call_method1("set_states", (states,))
-                .map(|_| ())
-        })
-        .map_err(|e| std::io::Error::other(e.to_string()))?;
+        Python::attach(|py| set_adapter_states(py, &self.adapter, states))
+            .map_err(|e| std::io::Error::other(e.to_string()))?;
         Ok(false)
     }
 }
@@ -241,10 +236,7 @@ const STATES_FILE: &str = "states.json";
 
 /// Writes the adapter's discovered states into `dir`.
 fn save_states(py: Python<'_>, adapter: &Py<PyAny>, dir: &Path) -> anyhow::Result<()> {
-    let states: Vec<i64> = adapter
-        .bind(py)
-        .call_method0("states")
-        .and_then(|s| s.extract())
+    let states = adapter_states(py, adapter)
         .map_err(|e| anyhow::anyhow!("cannot read the discovered states: {e}"))?;
     write_atomic(
         &dir.join(STATES_FILE),
@@ -260,11 +252,8 @@ fn load_states(py: Python<'_>, adapter: &Py<PyAny>, dir: &Path) -> anyhow::Resul
     };
     let states: Vec<i64> = serde_json::from_str(&text)
         .with_context(|| format!("{} is not a list of states", path.display()))?;
-    adapter
-        .bind(py)
-        .call_method1("set_states", (states,))
-        .map_err(|e| anyhow::anyhow!("cannot restore the discovered states: {e}"))?;
-    Ok(())
+    set_adapter_states(py, adapter, states)
+        .map_err(|e| anyhow::anyhow!("cannot restore the discovered states: {e}"))
 }
 
 /// The world of a Python environment: the tasks are the configuration's formulas
@@ -365,19 +354,19 @@ fn py_error(py: Python<'_>, e: &anyhow::Error) -> PyErr {
 }
 
 /// The hooks of a run without a folder: the progress bar, the callback, Ctrl-C.
-struct Feedback<'a> {
-    bar: &'a indicatif::ProgressBar,
-    callback: Option<&'a Py<PyAny>>,
-    points: Vec<(u64, Vec<f64>)>,
-    stop: Arc<AtomicBool>,
+pub(crate) struct Feedback<'a> {
+    pub(crate) bar: &'a indicatif::ProgressBar,
+    pub(crate) callback: Option<&'a Py<PyAny>>,
+    pub(crate) points: Vec<(u64, Vec<f64>)>,
+    pub(crate) stop: Arc<AtomicBool>,
     /// Why training stops early: Ctrl-C (its KeyboardInterrupt), or an exception
     /// raised by the callback.
-    raised: Option<PyErr>,
+    pub(crate) raised: Option<PyErr>,
 }
 
 impl Feedback<'_> {
     /// At every test point: the bar, then the callback (False stops), then signals.
-    fn point(&mut self, p: &TestPoint) {
+    pub(crate) fn point(&mut self, p: &TestPoint) {
         self.bar.set_position(p.step);
         self.bar.set_message(format!("score {:.3}", p.mean()));
         self.points.push((p.step, p.rewards.clone()));
@@ -420,7 +409,8 @@ impl Hooks for Feedback<'_> {
     }
 }
 
-fn progress_bar(show: bool, steps: u64) -> indicatif::ProgressBar {
+/// The progress bar of a training run (hidden unless `show`).
+pub(crate) fn progress_bar(show: bool, steps: u64) -> indicatif::ProgressBar {
     let bar = if show {
         indicatif::ProgressBar::new(steps)
     } else {

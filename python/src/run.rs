@@ -234,7 +234,7 @@ fn train(py: Python<'_>, options: &Bound<'_, PyDict>) -> PyResult<PathBuf> {
     use lpopl::run::config::{option_key, OPTION_KEYS};
     use lpopl::run::{Override, Preset, Settings};
     use pyo3::exceptions::PyTypeError;
-    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::atomic::AtomicBool;
     use std::sync::Arc;
 
     let mut settings = Settings::default();
@@ -307,32 +307,17 @@ fn train(py: Python<'_>, options: &Bound<'_, PyDict>) -> PyResult<PathBuf> {
         save,
         stop: Some(stop.clone()),
     };
-    let bar = if progress {
-        indicatif::ProgressBar::new(cfg.train.steps)
-    } else {
-        indicatif::ProgressBar::hidden()
+    let bar = crate::model::progress_bar(progress, cfg.train.steps);
+    let mut fb = crate::model::Feedback {
+        bar: &bar,
+        callback: None,
+        points: Vec::new(),
+        stop: stop.clone(),
+        raised: None,
     };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} steps ({per_sec}, eta {eta}) {msg}",
-        )
-        .expect("a valid template")
-        .progress_chars("=> "),
-    );
-    let mut interrupt: Option<PyErr> = None;
-    let result = py.detach(|| {
-        run_with(&cfg, &out, opts, |p| {
-            bar.set_position(p.step);
-            bar.set_message(format!("score {:.3}", p.mean()));
-            // Ctrl-C: Python's handler runs when asked, with the interpreter held.
-            if let Err(e) = Python::attach(|py| py.check_signals()) {
-                interrupt = Some(e);
-                stop.store(true, Ordering::Relaxed);
-            }
-        })
-    });
+    let result = py.detach(|| run_with(&cfg, &out, opts, |p| fb.point(p)));
     bar.finish_and_clear();
-    match (result, interrupt) {
+    match (result, fb.raised) {
         (Ok(_), _) => Ok(out),
         (Err(e), Some(py_err)) => {
             eprintln!("{}: {e:#}", out.display());

@@ -74,6 +74,56 @@ pub struct State {
     pub text: String,
 }
 
+/// The class of a label (restricted to the mask), looked up on every step of
+/// training and testing: a table indexed by the mask's bits when there are few of
+/// them, else a hash map.
+#[derive(Clone, Debug)]
+enum ClassIndex {
+    /// `table[i]`: the class of the label whose j-th mask bit is bit j of `i`
+    /// (`u32::MAX`: not in the alphabet); `bits` are the mask's bit positions.
+    Dense { bits: Vec<u8>, table: Vec<u32> },
+    /// Classes by label.
+    Sparse(HashMap<Label, u32>),
+}
+
+/// The most mask bits that [`ClassIndex::Dense`] indexes (a table of 4 096).
+const DENSE_PROPS: usize = 12;
+
+impl ClassIndex {
+    fn new(mask: Label, classes: &[Label]) -> ClassIndex {
+        let bits: Vec<u8> = mask.props().map(|p| p.0).collect();
+        let numbered = classes.iter().enumerate().map(|(c, &l)| (l, c as u32));
+        if bits.len() > DENSE_PROPS {
+            return ClassIndex::Sparse(numbered.collect());
+        }
+        let mut table = vec![u32::MAX; 1 << bits.len()];
+        for (l, c) in numbered {
+            table[slot(&bits, l)] = c;
+        }
+        ClassIndex::Dense { bits, table }
+    }
+
+    /// The class of `label`, already restricted to the mask.
+    #[inline]
+    fn get(&self, label: Label) -> Option<usize> {
+        match self {
+            ClassIndex::Dense { bits, table } => match table[slot(bits, label)] {
+                u32::MAX => None,
+                c => Some(c as usize),
+            },
+            ClassIndex::Sparse(map) => map.get(&label).map(|&c| c as usize),
+        }
+    }
+}
+
+/// The dense table's slot of `label`: its bits at `bits`, packed.
+#[inline]
+fn slot(bits: &[u8], label: Label) -> usize {
+    bits.iter()
+        .enumerate()
+        .fold(0, |i, (j, &b)| i | ((label.0 >> b) as usize & 1) << j)
+}
+
 /// The automaton of a task set: states Φ⁺ ∪ {true, false} and the transition table.
 #[derive(Clone, Debug)]
 pub struct Automaton {
@@ -81,7 +131,7 @@ pub struct Automaton {
     tasks: Vec<StateId>,
     mask: Label,
     classes: Vec<Label>,
-    class_index: HashMap<Label, u32>,
+    class_index: ClassIndex,
     delta: Vec<u32>,
     of_formula: HashMap<FormulaId, StateId>,
     /// The number of distinct formulas found before merging.
@@ -234,11 +284,7 @@ impl Automaton {
             states,
             tasks: tasks.iter().map(|t| state(index[t] as usize)).collect(),
             mask,
-            class_index: classes
-                .iter()
-                .enumerate()
-                .map(|(i, &l)| (l, i as u32))
-                .collect(),
+            class_index: ClassIndex::new(mask, &classes),
             classes,
             delta,
             of_formula,
@@ -287,10 +333,9 @@ impl Automaton {
     }
 
     /// The class of `label`, or `None` when the alphabet does not hold it.
+    #[inline]
     pub fn class_of(&self, label: Label) -> Option<usize> {
-        self.class_index
-            .get(&label.restrict(self.mask))
-            .map(|&c| c as usize)
+        self.class_index.get(label.restrict(self.mask))
     }
 
     /// The successor of `q` on the label of class `class`.
