@@ -70,7 +70,7 @@ fn bench_train(c: &mut Criterion) {
             online.train_step(&s, &actions, &targets, B);
             eprintln!(
                 "train_step k={k} threads={threads}: {:.1} MFLOP per step; memory {:.1} MB \
-                 (online {:.1} MB: parameters, gradients, both Adam moments, scratch; \
+                 (online {:.1} MB: parameters, both Adam moments, one gradient, scratch; \
                  target {:.1} MB)",
                 flops as f64 / 1e6,
                 (online.memory_bytes() + target.memory_bytes()) as f64 / 1e6,

@@ -32,6 +32,10 @@ grid --experiment safety --maps 0,5 --set 'dqn.bank.hidden=[64,64,64]' --out "$r
 grid --experiment safety --maps 0,5 --set dqn.feature_divisor=1 --out "$root/raw"
 grid --experiment safety --maps 0,5 --set dqn.bank.init=truncated-normal \
   --set dqn.bank.init_bias=0.1 --out "$root/init"
-grid --experiment safety --maps 0,5 --set dqn.bank.loss=sum --out "$root/loss"
-# 3. Sequence and interleaving with the public code's network.
+# 3. Sequence and interleaving with the public code's network (one seed on every
+# map first, then the other two).
+grid --experiment sequence,interleaving --preset public-code --seeds 1 --out "$root/public-code"
 grid --experiment sequence,interleaving --preset public-code --out "$root/public-code"
+# 4. The loss reduction alone (a setting the public code changes that the paper's text
+# does not name).
+grid --experiment safety --maps 0,5 --set dqn.bank.loss=sum --out "$root/loss"

@@ -38,7 +38,6 @@ impl Bank {
                 Buf::Params => "",
                 Buf::AdamM => "adam_m.",
                 Buf::AdamV => "adam_v.",
-                Buf::Grads => unreachable!(),
             };
             for l in 0..widths.len() - 1 {
                 let (w, b) = self.export_layer(which, l);

@@ -9,10 +9,10 @@
 //! # Layout
 //!
 //! The members are split into contiguous *parts*, one per thread. A part owns its
-//! members' parameters, gradients, Adam moments and scratch activations. The
-//! arrays are member-major: member m's parameters are one block (layer by layer,
-//! the weights `[in][out]`, then the bias `[out]`), and its gradients and moments
-//! lie at the same offsets of theirs. A step runs each member's forward pass,
+//! members' parameters, Adam moments and scratch (activations and one member's
+//! gradient). The arrays are member-major: member m's parameters are one block
+//! (layer by layer, the weights `[in][out]`, then the bias `[out]`), and its
+//! moments lie at the same offsets of theirs. A step runs each member's forward pass,
 //! backward pass and Adam update before it starts the next, so what a step
 //! touches at any time (one member's four blocks, 150 KB for 80 → 64 → 64 → 4,
 //! and one member's activations) stays in the core's own cache however large the
@@ -268,8 +268,8 @@ impl Bank {
             .sum()
     }
 
-    /// Bytes of the float buffers this bank holds: parameters, gradients, both Adam
-    /// moments and the scratch of every part, and the output buffer (a target
+    /// Bytes of the float buffers this bank holds: parameters, both Adam moments
+    /// and the scratch (with one member's gradient) of every part, and the output buffer (a target
     /// bank holds as much again).
     pub fn memory_bytes(&self) -> usize {
         let parts: usize = (0..self.parts.len()).map(|p| self.part(p).floats()).sum();
@@ -450,12 +450,6 @@ impl Bank {
     /// Weights of layer `l` (`[k][in][out]`) and its biases (`[k][out]`).
     pub fn layer(&self, l: usize) -> (Vec<f32>, Vec<f32>) {
         self.export_layer(Buf::Params, l)
-    }
-
-    /// Gradients of the last training step for layer `l`, laid out like
-    /// [`Bank::layer`].
-    pub fn layer_grads(&self, l: usize) -> (Vec<f32>, Vec<f32>) {
-        self.export_layer(Buf::Grads, l)
     }
 
     /// Number of layers with weights (hidden layers + output layer).

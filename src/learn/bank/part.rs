@@ -1,19 +1,20 @@
 //! A part: a contiguous range of members with their layers and buffers
-//! (parameters, gradients, both Adam moments, scratch activations), the flat
-//! layout of those buffers, and copying a layer in and out of it.
+//! (parameters, both Adam moments, one member's gradient, scratch activations),
+//! the flat layout of those buffers, and copying a layer in and out of it.
 //!
 //! The buffers are member-major: member m's parameters are one contiguous block
 //! `m·stride..(m+1)·stride` holding, layer by layer, the weights `[in][out]` and
-//! then the bias `[out]`; its gradients and Adam moments sit at the same offsets
-//! of their arrays. A step works through the members one at a time, so what one
-//! member touches (its four blocks and one member's activations) stays in the
-//! core's own caches, however many members the bank has.
+//! then the bias `[out]`; its Adam moments sit at the same offsets of their
+//! arrays. A step works through the members one at a time, so what one member
+//! touches (its three blocks, the gradient and one member's activations) stays
+//! in the core's own caches, however many members the bank has; the gradient is
+//! consumed by the member's Adam update before the next member starts, so the
+//! part holds one, not one per member.
 
 /// Which per-parameter array to read or write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Buf {
     Params,
-    Grads,
     AdamM,
     AdamV,
 }
@@ -34,9 +35,10 @@ pub(super) struct Part {
     /// Floats per member: its block's length.
     pub(super) stride: usize,
     pub(super) params: Vec<f32>,
-    /// Gradients and Adam moments: empty until the part first trains (a target
-    /// bank never does), then as long as `params`.
-    pub(super) grads: Vec<f32>,
+    /// The gradient of the member being trained, one block (`stride` floats), and
+    /// the Adam moments, as long as `params`: empty until the part first trains (a
+    /// target bank never does).
+    pub(super) grad: Vec<f32>,
     pub(super) adam_m: Vec<f32>,
     pub(super) adam_v: Vec<f32>,
     /// Batch size the scratch holds.
@@ -80,7 +82,7 @@ impl Part {
             b_off,
             stride: n,
             params: vec![0.0; k * n],
-            grads: Vec::new(),
+            grad: Vec::new(),
             adam_m: Vec::new(),
             adam_v: Vec::new(),
             cap: 0,
@@ -116,11 +118,11 @@ impl Part {
         self.cap = batch;
     }
 
-    /// Allocates the gradients and Adam moments (zero) if they are not yet.
+    /// Allocates the gradient and Adam moments (zero) if they are not yet.
     pub(super) fn ensure_train_buffers(&mut self) {
-        if self.grads.is_empty() {
+        if self.grad.is_empty() {
             let n = self.params.len();
-            self.grads = vec![0.0; n];
+            self.grad = vec![0.0; self.stride];
             self.adam_m = vec![0.0; n];
             self.adam_v = vec![0.0; n];
         }
@@ -130,7 +132,7 @@ impl Part {
     pub(super) fn floats(&self) -> usize {
         let per = |v: &[Vec<f32>]| v.iter().map(Vec::capacity).sum::<usize>();
         self.params.capacity()
-            + self.grads.capacity()
+            + self.grad.capacity()
             + self.adam_m.capacity()
             + self.adam_v.capacity()
             + per(&self.acts)
@@ -141,12 +143,10 @@ impl Part {
             + self.gwt.capacity()
     }
 
-    /// The array `which`; empty for the gradients and moments of a part that has
-    /// not trained.
+    /// The array `which`; empty for the moments of a part that has not trained.
     pub(super) fn buf(&self, which: Buf) -> &[f32] {
         match which {
             Buf::Params => &self.params,
-            Buf::Grads => &self.grads,
             Buf::AdamM => &self.adam_m,
             Buf::AdamV => &self.adam_v,
         }
@@ -158,7 +158,6 @@ impl Part {
         }
         match which {
             Buf::Params => &mut self.params,
-            Buf::Grads => &mut self.grads,
             Buf::AdamM => &mut self.adam_m,
             Buf::AdamV => &mut self.adam_v,
         }

@@ -219,19 +219,21 @@ impl Part {
         let n_in = self.widths[0];
         let base = m * self.stride;
         let scale = adam.grad_scale;
+        // Parameter offsets in the bank (`base + …`); the gradient holds one
+        // member's block, so its offsets are the layer's own.
 
         // Output layer: one nonzero error per row (the taken action).
         {
             let (hw, aw) = (self.widths[last], self.widths[last + 1]);
-            let (w_off, b_off) = (base + self.w_off[last], base + self.b_off[last]);
+            let (w_off, b_off) = (self.w_off[last], self.b_off[last]);
             let q = &self.acts[last][m * b * aw..(m + 1) * b * aw];
             let hprev = &self.acts[last - 1];
             let dprev = &mut self.deltas[last - 1];
             // Work on Wᵀ so that the taken action's column is contiguous.
-            let w = &self.params[w_off..][..hw * aw];
+            let w = &self.params[base + w_off..][..hw * aw];
             kernels::transpose(w, hw, aw, &mut self.wt);
             self.gwt.fill(0.0);
-            let gb = &mut self.grads[b_off..][..aw];
+            let gb = &mut self.grad[b_off..][..aw];
             gb.fill(0.0);
             let mut loss = 0.0f64;
             for j in 0..b {
@@ -249,27 +251,27 @@ impl Part {
                     *du = if hu > 0.0 { g * wu } else { 0.0 };
                 }
             }
-            let gw = &mut self.grads[w_off..][..hw * aw];
+            let gw = &mut self.grad[w_off..][..hw * aw];
             kernels::transpose(&self.gwt, aw, hw, gw);
             self.loss[m] = loss;
         }
 
-        // Hidden layers above the first: deltas[l] (already masked) → grads, deltas[l-1].
+        // Hidden layers above the first: deltas[l] (already masked) → gradient, deltas[l-1].
         for l in (1..last).rev() {
             let (inw, outw) = (self.widths[l], self.widths[l + 1]);
             let (lower, upper) = self.deltas.split_at_mut(l);
             let dz = &upper[0][..b * outw];
             let dprev = &mut lower[l - 1];
             let hprev = &self.acts[l - 1];
-            let (w_off, b_off) = (base + self.w_off[l], base + self.b_off[l]);
-            let (gw_all, gb_all) = self.grads.split_at_mut(b_off);
+            let (w_off, b_off) = (self.w_off[l], self.b_off[l]);
+            let (gw_all, gb_all) = self.grad.split_at_mut(b_off);
             let gw = &mut gw_all[w_off..][..inw * outw];
             // dW = Hprevᵀ · dZ
             gemm(inw, b, outw, hprev, 1, inw, dz, outw, 1, gw, outw);
             col_sum(dz, b, outw, &mut gb_all[..outw]);
             // dHprev = dZ · Wᵀ (Wᵀ copied out so that its rows are contiguous),
             // then the ReLU mask.
-            let w = &self.params[w_off..][..inw * outw];
+            let w = &self.params[base + w_off..][..inw * outw];
             let wt = &mut self.wt[..inw * outw];
             kernels::transpose(w, inw, outw, wt);
             let d = &mut dprev[..b * inw];
@@ -283,8 +285,8 @@ impl Part {
         {
             let h0 = self.widths[1];
             let dz0 = &self.deltas[0][..b * h0];
-            let (w_off, b_off) = (base + self.w_off[0], base + self.b_off[0]);
-            let (gw, gb) = self.grads.split_at_mut(b_off);
+            let (w_off, b_off) = (self.w_off[0], self.b_off[0]);
+            let (gw, gb) = self.grad.split_at_mut(b_off);
             gemm(n_in, b, h0, x, 1, n_in, dz0, h0, 1, &mut gw[w_off..], h0);
             col_sum(dz0, b, h0, &mut gb[..h0]);
         }
@@ -292,7 +294,7 @@ impl Part {
         let r = base..base + self.stride;
         adam_update(
             &mut self.params[r.clone()],
-            &self.grads[r.clone()],
+            &self.grad,
             &mut self.adam_m[r.clone()],
             &mut self.adam_v[r],
             adam,

@@ -85,7 +85,14 @@ fn grad_check(hidden: &[usize], threads: usize, loss: Loss) {
     let eps = 1e-5;
     let mut checked = 0;
     for l in 0..bank.num_layers() {
-        let (gw, gb) = bank.layer_grads(l);
+        // The first step's gradient, from the first Adam moment it left:
+        // m₁ = (1 − β₁)·g₁ (the part keeps only one member's gradient).
+        let c1 = 1.0 - bank.cfg.beta1;
+        let (mw, mb) = bank.export_layer(Buf::AdamM, l);
+        let (gw, gb): (Vec<f32>, Vec<f32>) = (
+            mw.iter().map(|v| v / c1).collect(),
+            mb.iter().map(|v| v / c1).collect(),
+        );
         let (inw, outw) = (widths[l], widths[l + 1]);
         for is_bias in [false, true] {
             for _ in 0..12 {
