@@ -371,6 +371,22 @@ fn report_medians_are_right_on_hand_made_numbers() {
     assert!(table.contains("2 (1 in progress)"));
 }
 
+/// A root assembled from symbolic links (one algorithm's folder of another root,
+/// say) reads as if the folders were there.
+#[cfg(unix)]
+#[test]
+fn report_follows_symbolic_links_to_folders() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (full, linked) = (tmp.path().join("full"), tmp.path().join("linked"));
+    synthetic(&full);
+    std::fs::create_dir_all(linked.join("sequence")).unwrap();
+    std::os::unix::fs::symlink(full.join("sequence/lpopl"), linked.join("sequence/lpopl"))
+        .unwrap();
+    let loaded = load_runs(&linked).unwrap();
+    assert_eq!(loaded.runs.len(), 6, "{:?}", loaded.warnings);
+    assert!(loaded.runs.iter().all(|r| r.algo == "lpopl"));
+}
+
 #[test]
 fn plot_writes_png_and_svg() {
     let tmp = tempfile::tempdir().unwrap();

@@ -24,18 +24,21 @@ if [ ! -d "$root/paper" ]; then
 fi
 # The study's finished runs so far (on a new machine: only what is missing runs).
 [ -d "$root/public-code" ] || tar -xJf docs/data/network-study.tar.xz -C "$root"
-grid() { "$lpopl" reproduce --jobs "$jobs" --algos lpopl "$@"; }
+grid() { "$lpopl" reproduce --jobs "$jobs" "$@"; }
 # 1. Safety, all maps and seeds, the public code's network.
-grid --experiment safety --preset public-code --out "$root/public-code"
+grid --algos lpopl --experiment safety --preset public-code --out "$root/public-code"
 # 2. One change at a time, maps 0 and 5.
-grid --experiment safety --maps 0,5 --set 'dqn.bank.hidden=[64,64,64]' --out "$root/depth"
-grid --experiment safety --maps 0,5 --set dqn.feature_divisor=1 --out "$root/raw"
-grid --experiment safety --maps 0,5 --set dqn.bank.init=truncated-normal \
+grid --algos lpopl --experiment safety --maps 0,5 --set 'dqn.bank.hidden=[64,64,64]' --out "$root/depth"
+grid --algos lpopl --experiment safety --maps 0,5 --set dqn.feature_divisor=1 --out "$root/raw"
+grid --algos lpopl --experiment safety --maps 0,5 --set dqn.bank.init=truncated-normal \
   --set dqn.bank.init_bias=0.1 --out "$root/init"
 # 3. Sequence and interleaving with the public code's network (one seed on every
 # map first, then the other two).
-grid --experiment sequence,interleaving --preset public-code --seeds 1 --out "$root/public-code"
-grid --experiment sequence,interleaving --preset public-code --out "$root/public-code"
-# 4. The loss reduction alone (a setting the public code changes that the paper's text
+grid --algos lpopl --experiment sequence,interleaving --preset public-code --seeds 1 --out "$root/public-code"
+grid --algos lpopl --experiment sequence,interleaving --preset public-code --out "$root/public-code"
+# 4. The public code's network made LPOPL clearly better on safety, so the whole
+# safety set of the grid with it: the three baselines too.
+grid --algos dqn-l,hrl-e,hrl-l --experiment safety --preset public-code --out "$root/public-code"
+# 5. The loss reduction alone (a setting the public code changes that the paper's text
 # does not name).
-grid --experiment safety --maps 0,5 --set dqn.bank.loss=sum --out "$root/loss"
+grid --algos lpopl --experiment safety --maps 0,5 --set dqn.bank.loss=sum --out "$root/loss"

@@ -313,7 +313,7 @@ fn sub_dirs(dir: &Path) -> Vec<(String, PathBuf)> {
     };
     let mut out: Vec<(String, PathBuf)> = entries
         .filter_map(Result::ok)
-        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+        .filter(|e| e.path().is_dir()) // symbolic links to folders too
         .filter_map(|e| Some((e.file_name().into_string().ok()?, e.path())))
         .collect();
     out.sort();
