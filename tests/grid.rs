@@ -380,8 +380,7 @@ fn report_follows_symbolic_links_to_folders() {
     let (full, linked) = (tmp.path().join("full"), tmp.path().join("linked"));
     synthetic(&full);
     std::fs::create_dir_all(linked.join("sequence")).unwrap();
-    std::os::unix::fs::symlink(full.join("sequence/lpopl"), linked.join("sequence/lpopl"))
-        .unwrap();
+    std::os::unix::fs::symlink(full.join("sequence/lpopl"), linked.join("sequence/lpopl")).unwrap();
     let loaded = load_runs(&linked).unwrap();
     assert_eq!(loaded.runs.len(), 6, "{:?}", loaded.warnings);
     assert!(loaded.runs.iter().all(|r| r.algo == "lpopl"));
