@@ -94,10 +94,17 @@ impl PyEnv {
         })
     }
 
-    /// Calls the adapter's `reset` or `step` with `arg` and keeps what it returns;
-    /// an exception is kept for [`Env::take_error`] and ends the episode.
-    fn exchange(&mut self, method: &str, arg: u64) -> Step {
+    /// Calls the adapter's `reset` (`step` false) or `step` with `arg` and keeps
+    /// what it returns; an exception is kept for [`Env::take_error`] and ends the
+    /// episode.
+    fn exchange(&mut self, step: bool, arg: u64) -> Step {
         Python::attach(|py| {
+            // Interned: this runs on every step of training and testing.
+            let method = if step {
+                pyo3::intern!(py, "step")
+            } else {
+                pyo3::intern!(py, "reset")
+            };
             let r = self
                 .adapter
                 .bind(py)
@@ -159,11 +166,11 @@ impl Env for PyEnv {
     }
 
     fn reset(&mut self, seed: u64) -> Label {
-        self.exchange("reset", seed).label
+        self.exchange(false, seed).label
     }
 
     fn step(&mut self, action: usize) -> Step {
-        self.exchange("step", action as u64)
+        self.exchange(true, action as u64)
     }
 
     fn label(&self) -> Label {
@@ -355,16 +362,32 @@ fn py_error(py: Python<'_>, e: &anyhow::Error) -> PyErr {
 
 /// The hooks of a run without a folder: the progress bar, the callback, Ctrl-C.
 pub(crate) struct Feedback<'a> {
-    pub(crate) bar: &'a indicatif::ProgressBar,
-    pub(crate) callback: Option<&'a Py<PyAny>>,
+    bar: &'a indicatif::ProgressBar,
+    callback: Option<&'a Py<PyAny>>,
+    /// The test points so far: `(step, scores)`.
     pub(crate) points: Vec<(u64, Vec<f64>)>,
-    pub(crate) stop: Arc<AtomicBool>,
+    stop: Arc<AtomicBool>,
     /// Why training stops early: Ctrl-C (its KeyboardInterrupt), or an exception
     /// raised by the callback.
     pub(crate) raised: Option<PyErr>,
 }
 
-impl Feedback<'_> {
+impl<'a> Feedback<'a> {
+    /// Hooks that drive `bar`, call `callback` and set `stop` to end training.
+    pub(crate) fn new(
+        bar: &'a indicatif::ProgressBar,
+        callback: Option<&'a Py<PyAny>>,
+        stop: Arc<AtomicBool>,
+    ) -> Feedback<'a> {
+        Feedback {
+            bar,
+            callback,
+            points: Vec::new(),
+            stop,
+            raised: None,
+        }
+    }
+
     /// At every test point: the bar, then the callback (False stops), then signals.
     pub(crate) fn point(&mut self, p: &TestPoint) {
         self.bar.set_position(p.step);
@@ -595,13 +618,7 @@ impl Model {
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
         let bar = progress_bar(progress, total_timesteps);
         let stop = Arc::new(AtomicBool::new(false));
-        let mut fb = Feedback {
-            bar: &bar,
-            callback: callback.as_ref(),
-            points: Vec::new(),
-            stop: stop.clone(),
-            raised: None,
-        };
+        let mut fb = Feedback::new(&bar, callback.as_ref(), stop.clone());
         let result = match &out {
             None => {
                 if save {

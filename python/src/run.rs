@@ -308,13 +308,7 @@ fn train(py: Python<'_>, options: &Bound<'_, PyDict>) -> PyResult<PathBuf> {
         stop: Some(stop.clone()),
     };
     let bar = crate::model::progress_bar(progress, cfg.train.steps);
-    let mut fb = crate::model::Feedback {
-        bar: &bar,
-        callback: None,
-        points: Vec::new(),
-        stop: stop.clone(),
-        raised: None,
-    };
+    let mut fb = crate::model::Feedback::new(&bar, None, stop.clone());
     let result = py.detach(|| run_with(&cfg, &out, opts, |p| fb.point(p)));
     bar.finish_and_clear();
     match (result, fb.raised) {
