@@ -32,13 +32,16 @@ grid --algos lpopl --experiment safety --maps 0,5 --set 'dqn.bank.hidden=[64,64,
 grid --algos lpopl --experiment safety --maps 0,5 --set dqn.feature_divisor=1 --out "$root/raw"
 grid --algos lpopl --experiment safety --maps 0,5 --set dqn.bank.init=truncated-normal \
   --set dqn.bank.init_bias=0.1 --out "$root/init"
-# 3. Sequence and interleaving with the public code's network (one seed on every
-# map first, then the other two).
-grid --algos lpopl --experiment sequence,interleaving --preset public-code --seeds 1 --out "$root/public-code"
-grid --algos lpopl --experiment sequence,interleaving --preset public-code --out "$root/public-code"
-# 4. The public code's network made LPOPL clearly better on safety, so the whole
-# safety set of the grid with it: the three baselines too.
-grid --algos dqn-l,hrl-e,hrl-l --experiment safety --preset public-code --out "$root/public-code"
+# 3. Sequence and interleaving with the public code's network, and 4. the three
+# baselines on safety with it (the public code's network made LPOPL clearly better on
+# safety, so the whole safety set of the grid runs with it). One seed on every map
+# first, then the other two, so that a partial study covers every map.
+for seeds in 1 3; do
+  grid --algos lpopl --experiment sequence,interleaving --preset public-code --seeds "$seeds" \
+    --out "$root/public-code"
+  grid --algos dqn-l,hrl-e,hrl-l --experiment safety --preset public-code --seeds "$seeds" \
+    --out "$root/public-code"
+done
 # 5. The loss reduction alone (a setting the public code changes that the paper's text
 # does not name).
 grid --algos lpopl --experiment safety --maps 0,5 --set dqn.bank.loss=sum --out "$root/loss"
