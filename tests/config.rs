@@ -151,6 +151,16 @@ fn bad_settings_name_the_key_and_where_it_came_from() {
     let (_, err) = text(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("cannot read /no/such/settings.toml"), "{err}");
+    // The cause once, not once from the message and again from the chain.
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+
+    fs::write(&file, "dqn = 3\n").unwrap();
+    let out = train(d, &["--config", &f]);
+    let (_, err) = text(&out);
+    assert!(
+        err.contains("`dqn`: invalid type: integer `3`, expected a table"),
+        "{err}"
+    );
 
     let out = train(d, &["--set", "nokey"]);
     let (_, err) = text(&out);

@@ -455,6 +455,13 @@ fn report_and_plot_commands_print_and_fail_cleanly() {
 
     let out = lpopl(&["report", tmp.path().join("missing").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot read ") && err.contains("missing"),
+        "{err}"
+    );
+    // The cause once (not in the message and again as the chain's next link).
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
     let out = lpopl(&["plot", root_s, "-o", "f.jpg"]);
     assert_eq!(out.status.code(), Some(1));
 }

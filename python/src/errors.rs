@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 
 use lpopl::env::craft::{ConfigError, MapError as RustMapError};
 use lpopl::ltl::{AutomatonError, LtlError as RustLtlError, TaskError, VocabError};
+use lpopl::run::ConfigError as SettingsError;
 
 create_exception!(
     lpopl,
@@ -70,6 +71,15 @@ pub fn map_error(e: &RustMapError) -> PyErr {
 
 pub fn config_error(e: &ConfigError) -> PyErr {
     PyValueError::new_err(e.to_string())
+}
+
+/// A run's settings that do not resolve: an unreadable `config` file is an
+/// `OSError` (`FileNotFoundError` when missing), anything else a `ValueError`.
+pub fn settings_error(e: &SettingsError) -> PyErr {
+    match e {
+        SettingsError::Io { cause, .. } => io_error(&e.to_string(), cause),
+        _ => PyValueError::new_err(e.to_string()),
+    }
 }
 
 pub fn automaton_error(e: &AutomatonError) -> PyErr {

@@ -498,8 +498,7 @@ fn settings(
         }
     }
     s.overrides.extend(own);
-    s.resolve()
-        .map_err(|e| PyValueError::new_err(e.to_string()))
+    s.resolve().map_err(|e| crate::errors::settings_error(&e))
 }
 
 impl Model {

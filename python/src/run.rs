@@ -299,7 +299,7 @@ fn train(py: Python<'_>, options: &Bound<'_, PyDict>) -> PyResult<PathBuf> {
     settings.overrides.extend(sets);
     let cfg = settings
         .resolve()
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        .map_err(|e| crate::errors::settings_error(&e))?;
     let out = out.unwrap_or_else(|| default_out(&cfg));
     let stop = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {

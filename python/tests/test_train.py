@@ -58,6 +58,8 @@ def test_bad_settings_are_errors_that_name_them(tmp_path):
         lpopl.train(config={"dqn": {"bank": {"lrr": 1}}}, out=tmp_path / "x")
     with pytest.raises(ValueError, match="train.steps"):
         lpopl.train(steps="many", out=tmp_path / "x")
+    with pytest.raises(FileNotFoundError, match=r"cannot read .*nope\.toml: No such file"):
+        lpopl.train(config=tmp_path / "nope.toml", out=tmp_path / "x")
     with pytest.raises(ValueError, match="not one of `paper`"):
         lpopl.train(preset="tf", out=tmp_path / "x")
     with pytest.raises(ValueError, match="built-in maps are 0-9"):

@@ -1,6 +1,6 @@
 //! `lpopl report`: a markdown table of the runs under one or more grid roots.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 
 use lpopl::eval::report::{load_roots, markdown, summarise, Root};
@@ -19,8 +19,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
         .iter()
         .map(|r| r.dir.display().to_string())
         .collect();
-    let loaded = load_roots(&args.dirs)
-        .with_context(|| format!("reading runs under {}", names.join(", ")))?;
+    let loaded = load_roots(&args.dirs)?;
     for w in &loaded.warnings {
         eprintln!("warning: {w}");
     }

@@ -29,12 +29,12 @@ pub const THRESHOLD: f64 = 0.9;
 #[derive(Debug, Error)]
 pub enum ReadError {
     /// A file could not be read.
-    #[error("reading {path}: {source}")]
+    #[error("cannot read {path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, so not also the error's `source`).
+        cause: std::io::Error,
     },
     /// `curve.csv` is malformed.
     #[error("{path}:{line}: {reason}")]
@@ -47,12 +47,12 @@ pub enum ReadError {
         reason: String,
     },
     /// `summary.json` is malformed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Summary {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: serde_json::Error,
+        /// The cause (in the message, so not also the error's `source`).
+        cause: serde_json::Error,
     },
     /// The run has neither a summary nor any test point yet.
     #[error("{0}: no results yet")]
@@ -261,14 +261,14 @@ impl RunRecord {
             Ok(text) => Some(serde_json::from_str::<Summary>(&text).map_err(|source| {
                 ReadError::Summary {
                     path: summary_path.clone(),
-                    source,
+                    cause: source,
                 }
             })?),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
             Err(source) => {
                 return Err(ReadError::Io {
                     path: summary_path,
-                    source,
+                    cause: source,
                 })
             }
         };
@@ -279,7 +279,7 @@ impl RunRecord {
             Err(source) => {
                 return Err(ReadError::Io {
                     path: curve_path,
-                    source,
+                    cause: source,
                 })
             }
         };
@@ -392,7 +392,7 @@ pub fn load_roots(roots: &[Root]) -> Result<Loaded, ReadError> {
 pub fn load_runs(root: &Path) -> Result<Loaded, ReadError> {
     std::fs::read_dir(root).map_err(|source| ReadError::Io {
         path: root.to_path_buf(),
-        source,
+        cause: source,
     })?;
     let mut loaded = Loaded::default();
     for (tasks, tasks_dir) in sub_dirs(root) {

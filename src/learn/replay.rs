@@ -22,10 +22,18 @@ const MAGIC: &[u8; 8] = b"LPOPLRB1";
 pub enum ReplayError {
     /// Reading or writing failed.
     #[error("replay buffer i/o: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
     /// The data is not a replay buffer written by [`Replay::write_to`].
     #[error("not a replay buffer: {0}")]
     Format(String),
+}
+
+// Not `#[from]`, which would make the cause the error's `source` as well as part of
+// its message, and a chain printed with `{:#}` would say it twice.
+impl From<std::io::Error> for ReplayError {
+    fn from(e: std::io::Error) -> ReplayError {
+        ReplayError::Io(e)
+    }
 }
 
 /// Fixed-capacity ring of transitions; the oldest is overwritten when full.

@@ -340,12 +340,12 @@ pub struct Settings {
 #[derive(Debug, Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read {}: {cause}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, so not also the error's `source`).
+        cause: std::io::Error,
     },
     /// The file is not TOML.
     #[error("{}: not valid TOML: {message}", path.display())]
@@ -403,7 +403,7 @@ impl Settings {
         if let Some(path) = &self.file {
             let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
                 path: path.clone(),
-                source,
+                cause: source,
             })?;
             let layer: toml::Table = toml::from_str(&text).map_err(|e| ConfigError::Syntax {
                 path: path.clone(),
@@ -429,6 +429,11 @@ fn deserialize(table: &toml::Table, source: &str) -> Result<RunConfig, ConfigErr
         // The deserialiser appends "in `table`": the key already says where.
         let message = e.into_inner().to_string();
         let message = message.lines().next().unwrap_or_default().to_string();
+        // serde names a table by its Rust type ("expected struct DqnConfig").
+        let message = match message.find("expected struct ") {
+            Some(i) => format!("{}expected a table", &message[..i]),
+            None => message,
+        };
         ConfigError::Key {
             origin: source.into(),
             key,

@@ -12,20 +12,20 @@ pub enum BankError {
     #[error("invalid bank configuration: {0}")]
     Config(String),
     /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, so not also the error's `source`).
+        cause: std::io::Error,
     },
     /// The file is not valid safetensors.
-    #[error("{}: not a valid safetensors file: {source}", path.display())]
+    #[error("{}: not a valid safetensors file: {cause}", path.display())]
     Format {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: SafeTensorError,
+        /// The cause (in the message, so not also the error's `source`).
+        cause: SafeTensorError,
     },
     /// The file's metadata is missing or unreadable.
     #[error("{}: bad metadata: {detail}", path.display())]

@@ -66,7 +66,7 @@ impl Bank {
             let view = TensorView::new(Dtype::F32, shape.clone(), bytes).map_err(|source| {
                 BankError::Format {
                     path: shown.to_path_buf(),
-                    source,
+                    cause: source,
                 }
             })?;
             views.push((name.clone(), view));
@@ -79,11 +79,11 @@ impl Bank {
         done.map_err(|source| match source {
             SafeTensorError::IoError(source) => BankError::Io {
                 path: shown.to_path_buf(),
-                source,
+                cause: source,
             },
             source => BankError::Format {
                 path: shown.to_path_buf(),
-                source,
+                cause: source,
             },
         })
     }
@@ -217,7 +217,7 @@ impl Bank {
 fn read_file(path: &Path) -> Result<Vec<u8>, BankError> {
     std::fs::read(path).map_err(|source| BankError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     })
 }
 
@@ -227,7 +227,7 @@ fn parse<'a>(
 ) -> Result<(SafeTensors<'a>, HashMap<String, String>), BankError> {
     let format = |source| BankError::Format {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     };
     let (_, meta) = SafeTensors::read_metadata(bytes).map_err(format)?;
     let md = meta.metadata().clone().ok_or_else(|| BankError::Metadata {
