@@ -143,9 +143,12 @@ fn bad_settings_name_the_key_and_where_it_came_from() {
     let (_, err) = text(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("--set train.steps=lots: `train.steps`: invalid type"),
+        err.contains("--set train.steps=lots: `train.steps`: invalid type: string \"lots\", expected a non-negative integer"),
         "{err}"
     );
+    let out = train(d, &["--set", "dqn.bank.lr=\"fast\""]);
+    let (_, err) = text(&out);
+    assert!(err.contains("expected a number"), "{err}");
 
     let out = train(d, &["--config", "/no/such/settings.toml"]);
     let (_, err) = text(&out);

@@ -464,6 +464,8 @@ fn report_and_plot_commands_print_and_fail_cleanly() {
     assert_eq!(err.matches("os error").count(), 1, "{err}");
     let out = lpopl(&["plot", root_s, "-o", "f.jpg"]);
     assert_eq!(out.status.code(), Some(1));
+    let out = lpopl(&["reproduce", "--quick", "--jobs", "0", "--out", root_s]);
+    assert_eq!(out.status.code(), Some(2), "--jobs 0 is a usage error");
 }
 
 #[test]

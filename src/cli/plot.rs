@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 
 use lpopl::eval::plot::plot_dir;
@@ -26,13 +26,7 @@ pub struct PlotArgs {
 }
 
 pub fn run(args: PlotArgs) -> Result<()> {
-    let names: Vec<String> = args
-        .dirs
-        .iter()
-        .map(|r| r.dir.display().to_string())
-        .collect();
-    let (written, warnings) = plot_dir(&args.dirs, &args.output, args.tasks.as_deref())
-        .with_context(|| format!("plotting the runs under {}", names.join(", ")))?;
+    let (written, warnings) = plot_dir(&args.dirs, &args.output, args.tasks.as_deref())?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }

@@ -33,7 +33,7 @@ pub struct ReproduceArgs {
     steps: Option<u64>,
     /// Runs at a time. [default: the number of cores]
     #[arg(long)]
-    jobs: Option<usize>,
+    jobs: Option<std::num::NonZeroUsize>,
     /// Only this slice of the grid: `I/N` takes runs I, I+N, I+2N, … (0-based).
     #[arg(long, value_name = "I/N")]
     shard: Option<Shard>,
@@ -137,7 +137,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let jobs = args.jobs.unwrap_or_else(lpopl::experiment::cores);
+    let jobs = args.jobs.map_or_else(lpopl::experiment::cores, |j| j.get());
     let exe = std::env::current_exe().context("finding the lpopl executable")?;
     std::fs::create_dir_all(root).with_context(|| format!("creating {}", root.display()))?;
     eprintln!(

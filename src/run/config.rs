@@ -428,18 +428,31 @@ fn deserialize(table: &toml::Table, source: &str) -> Result<RunConfig, ConfigErr
         let key = e.path().to_string();
         // The deserialiser appends "in `table`": the key already says where.
         let message = e.into_inner().to_string();
-        let message = message.lines().next().unwrap_or_default().to_string();
-        // serde names a table by its Rust type ("expected struct DqnConfig").
-        let message = match message.find("expected struct ") {
-            Some(i) => format!("{}expected a table", &message[..i]),
-            None => message,
-        };
+        let message = plain_types(message.lines().next().unwrap_or_default());
         ConfigError::Key {
             origin: source.into(),
             key,
             message,
         }
     })
+}
+
+/// serde's message with the Rust type it expected ("expected u64", "expected struct
+/// DqnConfig") said in TOML's words ("expected a non-negative integer", "expected a
+/// table").
+fn plain_types(message: &str) -> String {
+    let Some(i) = message.rfind("expected ") else {
+        return message.to_string();
+    };
+    let (head, wanted) = message.split_at(i + "expected ".len());
+    let plain = match wanted {
+        "u8" | "u16" | "u32" | "u64" | "usize" => "a non-negative integer",
+        "i8" | "i16" | "i32" | "i64" | "isize" => "an integer",
+        "f32" | "f64" => "a number",
+        w if w.starts_with("struct ") => "a table",
+        w => w,
+    };
+    format!("{head}{plain}")
 }
 
 /// Checks that `layer` alone is a valid (partial) configuration.
