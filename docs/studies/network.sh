@@ -32,14 +32,15 @@ grid --algos lpopl --experiment safety --maps 0,5 --set 'dqn.bank.hidden=[64,64,
 grid --algos lpopl --experiment safety --maps 0,5 --set dqn.feature_divisor=1 --out "$root/raw"
 grid --algos lpopl --experiment safety --maps 0,5 --set dqn.bank.init=truncated-normal \
   --set dqn.bank.init_bias=0.1 --out "$root/init"
-# 3. Sequence and interleaving with the public code's network, and 4. the three
-# baselines on safety with it (the public code's network made LPOPL clearly better on
-# safety, so the whole safety set of the grid runs with it). One seed on every map
-# first, then the other two, so that a partial study covers every map.
+# 3. The three baselines on safety with the public code's network (it made LPOPL
+# clearly better on safety, so the whole safety set of the grid runs with it), and
+# 4. sequence and interleaving with it. One seed on every map first, then the other
+# two, so that a partial study covers every map. (The baselines are quick: a DQN-L
+# or HRL run takes a minute or two, an LPOPL run five.)
 for seeds in 1 3; do
-  grid --algos lpopl --experiment sequence,interleaving --preset public-code --seeds "$seeds" \
-    --out "$root/public-code"
   grid --algos dqn-l,hrl-e,hrl-l --experiment safety --preset public-code --seeds "$seeds" \
+    --out "$root/public-code"
+  grid --algos lpopl --experiment sequence,interleaving --preset public-code --seeds "$seeds" \
     --out "$root/public-code"
 done
 # 5. The loss reduction alone (a setting the public code changes that the paper's text
