@@ -78,9 +78,10 @@ def steps(xs):
     return "—" if m == float("inf") else f"{m:,.0f}"
 
 
-def table(head, rows):
+def table(head, rows, text=2):
+    """A markdown table, its first `text` columns left-aligned, the others right."""
     print("| " + " | ".join(head) + " |")
-    print("|" + "|".join("---" if i == 0 or i == 1 else "---:" for i in range(len(head))) + "|")
+    print("|" + "|".join("---" if i < text else "---:" for i in range(len(head))) + "|")
     for r in rows:
         print("| " + " | ".join(r) + " |")
     print()
@@ -155,12 +156,12 @@ def convergence(root):
                              f"{med(r['last'] for r in v):.3f}", steps(r["reach"] for r in v),
                              diff if mine else "", f"{first} of {len(pairs)}" if mine else ""])
     print("(The paper network's runs: the same maps and seeds as the public code's.)\n")
-    table(head, rows)
+    table(head, rows, text=3)
 
 
 def baselines(root):
     head = ["algorithm", "maps", "runs (paired)", "final: paper → public code",
-            "last 20k: paper → public code", "public code ahead in last 20k"]
+            "last 20k: paper → public code", "public code ahead / behind in last 20k"]
     rows = []
     for algo in ("lpopl", "dqn-l", "hrl-e", "hrl-l"):
         for group, maps in GROUPS:
@@ -174,7 +175,8 @@ def baselines(root):
             rows.append([algo, group, str(len(pairs)),
                          f"{med(r['final'] for r in a):.3f} → {med(r['final'] for r in b):.3f}",
                          f"{med(r['last'] for r in a):.3f} → {med(r['last'] for r in b):.3f}",
-                         f"{sum(q['last'] > p['last'] for p, q in pairs)} of {len(pairs)}"])
+                         f"{sum(q['last'] > p['last'] for p, q in pairs)} / "
+                         f"{sum(q['last'] < p['last'] for p, q in pairs)}"])
     table(head, rows)
 
 
