@@ -510,4 +510,19 @@ fn quick_preset_runs_end_to_end_and_a_second_call_skips_everything() {
     assert!(png.exists());
     let again = lpopl(&["reproduce", "--quick", "--steps", "2000", "--out", root_s]);
     assert!(String::from_utf8_lossy(&again.stderr).contains("24 were done already"));
+
+    // Other settings over finished runs: refused before any run starts, naming the
+    // differences; the runs are kept as they were.
+    let curve = root.join("sequence/lpopl/map0/seed0/curve.csv");
+    let before = std::fs::read(&curve).unwrap();
+    let other = lpopl(&["reproduce", "--quick", "--steps", "3000", "--out", root_s]);
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert_eq!(other.status.code(), Some(1), "{err}");
+    assert!(err.contains("24 run folder(s)"), "{err}");
+    assert!(
+        err.contains("sequence/lpopl/map0/seed0: train.steps: 2000 → 3000"),
+        "{err}"
+    );
+    assert!(!err.contains("runs done now"), "nothing ran: {err}");
+    assert_eq!(std::fs::read(&curve).unwrap(), before);
 }

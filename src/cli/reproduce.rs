@@ -1,15 +1,17 @@
 //! `lpopl reproduce`: run (or list) the paper's grid of training runs.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use clap::Args;
+use clap::{Args, Parser};
 
-use crate::cli::train::SettingsArgs;
+use crate::cli::train::{SettingsArgs, TrainArgs};
 use lpopl::experiment::grid::{
-    is_done, parse_maps, run_grid, shell_quote, spawn_train, GridSpec, Learner, Shard, ALGOS,
-    EXPERIMENTS,
+    is_done, parse_maps, run_grid, shell_quote, spawn_train, GridSpec, Learner, RunSpec, Shard,
+    ALGOS, EXPERIMENTS,
 };
+use lpopl::experiment::train::config_to_write;
+use lpopl::run::{differences, Settings, CONFIG_FILE};
 
 #[derive(Args)]
 pub struct ReproduceArgs {
@@ -137,6 +139,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         }
         return Ok(());
     }
+    refuse_other_settings(&runs, root)?;
     let jobs = args.jobs.map_or_else(lpopl::experiment::cores, |j| j.get());
     let exe = std::env::current_exe().context("finding the lpopl executable")?;
     std::fs::create_dir_all(root).with_context(|| format!("creating {}", root.display()))?;
@@ -160,4 +163,71 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         anyhow::bail!("{} of {} runs failed", outcome.failed.len(), runs.len());
     }
     Ok(())
+}
+
+/// `lpopl train` and its arguments, parsed as the child process will parse them.
+#[derive(Parser)]
+struct TrainCommand {
+    #[command(flatten)]
+    args: TrainArgs,
+}
+
+/// Fails, before any run starts, if a run folder of the grid holds a run (finished
+/// or not) with other settings than the grid gives it, naming the differences: a
+/// finished run would otherwise count as done, and an unfinished one would fail.
+/// A finished run whose `config.toml` an older lpopl wrote (a schema this one does
+/// not read) counts as done, as before, with a warning.
+fn refuse_other_settings(runs: &[RunSpec], root: &Path) -> Result<()> {
+    let mut clashes = Vec::new();
+    let mut older = 0;
+    for run in runs {
+        let dir = run.dir(root);
+        let Ok(on_disk) = std::fs::read_to_string(dir.join(CONFIG_FILE)) else {
+            continue;
+        };
+        let words = run.train_args(root);
+        let parsed = TrainCommand::try_parse_from(
+            std::iter::once("lpopl train").chain(words[1..].iter().map(String::as_str)),
+        )
+        .context("the grid's arguments for train")?;
+        let ours = config_to_write(&parsed.args.settings()?.resolve()?)?;
+        if on_disk == ours.to_toml() {
+            continue;
+        }
+        match Settings::from_file(&dir.join(CONFIG_FILE)).resolve() {
+            Ok(theirs) => {
+                let d = differences(&theirs, &ours);
+                let d = if d.is_empty() {
+                    "the same settings written differently".to_string()
+                } else {
+                    d.join(", ")
+                };
+                clashes.push(format!("{run}: {d}"));
+            }
+            Err(_) if is_done(&dir) => older += 1,
+            Err(e) => clashes.push(format!("{run}: its config.toml is not readable ({e})")),
+        }
+    }
+    if older > 0 {
+        eprintln!(
+            "warning: {older} finished run(s) under {} have a config.toml this lpopl does \
+             not read (an older one wrote it); counted as done without comparing settings",
+            root.display()
+        );
+    }
+    if clashes.is_empty() {
+        return Ok(());
+    }
+    let n = clashes.len();
+    let shown: String = clashes.iter().take(5).map(|c| format!("\n  {c}")).collect();
+    let more = if n > 5 {
+        format!("\n  … and {} more", n - 5)
+    } else {
+        String::new()
+    };
+    anyhow::bail!(
+        "{n} run folder(s) under {} hold runs with other settings (there → here):{shown}{more}\n\
+         (use another --out, or delete those folders)",
+        root.display()
+    )
 }

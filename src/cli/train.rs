@@ -112,7 +112,7 @@ pub struct TrainArgs {
 
 impl TrainArgs {
     /// The layers of settings: preset, file, then the flags, then every `--set`.
-    fn settings(&self) -> Result<Settings> {
+    pub fn settings(&self) -> Result<Settings> {
         let mut overrides = Vec::new();
         let mut flag = |option: &str, value: Option<toml::Value>| {
             if let Some(v) = value {

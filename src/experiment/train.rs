@@ -72,6 +72,25 @@ pub trait World {
     ) -> Result<crate::experiment::transfer::Inherited>;
 }
 
+/// The settings a run writes into its `config.toml`: `cfg` with what the run
+/// resolves against its problem (the DQN settings: γ, the feature divisor, the
+/// threads) spelled out.
+fn written_config<E: Env>(cfg: &RunConfig, setup: &Setup<E>) -> RunConfig {
+    let mut written = cfg.clone();
+    if cfg.learner == Learner::Dqn {
+        written.dqn = crate::experiment::resolved_dqn_config(cfg, setup);
+    }
+    written
+}
+
+/// The settings a craft-world run with `cfg` writes into its `config.toml`, without
+/// running it: to tell, as the run itself would, whether a run folder holds a run
+/// with these settings.
+pub fn config_to_write(cfg: &RunConfig) -> Result<RunConfig> {
+    cfg.validate()?;
+    Ok(written_config(cfg, &setup(cfg)?))
+}
+
 /// The craft world of the paper: tasks by name or file, maps by number or file.
 pub struct Craft;
 
@@ -597,11 +616,7 @@ pub fn run_in<W: World>(
         .collect();
     let total = *present.last().expect("one stage at least");
     let mut final_setup = Some(world.setup(cfg, all_tasks.clone(), total)?);
-    let mut written = cfg.clone();
-    if cfg.learner == Learner::Dqn {
-        let s = final_setup.as_ref().expect("just built");
-        written.dqn = crate::experiment::resolved_dqn_config(cfg, s);
-    }
+    let written = written_config(cfg, final_setup.as_ref().expect("just built"));
     let mut stage_setup = |j: usize| -> Result<Setup<W::Env>> {
         match final_setup.take() {
             Some(s) if j + 1 == present.len() => Ok(s),

@@ -6,7 +6,7 @@
 pub mod config;
 pub mod folder;
 
-pub use config::{ConfigError, Learner, Override, Preset, RunConfig, Settings};
+pub use config::{differences, ConfigError, Learner, Override, Preset, RunConfig, Settings};
 pub use folder::{
     Summary, AGENT_FILE, ALGOS, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, EXPERIMENTS, LOCK_FILE,
     SUMMARY_FILE,
