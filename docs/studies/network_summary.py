@@ -12,6 +12,7 @@ first test step whose mean score is 0.9 or more. Cells are medians over the runs
 """
 
 import csv
+import math
 import statistics
 import sys
 from pathlib import Path
@@ -137,6 +138,7 @@ def convergence(root):
             "per run: steps to 0.9, public code − paper (median, range)",
             "public code first to 0.9"]
     rows = []
+    pooled = []
     for tasks in ("sequence", "interleaving"):
         for group, maps in GROUPS:
             pc = runs(root / "public-code", tasks, "lpopl", maps)
@@ -144,6 +146,7 @@ def convergence(root):
             if not pc:
                 continue
             pairs = [(paper[k], pc[k]) for k in pc if k in paper]
+            pooled += pairs
             both = [(a["reach"], b["reach"]) for a, b in pairs
                     if a["reach"] is not None and b["reach"] is not None]
             diffs = sorted(b - a for a, b in both)
@@ -157,6 +160,17 @@ def convergence(root):
                              diff if mine else "", f"{first} of {len(pairs)}" if mine else ""])
     print("(The paper network's runs: the same maps and seeds as the public code's.)\n")
     table(head, rows, text=3)
+    both = [(a["reach"], b["reach"]) for a, b in pooled
+            if a["reach"] is not None and b["reach"] is not None]
+    if both:
+        first = sum(b < a for a, b in both)
+        n = sum(b != a for a, b in both)
+        k = min(first, n - first)
+        p = min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n)
+        diff = statistics.median(b - a for a, b in both)
+        print(f"All {len(both)} pairs that both reach 0.9: the public code's network first in "
+              f"{first}, by a median of {diff:+,.0f} steps (public code − paper); two-sided "
+              f"sign test over the {n} untied pairs: p = {p:.2f}.\n")
 
 
 def baselines(root):
