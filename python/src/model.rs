@@ -28,7 +28,7 @@ use lpopl::experiment::train::{
 use lpopl::experiment::transfer::Inherited;
 use lpopl::learn::Obs;
 use lpopl::ltl::{Alphabet, Automaton, Label, Names, StateId, TaskSet, Vocab};
-use lpopl::run::{Learner, RunConfig, Settings, CONFIG_FILE};
+use lpopl::run::{RunConfig, Settings, CONFIG_FILE};
 
 pyo3::create_exception!(
     lpopl,
@@ -507,10 +507,8 @@ impl Model {
         let mut setup = world
             .setup(&cfg, tasks, present[0])
             .map_err(|e| py_error(py, &e))?;
-        let mut cfg = cfg;
-        if cfg.learner == Learner::Dqn {
-            cfg.dqn = lpopl::experiment::resolved_dqn_config(&cfg, &setup);
-        }
+        let p = &setup.problem;
+        let cfg = lpopl::experiment::train::written_config(&cfg, &p.env, &p.automaton);
         let agent = build_agent(&cfg, &mut setup).map_err(|e| py_error(py, &e))?;
         Ok(Model {
             world,

@@ -10,8 +10,8 @@ use lpopl::experiment::grid::{
     is_done, parse_maps, run_grid, shell_quote, spawn_train, GridSpec, Learner, RunSpec, Shard,
     ALGOS, EXPERIMENTS,
 };
-use lpopl::experiment::train::config_to_write;
-use lpopl::run::{differences, Settings, CONFIG_FILE};
+use lpopl::experiment::train::{config_to_write, other_settings, Clash};
+use lpopl::run::CONFIG_FILE;
 
 #[derive(Args)]
 pub struct ReproduceArgs {
@@ -182,30 +182,22 @@ fn refuse_other_settings(runs: &[RunSpec], root: &Path) -> Result<()> {
     let mut older = 0;
     for run in runs {
         let dir = run.dir(root);
-        let Ok(on_disk) = std::fs::read_to_string(dir.join(CONFIG_FILE)) else {
+        if !dir.join(CONFIG_FILE).exists() {
             continue;
-        };
+        }
         let words = run.train_args(root);
         let parsed = TrainCommand::try_parse_from(
             std::iter::once("lpopl train").chain(words[1..].iter().map(String::as_str)),
         )
         .context("the grid's arguments for train")?;
         let ours = config_to_write(&parsed.args.settings()?.resolve()?)?;
-        if on_disk == ours.to_toml() {
-            continue;
-        }
-        match Settings::from_file(&dir.join(CONFIG_FILE)).resolve() {
-            Ok(theirs) => {
-                let d = differences(&theirs, &ours);
-                let d = if d.is_empty() {
-                    "the same settings written differently".to_string()
-                } else {
-                    d.join(", ")
-                };
-                clashes.push(format!("{run}: {d}"));
+        match other_settings(&dir, &ours, &ours.to_toml()) {
+            None => {}
+            Some(Clash::Unreadable(_)) if is_done(&dir) => older += 1,
+            Some(Clash::Differ(d)) if !d.is_empty() => {
+                clashes.push(format!("{run}: {}", d.join(", ")))
             }
-            Err(_) if is_done(&dir) => older += 1,
-            Err(e) => clashes.push(format!("{run}: its config.toml is not readable ({e})")),
+            Some(clash) => clashes.push(format!("{run}: {clash}")),
         }
     }
     if older > 0 {

@@ -23,15 +23,16 @@ use crate::learn::{DqnConfig, DqnQ, ProductDqnQ};
 /// [`Env::default_feature_divisor`]: in the craft world, the map's width + height).
 pub fn resolved_dqn_config<E: Env>(
     cfg: &crate::run::RunConfig,
-    setup: &train::Setup<E>,
+    env: &E,
+    automaton: &crate::ltl::Automaton,
 ) -> DqnConfig {
     let mut dqn = cfg.dqn.clone();
     dqn.gamma = cfg.train.gamma as f32;
     if dqn.feature_divisor == 0.0 {
-        dqn.feature_divisor = setup.problem.env.default_feature_divisor();
+        dqn.feature_divisor = env.default_feature_divisor();
     }
     if dqn.threads == 0 {
-        dqn.threads = auto_threads(cfg.algo, setup.problem.automaton.num_subtasks());
+        dqn.threads = auto_threads(cfg.algo, automaton.num_subtasks());
     }
     dqn
 }
@@ -67,8 +68,8 @@ pub fn dqn_agent<E: Env>(
     cfg: &crate::run::RunConfig,
     setup: &mut train::Setup<E>,
 ) -> Result<Box<dyn Agent>> {
-    let dqn = resolved_dqn_config(cfg, setup);
     let p = &setup.problem;
+    let dqn = resolved_dqn_config(cfg, &p.env, &p.automaton);
     let n_features = Env::num_features(&p.env);
     let actions = Env::num_actions(&p.env);
     let seed = cfg.train.seed;

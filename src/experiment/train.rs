@@ -73,22 +73,63 @@ pub trait World {
 }
 
 /// The settings a run writes into its `config.toml`: `cfg` with what the run
-/// resolves against its problem (the DQN settings: γ, the feature divisor, the
-/// threads) spelled out.
-fn written_config<E: Env>(cfg: &RunConfig, setup: &Setup<E>) -> RunConfig {
+/// resolves against its environment and automaton (the DQN settings: γ, the
+/// feature divisor, the threads) spelled out.
+pub fn written_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -> RunConfig {
     let mut written = cfg.clone();
     if cfg.learner == Learner::Dqn {
-        written.dqn = crate::experiment::resolved_dqn_config(cfg, setup);
+        written.dqn = crate::experiment::resolved_dqn_config(cfg, env, automaton);
     }
     written
 }
 
 /// The settings a craft-world run with `cfg` writes into its `config.toml`, without
-/// running it: to tell, as the run itself would, whether a run folder holds a run
-/// with these settings.
+/// running it (nor computing its optimal values): to tell, as the run itself
+/// would, whether a run folder holds a run with these settings.
 pub fn config_to_write(cfg: &RunConfig) -> Result<RunConfig> {
     cfg.validate()?;
-    Ok(written_config(cfg, &setup(cfg)?))
+    let (mut tasks, present) = run_tasks(cfg)?;
+    let n = *present.last().expect("one stage at least");
+    let (env, automaton, _) = craft_problem(cfg, &mut tasks, n)?;
+    Ok(written_config(cfg, &env, &automaton))
+}
+
+/// Whether the run folder `out` holds a run, finished or not, with other settings
+/// than `written` (what a run writes, [`config_to_write`]; `text` is its
+/// [`RunConfig::to_toml`]). `None`: no run there, or one with these settings.
+pub fn other_settings(out: &Path, written: &RunConfig, text: &str) -> Option<Clash> {
+    let path = out.join(CONFIG_FILE);
+    let on_disk = fs::read_to_string(&path).ok()?;
+    if on_disk == text {
+        return None;
+    }
+    Some(match crate::run::Settings::from_file(&path).resolve() {
+        Ok(theirs) => Clash::Differ(differences(&theirs, written)),
+        Err(e) => Clash::Unreadable(e),
+    })
+}
+
+/// How a run folder's settings clash with a run's ([`other_settings`]).
+#[derive(Debug)]
+pub enum Clash {
+    /// The keys that differ, as `key: there → here` lines; none if the settings
+    /// are the same, written differently.
+    Differ(Vec<String>),
+    /// Its `config.toml` does not read as settings (an older lpopl may have
+    /// written it).
+    Unreadable(crate::run::ConfigError),
+}
+
+impl std::fmt::Display for Clash {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Clash::Differ(d) if d.is_empty() => {
+                f.write_str("the same settings written differently")
+            }
+            Clash::Differ(d) => write!(f, "there → here:\n  {}", d.join("\n  ")),
+            Clash::Unreadable(e) => write!(f, "its config.toml is not readable as one ({e})"),
+        }
+    }
 }
 
 /// The craft world of the paper: tasks by name or file, maps by number or file.
@@ -149,22 +190,7 @@ pub fn run_tasks(cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
 /// world is the same whichever tasks are present: with the clock when any task of
 /// the run mentions `is_night`.
 pub fn setup_of(cfg: &RunConfig, mut tasks: TaskSet, present: usize) -> Result<Setup> {
-    let vocab = craft::vocab();
-    let all = Label(
-        tasks
-            .formulas()
-            .iter()
-            .fold(0, |m, &f| m | tasks.store.props(f).0),
-    );
-    tasks.tasks.truncate(present);
-    let formulas = tasks.formulas();
-    let automaton = Automaton::build(&mut tasks.store, &vocab, &formulas, &Alphabet::AllLabels)?;
-    let map = CraftMap::load(&cfg.map).with_context(|| format!("cannot load map `{}`", cfg.map))?;
-    let world_cfg = CraftConfig {
-        slip: cfg.slip,
-        ..CraftConfig::for_tasks(all)
-    };
-    let env = CraftWorld::new(map, world_cfg)?;
+    let (env, automaton, all) = craft_problem(cfg, &mut tasks, present)?;
     let gamma = cfg.train.gamma;
     let steps: Vec<Option<u32>> = automaton
         .tasks()
@@ -192,6 +218,31 @@ pub fn setup_of(cfg: &RunConfig, mut tasks: TaskSet, present: usize) -> Result<S
         optimal_steps: steps,
         p_succ,
     })
+}
+
+/// The craft world and the automaton of the first `present` tasks of `tasks`
+/// (which keeps only those), and every proposition of all of them.
+fn craft_problem(
+    cfg: &RunConfig,
+    tasks: &mut TaskSet,
+    present: usize,
+) -> Result<(CraftWorld, Automaton, Label)> {
+    let vocab = craft::vocab();
+    let all = Label(
+        tasks
+            .formulas()
+            .iter()
+            .fold(0, |m, &f| m | tasks.store.props(f).0),
+    );
+    tasks.tasks.truncate(present);
+    let formulas = tasks.formulas();
+    let automaton = Automaton::build(&mut tasks.store, &vocab, &formulas, &Alphabet::AllLabels)?;
+    let map = CraftMap::load(&cfg.map).with_context(|| format!("cannot load map `{}`", cfg.map))?;
+    let world_cfg = CraftConfig {
+        slip: cfg.slip,
+        ..CraftConfig::for_tasks(all)
+    };
+    Ok((CraftWorld::new(map, world_cfg)?, automaton, all))
 }
 
 /// The option formulas of HRL: `F p` for every proposition of the tasks; in the
@@ -616,7 +667,10 @@ pub fn run_in<W: World>(
         .collect();
     let total = *present.last().expect("one stage at least");
     let mut final_setup = Some(world.setup(cfg, all_tasks.clone(), total)?);
-    let written = written_config(cfg, final_setup.as_ref().expect("just built"));
+    let written = {
+        let p = &final_setup.as_ref().expect("just built").problem;
+        written_config(cfg, &p.env, &p.automaton)
+    };
     let mut stage_setup = |j: usize| -> Result<Setup<W::Env>> {
         match final_setup.take() {
             Some(s) if j + 1 == present.len() => Ok(s),
@@ -851,31 +905,15 @@ pub fn save_agent(out: &Path, automaton: &Automaton, agent: &dyn Agent) -> Resul
 /// settings (to resume), and an error naming the differences for a run with other
 /// settings.
 fn existing_run(out: &Path, cfg: &RunConfig, config_text: &str) -> Result<Option<Summary>> {
-    let config_path = out.join(CONFIG_FILE);
-    let Ok(on_disk) = fs::read_to_string(&config_path) else {
-        return Ok(None);
-    };
     let finished = out.join(SUMMARY_FILE);
-    let what = if finished.exists() {
-        "a finished run"
-    } else {
-        "an unfinished run"
-    };
-    if on_disk != config_text {
-        let theirs = crate::run::Settings::from_file(&config_path).resolve();
-        let detail = match &theirs {
-            Ok(theirs) => {
-                let d = differences(theirs, cfg);
-                if d.is_empty() {
-                    "the same settings written differently".to_string()
-                } else {
-                    format!("there → here:\n  {}", d.join("\n  "))
-                }
-            }
-            Err(e) => format!("its config.toml is not readable as one ({e})"),
+    if let Some(clash) = other_settings(out, cfg, config_text) {
+        let what = if finished.exists() {
+            "a finished run"
+        } else {
+            "an unfinished run"
         };
         anyhow::bail!(
-            "{} holds {what} with other settings; {detail}\n\
+            "{} holds {what} with other settings; {clash}\n\
              (use --fresh to overwrite it, or another --out)",
             out.display()
         );
