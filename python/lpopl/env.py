@@ -13,6 +13,26 @@ from ._lpopl import CraftCore, Formula
 #: The actions, in the project's order: ``0`` up, ``1`` right, ``2`` down, ``3`` left.
 ACTIONS = ("up", "right", "down", "left")
 
+#: The side of a cell in an ``"rgb_array"`` frame, in pixels.
+CELL_PIXELS = 16
+
+#: The colour of each cell letter of the map syntax in an ``"rgb_array"`` frame:
+#: ``" "`` floor, ``X`` wall, ``a``-``h`` the objects, ``s`` shelter.
+COLOURS = {
+    " ": (236, 236, 228),
+    "X": (64, 64, 64),
+    "a": (34, 120, 50),  # tree
+    "b": (150, 90, 40),  # toolshed
+    "c": (230, 140, 30),  # workbench
+    "d": (140, 210, 90),  # grass
+    "e": (120, 100, 150),  # factory
+    "f": (170, 175, 185),  # iron
+    "g": (240, 200, 20),  # gold
+    "h": (60, 200, 220),  # gem
+    "s": (160, 190, 240),  # shelter
+}
+AGENT_COLOUR = (200, 30, 30)
+
 
 class CraftEnv(gymnasium.Env):
     """The paper's Minecraft-like craft world with one co-safe LTL task.
@@ -44,7 +64,8 @@ class CraftEnv(gymnasium.Env):
       None, no limit: like the paper's training episodes, an episode ends only when
       the task becomes true or false]. ``gymnasium.make("lpopl/Craft-v0")`` adds
       Gymnasium's ``TimeLimit`` of 100 steps instead, the paper's test episodes.
-    - ``render_mode``: None or ``"ansi"``.
+    - ``render_mode``: None, ``"ansi"`` (the map as text) or ``"rgb_array"`` (an
+      image, :data:`CELL_PIXELS` pixels a cell, for Gymnasium's video recorders).
 
     ## Actions
     ``Discrete(4)``: 0 up, 1 right, 2 down, 3 left. Moving into a wall leaves the
@@ -81,7 +102,7 @@ class CraftEnv(gymnasium.Env):
     slip generator from it, so the same seed gives the same episodes.
     """
 
-    metadata = {"render_modes": ["ansi"], "render_fps": 4}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
     def __init__(
         self,
@@ -99,6 +120,7 @@ class CraftEnv(gymnasium.Env):
             )
         self._core = CraftCore(map, task, tasks, clock, float(slip), max_episode_steps)
         self.render_mode = render_mode
+        self._board: Optional[np.ndarray] = None
         self.observation_space = spaces.Box(
             low=self._core.low, high=self._core.high, dtype=np.float32
         )
@@ -121,12 +143,36 @@ class CraftEnv(gymnasium.Env):
         """Takes ``action``; returns ``(obs, reward, terminated, truncated, info)``."""
         return self._core.step(action)
 
-    def render(self) -> Optional[str]:
+    def render(self) -> Union[str, np.ndarray, None]:
         """With ``render_mode="ansi"``: the map as ``lpopl map show`` draws it, with
-        the agent ``A`` where it is now, then the legend."""
+        the agent ``A`` where it is now, then the legend. With ``"rgb_array"``: a
+        ``uint8`` image of shape ``(rows * CELL_PIXELS, cols * CELL_PIXELS, 3)``,
+        each cell filled with its :data:`COLOURS`, the agent a red square inset in
+        its cell, and everything at half brightness while ``is_night`` holds."""
         if self.render_mode == "ansi":
             return self._core.render()
+        if self.render_mode == "rgb_array":
+            return self._frame()
         return None
+
+    def _frame(self) -> np.ndarray:
+        if self._board is None:
+            rows = [line.replace("A", " ") for line in self.map_text.splitlines()]
+            width = max(len(line) for line in rows)
+            grid = np.array(
+                [[COLOURS.get(ch, COLOURS[" "]) for ch in line.ljust(width)] for line in rows],
+                dtype=np.uint8,
+            )
+            self._board = grid.repeat(CELL_PIXELS, axis=0).repeat(CELL_PIXELS, axis=1)
+        frame = self._board.copy()
+        r, c = self.position
+        inset = CELL_PIXELS // 5
+        top, left = r * CELL_PIXELS + inset, c * CELL_PIXELS + inset
+        side = CELL_PIXELS - 2 * inset
+        frame[top : top + side, left : left + side] = AGENT_COLOUR
+        if "is_night" in self.labels:
+            frame //= 2
+        return frame
 
     @property
     def task(self) -> Formula:

@@ -32,6 +32,7 @@ def test_check_env_passes_without_warnings_on_a_safety_task_with_the_clock():
 
 def test_check_env_passes_with_slip_and_rendering():
     checked(map=5, task="F (a & F b)", slip=0.2, render_mode="ansi")
+    checked(map=5, task="F (a & F b)", slip=0.2, render_mode="rgb_array")
 
 
 def test_make_adds_the_papers_step_limit():
@@ -198,6 +199,56 @@ def test_render_ansi_is_map_show(cli):
     assert CraftEnv(map=6).render() is None
     with pytest.raises(ValueError, match="render_mode"):
         CraftEnv(render_mode="human")
+
+
+def cell(frame, r, c):
+    """The colour at the centre of cell (r, c) of an rgb_array frame."""
+    k = lpopl.env.CELL_PIXELS
+    return tuple(int(v) for v in frame[r * k + k // 2, c * k + k // 2])
+
+
+def test_render_rgb_array_draws_the_map_the_agent_and_the_night():
+    from lpopl.env import AGENT_COLOUR, CELL_PIXELS, COLOURS
+
+    # No task of its own, so the episode runs into the night without ending.
+    env = CraftEnv(map=0, task=None, clock=True, render_mode="rgb_array")
+    env.reset(seed=0)
+    rows = env.map_text.splitlines()
+    frame = env.render()
+    assert frame.dtype == np.uint8
+    assert frame.shape == (len(rows) * CELL_PIXELS, len(rows[0]) * CELL_PIXELS, 3)
+    assert cell(frame, 0, 0) == COLOURS["X"]
+    for r, c, letter in env.objects:
+        if (r, c) != env.position:
+            assert cell(frame, r, c) == COLOURS[letter]
+    start = env.position
+    assert cell(frame, *start) == AGENT_COLOUR
+    # The agent's square is inset: the cell's corner keeps the cell's own colour.
+    k = CELL_PIXELS
+    assert tuple(frame[start[0] * k, start[1] * k]) == COLOURS[" "]
+    env.step(3)  # left, onto a floor cell
+    frame = env.render()
+    assert env.position != start
+    assert cell(frame, *env.position) == AGENT_COLOUR
+    assert cell(frame, *start) == COLOURS[rows[start[0]][start[1]].replace("A", " ")]
+    day = frame
+    while "is_night" not in env.labels:
+        env.step(0)
+    night = env.render()
+    assert cell(night, 0, 0) == tuple(v // 2 for v in COLOURS["X"])
+    assert night.max() < day.max()
+
+
+def test_gymnasiums_frame_wrappers_take_the_rgb_array_frames():
+    from gymnasium.wrappers import RenderCollection
+
+    env = RenderCollection(gymnasium.make("lpopl/Craft-v0", render_mode="rgb_array"))
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(0)
+    frames = env.render()
+    assert len(frames) == 4 and all(f.shape == frames[0].shape for f in frames)
+    assert not np.array_equal(frames[0], frames[1])  # the agent moved up
 
 
 def test_tasks_may_be_a_list_and_options_switch_the_task():
