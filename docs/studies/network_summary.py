@@ -170,7 +170,7 @@ def convergence(root):
         diff = statistics.median(b - a for a, b in both)
         print(f"All {len(both)} pairs that both reach 0.9: the public code's network first in "
               f"{first}, by a median of {diff:+,.0f} steps (public code − paper); two-sided "
-              f"sign test over the {n} untied pairs: p = {p:.2f}.\n")
+              f"sign test over the {n} untied pairs: p = {p:.2g}.\n")
 
 
 def baselines(root):
