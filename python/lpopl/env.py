@@ -31,6 +31,7 @@ COLOURS = {
     "h": (60, 200, 220),  # gem
     "s": (160, 190, 240),  # shelter
 }
+#: The colour of the agent's square in an ``"rgb_array"`` frame.
 AGENT_COLOUR = (200, 30, 30)
 
 
