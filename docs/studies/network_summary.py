@@ -133,6 +133,12 @@ def ablation(root):
     table(head, rows)
 
 
+def reached(pairs):
+    """The steps to 0.9 of each pair of runs (paper, public code) that both reach it."""
+    return [(a["reach"], b["reach"]) for a, b in pairs
+            if a["reach"] is not None and b["reach"] is not None]
+
+
 def convergence(root):
     head = ["tasks", "maps", "network", "runs", "final", "last 20k", "steps to 0.9",
             "per run: steps to 0.9, public code − paper (median, range)",
@@ -147,8 +153,7 @@ def convergence(root):
                 continue
             pairs = [(paper[k], pc[k]) for k in pc if k in paper]
             pooled += pairs
-            both = [(a["reach"], b["reach"]) for a, b in pairs
-                    if a["reach"] is not None and b["reach"] is not None]
+            both = reached(pairs)
             diffs = sorted(b - a for a, b in both)
             diff = (f"{med(diffs):+,.0f} ({diffs[0]:+,} to {diffs[-1]:+,})" if diffs else "—")
             first = sum((b["reach"] or float("inf")) < (a["reach"] or float("inf")) for a, b in pairs)
@@ -160,8 +165,7 @@ def convergence(root):
                              diff if mine else "", f"{first} of {len(pairs)}" if mine else ""])
     print("(The paper network's runs: the same maps and seeds as the public code's.)\n")
     table(head, rows, text=3)
-    both = [(a["reach"], b["reach"]) for a, b in pooled
-            if a["reach"] is not None and b["reach"] is not None]
+    both = reached(pooled)
     if both:
         first = sum(b < a for a, b in both)
         n = sum(b != a for a, b in both)

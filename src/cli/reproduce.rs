@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, Parser};
 
-use crate::cli::train::{SettingsArgs, TrainArgs};
+use crate::cli::train::SettingsArgs;
 use lpopl::experiment::grid::{
     is_done, parse_maps, run_grid, shell_quote, spawn_train, GridSpec, Learner, RunSpec, Shard,
     ALGOS, EXPERIMENTS,
@@ -165,13 +165,6 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     Ok(())
 }
 
-/// `lpopl train` and its arguments, parsed as the child process will parse them.
-#[derive(Parser)]
-struct TrainCommand {
-    #[command(flatten)]
-    args: TrainArgs,
-}
-
 /// Fails, before any run starts, if a run folder of the grid holds a run (finished
 /// or not) with other settings than the grid gives it, naming the differences: a
 /// finished run would otherwise count as done, and an unfinished one would fail.
@@ -185,13 +178,16 @@ fn refuse_other_settings(runs: &[RunSpec], root: &Path) -> Result<()> {
         if !dir.join(CONFIG_FILE).exists() {
             continue;
         }
-        let words = run.train_args(root);
-        let parsed = TrainCommand::try_parse_from(
-            std::iter::once("lpopl train").chain(words[1..].iter().map(String::as_str)),
-        )
-        .context("the grid's arguments for train")?;
-        let ours = config_to_write(&parsed.args.settings()?.resolve()?)?;
-        match other_settings(&dir, &ours, &ours.to_toml()) {
+        // The grid's arguments for the run, parsed as the child process will.
+        let words = std::iter::once("lpopl".to_string()).chain(run.train_args(root));
+        let super::Command::Train(args) = super::Cli::try_parse_from(words)
+            .context("the grid's arguments for train")?
+            .command
+        else {
+            unreachable!("train_args starts with `train`")
+        };
+        let ours = config_to_write(&args.settings()?.resolve()?)?;
+        match other_settings(&dir, &ours) {
             None => {}
             Some(Clash::Unreadable(_)) if is_done(&dir) => older += 1,
             Some(Clash::Differ(d)) if !d.is_empty() => {

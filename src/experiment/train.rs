@@ -95,12 +95,12 @@ pub fn config_to_write(cfg: &RunConfig) -> Result<RunConfig> {
 }
 
 /// Whether the run folder `out` holds a run, finished or not, with other settings
-/// than `written` (what a run writes, [`config_to_write`]; `text` is its
-/// [`RunConfig::to_toml`]). `None`: no run there, or one with these settings.
-pub fn other_settings(out: &Path, written: &RunConfig, text: &str) -> Option<Clash> {
+/// than `written` (what a run writes, [`config_to_write`]). `None`: no run there,
+/// or one with these settings.
+pub fn other_settings(out: &Path, written: &RunConfig) -> Option<Clash> {
     let path = out.join(CONFIG_FILE);
     let on_disk = fs::read_to_string(&path).ok()?;
-    if on_disk == text {
+    if on_disk == written.to_toml() {
         return None;
     }
     Some(match crate::run::Settings::from_file(&path).resolve() {
@@ -683,7 +683,7 @@ pub fn run_in<W: World>(
     let curve_path = out.join(CURVE_FILE);
     let summary_path = out.join(SUMMARY_FILE);
     if !opts.fresh {
-        if let Some(done) = existing_run(out, &written, &config_text)? {
+        if let Some(done) = existing_run(out, &written)? {
             eprintln!(
                 "{}: this run is done already (summary.json, same settings); nothing to do",
                 out.display()
@@ -901,12 +901,12 @@ pub fn save_agent(out: &Path, automaton: &Automaton, agent: &dyn Agent) -> Resul
 }
 
 /// What `out` holds of an earlier run: `Ok(Some(summary))` for a finished run with
-/// the settings `config_text`, `Ok(None)` for no run or an unfinished one with these
+/// the settings `written`, `Ok(None)` for no run or an unfinished one with these
 /// settings (to resume), and an error naming the differences for a run with other
 /// settings.
-fn existing_run(out: &Path, cfg: &RunConfig, config_text: &str) -> Result<Option<Summary>> {
+fn existing_run(out: &Path, written: &RunConfig) -> Result<Option<Summary>> {
     let finished = out.join(SUMMARY_FILE);
-    if let Some(clash) = other_settings(out, cfg, config_text) {
+    if let Some(clash) = other_settings(out, written) {
         let what = if finished.exists() {
             "a finished run"
         } else {
