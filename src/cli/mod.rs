@@ -42,6 +42,7 @@ mod play;
 mod plot;
 mod report;
 mod reproduce;
+mod slurm;
 mod train;
 
 /// Teach many co-safe LTL tasks at once to an RL agent (LPOPL, AAMAS 2018).

@@ -11,7 +11,7 @@ use lpopl::experiment::grid::{
     ALGOS, EXPERIMENTS,
 };
 use lpopl::experiment::train::{config_to_write, other_settings, Clash};
-use lpopl::run::CONFIG_FILE;
+use lpopl::run::{CONFIG_FILE, LOCK_FILE};
 
 #[derive(Args)]
 pub struct ReproduceArgs {
@@ -55,6 +55,9 @@ pub struct ReproduceArgs {
     /// The grid root; run folders are `DIR/<tasks>/<algo>/map<m>/seed<s>/`.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// Instead of running: a Slurm job-array script.
+    #[command(flatten)]
+    slurm: super::slurm::SlurmArgs,
     /// Further arguments for every `lpopl train`, after `--`.
     #[arg(last = true, value_name = "TRAIN_ARGS")]
     extra: Vec<String>,
@@ -70,9 +73,16 @@ fn list(s: &str) -> Vec<String> {
 
 impl ReproduceArgs {
     /// `--config`, `--preset` and `--set` as arguments of every `lpopl train`, then
-    /// the arguments after `--`. The file's path is made absolute, and the settings
-    /// are checked once here rather than in every run.
+    /// the arguments after `--`.
     fn settings_args(&self) -> Result<Vec<String>> {
+        let mut args = self.settings_flags()?;
+        args.extend(self.extra.iter().cloned());
+        Ok(args)
+    }
+
+    /// `--config`, `--preset` and `--set` as arguments. The file's path is made
+    /// absolute, and the settings are checked once here rather than in every run.
+    fn settings_flags(&self) -> Result<Vec<String>> {
         let s = &self.settings;
         s.settings(Vec::new())?.resolve()?;
         let mut args = Vec::new();
@@ -87,7 +97,6 @@ impl ReproduceArgs {
         for set in &s.set {
             args.extend(["--set".to_string(), set.clone()]);
         }
-        args.extend(self.extra.iter().cloned());
         Ok(args)
     }
 
@@ -125,6 +134,18 @@ impl ReproduceArgs {
 
 pub fn run(args: ReproduceArgs) -> Result<()> {
     let spec = args.spec()?;
+    if args.slurm.slurm {
+        let root = std::path::absolute(&args.out)
+            .with_context(|| format!("cannot resolve {}", args.out.display()))?;
+        let exe = std::env::current_exe().context("finding the lpopl executable")?;
+        let target = super::slurm::Target {
+            root: &root,
+            exe: &exe,
+            settings: &args.settings_flags()?,
+            extra: &args.extra,
+        };
+        return super::slurm::emit(&spec, &args.slurm, &target);
+    }
     let runs = args.shard.unwrap_or(Shard::ALL).select(&spec.runs());
     let root = &args.out;
     if args.list {
@@ -149,7 +170,10 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         jobs,
         root.display()
     );
-    let outcome = run_grid(&runs, root, jobs, &|run| spawn_train(&exe, root, run));
+    let outcome = run_grid(&runs, root, jobs, &|run| {
+        refuse_in_use(&run.dir(root))?;
+        spawn_train(&exe, root, run)
+    });
     eprintln!(
         "{} runs done now, {} were done already, {} failed",
         outcome.succeeded,
@@ -163,6 +187,29 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         anyhow::bail!("{} of {} runs failed", outcome.failed.len(), runs.len());
     }
     Ok(())
+}
+
+/// Fails with "is in use" while another process holds the run folder's lock (a
+/// second attempt at a run, e.g. a task that a scheduler retried while the first
+/// still runs), before `run.log` is opened: the first attempt's log must not be
+/// cut short. `lpopl train` takes the lock itself, so a race past this check still
+/// fails the same way.
+fn refuse_in_use(dir: &Path) -> Result<()> {
+    let Ok(file) = std::fs::OpenOptions::new()
+        .write(true)
+        .open(dir.join(LOCK_FILE))
+    else {
+        return Ok(()); // no lock file: no run has started here
+    };
+    match file.try_lock() {
+        Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
+            "{} is in use: another process is training into it (wait for it, or stop it)",
+            dir.display()
+        ),
+        // Locked by us (released as `file` is dropped), or unlockable: `lpopl
+        // train` will say why.
+        _ => Ok(()),
+    }
 }
 
 /// Fails, before any run starts, if a run folder of the grid holds a run (finished
