@@ -29,6 +29,8 @@ BIN=$(realpath "${LPOPL_BIN:-target/debug/lpopl}")
   echo "error: $BIN is missing (cargo build, or set LPOPL_BIN)" >&2
   exit 1
 }
+# `lpopl reproduce --list` prints commands that call `lpopl`: this one.
+export PATH=$(dirname "$BIN"):$PATH
 [ "$(id -u)" -eq 0 ] || {
   echo "error: must run as root (it installs Slurm and starts its daemons)" >&2
   exit 1
@@ -220,23 +222,29 @@ pass() {
   parallel --will-cite -j 2 --joblog "$PAR/parallel.log" --resume-failed <"$WORK/parallel.list"
 }
 "$BIN" reproduce --list --out "$PAR" "${GRID[@]}" "${TRAIN[@]}" >"$WORK/parallel.list"
-parallel --will-cite -j 2 --joblog "$PAR/parallel.log" --resume-failed <"$WORK/parallel.list" &
+parallel --will-cite -j 2 --joblog "$PAR/parallel.log" --resume-failed <"$WORK/parallel.list" \
+  >"$WORK/parallel-1.out" 2>&1 &
 PASS=$!
-wait_for 120 "a run midway under parallel" eval 'midway "$(run_dirs "$PAR" | head -n1)"'
+THIRD=$(run_dirs "$PAR" | sed -n 3p)
+wait_for 120 "two runs done and the third midway under parallel" \
+  eval '[ "$(count_done "$PAR")" -ge 2 ] && midway "$THIRD"'
 # GNU parallel: the first TERM stops new jobs, the second kills the running ones.
 kill -TERM "$PASS"
 sleep 0.5
 kill -TERM "$PASS" 2>/dev/null || true
 wait "$PASS" || true
 n=$(count_done "$PAR")
-log "stopped: $n of $RUNS runs done; joblog:"
-cat "$PAR/parallel.log"
+log "stopped parallel: $n of $RUNS runs done; the joblog:"
+cut -f 1,7,8 "$PAR/parallel.log"
 [ "$n" -lt "$RUNS" ] || fail "parallel was not stopped midway"
 log "resuming: the same command"
-pass
-log "joblog:"
-cat "$PAR/parallel.log"
-grep -c "resuming from the checkpoint" "$PAR"/*/*/*/*/run.log | grep -v ':0$' || true
+pass >"$WORK/parallel-2.out" 2>&1
+log "the joblog (sequence, exit value, signal):"
+cut -f 1,7,8 "$PAR/parallel.log"
+[ "$(awk -F'\t' 'NR > 1 && $7 == 0 { print $1 }' "$PAR/parallel.log" | sort -u | wc -l)" -eq "$RUNS" ] ||
+  fail "the joblog does not show all $RUNS commands succeeded"
+grep "resuming from the checkpoint" "$WORK/parallel-2.out" ||
+  fail "no run resumed from its checkpoint in the second pass"
 check_like_local "$PAR"
 lines=$(wc -l <"$PAR/parallel.log")
 pass

@@ -50,11 +50,7 @@ pub struct Target<'a> {
 }
 
 fn join<T: ToString>(items: &[T]) -> String {
-    items
-        .iter()
-        .map(T::to_string)
-        .collect::<Vec<_>>()
-        .join(",")
+    items.iter().map(T::to_string).collect::<Vec<_>>().join(",")
 }
 
 /// The job script for `spec` under `t.root`: `#SBATCH` lines (array size from the
@@ -94,7 +90,9 @@ pub fn script(spec: &GridSpec, args: &SlurmArgs, t: &Target) -> Result<String> {
         spec.learner,
         spec.steps,
     ));
-    line("# Submit with `sbatch FILE`; `sbatch --array=I FILE` runs task I again (its finished runs");
+    line(
+        "# Submit with `sbatch FILE`; `sbatch --array=I FILE` runs task I again (its finished runs",
+    );
     line("# are skipped, an interrupted one resumes from its checkpoint).");
     line("#SBATCH --job-name=lpopl-grid");
     line(&format!("#SBATCH --array=0-{}", tasks - 1));
@@ -106,7 +104,10 @@ pub fn script(spec: &GridSpec, args: &SlurmArgs, t: &Target) -> Result<String> {
     if let Some(p) = &args.partition {
         line(&format!("#SBATCH --partition={}", q(p)));
     }
-    line(&format!("#SBATCH --output={}", q(&format!("{root}/slurm/%A_%a.out"))));
+    line(&format!(
+        "#SBATCH --output={}",
+        q(&format!("{root}/slurm/%A_%a.out"))
+    ));
     line("#SBATCH --open-mode=append");
     line("#SBATCH --requeue");
     line("");
@@ -133,7 +134,13 @@ pub fn script(spec: &GridSpec, args: &SlurmArgs, t: &Target) -> Result<String> {
         format!("--shard \"$SLURM_ARRAY_TASK_ID/{tasks}\" --jobs \"$SLURM_CPUS_PER_TASK\""),
     ];
     if !t.settings.is_empty() {
-        cmd.push(t.settings.iter().map(|a| q(a)).collect::<Vec<_>>().join(" "));
+        cmd.push(
+            t.settings
+                .iter()
+                .map(|a| q(a))
+                .collect::<Vec<_>>()
+                .join(" "),
+        );
     }
     if !t.extra.is_empty() {
         let words: Vec<String> = t.extra.iter().map(|a| q(a)).collect();
