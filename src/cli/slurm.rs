@@ -53,6 +53,25 @@ fn join<T: ToString>(items: &[T]) -> String {
     items.iter().map(T::to_string).collect::<Vec<_>>().join(",")
 }
 
+/// Map numbers as `--maps` takes them, consecutive ones as ranges: `0-9`, `0,5`.
+fn maps_arg(maps: &[u32]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < maps.len() {
+        let mut j = i;
+        while j + 1 < maps.len() && maps[j + 1] == maps[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j > i {
+            format!("{}-{}", maps[i], maps[j])
+        } else {
+            maps[i].to_string()
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
 /// The job script for `spec` under `t.root`: `#SBATCH` lines (array size from the
 /// shards, CPUs and memory per task, output files under `ROOT/slurm/`, appended to
 /// when a task is requeued, and `--requeue`), then one `lpopl reproduce` of the
@@ -85,7 +104,7 @@ pub fn script(spec: &GridSpec, args: &SlurmArgs, t: &Target) -> Result<String> {
          of up to {per_task} runs, {cpus} at a time.",
         join(&spec.experiments),
         join(&spec.algos),
-        join(&spec.maps),
+        maps_arg(&spec.maps),
         spec.seeds,
         spec.learner,
         spec.steps,
@@ -126,7 +145,7 @@ pub fn script(spec: &GridSpec, args: &SlurmArgs, t: &Target) -> Result<String> {
         ),
         format!(
             "--maps {} --seeds {} --learner {} --steps {}",
-            q(&join(&spec.maps)),
+            q(&maps_arg(&spec.maps)),
             spec.seeds,
             spec.learner,
             spec.steps
@@ -230,6 +249,14 @@ mod tests {
              --set tabular.lr=0.5 -- --checkpoint-every 20000"
         );
         assert!(s.contains("LPOPL=${LPOPL:-/opt/lpopl}\n"), "{s}");
+    }
+
+    #[test]
+    fn maps_are_written_as_ranges() {
+        assert_eq!(maps_arg(&(0..10).collect::<Vec<_>>()), "0-9");
+        assert_eq!(maps_arg(&[0, 5]), "0,5");
+        assert_eq!(maps_arg(&[0, 1, 2, 7, 3]), "0-2,7,3");
+        assert_eq!(maps_arg(&[4]), "4");
     }
 
     #[test]
