@@ -88,8 +88,7 @@ start_munge() {
   else
     runuser -u munge -- munged
   fi
-  local i
-  for i in $(seq 50); do
+  for _ in $(seq 50); do
     munge_works && break
     sleep 0.1
   done
@@ -188,7 +187,7 @@ up() {
 
 # Sends SIGTERM to the pid in file $2 (daemon $1), waits, then SIGKILL.
 stop_daemon() {
-  local pid i
+  local pid
   pid=$(live_pid "$2" || true)
   if [ -z "$pid" ]; then
     rm -f "$2"
@@ -196,7 +195,7 @@ stop_daemon() {
   fi
   say "stopping $1 (pid $pid)"
   kill "$pid" 2>/dev/null || true
-  for i in $(seq 100); do
+  for _ in $(seq 100); do
     kill -0 "$pid" 2>/dev/null || break
     sleep 0.1
   done
@@ -210,12 +209,12 @@ stop_daemon() {
 down() {
   need_root
   if [ -n "$(live_pid "$BASE/slurmctld.pid" || true)" ]; then
-    local jobs i
+    local jobs
     jobs=$(SLURM_CONF=$CONF squeue -h -o %i 2>/dev/null | wc -l)
     if [ "$jobs" -gt 0 ]; then
       say "cancelling $jobs job(s)"
       SLURM_CONF=$CONF scancel --full --quiet --partition=$PARTITION || true
-      for i in $(seq 30); do
+      for _ in $(seq 30); do
         [ "$(SLURM_CONF=$CONF squeue -h -o %i 2>/dev/null | wc -l)" -eq 0 ] && break
         sleep 1
       done

@@ -30,7 +30,8 @@ BIN=$(realpath "${LPOPL_BIN:-target/debug/lpopl}")
   exit 1
 }
 # `lpopl reproduce --list` prints commands that call `lpopl`: this one.
-export PATH=$(dirname "$BIN"):$PATH
+PATH=$(dirname "$BIN"):$PATH
+export PATH
 [ "$(id -u)" -eq 0 ] || {
   echo "error: must run as root (it installs Slurm and starts its daemons)" >&2
   exit 1
@@ -40,7 +41,8 @@ export PATH=$(dirname "$BIN"):$PATH
 # build), checkpointed every 10 000 steps so that an interruption has one to
 # resume from; a test every 100 steps, so 2000 curve rows a run.
 STEPS=200000
-GRID=(--experiment sequence --algos lpopl,hrl-e --maps 0,5 --seeds 2 --learner tabular --steps $STEPS)
+# shellcheck disable=SC2054 # the commas are lpopl's lists
+GRID=(--experiment sequence --algos lpopl,hrl-e --maps 0,5 --seeds 2 --learner tabular --steps "$STEPS")
 TRAIN=(-- --checkpoint-every 10000)
 TASKS=4
 
@@ -180,7 +182,7 @@ grep -H "resuming from the checkpoint" "$FIRST/run.log" ||
 check_like_local "$SL"
 
 log "4. the lock: a task retried while its first instance still trains"
-GRID1=(--experiment sequence --algos lpopl --maps 0 --seeds 1 --learner tabular --steps $STEPS)
+GRID1=(--experiment sequence --algos lpopl --maps 0 --seeds 1 --learner tabular --steps "$STEPS")
 "$BIN" reproduce --slurm --out "$LK" "${GRID1[@]}" "${TRAIN[@]}" >"$WORK/lock.sh"
 RUN1=$LK/sequence/lpopl/map0/seed0
 A=$(sbatch --parsable "$WORK/lock.sh")
@@ -225,6 +227,7 @@ pass() {
 parallel --will-cite -j 2 --joblog "$PAR/parallel.log" --resume-failed <"$WORK/parallel.list" \
   >"$WORK/parallel-1.out" 2>&1 &
 PASS=$!
+# shellcheck disable=SC2034 # used in the eval below
 THIRD=$(run_dirs "$PAR" | sed -n 3p)
 wait_for 120 "two runs done and the third midway under parallel" \
   eval '[ "$(count_done "$PAR")" -ge 2 ] && midway "$THIRD"'
