@@ -10,8 +10,8 @@
 #      COMPLETED, every run done, `lpopl report` equal to the reference's and every
 #      curve.csv byte-identical;
 #   4. the lock: a one-run array task submitted again while its first instance
-#      trains (a retry that came too early) fails at once with "is in use"; the
-#      first is cancelled (`scancel`, a lost task), and the next pass resumes the
+#      holds the run (suspended midway: a stalled task, a retry that came too
+#      early) fails at once with "is in use"; the first is cancelled (`scancel`, a lost task), and the next pass resumes the
 #      run from its checkpoint to the reference's curve;
 #   5. GNU parallel on `lpopl reproduce --list` with a --joblog, stopped midway and
 #      resumed (--resume-failed), checked the same way;
@@ -37,13 +37,13 @@ export PATH
   exit 1
 }
 
-# 2 algorithms × 2 maps × 2 seeds = 8 tabular runs of a few seconds each (debug
-# build), checkpointed every 10 000 steps so that an interruption has one to
-# resume from; a test every 100 steps, so 2000 curve rows a run.
-STEPS=200000
+# 2 algorithms × 2 maps × 2 seeds = 8 tabular runs of about 5 s each (debug build,
+# idle machine), checkpointed every 20 000 steps so that an interruption has one
+# to resume from; a test every 100 steps, so 6000 curve rows a run.
+STEPS=600000
 # shellcheck disable=SC2054 # the commas are lpopl's lists
 GRID=(--experiment sequence --algos lpopl,hrl-e --maps 0,5 --seeds 2 --learner tabular --steps "$STEPS")
-TRAIN=(-- --checkpoint-every 10000)
+TRAIN=(-- --checkpoint-every 20000)
 TASKS=4
 
 WORK=$(mktemp -d /tmp/lpopl-test-slurm.XXXXXX)
@@ -96,11 +96,10 @@ run_dirs() {
   "$BIN" reproduce --list --out "$root" "${GRID[@]}" "$@" "${TRAIN[@]}" |
     sed -E 's/.* --out ([^ ]+) .*/\1/'
 }
-# Running midway: a checkpoint written, a quarter of the curve, no summary yet.
-midway() {
-  [ -e "$1/checkpoint.bin" ] && [ ! -e "$1/summary.json" ] &&
-    [ "$(wc -l <"$1/curve.csv")" -gt $((STEPS / 100 / 4)) ]
-}
+# Started: a checkpoint written, no summary yet.
+started() { [ -e "$1/checkpoint.bin" ] && [ ! -e "$1/summary.json" ]; }
+# Running midway: started, a quarter of the curve written.
+midway() { started "$1" && [ "$(wc -l <"$1/curve.csv")" -gt $((STEPS / 100 / 4)) ]; }
 count_done() { find "$1" -name summary.json | wc -l; }
 # "field" of `scontrol show job -o` for job $1, e.g. JobState.
 job_field() { scontrol show job -o "$1" | tr ' ' '\n' | sed -n "s/^$2=//p" | head -n1; }
@@ -155,7 +154,7 @@ JOB=$(sbatch --parsable "$WORK/grid.sh")
 log "submitted job array $JOB (tasks 0-$((TASKS - 1)))"
 VICTIM=${JOB}_0
 FIRST=$(run_dirs "$SL" --shard "0/$TASKS" | head -n1)
-wait_for 120 "task $VICTIM running, ${FIRST#"$SL"/} midway" \
+wait_for 600 "task $VICTIM running, ${FIRST#"$SL"/} midway" \
   eval 'job_running "$VICTIM" && midway "$FIRST"'
 rows=$(($(wc -l <"$FIRST/curve.csv") - 1))
 squeue -j "$JOB"
@@ -166,7 +165,7 @@ log "task $VICTIM: state $(job_field "$VICTIM" JobState), restarts $(job_field "
 may start at $(job_field "$VICTIM" StartTime) (Slurm holds a requeued job back); \
 releasing it now: scontrol update JobId=$VICTIM StartTime=now"
 scontrol update JobId="$VICTIM" StartTime=now
-wait_for 300 "job array $JOB to finish" job_gone "$JOB"
+wait_for 900 "job array $JOB to finish" job_gone "$JOB"
 log "job array $JOB finished:"
 scontrol show job -o "$JOB" | while read -r line; do
   t=$(tr ' ' '\n' <<<"$line" | sed -n 's/^ArrayTaskId=//p')
@@ -186,24 +185,28 @@ GRID1=(--experiment sequence --algos lpopl --maps 0 --seeds 1 --learner tabular 
 "$BIN" reproduce --slurm --out "$LK" "${GRID1[@]}" "${TRAIN[@]}" >"$WORK/lock.sh"
 RUN1=$LK/sequence/lpopl/map0/seed0
 A=$(sbatch --parsable "$WORK/lock.sh")
-wait_for 120 "job $A running midway" eval 'job_running "${A}_0" && midway "$RUN1"'
-log "job $A trains ${RUN1#"$LK"/}; submitting the same task again (the early retry)"
+wait_for 600 "job $A running, its run started" eval 'job_running "${A}_0" && started "$RUN1"'
+# Suspended (SIGSTOP), the first instance holds the run folder's lock as long as
+# the test needs, however fast the machine: a stalled task, still alive.
+scontrol suspend "${A}_0"
+log "job $A trains ${RUN1#"$LK"/} ($(($(wc -l <"$RUN1/curve.csv") - 1)) curve rows), suspended: \
+$(job_field "${A}_0" JobState); submitting the same task again (the early retry)"
 B=$(sbatch --parsable "$WORK/lock.sh")
-wait_for 60 "job $B to end" job_gone "$B"
+wait_for 300 "job $B to end" job_gone "$B"
 bstate=$(job_field "${B}_0" JobState)
 log "retry $B: $bstate, exit $(job_field "${B}_0" ExitCode), run time $(job_field "${B}_0" RunTime); its output:"
 cat "$LK/slurm/${B}_0.out"
 [ "$bstate" = FAILED ] || fail "the retry $B is $bstate, not FAILED"
 grep -q "is in use" "$LK/slurm/${B}_0.out" || fail "the retry's output does not say 'is in use'"
-job_running "${A}_0" || fail "the first instance $A stopped"
+[ "$(job_field "${A}_0" JobState)" = SUSPENDED ] || fail "the first instance $A is not suspended"
 grep -q "is in use" "$RUN1/run.log" && fail "the retry wrote into the first instance's run.log"
-log "the first instance $A is still running; cancelling it (a lost task): scancel"
+log "the first instance $A is still there (suspended); cancelling it (a lost task): scancel"
 scancel "$A"
 wait_for 60 "job $A to end" job_gone "$A"
 [ ! -e "$RUN1/summary.json" ] || fail "${RUN1#"$LK"/} finished before it was cancelled"
 log "the next pass: sbatch again"
 C=$(sbatch --parsable "$WORK/lock.sh")
-wait_for 120 "job $C to finish" job_gone "$C"
+wait_for 600 "job $C to finish" job_gone "$C"
 [ "$(job_field "${C}_0" JobState)" = COMPLETED ] || fail "the next pass $C is $(job_field "${C}_0" JobState)"
 grep -H "resuming from the checkpoint" "$RUN1/run.log" || fail "the next pass did not resume"
 cmp "$LOCAL/sequence/lpopl/map0/seed0/curve.csv" "$RUN1/curve.csv" ||
@@ -229,7 +232,7 @@ parallel --will-cite -j 2 --joblog "$PAR/parallel.log" --resume-failed <"$WORK/p
 PASS=$!
 # shellcheck disable=SC2034 # used in the eval below
 THIRD=$(run_dirs "$PAR" | sed -n 3p)
-wait_for 120 "two runs done and the third midway under parallel" \
+wait_for 600 "two runs done and the third midway under parallel" \
   eval '[ "$(count_done "$PAR")" -ge 2 ] && midway "$THIRD"'
 # GNU parallel: the first TERM stops new jobs, the second kills the running ones.
 kill -TERM "$PASS"
