@@ -110,11 +110,43 @@ def test_tabular_lpopl_learns_every_task_to_the_optimum():
 
 def test_the_same_seed_gives_the_same_curve_and_another_seed_may_not():
     runs = []
-    for seed in [4, 4]:
+    for seed in [4, 4, 5]:
         m = lpopl.LPOPL(Grid(), TASKS, learner="tabular", seed=seed, config=FAST)
         m.learn(1500, progress=False)
         runs.append(m.curve)
     assert runs[0] == runs[1]
+    # Another seed explores otherwise: its curve differs somewhere.
+    assert runs[0] != runs[2]
+
+
+class WideGrid(Grid):
+    """The grid with Atari's full action set: 18 actions, of which only the last
+    four move (up, right, down, left); the others leave the agent where it is."""
+
+    def __init__(self, obs="discrete"):
+        super().__init__(obs)
+        self.action_space = spaces.Discrete(18)
+
+    def step(self, action):
+        a = int(action)
+        if a < 14:
+            return self._obs(), 0.0, False, False, self._info()
+        return super().step(a - 14)
+
+
+@pytest.mark.parametrize("learner", ["tabular", "dqn"])
+def test_eighteen_actions_are_learned_by_lpopl(learner):
+    config = {
+        **FAST,
+        "dqn": {"learning_starts": 200, "bank": {"hidden": [32, 32], "lr": 1e-3}},
+    }
+    obs = "discrete" if learner == "tabular" else "box"
+    model = lpopl.LPOPL(
+        WideGrid(obs), TASKS[:2], learner=learner, seed=2, config=config, optimal=OPTIMAL[:2]
+    )
+    model.learn(4000, progress=False)
+    # Only actions 14..17 move: a learner that saw fewer actions could not score.
+    assert model.curve[-1]["scores"] == pytest.approx([1.0, 1.0]), model.curve
 
 
 def test_dqn_lpopl_improves_on_the_grid():

@@ -325,23 +325,26 @@ pub fn tabular_agent<E: Env>(cfg: &RunConfig, setup: &mut Setup<E>) -> Result<Bo
     let states = Env::num_states(&p.env);
     let actions = Env::num_actions(&p.env);
     let gamma = cfg.train.gamma as f32;
-    let q = |members| TabularQ::new(cfg.tabular, members, states, actions, gamma);
+    let q = |members| -> Result<TabularQ> {
+        check_actions(actions, Some((members, states)))?;
+        Ok(TabularQ::new(cfg.tabular, members, states, actions, gamma))
+    };
     Ok(match cfg.algo {
         Algo::Lpopl => Box::new(FlatAgent::lpopl(
-            q(p.automaton.num_subtasks()),
+            q(p.automaton.num_subtasks())?,
             &p.automaton,
         )),
         Algo::DqnL => {
             let product = Product::new(&p.automaton);
             Box::new(FlatAgent::dqn_l(
-                q(product.pairs.len()),
+                q(product.pairs.len())?,
                 &p.automaton,
                 product,
             ))
         }
         Algo::HrlE | Algo::HrlL => {
             let (props, options) = option_automaton(setup)?;
-            let options_q = q(options.num_subtasks());
+            let options_q = q(options.num_subtasks())?;
             hrl_agent(cfg, &setup.problem, &options, props, options_q)
         }
     })
@@ -578,8 +581,44 @@ impl<P: FnMut(&TestPoint)> algo::Hooks for RunHooks<P> {
     }
 }
 
+/// The most actions a learner takes: the replay buffer stores an action in 32 bits.
+pub const MAX_ACTIONS: usize = u32::MAX as usize;
+
+/// Whether the learners can take an environment of `actions` discrete actions and
+/// (for the tabular learner) a table of `members × states × actions` values.
+///
+/// # Errors
+/// No action at all, more than [`MAX_ACTIONS`], or a table too large to address.
+pub fn check_actions(actions: usize, table: Option<(usize, usize)>) -> Result<()> {
+    anyhow::ensure!(
+        actions > 0,
+        "the environment has no action: the learners need at least one discrete action"
+    );
+    anyhow::ensure!(
+        actions <= MAX_ACTIONS,
+        "the environment has {actions} actions: the learners take at most {MAX_ACTIONS}"
+    );
+    if let Some((members, states)) = table {
+        let values = members
+            .checked_mul(states)
+            .and_then(|n| n.checked_mul(actions))
+            .filter(|&n| n.checked_mul(4).is_some_and(|b| b <= isize::MAX as usize));
+        anyhow::ensure!(
+            values.is_some(),
+            "a tabular learner of {members} Q-functions over {states} states and {actions} \
+             actions is too large to hold"
+        );
+    }
+    Ok(())
+}
+
 /// Builds the agent of `cfg`.
+///
+/// # Errors
+/// An environment the learners cannot take ([`check_actions`]), or settings the
+/// learner refuses.
 pub fn build_agent<E: Env>(cfg: &RunConfig, setup: &mut Setup<E>) -> Result<Box<dyn Agent>> {
+    check_actions(Env::num_actions(&setup.problem.env), None)?;
     match cfg.learner {
         Learner::Tabular => tabular_agent(cfg, setup),
         Learner::Dqn => crate::experiment::dqn_agent(cfg, setup),

@@ -168,6 +168,8 @@ pub struct DqnQ {
     scale: f32,
     x: Vec<f32>,
     x2: Vec<f32>,
+    /// The action values of the last [`QFunctions::values`] call.
+    q_out: Vec<f32>,
     last_loss: f32,
 }
 
@@ -199,6 +201,7 @@ impl DqnQ {
             scale: 1.0 / cfg.feature_divisor,
             x: vec![0.0; n_features],
             x2: vec![0.0; n_features],
+            q_out: vec![0.0; n_actions],
             last_loss: 0.0,
             online,
             target,
@@ -308,9 +311,10 @@ impl QFunctions for DqnQ {
         self.online.n_out()
     }
 
-    fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]) {
+    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32] {
         scale_into(obs.features, self.scale, &mut self.x);
-        self.online.forward_one(member, &self.x, out);
+        self.online.forward_one(member, &self.x, &mut self.q_out);
+        &self.q_out
     }
 
     fn save(&self, w: &mut dyn Write) -> io::Result<()> {
@@ -389,6 +393,8 @@ pub struct ProductDqnQ {
     n_actions: usize,
     x: Vec<f32>,
     x2: Vec<f32>,
+    /// The action values of the last [`QFunctions::values`] call.
+    q_out: Vec<f32>,
     maxes: Vec<f32>,
 }
 
@@ -451,6 +457,7 @@ impl ProductDqnQ {
             n_actions,
             x: vec![0.0; widest],
             x2: vec![0.0; widest],
+            q_out: vec![0.0; n_actions],
             maxes: vec![0.0; cfg.batch],
             nets,
             cfg,
@@ -510,12 +517,15 @@ impl QFunctions for ProductDqnQ {
         self.n_actions
     }
 
-    fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]) {
+    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32] {
         let (t, l) = self.members[member];
         let states = self.nets[t].states;
         self.encode(obs.features, Some(l), states, false);
         let n = self.n_features + states;
-        self.nets[t].online.forward_one(0, &self.x[..n], out);
+        self.nets[t]
+            .online
+            .forward_one(0, &self.x[..n], &mut self.q_out);
+        &self.q_out
     }
 
     fn save(&self, w: &mut dyn Write) -> io::Result<()> {
@@ -636,14 +646,13 @@ mod tests {
             q.observe(&obs(&[1.0]), a, &obs(&[1.0]), class, Members::All, &succ);
             q.end_step(0);
         }
-        let mut v = [0.0; 2];
-        q.values(0, &obs(&[1.0]), &mut v);
+        let v = q.values(0, &obs(&[1.0])).to_vec();
         // Q*_0 = [0.9, 1], Q*_1 = [0.81, 0.9].
         assert!(
             (v[1] - 1.0).abs() < 0.05 && (v[0] - 0.9).abs() < 0.05,
             "member 0: {v:?}"
         );
-        q.values(1, &obs(&[1.0]), &mut v);
+        let v = q.values(1, &obs(&[1.0])).to_vec();
         assert!(
             (v[1] - 0.9).abs() < 0.05 && (v[0] - 0.81).abs() < 0.05,
             "member 1: {v:?}"
@@ -671,14 +680,13 @@ mod tests {
             );
             q.end_step(m);
         }
-        let mut v = [0.0; 2];
-        q.values(0, &obs(&[1.0]), &mut v);
+        let v = q.values(0, &obs(&[1.0])).to_vec();
         // Q*_0 = [0.9, 1], Q*_1 = [1, 0.9].
         assert!(
             (v[1] - 1.0).abs() < 0.05 && (v[0] - 0.9).abs() < 0.05,
             "task 0: {v:?}"
         );
-        q.values(1, &obs(&[1.0]), &mut v);
+        let v = q.values(1, &obs(&[1.0])).to_vec();
         assert!(
             (v[0] - 1.0).abs() < 0.05 && (v[1] - 0.9).abs() < 0.05,
             "task 1: {v:?}"

@@ -111,8 +111,9 @@ pub trait QFunctions: Send {
     fn needs_features(&self) -> bool;
     /// The number of members.
     fn members(&self) -> usize;
-    /// Writes the action values of `member` at `obs` into `out`.
-    fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]);
+    /// The action values of `member` at `obs`, one per action (a view into the
+    /// learner's own table or output buffer, valid until the next call).
+    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32];
     /// Learns from the transition (s, a, s′) whose s′ label has class `class`.
     fn observe(
         &mut self,
@@ -131,12 +132,10 @@ pub trait QFunctions: Send {
     /// The greedy action of `member` (ties: the first), or with `rand01` in [0, 1),
     /// a uniformly random one among the ties.
     fn greedy(&mut self, member: usize, obs: &Obs<'_>, rand01: Option<f32>) -> usize {
-        let mut v = [0f32; 16];
-        let n = self.num_actions().min(16);
-        self.values(member, obs, &mut v[..n]);
+        let v = self.values(member, obs);
         match rand01 {
-            Some(r) => argmax_random_tie(&v[..n], r),
-            None => super::tabular::argmax(&v[..n]),
+            Some(r) => argmax_random_tie(v, r),
+            None => super::tabular::argmax(v),
         }
     }
     /// The number of actions.
@@ -266,9 +265,9 @@ impl QFunctions for TabularQ {
         self.table.num_actions()
     }
 
-    fn values(&mut self, member: usize, obs: &Obs<'_>, out: &mut [f32]) {
+    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32] {
         self.table.ensure(obs.state);
-        out.copy_from_slice(self.table.values(member, obs.state));
+        self.table.values(member, obs.state)
     }
 
     fn save(&self, w: &mut dyn Write) -> io::Result<()> {
