@@ -4,7 +4,7 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
 use lpopl::algo::{self, Algo};
-use lpopl::experiment::train::{setup, tabular_agent};
+use lpopl::experiment::train::{setup, tabular_agent, Craft};
 use lpopl::run::{Learner, RunConfig};
 
 fn bench(c: &mut Criterion) {
@@ -24,7 +24,7 @@ fn bench(c: &mut Criterion) {
         g.throughput(Throughput::Elements(steps));
         g.bench_function(format!("train_{tasks}_1M_steps_no_tests"), |b| {
             b.iter(|| {
-                let mut agent = tabular_agent(&cfg, &mut su).unwrap();
+                let mut agent = tabular_agent(&Craft, &cfg, &mut su).unwrap();
                 algo::train(&su.problem, agent.as_mut(), &cfg.train, su.p_succ, |_| {
                     Ok(())
                 })
@@ -42,7 +42,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(cfg.train.steps));
     g.bench_function("run_interleaving_100k_tests_every_100", |b| {
         b.iter(|| {
-            let mut agent = tabular_agent(&cfg, &mut su).unwrap();
+            let mut agent = tabular_agent(&Craft, &cfg, &mut su).unwrap();
             algo::train(&su.problem, agent.as_mut(), &cfg.train, su.p_succ, |_| {
                 Ok(())
             })

@@ -5,8 +5,9 @@
 use lpopl::algo::Tasks;
 use lpopl::algo::{self, Algo, Problem};
 use lpopl::env::{Env, Step};
-use lpopl::experiment::train::{build_agent, Setup};
-use lpopl::ltl::{Alphabet, Automaton, Label, Vocab};
+use lpopl::experiment::agents::build_agent;
+use lpopl::experiment::world::{Setup, World};
+use lpopl::ltl::{Alphabet, Automaton, Label, TaskSet, Vocab};
 use lpopl::run::{Learner, RunConfig};
 
 /// A corridor of `len` cells: the last action moves right, the first left, the
@@ -83,8 +84,28 @@ impl Env for Corridor {
     }
 }
 
-fn corridor_setup(cfg: &RunConfig, env: Corridor) -> Setup<Corridor> {
-    let mut tasks = cfg.tasks.load("tasks", Some(&env.vocab)).unwrap();
+/// The world of a corridor: its tasks are the configuration's formulas.
+struct Corridors(Corridor);
+
+impl World for Corridors {
+    type Env = Corridor;
+    fn run_tasks(&self, cfg: &RunConfig) -> anyhow::Result<(TaskSet, Vec<usize>)> {
+        lpopl::experiment::world::load_run_tasks(cfg, Some(&self.0.vocab))
+    }
+    fn setup(
+        &self,
+        cfg: &RunConfig,
+        tasks: TaskSet,
+        _present: usize,
+    ) -> anyhow::Result<Setup<Corridor>> {
+        Ok(corridor_setup(cfg, tasks, self.0.clone()))
+    }
+    fn labels(&self, _env: &Corridor) -> anyhow::Result<Option<Vec<Label>>> {
+        Ok(None)
+    }
+}
+
+fn corridor_setup(cfg: &RunConfig, mut tasks: TaskSet, env: Corridor) -> Setup<Corridor> {
     let formulas = tasks.formulas();
     let automaton = Automaton::build(
         &mut tasks.store,
@@ -123,8 +144,10 @@ fn corridor_config(learner: Learner) -> RunConfig {
 fn eighteen_actions_are_learned_by_tabular_and_dqn_lpopl() {
     for learner in [Learner::Tabular, Learner::Dqn] {
         let cfg = corridor_config(learner);
-        let mut setup = corridor_setup(&cfg, Corridor::new(4, 18));
-        let mut agent = build_agent(&cfg, &mut setup).unwrap();
+        let world = Corridors(Corridor::new(4, 18));
+        let (tasks, _) = world.run_tasks(&cfg).unwrap();
+        let mut setup = world.setup(&cfg, tasks, 1).unwrap();
+        let mut agent = build_agent(&world, &cfg, &mut setup).unwrap();
         let mut last = None;
         algo::train(
             &setup.problem,
@@ -147,8 +170,12 @@ fn eighteen_actions_are_learned_by_tabular_and_dqn_lpopl() {
 fn an_environment_without_actions_is_refused_when_the_agent_is_built() {
     for learner in [Learner::Tabular, Learner::Dqn] {
         let cfg = corridor_config(learner);
-        let mut setup = corridor_setup(&cfg, Corridor::new(4, 0));
-        let err = build_agent(&cfg, &mut setup).err().expect("refused");
+        let world = Corridors(Corridor::new(4, 0));
+        let (tasks, _) = world.run_tasks(&cfg).unwrap();
+        let mut setup = world.setup(&cfg, tasks, 1).unwrap();
+        let err = build_agent(&world, &cfg, &mut setup)
+            .err()
+            .expect("refused");
         assert!(
             format!("{err:#}").contains("no action"),
             "{learner:?}: {err:#}"

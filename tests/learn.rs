@@ -7,7 +7,7 @@ use std::path::Path;
 use lpopl::algo::{self, Agent, Algo, Mode, Problem, TrainConfig};
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::Model;
-use lpopl::experiment::train::{run, setup, tabular_agent};
+use lpopl::experiment::train::{run, setup, tabular_agent, Craft};
 use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, StateId};
 use lpopl::run::RunConfig;
@@ -161,7 +161,7 @@ fn the_testers_normalisation_is_one_for_an_optimal_policy() {
     // And a policy that never moves towards anything scores 0.
     let cfg = small(dir.path(), Algo::Lpopl, 1);
     let mut su = setup(&cfg).unwrap();
-    let mut agent = tabular_agent(&cfg, &mut su).unwrap();
+    let mut agent = tabular_agent(&Craft, &cfg, &mut su).unwrap();
     let mut env = su.problem.env.clone();
     let scores = algo::test(
         &su.problem,

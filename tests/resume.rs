@@ -271,7 +271,7 @@ fn another_configuration_is_refused_and_fresh_ignores_the_checkpoint() {
 #[ignore]
 fn checkpoint_cost() {
     use lpopl::algo::{self, Hooks, TestPoint};
-    use lpopl::experiment::{dqn_agent, train::setup, train::tabular_agent};
+    use lpopl::experiment::{dqn_agent, train::setup, train::tabular_agent, world::Craft};
     use std::io::Write;
     use std::time::Instant;
 
@@ -310,8 +310,8 @@ fn checkpoint_cost() {
         cfg.train.stop_after = Some(at);
         let mut su = setup(&cfg).unwrap();
         let mut agent = match learner {
-            Learner::Dqn => dqn_agent(&cfg, &mut su).unwrap(),
-            Learner::Tabular => tabular_agent(&cfg, &mut su).unwrap(),
+            Learner::Dqn => dqn_agent(&Craft, &cfg, &mut su).unwrap(),
+            Learner::Tabular => tabular_agent(&Craft, &cfg, &mut su).unwrap(),
         };
         let mut timer = Timer {
             tested: Instant::now(),

@@ -14,6 +14,7 @@ mod errors;
 mod ltl;
 mod model;
 mod optimal;
+mod progress;
 mod run;
 
 /// The native part of lpopl; use the `lpopl` package, which re-exports it.

@@ -10,7 +10,7 @@
 //! the learners run with it released.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use anyhow::Context;
@@ -19,14 +19,17 @@ use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use lpopl::algo::{self, Agent, Algo, Hooks, Interrupted, Mode, Problem, TestPoint};
+use lpopl::algo::{self, Agent, Algo, Interrupted, Mode, Problem};
 use lpopl::env::{Env, Step};
 use lpopl::eval::optimal::value_of_steps;
-use lpopl::experiment::train::{
-    build_agent, load_agent_in, run_in, save_agent, write_atomic, RunOptions, Setup, World,
-};
-use lpopl::experiment::transfer::Inherited;
+use lpopl::experiment::agents::{build_agent, written_config};
+use lpopl::experiment::run_folder::write_atomic;
+use lpopl::experiment::saved::{load_agent_in, save_agent};
+use lpopl::experiment::train::{run_in, RunOptions};
+use lpopl::experiment::world::{load_run_tasks, Setup, World};
 use lpopl::learn::Obs;
+
+use crate::progress::{progress_bar, Feedback};
 use lpopl::ltl::{Alphabet, Automaton, Label, Names, StateId, TaskSet, Vocab};
 use lpopl::run::{RunConfig, Settings, CONFIG_FILE};
 
@@ -277,11 +280,7 @@ impl World for PyWorld {
     type Env = PyEnv;
 
     fn run_tasks(&self, cfg: &RunConfig) -> anyhow::Result<(TaskSet, Vec<usize>)> {
-        anyhow::ensure!(
-            cfg.train.arrivals.is_empty(),
-            "tasks that arrive during a run (train.arrivals) need the craft world for now"
-        );
-        let tasks = cfg.tasks.load("tasks", self.vocab.as_ref())?;
+        let (tasks, present) = load_run_tasks(cfg, self.vocab.as_ref())?;
         let n = tasks.tasks.len();
         if let Some(o) = &self.optimal {
             anyhow::ensure!(
@@ -290,7 +289,7 @@ impl World for PyWorld {
                 o.len()
             );
         }
-        Ok((tasks, vec![n]))
+        Ok((tasks, present))
     }
 
     fn setup(
@@ -314,9 +313,12 @@ impl World for PyWorld {
                     err,
                 }
             })?;
-        let steps = self.optimal.clone().unwrap_or_else(|| vec![None; present]);
+        let steps = match &self.optimal {
+            Some(o) => o[..present].to_vec(),
+            None => vec![None; present],
+        };
         let optimal = match &self.optimal {
-            Some(o) => o
+            Some(o) => o[..present]
                 .iter()
                 .map(|&s| value_of_steps(s, cfg.train.gamma))
                 .collect(),
@@ -331,18 +333,10 @@ impl World for PyWorld {
         })
     }
 
-    fn labels(&self, _env: &PyEnv) -> anyhow::Result<Vec<Label>> {
-        anyhow::bail!("the labels of a Python environment are not known in advance")
-    }
-
-    fn warm_start(
-        &self,
-        _cfg: &RunConfig,
-        _setup: &Setup<PyEnv>,
-        _agent: &mut dyn Agent,
-        _dir: &Path,
-    ) -> anyhow::Result<Inherited> {
-        anyhow::bail!("init_from (a warm start) needs the craft world for now")
+    /// Not known in advance: sub-tasks handed over are matched over every label of
+    /// their propositions.
+    fn labels(&self, _env: &PyEnv) -> anyhow::Result<Option<Vec<Label>>> {
+        Ok(None)
     }
 }
 
@@ -360,95 +354,6 @@ fn py_error(py: Python<'_>, e: &anyhow::Error) -> PyErr {
     PyValueError::new_err(format!("{e:#}"))
 }
 
-/// The hooks of a run without a folder: the progress bar, the callback, Ctrl-C.
-pub(crate) struct Feedback<'a> {
-    bar: &'a indicatif::ProgressBar,
-    callback: Option<&'a Py<PyAny>>,
-    /// The test points so far: `(step, scores)`.
-    pub(crate) points: Vec<(u64, Vec<f64>)>,
-    stop: Arc<AtomicBool>,
-    /// Why training stops early: Ctrl-C (its KeyboardInterrupt), or an exception
-    /// raised by the callback.
-    pub(crate) raised: Option<PyErr>,
-}
-
-impl<'a> Feedback<'a> {
-    /// Hooks that drive `bar`, call `callback` and set `stop` to end training.
-    pub(crate) fn new(
-        bar: &'a indicatif::ProgressBar,
-        callback: Option<&'a Py<PyAny>>,
-        stop: Arc<AtomicBool>,
-    ) -> Feedback<'a> {
-        Feedback {
-            bar,
-            callback,
-            points: Vec::new(),
-            stop,
-            raised: None,
-        }
-    }
-
-    /// At every test point: the bar, then the callback (False stops), then signals.
-    pub(crate) fn point(&mut self, p: &TestPoint) {
-        self.bar.set_position(p.step);
-        self.bar.set_message(format!("score {:.3}", p.mean()));
-        self.points.push((p.step, p.rewards.clone()));
-        Python::attach(|py| {
-            if let Some(cb) = self.callback {
-                let d = PyDict::new(py);
-                let r = (|| -> PyResult<bool> {
-                    d.set_item("step", p.step)?;
-                    d.set_item("scores", p.rewards.clone())?;
-                    d.set_item("mean", p.mean())?;
-                    let r = cb.bind(py).call1((d,))?;
-                    // None (no return) goes on; False stops.
-                    Ok(r.is_none() || r.is_truthy()?)
-                })();
-                match r {
-                    Ok(true) => {}
-                    Ok(false) => self.stop.store(true, Ordering::Relaxed),
-                    Err(e) => {
-                        self.raised = Some(e);
-                        self.stop.store(true, Ordering::Relaxed);
-                    }
-                }
-            }
-            if let Err(e) = py.check_signals() {
-                self.raised = Some(e);
-                self.stop.store(true, Ordering::Relaxed);
-            }
-        });
-    }
-}
-
-impl Hooks for Feedback<'_> {
-    fn on_test(&mut self, point: &TestPoint) -> anyhow::Result<()> {
-        self.point(point);
-        Ok(())
-    }
-
-    fn should_stop(&mut self) -> bool {
-        self.stop.load(Ordering::Relaxed)
-    }
-}
-
-/// The progress bar of a training run (hidden unless `show`).
-pub(crate) fn progress_bar(show: bool, steps: u64) -> indicatif::ProgressBar {
-    let bar = if show {
-        indicatif::ProgressBar::new(steps)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} steps ({per_sec}, eta {eta}) {msg}",
-        )
-        .expect("a valid template")
-        .progress_chars("=> "),
-    );
-    bar
-}
-
 /// A learner on a Python environment (see python/lpopl/model.py).
 #[pyclass(module = "lpopl._lpopl", unsendable)]
 pub struct Model {
@@ -462,8 +367,8 @@ pub struct Model {
 }
 
 fn algo_of(name: &str) -> PyResult<Algo> {
-    <Algo as clap::ValueEnum>::from_str(name, false)
-        .map_err(|_| PyValueError::new_err(format!("unknown algorithm `{name}`")))
+    name.parse::<Algo>()
+        .map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// The vocabulary of `propositions` (in bit order), if given.
@@ -508,8 +413,8 @@ impl Model {
             .setup(&cfg, tasks, present[0])
             .map_err(|e| py_error(py, &e))?;
         let p = &setup.problem;
-        let cfg = lpopl::experiment::train::written_config(&cfg, &p.env, &p.automaton);
-        let agent = build_agent(&cfg, &mut setup).map_err(|e| py_error(py, &e))?;
+        let cfg = written_config(&cfg, &p.env, &p.automaton);
+        let agent = build_agent(&world, &cfg, &mut setup).map_err(|e| py_error(py, &e))?;
         Ok(Model {
             world,
             cfg,

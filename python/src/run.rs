@@ -146,7 +146,7 @@ fn read_run<'py>(
             path.display()
         )));
     }
-    let config_path = path.join("config.toml");
+    let config_path = path.join(lpopl::run::CONFIG_FILE);
     let Some(config_text) = read(&config_path)? else {
         return Err(pyo3::exceptions::PyFileNotFoundError::new_err(format!(
             "{}: not a run folder (no config.toml; `lpopl train` writes it first)",
@@ -156,7 +156,7 @@ fn read_run<'py>(
     let config: toml::Value = toml::from_str(&config_text)
         .map_err(|e| PyValueError::new_err(format!("{}: {e}", config_path.display())))?;
     let config = toml_to_py(py, &config)?;
-    let summary_path = path.join("summary.json");
+    let summary_path = path.join(lpopl::run::SUMMARY_FILE);
     let summary = match read(&summary_path)? {
         Some(text) => {
             let v: serde_json::Value = serde_json::from_str(&text)
@@ -165,7 +165,7 @@ fn read_run<'py>(
         }
         None => py.None().into_bound(py),
     };
-    let curve_path = path.join("curve.csv");
+    let curve_path = path.join(lpopl::run::CURVE_FILE);
     let curve = PyDict::new(py);
     if let Some(text) = read(&curve_path)? {
         let (names, cols) = parse_curve(&text, &curve_path)?;
@@ -261,11 +261,9 @@ fn train(py: Python<'_>, options: &Bound<'_, PyDict>) -> PyResult<PathBuf> {
             }
             "preset" => {
                 let p: String = v.extract()?;
-                let preset = <Preset as clap::ValueEnum>::from_str(&p, false).map_err(|_| {
-                    PyValueError::new_err(format!(
-                        "preset `{p}` is not one of `paper`, `public-code`"
-                    ))
-                })?;
+                let preset = p
+                    .parse::<Preset>()
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
                 settings.preset = Some(preset);
             }
             "set" => {
@@ -307,8 +305,8 @@ fn train(py: Python<'_>, options: &Bound<'_, PyDict>) -> PyResult<PathBuf> {
         save,
         stop: Some(stop.clone()),
     };
-    let bar = crate::model::progress_bar(progress, cfg.train.steps);
-    let mut fb = crate::model::Feedback::new(&bar, None, stop.clone());
+    let bar = crate::progress::progress_bar(progress, cfg.train.steps);
+    let mut fb = crate::progress::Feedback::new(&bar, None, stop.clone());
     let result = py.detach(|| run_with(&cfg, &out, opts, |p| fb.point(p)));
     bar.finish_and_clear();
     match (result, fb.raised) {

@@ -307,3 +307,28 @@ def test_the_craft_world_through_python_gives_the_native_curve(cli, tmp_path):
     native = numeric_rows(tmp_path / "native" / "curve.csv")
     py = numeric_rows(tmp_path / "py" / "curve.csv")
     assert len(native) == 30 and py == native
+
+
+def test_a_warm_start_and_tasks_that_arrive_work_on_a_python_environment(tmp_path, capfd):
+    old = lpopl.LPOPL(Grid(), TASKS[:2], learner="tabular", seed=1, config=FAST, optimal=OPTIMAL[:2])
+    old.learn(3000, out=tmp_path / "old", save=True, progress=False)
+    assert old.curve[-1]["scores"] == pytest.approx([1.0, 1.0])
+    capfd.readouterr()
+    # A warm start: the two learned tasks' sub-tasks keep their Q-functions, so the
+    # first test already scores them at the optimum; a fresh model does not.
+    config = {**FAST, "init_from": str(tmp_path / "old")}
+    warm = lpopl.LPOPL(Grid(), TASKS[:3], learner="tabular", seed=1, config=config, optimal=OPTIMAL[:3])
+    warm.learn(250, out=tmp_path / "warm", progress=False)
+    assert "warm start from" in capfd.readouterr().err
+    fresh = lpopl.LPOPL(Grid(), TASKS[:3], learner="tabular", seed=1, config=FAST, optimal=OPTIMAL[:3])
+    fresh.learn(250, progress=False)
+    assert warm.curve[0]["scores"][:2] == pytest.approx([1.0, 1.0])
+    assert fresh.curve[0]["scores"][1] < 1.0
+    # A task that arrives at step 1 000: its column is empty before, scored after.
+    config = {**FAST, "train": {**FAST["train"], "arrivals": [{"step": 1000, "tasks": [TASKS[2]]}]}}
+    grown = lpopl.LPOPL(Grid(), TASKS[:2], learner="tabular", seed=1, config=config, optimal=OPTIMAL[:3])
+    grown.learn(3000, out=tmp_path / "grown", progress=False)
+    run = lpopl.load_run(tmp_path / "grown")
+    assert run.done
+    assert [len(p["scores"]) for p in grown.curve] == [2] * 4 + [3] * 8
+    assert grown.curve[-1]["scores"] == pytest.approx([1.0, 1.0, 1.0])

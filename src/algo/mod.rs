@@ -33,10 +33,8 @@ pub enum Algo {
     Lpopl,
     /// Q-learning on the product of the environment and each task's automaton, one
     /// learner per task, from its own episodes only.
-    #[value(name = "dqn-l")]
     DqnL,
     /// Options for every object proposition with a meta-controller.
-    #[value(name = "hrl-e")]
     HrlE,
     /// HRL-E offering only options that progress the task.
     #[value(name = "hrl-l")]
@@ -44,14 +42,35 @@ pub enum Algo {
 }
 
 impl Algo {
-    /// The name used in commands and run folders.
-    pub fn name(self) -> &'static str {
+    /// Every algorithm, in the order of the paper's legends.
+    pub const ALL: [Algo; 4] = [Algo::Lpopl, Algo::DqnL, Algo::HrlE, Algo::HrlL];
+
+    /// The name used in commands, settings files, run folders and Python: the one
+    /// spelling (clap's and serde's kebab-case names agree with it, a unit test
+    /// checks).
+    pub const fn name(self) -> &'static str {
         match self {
             Algo::Lpopl => "lpopl",
             Algo::DqnL => "dqn-l",
             Algo::HrlE => "hrl-e",
             Algo::HrlL => "hrl-l",
         }
+    }
+}
+
+/// An algorithm name that is not one of [`Algo::ALL`]'s.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown algorithm `{0}` (expected one of: {names})", names = crate::run::ALGOS.join(", "))]
+pub struct UnknownAlgo(pub String);
+
+impl std::str::FromStr for Algo {
+    type Err = UnknownAlgo;
+
+    fn from_str(s: &str) -> Result<Algo, UnknownAlgo> {
+        Algo::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| UnknownAlgo(s.to_string()))
     }
 }
 
@@ -642,4 +661,22 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
         },
     };
     Ok((stats, Resumed { state }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_algorithm_has_one_name_on_the_command_line_in_files_and_in_python() {
+        for algo in Algo::ALL {
+            let clap = clap::ValueEnum::to_possible_value(&algo).expect("a value");
+            assert_eq!(clap.get_name(), algo.name());
+            let toml = toml::Value::try_from(algo).expect("serialises");
+            assert_eq!(toml.as_str(), Some(algo.name()));
+            assert_eq!(algo.name().parse::<Algo>(), Ok(algo));
+        }
+        let err = "ppo".parse::<Algo>().unwrap_err().to_string();
+        assert!(err.contains("lpopl, dqn-l, hrl-e, hrl-l"), "{err}");
+    }
 }

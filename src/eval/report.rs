@@ -17,10 +17,8 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
+pub use crate::run::CURVE_FILE;
 use crate::run::{Summary, ALGOS, EXPERIMENTS, SUMMARY_FILE};
-
-/// The curve file of a run folder.
-pub const CURVE_FILE: &str = "curve.csv";
 
 /// The score that counts as "learnt" for the steps-to-threshold column.
 pub const THRESHOLD: f64 = 0.9;

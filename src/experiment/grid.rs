@@ -36,10 +36,10 @@ pub enum GridError {
         reason: String,
     },
     /// A task set that is not one of [`EXPERIMENTS`].
-    #[error("unknown experiment `{0}` (expected one of: sequence, interleaving, safety, all)")]
+    #[error("unknown experiment `{0}` (expected one of: {names}, all)", names = EXPERIMENTS.join(", "))]
     UnknownExperiment(String),
     /// An algorithm that is not one of [`ALGOS`].
-    #[error("unknown algorithm `{0}` (expected one of: lpopl, dqn-l, hrl-e, hrl-l)")]
+    #[error("unknown algorithm `{0}` (expected one of: {names})", names = ALGOS.join(", "))]
     UnknownAlgo(String),
     /// A learner that is neither `tabular` nor `dqn`.
     #[error("unknown learner `{0}` (expected tabular or dqn)")]

@@ -11,7 +11,7 @@
 //! identifies them: [`match_subtasks`] builds **one** automaton over the old agent's
 //! sub-tasks (one representative formula each) and the new formulas together,
 //! extracted and minimised over the labels the environment can produce
-//! ([`CraftWorld::labels`]), not over every subset of propositions. Each old
+//! ([`crate::env::craft::CraftWorld::labels`] in the craft world), not over every subset of propositions. Each old
 //! sub-task and each new formula is a task of that automaton, so it lands on one of
 //! its states; a state reached by an old sub-task is *learned*, by that sub-task's
 //! Q-function. Formulas written differently (`F b | F (a & F b)` and `F b`), or that
@@ -37,15 +37,17 @@ use anyhow::{bail, ensure, Context, Result};
 use serde::Serialize;
 
 use crate::algo::{self, Agent, Algo, Mode, Problem};
-use crate::env::craft::{self, CraftWorld};
+use crate::env::craft;
+use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::learn::{DqnQ, Obs, TabularQ};
 use crate::ltl::{
-    parse_formula, Alphabet, Automaton, FormulaId, Label, Names, StateId, Store, TaskSet,
+    parse_formula, Alphabet, Automaton, FormulaId, Label, Names, StateId, Store, TaskSet, Vocab,
 };
 use crate::run::RunConfig;
 
-use super::train::load_agent;
+use super::saved::{load_agent, load_agent_in};
+use super::world::{Setup, World};
 
 /// One automaton over an old agent's sub-tasks and new formulas, and which of its
 /// states the old agent has learned.
@@ -80,18 +82,22 @@ impl Coverage {
 /// Carries formulas written with the craft vocabulary (an automaton's state texts,
 /// a task file's lines) into `store`.
 pub fn reparse(store: &mut Store, texts: &[&str]) -> Result<Vec<FormulaId>> {
-    let vocab = craft::vocab();
+    reparse_in(store, &craft::vocab(), texts)
+}
+
+/// Carries formulas written with the propositions of `vocab` into `store`.
+pub fn reparse_in(store: &mut Store, vocab: &Vocab, texts: &[&str]) -> Result<Vec<FormulaId>> {
     texts
         .iter()
         .map(|t| {
-            parse_formula(t, &mut Names::Known(&vocab), store)
+            parse_formula(t, &mut Names::Known(vocab), store)
                 .with_context(|| format!("cannot read the formula `{t}`"))
         })
         .collect()
 }
 
 /// Matches the sub-tasks `old` (member `m` is `old[m]`, a formula in `store`)
-/// against the formulas `new` over the environment's `labels` (see the module
+/// against the formulas `new` over the craft world's `labels` (see the module
 /// doc).
 pub fn match_subtasks(
     store: &mut Store,
@@ -99,13 +105,24 @@ pub fn match_subtasks(
     old: &[FormulaId],
     new: &[FormulaId],
 ) -> Result<Matching> {
+    match_subtasks_in(store, &craft::vocab(), Some(labels), old, new)
+}
+
+/// Like [`match_subtasks`], over the propositions of `vocab` and, if known, the
+/// environment's `labels` (else every label of the formulas' propositions).
+pub fn match_subtasks_in(
+    store: &mut Store,
+    vocab: &Vocab,
+    labels: Option<&[Label]>,
+    old: &[FormulaId],
+    new: &[FormulaId],
+) -> Result<Matching> {
     let all: Vec<FormulaId> = old.iter().chain(new).copied().collect();
-    let automaton = Automaton::build(
-        store,
-        &craft::vocab(),
-        &all,
-        &Alphabet::Labels(labels.to_vec()),
-    )?;
+    let alphabet = match labels {
+        Some(l) => Alphabet::Labels(l.to_vec()),
+        None => Alphabet::AllLabels,
+    };
+    let automaton = Automaton::build(store, vocab, &all, &alphabet)?;
     let mut learned = vec![None; automaton.num_states()];
     for (m, &q) in automaton.tasks()[..old.len()].iter().enumerate() {
         if !Automaton::is_terminal(q) && learned[q].is_none() {
@@ -349,9 +366,10 @@ pub struct Inherited {
 }
 
 /// Hands what the LPOPL agent `old` (over `old_automaton`) learned to `new` (a
-/// fresh LPOPL agent over `new_automaton`, same learner): every sub-task of the new
-/// automaton that the old agent has learned (in the sense of [`match_subtasks`],
-/// over the environment's `labels`) takes its Q-function — a table row, or a
+/// fresh LPOPL agent over `new_automaton`, same learner, propositions of `vocab`):
+/// every sub-task of the new automaton that the old agent has learned (in the sense
+/// of [`match_subtasks_in`], over the environment's `labels` when known) takes its
+/// Q-function — a table row, or a
 /// network with its Adam state — and the others stay fresh. With `same_env` (the
 /// same map and settings), a DQN agent's replay buffer comes along too, when every
 /// proposition of the new tasks is one of the old tasks' (the buffer stores labels
@@ -361,21 +379,24 @@ pub fn inherit(
     old_automaton: &Automaton,
     new: &mut dyn Agent,
     new_automaton: &Automaton,
-    labels: &[Label],
+    vocab: &Vocab,
+    labels: Option<&[Label]>,
     same_env: bool,
 ) -> Result<Inherited> {
     let mut store = Store::new();
     let texts = subtask_texts(old_automaton);
-    let old_f = reparse(
+    let old_f = reparse_in(
         &mut store,
+        vocab,
         &texts.iter().map(String::as_str).collect::<Vec<_>>(),
     )?;
     let texts = subtask_texts(new_automaton);
-    let new_f = reparse(
+    let new_f = reparse_in(
         &mut store,
+        vocab,
         &texts.iter().map(String::as_str).collect::<Vec<_>>(),
     )?;
-    let matching = match_subtasks(&mut store, labels, &old_f, &new_f)?;
+    let matching = match_subtasks_in(&mut store, vocab, labels, &old_f, &new_f)?;
     let pairs: Vec<(usize, usize)> = matching
         .new
         .iter()
@@ -415,12 +436,12 @@ pub fn inherit(
     })
 }
 
-/// Warm-starts `agent` (fresh, for `cfg` over `automaton` on `env`) from the
-/// agent saved in the run folder `dir` (a run trained with `--save`).
-pub fn warm_start(
+/// Warm-starts `agent` (fresh, for `cfg` on `setup` in `world`) from the agent
+/// saved in the run folder `dir` (a run trained with `--save`).
+pub fn warm_start<W: World>(
+    world: &W,
     cfg: &RunConfig,
-    env: &CraftWorld,
-    automaton: &Automaton,
+    setup: &Setup<W::Env>,
     agent: &mut dyn Agent,
     dir: &Path,
 ) -> Result<Inherited> {
@@ -430,7 +451,7 @@ pub fn warm_start(
          per sub-task to carry over",
         cfg.algo.name()
     );
-    let (old_cfg, old_setup, mut old_agent) = load_agent(dir, None)
+    let (old_cfg, old_setup, mut old_agent) = load_agent_in(world, dir, |_| {})
         .with_context(|| format!("cannot warm-start from {}", dir.display()))?;
     ensure!(
         old_cfg.algo == Algo::Lpopl,
@@ -445,15 +466,15 @@ pub fn warm_start(
         old_cfg.learner.as_str(),
         cfg.learner.as_str()
     );
-    let old_env = &old_setup.problem.env;
-    let same_env =
-        old_env.map().to_string() == env.map().to_string() && old_env.config() == env.config();
+    let env = &setup.problem.env;
+    let same_env = world.same_env(&old_setup.problem.env, env);
     inherit(
         old_agent.as_mut(),
         &old_setup.problem.automaton,
         agent,
-        automaton,
-        &env.labels(),
+        &setup.problem.automaton,
+        env.vocab(),
+        world.labels(env)?.as_deref(),
         same_env,
     )
 }
@@ -461,7 +482,7 @@ pub fn warm_start(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::craft::{CraftConfig, CraftMap};
+    use crate::env::craft::{CraftConfig, CraftMap, CraftWorld};
 
     #[test]
     fn formulas_written_differently_match_and_others_do_not() {

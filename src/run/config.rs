@@ -200,8 +200,29 @@ pub enum Preset {
     PublicCode,
 }
 
+impl std::str::FromStr for Preset {
+    type Err = ConfigError;
+
+    /// A preset by its [`Preset::name`].
+    fn from_str(s: &str) -> Result<Preset, ConfigError> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Preset::ALL.iter().map(|p| p.name()).collect();
+                ConfigError::Invalid {
+                    key: "preset".into(),
+                    why: format!("`{s}` is not one of `{}`", names.join("`, `")),
+                }
+            })
+    }
+}
+
 impl Preset {
-    /// The name on the command line.
+    /// Every preset.
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::PublicCode];
+
+    /// The name on the command line and in Python (clap's kebab-case name agrees).
     pub fn name(self) -> &'static str {
         match self {
             Preset::Paper => "paper",

@@ -8,11 +8,20 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The task sets of the paper, in the order of its figures.
-pub const EXPERIMENTS: [&str; 3] = ["sequence", "interleaving", "safety"];
+use crate::algo::Algo;
+use crate::ltl::tasks::BUILTIN;
+
+/// The task sets of the paper, in the order of its figures (the built-in sets'
+/// names).
+pub const EXPERIMENTS: [&str; 3] = [BUILTIN[0].0, BUILTIN[1].0, BUILTIN[2].0];
 
 /// The algorithms compared in the paper, in the order of its legends.
-pub const ALGOS: [&str; 4] = ["lpopl", "dqn-l", "hrl-e", "hrl-l"];
+pub const ALGOS: [&str; 4] = [
+    Algo::ALL[0].name(),
+    Algo::ALL[1].name(),
+    Algo::ALL[2].name(),
+    Algo::ALL[3].name(),
+];
 
 /// The run's resolved settings.
 pub const CONFIG_FILE: &str = "config.toml";
@@ -31,6 +40,9 @@ pub const LOCK_FILE: &str = "lock";
 
 /// The saved agent (`train --save`).
 pub const AGENT_FILE: &str = "agent.bin";
+
+/// The sub-tasks of a saved agent, in member order (`train --save`).
+pub const SUBTASKS_FILE: &str = "subtasks.json";
 
 /// The `summary.json` of a finished run: written by
 /// [`crate::experiment::train::run`], read by [`crate::eval::report`]. Fields past the file contract's

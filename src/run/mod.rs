@@ -9,5 +9,5 @@ pub mod folder;
 pub use config::{differences, ConfigError, Learner, Override, Preset, RunConfig, Settings};
 pub use folder::{
     Summary, AGENT_FILE, ALGOS, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, EXPERIMENTS, LOCK_FILE,
-    SUMMARY_FILE,
+    SUBTASKS_FILE, SUMMARY_FILE,
 };

@@ -1,0 +1,258 @@
+//! The agent factory: the agent of every algorithm with every learner, built from a
+//! run's settings and its problem, and the settings a run resolves against them.
+
+use anyhow::Result;
+
+use crate::algo::flat::{lpopl_successors, FlatAgent, Product};
+use crate::algo::hrl::HrlAgent;
+use crate::algo::{Agent, Algo, Problem};
+use crate::env::Env;
+use crate::learn::{DqnConfig, DqnQ, ProductDqnQ, QFunctions, TabularQ};
+use crate::ltl::{Alphabet, Automaton, Prop};
+use crate::run::{Learner, RunConfig};
+
+use super::world::{craft_problem, run_tasks, Setup, World};
+
+/// The DQN settings of a run, resolved against its problem: γ from the training
+/// loop, the feature divisor (0 = the environment's
+/// [`Env::default_feature_divisor`]: in the craft world, the map's width + height).
+pub fn resolved_dqn_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -> DqnConfig {
+    let mut dqn = cfg.dqn.clone();
+    dqn.gamma = cfg.train.gamma as f32;
+    if dqn.feature_divisor == 0.0 {
+        dqn.feature_divisor = env.default_feature_divisor();
+    }
+    if dqn.threads == 0 {
+        dqn.threads = auto_threads(cfg.algo, automaton.num_subtasks());
+    }
+    dqn
+}
+
+/// The cores this process may use (1 if that cannot be told).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Threads for one DQN run when none were asked for: 2 where it pays, else 1.
+///
+/// Measured on a 2-core machine (`cargo bench --bench dqn`, docs on performance):
+/// with the other core free a second thread speeds a training step up 1.61× at
+/// K = 27, 1.48× at 100, 1.66× at 300 and 1.63× at 600, and slows a bank of 10
+/// down. Splitting the bank adds no work: the CPU time of a two-thread step is that
+/// of a one-thread step (within 15%). With the other core busy (another run, a
+/// build) the second thread has nowhere to run and the step gets slower in wall
+/// time (1.0–1.5× at K = 27–600). So LPOPL, whose bank has one network per
+/// sub-task, takes 2 threads from 20 sub-tasks on; the baselines' banks are small
+/// (HRL: one network per proposition; DQN-L: one per task, trained one at a
+/// time), and a grid of runs should ask for one thread per run (`lpopl reproduce`
+/// does).
+pub fn auto_threads(algo: Algo, subtasks: usize) -> usize {
+    if algo == Algo::Lpopl && subtasks >= 20 && cores() >= 2 {
+        2
+    } else {
+        1
+    }
+}
+
+/// The settings a run writes into its `config.toml`: `cfg` with what the run
+/// resolves against its environment and automaton (the DQN settings: γ, the
+/// feature divisor, the threads) spelled out.
+pub fn written_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -> RunConfig {
+    let mut written = cfg.clone();
+    if cfg.learner == Learner::Dqn {
+        written.dqn = resolved_dqn_config(cfg, env, automaton);
+    }
+    written
+}
+
+/// The settings a craft-world run with `cfg` writes into its `config.toml`, without
+/// running it (nor computing its optimal values): to tell, as the run itself
+/// would, whether a run folder holds a run with these settings.
+pub fn config_to_write(cfg: &RunConfig) -> Result<RunConfig> {
+    cfg.validate()?;
+    let (mut tasks, present) = run_tasks(cfg)?;
+    let n = *present.last().expect("one stage at least");
+    let (env, automaton, _) = craft_problem(cfg, &mut tasks, n)?;
+    Ok(written_config(cfg, &env, &automaton))
+}
+
+/// The most actions a learner takes: the replay buffer stores an action in 32 bits.
+pub const MAX_ACTIONS: usize = u32::MAX as usize;
+
+/// Whether the learners can take an environment of `actions` discrete actions and
+/// (for the tabular learner) a table of `members × states × actions` values.
+///
+/// # Errors
+/// No action at all, more than [`MAX_ACTIONS`], or a table too large to address.
+pub fn check_actions(actions: usize, table: Option<(usize, usize)>) -> Result<()> {
+    anyhow::ensure!(
+        actions > 0,
+        "the environment has no action: the learners need at least one discrete action"
+    );
+    anyhow::ensure!(
+        actions <= MAX_ACTIONS,
+        "the environment has {actions} actions: the learners take at most {MAX_ACTIONS}"
+    );
+    if let Some((members, states)) = table {
+        let values = members
+            .checked_mul(states)
+            .and_then(|n| n.checked_mul(actions))
+            .filter(|&n| n.checked_mul(4).is_some_and(|b| b <= isize::MAX as usize));
+        anyhow::ensure!(
+            values.is_some(),
+            "a tabular learner of {members} Q-functions over {states} states and {actions} \
+             actions is too large to hold"
+        );
+    }
+    Ok(())
+}
+
+/// Builds the agent of `cfg` in `world`.
+///
+/// # Errors
+/// An environment the learners cannot take ([`check_actions`]), or settings the
+/// learner refuses.
+pub fn build_agent<W: World>(
+    world: &W,
+    cfg: &RunConfig,
+    setup: &mut Setup<W::Env>,
+) -> Result<Box<dyn Agent>> {
+    check_actions(Env::num_actions(&setup.problem.env), None)?;
+    match cfg.learner {
+        Learner::Tabular => tabular_agent(world, cfg, setup),
+        Learner::Dqn => dqn_agent(world, cfg, setup),
+    }
+}
+
+/// Builds the agent of `cfg.algo` with the tabular learner.
+pub fn tabular_agent<W: World>(
+    world: &W,
+    cfg: &RunConfig,
+    setup: &mut Setup<W::Env>,
+) -> Result<Box<dyn Agent>> {
+    let p = &setup.problem;
+    let states = Env::num_states(&p.env);
+    let actions = Env::num_actions(&p.env);
+    let gamma = cfg.train.gamma as f32;
+    let q = |members| -> Result<TabularQ> {
+        check_actions(actions, Some((members, states)))?;
+        Ok(TabularQ::new(cfg.tabular, members, states, actions, gamma))
+    };
+    Ok(match cfg.algo {
+        Algo::Lpopl => Box::new(FlatAgent::lpopl(
+            q(p.automaton.num_subtasks())?,
+            &p.automaton,
+        )),
+        Algo::DqnL => {
+            let product = Product::new(&p.automaton);
+            Box::new(FlatAgent::dqn_l(
+                q(product.pairs.len())?,
+                &p.automaton,
+                product,
+            ))
+        }
+        Algo::HrlE | Algo::HrlL => {
+            let (props, options) = option_automaton(world, setup)?;
+            let options_q = q(options.num_subtasks())?;
+            hrl_agent(cfg, &setup.problem, &options, props, options_q)
+        }
+    })
+}
+
+/// Builds the agent of `cfg.algo` with the DQN learner.
+pub fn dqn_agent<W: World>(
+    world: &W,
+    cfg: &RunConfig,
+    setup: &mut Setup<W::Env>,
+) -> Result<Box<dyn Agent>> {
+    let p = &setup.problem;
+    let dqn = resolved_dqn_config(cfg, &p.env, &p.automaton);
+    let n_features = Env::num_features(&p.env);
+    let actions = Env::num_actions(&p.env);
+    let seed = cfg.train.seed;
+    Ok(match cfg.algo {
+        Algo::Lpopl => {
+            let q = DqnQ::new(
+                dqn,
+                lpopl_successors(&p.automaton),
+                n_features,
+                actions,
+                seed,
+            )?;
+            Box::new(FlatAgent::lpopl(q, &p.automaton))
+        }
+        Algo::DqnL => {
+            let product = Product::new(&p.automaton);
+            let q = ProductDqnQ::new(
+                dqn,
+                &product.pairs,
+                product.successors(&p.automaton),
+                n_features,
+                actions,
+                seed,
+            )?;
+            Box::new(FlatAgent::dqn_l(q, &p.automaton, product))
+        }
+        Algo::HrlE | Algo::HrlL => {
+            let (props, options) = option_automaton(world, setup)?;
+            let q = DqnQ::new(dqn, lpopl_successors(&options), n_features, actions, seed)?;
+            hrl_agent(cfg, &setup.problem, &options, props, q)
+        }
+    })
+}
+
+/// The options of HRL: their propositions and the automaton of their formulas
+/// ([`World::option_formulas`]).
+pub fn option_automaton<W: World>(
+    world: &W,
+    setup: &mut Setup<W::Env>,
+) -> Result<(Vec<Prop>, Automaton)> {
+    let mask = setup.problem.automaton.mask();
+    let vocab = setup.problem.env.vocab().clone();
+    let (props, formulas) = world.option_formulas(&mut setup.tasks.store, &vocab, mask);
+    anyhow::ensure!(
+        !props.is_empty(),
+        "HRL needs a proposition to make an option of, and the tasks have none"
+    );
+    let options = Automaton::build(
+        &mut setup.tasks.store,
+        &vocab,
+        &formulas,
+        &Alphabet::AllLabels,
+    )?;
+    Ok((props, options))
+}
+
+/// An HRL-E or HRL-L agent (as `cfg.algo` says) whose options learn with `q`.
+pub fn hrl_agent<E: Env, Q: QFunctions + 'static>(
+    cfg: &RunConfig,
+    problem: &Problem<E>,
+    options: &Automaton,
+    props: Vec<Prop>,
+    q: Q,
+) -> Box<dyn Agent> {
+    Box::new(HrlAgent::new(
+        problem.env.num_states(),
+        &problem.automaton,
+        options,
+        props,
+        q,
+        cfg.hrl,
+        cfg.train.gamma,
+        cfg.algo == Algo::HrlL,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_thread_only_for_large_lpopl_banks() {
+        assert_eq!(auto_threads(Algo::Lpopl, 27), cores().min(2));
+        assert_eq!(auto_threads(Algo::Lpopl, 19), 1);
+        for algo in [Algo::DqnL, Algo::HrlE, Algo::HrlL] {
+            assert_eq!(auto_threads(algo, 34), 1, "{algo:?}");
+        }
+    }
+}
