@@ -71,7 +71,7 @@ def _register() -> None:
         gymnasium.register(
             id="lpopl/Craft-v0",
             entry_point="lpopl.env:CraftEnv",
-            # The paper's test episodes: at most n_max = 100 steps (SPEC §5).
+            # The paper's test episodes: at most n_max = 100 steps.
             max_episode_steps=100,
         )
 

@@ -81,7 +81,7 @@ class CraftEnv(gymnasium.Env):
 
     ## Starting state
     The map's ``A`` cell at hour 12. The initial state's label is progressed too
-    (SPEC §2), so ``info["formula"]`` at reset is already progressed; a task that
+    (before any action), so ``info["formula"]`` at reset is already progressed; a task that
     the start satisfies is ``true`` at reset (its next step gives reward 0 and
     ``terminated``).
 

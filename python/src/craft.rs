@@ -214,7 +214,8 @@ impl CraftCore {
     }
 
     /// Starts an episode: the agent at the map's `A`, hour 12, the slip generator
-    /// seeded with `seed`; the initial state's label is progressed (SPEC §2).
+    /// seeded with `seed`; the initial state's label is progressed (the task
+    /// reads the start state's label before any action).
     /// Optionally switches to `task` first. Returns `(obs, info)`.
     #[pyo3(signature = (seed, task=None))]
     fn reset<'py>(

@@ -50,7 +50,7 @@ def test_make_adds_the_papers_step_limit():
 
 
 def features(env):
-    """The features by their definition (SPEC §2), from the map and position."""
+    """The features by their definition (the paper's), from the map and position."""
     r, c = env.position
     out = [abs(r - orow) + abs(c - ocol) for orow, ocol, _ in env.objects]
     if env.clock:

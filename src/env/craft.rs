@@ -17,7 +17,7 @@
 //! The label (see [`Env::label`]): the proposition of the current cell's letter, plus
 //! `is_night` when the clock is on and it is night. The dense state index is the cell
 //! index `row * width + col`, times 24 plus the hour when the clock is on. Features
-//! (`f32`, for function approximation, SPEC §2): the Manhattan distance from the
+//! (`f32`, for function approximation, as the paper defines them): the Manhattan distance from the
 //! agent to every object cell (shelter cells included) in row-major order; with the
 //! clock one more, the hours until sunset `1 + 21 − hour` when `4 ≤ hour ≤ 21`, else 0.
 //!
@@ -132,11 +132,11 @@ pub fn hours_to_sunset(hour: u8) -> f32 {
 /// The settings of the craft world.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CraftConfig {
-    /// Run the day/night clock and report `is_night`. [default: false; SPEC §2: on
-    /// only in the safety experiment]
+    /// Run the day/night clock and report `is_night`. [default: false; the paper runs
+    /// it only in the safety experiment]
     pub clock: bool,
     /// The probability that one of the other three actions happens instead.
-    /// [default: 0.0; SPEC §2: the paper's world is deterministic]
+    /// [default: 0.0; the paper's world is deterministic]
     pub slip: f64,
 }
 

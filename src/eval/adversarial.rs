@@ -18,7 +18,8 @@ use crate::env::craft::{Cell, CraftConfig, CraftMap, CraftWorld};
 use crate::env::generate::generate;
 use crate::ltl::{Alphabet, Automaton, AutomatonError, TaskSet};
 
-/// The paper's ten sequence tasks as letter strings (SPEC §3), in task order.
+/// The paper's ten sequence tasks as letter strings (the order the objects are
+/// gathered in), in task order.
 pub const SEQUENCES: [&str; 10] = [
     "ab", "ac", "de", "db", "fae", "abdc", "acfb", "acfc", "faeg", "acfbh",
 ];

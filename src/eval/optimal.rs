@@ -2,7 +2,7 @@
 //! model's states and the task's automaton states. Computed on demand, nothing
 //! stored.
 //!
-//! Conventions (SPEC §2 and §5):
+//! Conventions (the paper's, for the world and its tests):
 //! - The start state's label is progressed first, before any action: the search
 //!   starts from `(start, next(task, class(L(start))))`. If that is already `true`,
 //!   the task takes 0 steps.

@@ -185,7 +185,8 @@ mod tests {
     use super::super::{Alphabet, Automaton, Node};
     use super::*;
 
-    /// The safety rewrite of SPEC.md §3, applied to a formula in the store.
+    /// The safety rewrite of the paper's safety experiment (every `F φ` made safe at
+    /// night), applied to a formula in the store.
     fn safety(store: &mut Store, vocab: &Vocab, f: FormulaId) -> FormulaId {
         match store.node(f).clone() {
             Node::Until(Store::TRUE, phi) => {

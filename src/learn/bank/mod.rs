@@ -16,9 +16,9 @@
 //! backward pass and Adam update before it starts the next, so what a step
 //! touches at any time (one member's four blocks, 150 KB for 80 → 64 → 64 → 4,
 //! and one member's activations) stays in the core's own cache however large the
-//! bank: the whole bank streams through once per step. (Until issue 15 the first
-//! layer of all members was one matrix product and every layer ran over all
-//! members before the next; at 300 members that working set, 60 MB, left the
+//! bank: the whole bank streams through once per step. (With the first layer of all
+//! members as one matrix product and every layer run over all members before the
+//! next, at 300 members that working set, 60 MB, left the
 //! caches between the passes, and a member cost 1.3–1.9× what it cost in a bank
 //! of 27.)
 //!
