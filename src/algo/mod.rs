@@ -101,9 +101,11 @@ pub struct TrainConfig {
     /// resumes and ends as if never stopped) every this many training steps; 0:
     /// never. [default: 10 000, for the tabular and the DQN learner]
     pub checkpoint_every: u64,
-    /// Test hook: stop with an error right after the first checkpoint at or after
-    /// this step, as if the process were killed there. Not part of the written
-    /// configuration. [default: none]
+    /// Test hook (feature `test-hooks`): stop with an error right after the first
+    /// checkpoint at or after this step, as if the process were killed there. Not
+    /// part of the written configuration. [default: none]
+    #[cfg(feature = "test-hooks")]
+    #[doc(hidden)]
     #[serde(skip)]
     pub stop_after: Option<u64>,
 }
@@ -124,6 +126,7 @@ impl Default for TrainConfig {
             curriculum: CurriculumConfig::default(),
             arrivals: Vec::new(),
             checkpoint_every: 10_000,
+            #[cfg(feature = "test-hooks")]
             stop_after: None,
         }
     }
@@ -634,6 +637,7 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
                 if stop {
                     return Err(Interrupted { step: stats.steps }.into());
                 }
+                #[cfg(feature = "test-hooks")]
                 if cfg.stop_after.is_some_and(|n| stats.steps >= n) {
                     anyhow::bail!("stopped after the checkpoint at step {}", stats.steps);
                 }

@@ -1,7 +1,6 @@
 //! Golden tests of `lpopl ltl`: exact stdout, exit codes and error displays.
 
-mod common;
-use common::lpopl;
+use crate::common::lpopl;
 
 /// Runs `args`, expects exit code 0 and returns stdout.
 fn ok(args: &[&str]) -> String {

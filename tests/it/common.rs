@@ -1,9 +1,6 @@
 //! What the integration tests share: a small map, a two-task set, a run
 //! configuration over them, and a way to run the `lpopl` binary.
 
-// Each test crate compiles this module and uses only part of it.
-#![allow(dead_code)]
-
 use std::ffi::OsStr;
 use std::fs;
 use std::path::Path;

@@ -2,12 +2,10 @@
 //! `--set` and `--preset` layer over it, bad keys are named, and a finished run is
 //! never overwritten by accident.
 
-mod common;
-
 use std::fs;
 use std::path::Path;
 
-use common::{lpopl, SMALL_MAP, TWO_TASKS};
+use crate::common::{lpopl, SMALL_MAP, TWO_TASKS};
 
 fn text(out: &std::process::Output) -> (String, String) {
     (

@@ -10,8 +10,7 @@ use lpopl::experiment::grid::{
     is_done, run_grid, spawn_train, GridSpec, Learner, RunSpec, Shard, ALGOS, EXPERIMENTS,
 };
 
-mod common;
-use common::lpopl;
+use crate::common::lpopl;
 
 fn paper_grid() -> GridSpec {
     GridSpec {

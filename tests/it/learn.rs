@@ -12,12 +12,11 @@ use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, StateId};
 use lpopl::run::RunConfig;
 
-mod common;
-use common::{SMALL_MAP, TWO_TASKS};
+use crate::common::{SMALL_MAP, TWO_TASKS};
 
 /// A run configuration on the small map and the two-task set, in `dir`.
 fn small(dir: &Path, algo: Algo, steps: u64) -> RunConfig {
-    let mut cfg = common::config(dir, SMALL_MAP, TWO_TASKS, algo);
+    let mut cfg = crate::common::config(dir, SMALL_MAP, TWO_TASKS, algo);
     cfg.train.steps = steps;
     cfg.train.test_every = 50;
     cfg

@@ -11,14 +11,13 @@ use lpopl::experiment::transfer::zero_shot;
 use lpopl::learn::BankConfig;
 use lpopl::run::{Learner, RunConfig, CHECKPOINT_FILE};
 
-mod common;
-use common::{lpopl, SMALL_MAP, TWO_TASKS};
+use crate::common::{lpopl, SMALL_MAP, TWO_TASKS};
 
 const TINY_MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
 const TINY_TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
 
 fn tabular(dir: &Path, tasks: &str) -> RunConfig {
-    let mut cfg = common::config(dir, SMALL_MAP, tasks, Algo::Lpopl);
+    let mut cfg = crate::common::config(dir, SMALL_MAP, tasks, Algo::Lpopl);
     cfg.train.seed = 5;
     cfg.train.steps = 10_000;
     cfg.train.test_every = 100;
@@ -28,7 +27,7 @@ fn tabular(dir: &Path, tasks: &str) -> RunConfig {
 }
 
 fn tiny_dqn(dir: &Path, tasks: &str) -> RunConfig {
-    let mut cfg = common::config(dir, TINY_MAP, tasks, Algo::Lpopl);
+    let mut cfg = crate::common::config(dir, TINY_MAP, tasks, Algo::Lpopl);
     cfg.learner = Learner::Dqn;
     cfg.train.seed = 7;
     cfg.train.steps = 4_000;

@@ -11,14 +11,13 @@ use lpopl::experiment::train::{run, run_with, RunOptions};
 use lpopl::learn::BankConfig;
 use lpopl::run::{RunConfig, CHECKPOINT_FILE as CHECKPOINT};
 
-mod common;
-use common::{lpopl, SMALL_MAP, TWO_TASKS};
+use crate::common::{lpopl, SMALL_MAP, TWO_TASKS};
 
 const TINY_MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
 const TINY_TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
 
 fn config(dir: &Path, map: &str, tasks: &str, algo: Algo) -> RunConfig {
-    let mut cfg = common::config(dir, map, tasks, algo);
+    let mut cfg = crate::common::config(dir, map, tasks, algo);
     cfg.train.seed = 3;
     cfg
 }

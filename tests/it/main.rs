@@ -1,0 +1,13 @@
+//! The integration tests, one crate (the library is linked once): each module
+//! tests one area through the public API or the `lpopl` binary.
+
+mod actions;
+mod cli_ltl;
+mod common;
+mod config;
+mod craft;
+mod grid;
+mod learn;
+mod ltl_props;
+mod new_tasks;
+mod resume;
