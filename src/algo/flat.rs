@@ -11,16 +11,33 @@
 
 use rand::Rng;
 
-use crate::learn::{Members, Next, Obs, QFunctions, Successors};
+use crate::learn::{LpoplLearner, Next, Obs, QFunctions, Successors};
 use crate::ltl::{Automaton, StateId};
 
 use super::{Agent, Mode};
 
-/// The members of LPOPL: sub-task `q` is member `q − 2`.
+/// The first sub-task's automaton state: states 0 and 1 are `true` and `false`.
+const FIRST_SUBTASK: StateId = 2;
+
+/// LPOPL's member of sub-task `q` (an automaton state neither `true` nor `false`):
+/// members number the sub-tasks in automaton order.
+#[inline]
+pub fn subtask_member(q: StateId) -> usize {
+    debug_assert!(!Automaton::is_terminal(q), "true and false are no sub-task");
+    q - FIRST_SUBTASK
+}
+
+/// The sub-task (automaton state) of LPOPL's member `m` ([`subtask_member`]'s inverse).
+#[inline]
+pub fn member_subtask(m: usize) -> StateId {
+    m + FIRST_SUBTASK
+}
+
+/// The members of LPOPL: one per sub-task ([`subtask_member`]).
 pub fn lpopl_successors(automaton: &Automaton) -> Successors {
     let k = automaton.num_subtasks();
     Successors::from_fn(k, automaton.classes().len(), |m, c| {
-        code(automaton.next(m + 2, c), |r| r - 2)
+        code(automaton.next(member_subtask(m), c), subtask_member)
     })
 }
 
@@ -83,25 +100,25 @@ enum Kind {
 pub struct FlatAgent<Q> {
     q: Q,
     kind: Kind,
-    successors: Successors,
 }
 
 impl<Q: QFunctions> FlatAgent<Q> {
-    /// LPOPL over the sub-tasks of `automaton`; `q` must have
-    /// `automaton.num_subtasks()` members.
+    /// LPOPL over the sub-tasks of `automaton`; `q` must be built with
+    /// [`lpopl_successors`] of it, every member learning from every transition.
     pub fn lpopl(q: Q, automaton: &Automaton) -> FlatAgent<Q> {
+        debug_assert_eq!(q.successors(), &lpopl_successors(automaton));
         FlatAgent {
             q,
             kind: Kind::Lpopl,
-            successors: lpopl_successors(automaton),
         }
     }
 
-    /// DQN-L over `product`; `q` must have `product.pairs.len()` members.
+    /// DQN-L over `product`; `q` must be built with its
+    /// [`Product::successors`], only the current member learning.
     pub fn dqn_l(q: Q, automaton: &Automaton, product: Product) -> FlatAgent<Q> {
+        debug_assert_eq!(q.successors(), &product.successors(automaton));
         FlatAgent {
             q,
-            successors: product.successors(automaton),
             kind: Kind::DqnL(product),
         }
     }
@@ -113,7 +130,7 @@ impl<Q: QFunctions> FlatAgent<Q> {
 
     fn member(&self, task: usize, q: StateId) -> usize {
         match &self.kind {
-            Kind::Lpopl => q - 2,
+            Kind::Lpopl => subtask_member(q),
             Kind::DqnL(p) => p.index[task][q].expect("the task's current state is reachable"),
         }
     }
@@ -141,7 +158,7 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
         }
     }
 
-    fn observe(
+    fn record(
         &mut self,
         task: usize,
         q: StateId,
@@ -152,13 +169,12 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
         _q2: StateId,
     ) {
         let m = self.member(task, q);
-        let members = match self.kind {
-            Kind::Lpopl => Members::All,
-            Kind::DqnL(_) => Members::Only(std::slice::from_ref(&m)),
-        };
-        self.q
-            .observe(obs, action, obs2, class, members, &self.successors);
-        self.q.end_step(m);
+        self.q.record(obs, action, obs2, class, m);
+    }
+
+    fn update(&mut self, task: usize, q: StateId) {
+        let m = self.member(task, q);
+        self.q.update(m);
     }
 
     fn num_members(&self) -> usize {
@@ -173,9 +189,9 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
         self.q.export_weights(dir)
     }
 
-    fn lpopl_learner(&mut self) -> Option<&mut dyn std::any::Any> {
+    fn lpopl_learner(&mut self) -> Option<LpoplLearner<'_>> {
         match self.kind {
-            Kind::Lpopl => self.q.as_any_mut(),
+            Kind::Lpopl => self.q.as_lpopl(),
             Kind::DqnL(_) => None,
         }
     }

@@ -12,10 +12,11 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::learn::{Members, Obs, QFunctions, Successors};
+use crate::learn::{Obs, QFunctions};
 use crate::ltl::{Automaton, Label, Prop, StateId};
 
-use super::{flat::lpopl_successors, Agent, Mode};
+use super::flat::{lpopl_successors, subtask_member};
+use super::{Agent, Mode};
 
 /// Settings of the meta-controller.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -53,7 +54,6 @@ pub struct HrlAgent<Q> {
     options_q: Q,
     option_props: Vec<Prop>,
     option_member: Vec<usize>,
-    option_successors: Successors,
     /// The options' automaton (its classes label the options' transitions).
     options: Automaton,
     /// `useful[q * n + o]`: option o progresses task state q (HRL-L's filter).
@@ -67,14 +67,18 @@ pub struct HrlAgent<Q> {
     train: Running,
     test: Running,
     offered: Vec<usize>,
+    /// What the meta-controller learns from at the step's update: the task's state
+    /// after the step and the label and state index of s′.
+    recorded: Option<(StateId, Label, usize)>,
 }
 
 impl<Q: QFunctions> HrlAgent<Q> {
     /// An agent for the tasks of `automaton` on an environment of `states` dense
     /// states (known so far: the meta-controller's table grows), with one option
     /// per proposition of `option_props`, whose formulas are the tasks of
-    /// `options` (in the same order). `options_q` needs one member per sub-task of
-    /// `options`.
+    /// `options` (in the same order). `options_q` must be built with
+    /// [`lpopl_successors`] of `options`, every member learning from every
+    /// transition.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         states: usize,
@@ -86,6 +90,7 @@ impl<Q: QFunctions> HrlAgent<Q> {
         gamma: f64,
         prune: bool,
     ) -> HrlAgent<Q> {
+        debug_assert_eq!(options_q.successors(), &lpopl_successors(options));
         let n = option_props.len();
         let nq = automaton.num_states();
         let useful = (0..nq)
@@ -99,8 +104,7 @@ impl<Q: QFunctions> HrlAgent<Q> {
             })
             .collect();
         HrlAgent {
-            option_member: options.tasks().iter().map(|&q| q - 2).collect(),
-            option_successors: lpopl_successors(options),
+            option_member: options.tasks().iter().map(|&q| subtask_member(q)).collect(),
             options_q,
             options: options.clone(),
             useful,
@@ -112,6 +116,7 @@ impl<Q: QFunctions> HrlAgent<Q> {
             train: Running::default(),
             test: Running::default(),
             offered: Vec::with_capacity(n),
+            recorded: None,
             option_props,
         }
     }
@@ -226,7 +231,9 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
         }
     }
 
-    fn observe(
+    /// The options learn off-policy from every transition whose label the options'
+    /// automaton knows.
+    fn record(
         &mut self,
         _task: usize,
         _q: StateId,
@@ -236,30 +243,33 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
         _class: u32,
         q2: StateId,
     ) {
+        let current = self.train.option.map_or(0, |o| self.option_member[o]);
         if let Some(c) = self.options.class_of(obs2.label) {
-            self.options_q.observe(
-                obs,
-                action,
-                obs2,
-                c as u32,
-                Members::All,
-                &self.option_successors,
-            );
+            self.options_q.record(obs, action, obs2, c as u32, current);
         }
+        self.recorded = Some((q2, obs2.label, obs2.state));
+    }
+
+    /// The options' learner, then the meta-controller (SMDP Q-learning, when the
+    /// option under way ends).
+    fn update(&mut self, _task: usize, _q: StateId) {
+        let Some((q2, label2, state2)) = self.recorded.take() else {
+            return;
+        };
         let Some(o) = self.train.option else {
             return;
         };
-        self.options_q.end_step(self.option_member[o]);
+        self.options_q.update(self.option_member[o]);
         let r = if q2 == Automaton::TRUE { 1.0 } else { 0.0 };
         self.train.reward += self.train.discount * r;
         self.train.discount *= self.gamma;
         let terminal = Automaton::is_terminal(q2);
-        if terminal || obs2.label.contains(self.option_props[o]) {
+        if terminal || label2.contains(self.option_props[o]) {
             let bootstrap = if terminal {
                 0.0
             } else {
-                self.offer(q2, obs2.label);
-                let m2 = obs2.state * self.nq + q2;
+                self.offer(q2, label2);
+                let m2 = state2 * self.nq + q2;
                 self.train.discount * self.best_offered(m2, None).1
             };
             let i = self.train.meta_state * self.n() + o;

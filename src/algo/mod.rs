@@ -216,10 +216,10 @@ pub trait Agent: Send {
     fn begin(&mut self, task: usize, q: StateId, obs: &Obs<'_>, test: bool);
     /// The action for `task` in automaton state `q` at `obs`.
     fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize;
-    /// Learns from a training transition: `obs` in `q`, `action`, then `obs2` whose
+    /// Records a training transition: `obs` in `q`, `action`, then `obs2` whose
     /// label has class `class`, the task now in `q2`.
     #[allow(clippy::too_many_arguments)]
-    fn observe(
+    fn record(
         &mut self,
         task: usize,
         q: StateId,
@@ -229,6 +229,9 @@ pub trait Agent: Send {
         class: u32,
         q2: StateId,
     );
+    /// Learns from what [`Agent::record`] recorded this step, for `task` in `q`
+    /// (the state the transition started from).
+    fn update(&mut self, task: usize, q: StateId);
     /// The number of Q-functions the agent learns (sub-tasks, options, ...).
     fn num_members(&self) -> usize;
     /// Writes everything the agent has learned and the state of its current
@@ -240,11 +243,10 @@ pub trait Agent: Send {
     fn load(&mut self, _r: &mut dyn Read) -> io::Result<()> {
         Err(crate::checkpoint::unsupported("this agent"))
     }
-    /// LPOPL's learner of the sub-tasks' Q-functions, as [`std::any::Any`] (a
-    /// [`crate::learn::TabularQ`] or [`crate::learn::DqnQ`]), so that a warm start
-    /// can hand learned sub-tasks from one agent to another. [default: none — the
-    /// baselines learn no Q-function per sub-task]
-    fn lpopl_learner(&mut self) -> Option<&mut dyn std::any::Any> {
+    /// LPOPL's learner of the sub-tasks' Q-functions, by type, so that a warm
+    /// start can hand learned sub-tasks from one agent to another. [default: none —
+    /// the baselines learn no Q-function per sub-task]
+    fn lpopl_learner(&mut self) -> Option<crate::learn::LpoplLearner<'_>> {
         None
     }
     /// Writes network weights into `dir` (safetensors). [default: nothing]
@@ -590,7 +592,8 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
             let class = problem.class(step.label);
             let q2 = problem.next(q, class);
             let obs2 = observe(&env, want, &mut f2);
-            agent.observe(task, q, &obs, a, &obs2, class, q2);
+            agent.record(task, q, &obs, a, &obs2, class, q2);
+            agent.update(task, q);
             stats.steps += 1;
             len += 1;
             let n_max = curriculum.n_max();

@@ -7,7 +7,7 @@ use crate::algo::flat::{lpopl_successors, FlatAgent, Product};
 use crate::algo::hrl::HrlAgent;
 use crate::algo::{Agent, Algo, Problem};
 use crate::env::Env;
-use crate::learn::{DqnConfig, DqnQ, ProductDqnQ, QFunctions, TabularQ};
+use crate::learn::{DqnConfig, DqnQ, Members, ProductDqnQ, QFunctions, Successors, TabularQ};
 use crate::ltl::{Alphabet, Automaton, Prop};
 use crate::run::{Learner, RunConfig};
 
@@ -134,26 +134,33 @@ pub fn tabular_agent<W: World>(
     let states = Env::num_states(&p.env);
     let actions = Env::num_actions(&p.env);
     let gamma = cfg.train.gamma as f32;
-    let q = |members| -> Result<TabularQ> {
-        check_actions(actions, Some((members, states)))?;
-        Ok(TabularQ::new(cfg.tabular, members, states, actions, gamma))
+    let q = |successors: Successors, learn| -> Result<TabularQ> {
+        check_actions(actions, Some((successors.members(), states)))?;
+        Ok(TabularQ::new(
+            cfg.tabular,
+            successors,
+            learn,
+            states,
+            actions,
+            gamma,
+        ))
     };
     Ok(match cfg.algo {
         Algo::Lpopl => Box::new(FlatAgent::lpopl(
-            q(p.automaton.num_subtasks())?,
+            q(lpopl_successors(&p.automaton), Members::All)?,
             &p.automaton,
         )),
         Algo::DqnL => {
             let product = Product::new(&p.automaton);
             Box::new(FlatAgent::dqn_l(
-                q(product.pairs.len())?,
+                q(product.successors(&p.automaton), Members::Current)?,
                 &p.automaton,
                 product,
             ))
         }
         Algo::HrlE | Algo::HrlL => {
             let (props, options) = option_automaton(world, setup)?;
-            let options_q = q(options.num_subtasks())?;
+            let options_q = q(lpopl_successors(&options), Members::All)?;
             hrl_agent(cfg, &setup.problem, &options, props, options_q)
         }
     })

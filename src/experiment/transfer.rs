@@ -36,11 +36,12 @@ use std::path::Path;
 use anyhow::{bail, ensure, Context, Result};
 use serde::Serialize;
 
+use crate::algo::flat::member_subtask;
 use crate::algo::{self, Agent, Algo, Mode, Problem};
 use crate::env::craft;
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
-use crate::learn::{DqnQ, Obs, TabularQ};
+use crate::learn::{LpoplLearner, Obs};
 use crate::ltl::{
     parse_formula, Alphabet, Automaton, FormulaId, Label, Names, StateId, Store, TaskSet, Vocab,
 };
@@ -167,8 +168,8 @@ impl Matching {
     }
 }
 
-/// The formulas of an automaton's sub-tasks (member `m` is sub-task `m + 2`), as
-/// text.
+/// The formulas of an automaton's sub-tasks, in member order
+/// ([`crate::algo::flat::subtask_member`]), as text.
 pub fn subtask_texts(automaton: &Automaton) -> Vec<String> {
     automaton
         .subtasks()
@@ -180,7 +181,7 @@ pub fn subtask_texts(automaton: &Automaton) -> Vec<String> {
 /// automaton are handed to the old agent as the states of its own automaton.
 struct Through<'a> {
     agent: &'a mut dyn Agent,
-    /// Per matching state: the old agent's automaton state (`member + 2`).
+    /// Per matching state: the old agent's automaton state (its member's sub-task).
     state: Vec<StateId>,
 }
 
@@ -194,7 +195,7 @@ impl Agent for Through<'_> {
     fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
         self.agent.act(task, self.state[q], obs, mode)
     }
-    fn observe(
+    fn record(
         &mut self,
         _: usize,
         _: StateId,
@@ -204,6 +205,9 @@ impl Agent for Through<'_> {
         _: u32,
         _: StateId,
     ) {
+        unreachable!("a zero-shot agent only acts")
+    }
+    fn update(&mut self, _: usize, _: StateId) {
         unreachable!("a zero-shot agent only acts")
     }
     fn num_members(&self) -> usize {
@@ -286,7 +290,7 @@ pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot>
     let state: Vec<StateId> = matching
         .learned
         .iter()
-        .map(|m| m.map_or(Automaton::FALSE, |m| m + 2))
+        .map(|m| m.map_or(Automaton::FALSE, member_subtask))
         .collect();
     let problem = Problem::new(env.clone(), matching.automaton.clone(), Vec::new());
     let mut through = Through {
@@ -407,27 +411,29 @@ pub fn inherit(
         bail!("a warm start needs LPOPL agents (the baselines learn no Q-function per sub-task)");
     };
     let mut replay = false;
-    if let (Some(o), Some(n)) = (o.downcast_ref::<TabularQ>(), n.downcast_mut::<TabularQ>()) {
-        n.copy_members_from(o, &pairs)
-            .map_err(|e| anyhow::anyhow!("cannot warm-start: {e}"))?;
-    } else if let (Some(o), Some(n)) = (o.downcast_ref::<DqnQ>(), n.downcast_mut::<DqnQ>()) {
-        let subset = new_automaton.mask().0 & !old_automaton.mask().0 == 0;
-        let classes: Option<Vec<u32>> = (same_env && subset).then(|| {
-            old_automaton
-                .classes()
-                .iter()
-                .map(|&l| {
-                    new_automaton
-                        .class_of(l)
-                        .map_or(algo::NO_CLASS, |c| c as u32)
-                })
-                .collect()
-        });
-        replay = classes.is_some();
-        n.inherit(o, &pairs, classes.as_deref())
-            .context("cannot warm-start the networks")?;
-    } else {
-        bail!("a warm start needs the same learner (tabular or DQN) on both sides");
+    match (o, n) {
+        (LpoplLearner::Tabular(o), LpoplLearner::Tabular(n)) => {
+            n.copy_members_from(o, &pairs)
+                .map_err(|e| anyhow::anyhow!("cannot warm-start: {e}"))?;
+        }
+        (LpoplLearner::Dqn(o), LpoplLearner::Dqn(n)) => {
+            let subset = new_automaton.mask().0 & !old_automaton.mask().0 == 0;
+            let classes: Option<Vec<u32>> = (same_env && subset).then(|| {
+                old_automaton
+                    .classes()
+                    .iter()
+                    .map(|&l| {
+                        new_automaton
+                            .class_of(l)
+                            .map_or(algo::NO_CLASS, |c| c as u32)
+                    })
+                    .collect()
+            });
+            replay = classes.is_some();
+            n.inherit(o, &pairs, classes.as_deref())
+                .context("cannot warm-start the networks")?;
+        }
+        _ => bail!("a warm start needs the same learner (tabular or DQN) on both sides"),
     }
     Ok(Inherited {
         kept: pairs.len(),

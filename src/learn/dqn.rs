@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::bank::{Bank, BankConfig, BankError};
-use super::qfun::{Members, Next, Obs, QFunctions, Successors};
+use super::qfun::{LpoplLearner, Next, Obs, QFunctions, Successors};
 use super::replay::{Minibatch, Replay};
 use crate::checkpoint::{self as ck, invalid};
 
@@ -289,8 +289,12 @@ impl DqnQ {
 }
 
 impl QFunctions for DqnQ {
-    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
-        Some(self)
+    fn as_lpopl(&mut self) -> Option<LpoplLearner<'_>> {
+        Some(LpoplLearner::Dqn(self))
+    }
+
+    fn successors(&self) -> &Successors {
+        &self.successors
     }
 
     fn export_weights(&self, dir: &std::path::Path) -> io::Result<()> {
@@ -334,21 +338,15 @@ impl QFunctions for DqnQ {
         Ok(())
     }
 
-    fn observe(
-        &mut self,
-        s: &Obs<'_>,
-        action: usize,
-        s2: &Obs<'_>,
-        class: u32,
-        _members: Members<'_>,
-        _successors: &Successors,
-    ) {
+    /// Every member learns from every transition (the buffer holds the label
+    /// class; each member's target follows its own successor).
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, _current: usize) {
         scale_into(s.features, self.scale, &mut self.x);
         scale_into(s2.features, self.scale, &mut self.x2);
         self.replay.push(&self.x, action as u32, &self.x2, class);
     }
 
-    fn end_step(&mut self, _member_hint: usize) {
+    fn update(&mut self, _current: usize) {
         self.steps += 1;
         let (train, copy) = self.cfg.due(self.steps, self.replay.is_empty());
         if train {
@@ -496,6 +494,10 @@ impl ProductDqnQ {
 }
 
 impl QFunctions for ProductDqnQ {
+    fn successors(&self) -> &Successors {
+        &self.successors
+    }
+
     fn export_weights(&self, dir: &std::path::Path) -> io::Result<()> {
         for (t, net) in self.nets.iter().enumerate() {
             net.online
@@ -553,43 +555,27 @@ impl QFunctions for ProductDqnQ {
         Ok(())
     }
 
-    fn observe(
-        &mut self,
-        s: &Obs<'_>,
-        action: usize,
-        s2: &Obs<'_>,
-        class: u32,
-        members: Members<'_>,
-        _successors: &Successors,
-    ) {
-        let all: Vec<usize>;
-        let ms: &[usize] = match members {
-            Members::Only(ms) => ms,
-            Members::All => {
-                // Not how DQN-L is used; supported for completeness (allocates).
-                all = (0..self.members.len()).collect();
-                &all
-            }
+    /// Only the current member learns: the transition goes into its task's buffer,
+    /// with its automaton state before and after.
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: usize) {
+        let m = current;
+        let (t, l) = self.members[m];
+        let states = self.nets[t].states;
+        let (code, next) = match self.successors.get(m, class) {
+            Next::True => (DONE_TRUE, None),
+            Next::False => (DONE_FALSE, None),
+            Next::Member(j) => (BOOTSTRAP, Some(self.members[j].1)),
         };
-        for &m in ms {
-            let (t, l) = self.members[m];
-            let states = self.nets[t].states;
-            let (code, next) = match self.successors.get(m, class) {
-                Next::True => (DONE_TRUE, None),
-                Next::False => (DONE_FALSE, None),
-                Next::Member(j) => (BOOTSTRAP, Some(self.members[j].1)),
-            };
-            self.encode(s.features, Some(l), states, false);
-            self.encode(s2.features, next, states, true);
-            let n = self.n_features + states;
-            self.nets[t]
-                .replay
-                .push(&self.x[..n], action as u32, &self.x2[..n], code);
-        }
+        self.encode(s.features, Some(l), states, false);
+        self.encode(s2.features, next, states, true);
+        let n = self.n_features + states;
+        self.nets[t]
+            .replay
+            .push(&self.x[..n], action as u32, &self.x2[..n], code);
     }
 
-    fn end_step(&mut self, member_hint: usize) {
-        let t = self.members[member_hint].0;
+    fn update(&mut self, current: usize) {
+        let t = self.members[current].0;
         let net = &mut self.nets[t];
         net.steps += 1;
         let (train, copy) = self.cfg.due(net.steps, net.replay.is_empty());
@@ -643,8 +629,8 @@ mod tests {
         for i in 0..3000 {
             let a = i % 2;
             let class = a as u32;
-            q.observe(&obs(&[1.0]), a, &obs(&[1.0]), class, Members::All, &succ);
-            q.end_step(0);
+            q.record(&obs(&[1.0]), a, &obs(&[1.0]), class, 0);
+            q.update(0);
         }
         let v = q.values(0, &obs(&[1.0])).to_vec();
         // Q*_0 = [0.9, 1], Q*_1 = [0.81, 0.9].
@@ -670,15 +656,8 @@ mod tests {
         for i in 0..4000 {
             let a = i % 2;
             let m = (i / 7) % 2;
-            q.observe(
-                &obs(&[1.0]),
-                a,
-                &obs(&[1.0]),
-                a as u32,
-                Members::Only(&[m]),
-                &succ,
-            );
-            q.end_step(m);
+            q.record(&obs(&[1.0]), a, &obs(&[1.0]), a as u32, m);
+            q.update(m);
         }
         let v = q.values(0, &obs(&[1.0])).to_vec();
         // Q*_0 = [0.9, 1], Q*_1 = [1, 0.9].

@@ -96,38 +96,45 @@ impl Successors {
     }
 }
 
-/// Which members a transition updates.
-#[derive(Clone, Copy, Debug)]
-pub enum Members<'a> {
-    /// Every member (LPOPL, HRL options).
+/// Which members learn from a transition, fixed when a learner is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Members {
+    /// Every member (LPOPL, HRL options): learning off-policy from every transition.
     All,
-    /// Only these (DQN-L: the current task's current automaton state).
-    Only(&'a [usize]),
+    /// Only the member the behaviour follows (DQN-L: the current task's current
+    /// automaton state).
+    Current,
 }
 
-/// Q-functions of many members.
+/// The learner behind LPOPL's sub-tasks, by type, for a warm start that hands one
+/// learner's members to another of the same kind.
+pub enum LpoplLearner<'a> {
+    /// The tabular learner.
+    Tabular(&'a mut TabularQ),
+    /// The DQN learner (one bank of networks).
+    Dqn(&'a mut super::DqnQ),
+}
+
+/// Q-functions of many members. A learner owns its members and their successor
+/// table from construction; training is two calls a step: [`QFunctions::record`]
+/// hands it the transition, [`QFunctions::update`] learns.
 pub trait QFunctions: Send {
     /// Whether observations must carry features.
     fn needs_features(&self) -> bool;
     /// The number of members.
     fn members(&self) -> usize;
+    /// The successor table of the members.
+    fn successors(&self) -> &Successors;
     /// The action values of `member` at `obs`, one per action (a view into the
     /// learner's own table or output buffer, valid until the next call).
     fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32];
-    /// Learns from the transition (s, a, s′) whose s′ label has class `class`.
-    fn observe(
-        &mut self,
-        s: &Obs<'_>,
-        action: usize,
-        s2: &Obs<'_>,
-        class: u32,
-        members: Members<'_>,
-        successors: &Successors,
-    );
-    /// Called once per environment step after [`QFunctions::observe`], for learners
-    /// that train on a schedule (the DQN learner); `member_hint` is the member the
-    /// behaviour policy follows.
-    fn end_step(&mut self, _member_hint: usize) {}
+    /// Records the transition (s, a, s′) whose s′ label has class `class`, taken
+    /// while the behaviour followed member `current`.
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: usize);
+    /// Learns, once per environment step after [`QFunctions::record`]: the tabular
+    /// learner updates from the transition recorded, the DQN learner trains from its
+    /// replay buffer on its schedule. `current` is the member the behaviour follows.
+    fn update(&mut self, current: usize);
 
     /// The greedy action of `member` (ties: the first), or with `rand01` in [0, 1),
     /// a uniformly random one among the ties.
@@ -151,10 +158,8 @@ pub trait QFunctions: Send {
     /// Restores a state written by [`QFunctions::save`] into a learner built with
     /// the same settings.
     fn load(&mut self, r: &mut dyn Read) -> io::Result<()>;
-    /// The learner as [`std::any::Any`], for a warm start that hands one learner's
-    /// members to another of the same type ([`TabularQ`], [`super::DqnQ`]).
-    /// [default: none]
-    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+    /// The learner by type, for a warm start ([`LpoplLearner`]). [default: none]
+    fn as_lpopl(&mut self) -> Option<LpoplLearner<'_>> {
         None
     }
 }
@@ -180,6 +185,9 @@ impl Default for TabularConfig {
     }
 }
 
+/// A transition recorded for the next update: (s, a, s′, class, current member).
+type Recorded = (usize, usize, usize, u32, usize);
+
 /// Tabular Q-functions over the environment's dense state index.
 #[derive(Clone, Debug)]
 pub struct TabularQ {
@@ -187,23 +195,32 @@ pub struct TabularQ {
     gamma: f32,
     alpha: f32,
     members: usize,
+    successors: Successors,
+    learn: Members,
+    recorded: Option<Recorded>,
     targets: Vec<f32>,
 }
 
 impl TabularQ {
-    /// `members` Q-functions over `states` states and `actions` actions.
+    /// One Q-function per member of `successors` over `states` states and `actions`
+    /// actions; `learn` says which members learn from a transition.
     pub fn new(
         cfg: TabularConfig,
-        members: usize,
+        successors: Successors,
+        learn: Members,
         states: usize,
         actions: usize,
         gamma: f32,
     ) -> TabularQ {
+        let members = successors.members();
         TabularQ {
             table: QTable::new(members, states, actions, cfg.init),
             gamma,
             alpha: cfg.alpha,
             members,
+            successors,
+            learn,
+            recorded: None,
             targets: vec![0.0; members],
         }
     }
@@ -261,6 +278,10 @@ impl QFunctions for TabularQ {
         self.members
     }
 
+    fn successors(&self) -> &Successors {
+        &self.successors
+    }
+
     fn num_actions(&self) -> usize {
         self.table.num_actions()
     }
@@ -279,37 +300,34 @@ impl QFunctions for TabularQ {
         self.table.set_values(values).map_err(checkpoint::invalid)
     }
 
-    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
-        Some(self)
+    fn as_lpopl(&mut self) -> Option<LpoplLearner<'_>> {
+        Some(LpoplLearner::Tabular(self))
     }
 
-    fn observe(
-        &mut self,
-        s: &Obs<'_>,
-        action: usize,
-        s2: &Obs<'_>,
-        class: u32,
-        members: Members<'_>,
-        successors: &Successors,
-    ) {
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: usize) {
+        self.recorded = Some((s.state, action, s2.state, class, current));
+    }
+
+    fn update(&mut self, _current: usize) {
+        let Some((s, action, s2, class, current)) = self.recorded.take() else {
+            return;
+        };
         // Targets first, then updates: every member bootstraps from the values
         // before this transition (a synchronous update, as one batch).
-        self.table.ensure(s.state.max(s2.state));
-        match members {
+        self.table.ensure(s.max(s2));
+        match self.learn {
             Members::All => {
                 for m in 0..self.members {
-                    self.targets[m] = self.target(successors.get(m, class), s2.state);
+                    self.targets[m] = self.target(self.successors.get(m, class), s2);
                 }
                 for m in 0..self.members {
                     let t = self.targets[m];
-                    self.table.update(m, s.state, action, t, self.alpha);
+                    self.table.update(m, s, action, t, self.alpha);
                 }
             }
-            Members::Only(ms) => {
-                for &m in ms {
-                    let t = self.target(successors.get(m, class), s2.state);
-                    self.table.update(m, s.state, action, t, self.alpha);
-                }
+            Members::Current => {
+                let t = self.target(self.successors.get(current, class), s2);
+                self.table.update(current, s, action, t, self.alpha);
             }
         }
     }
@@ -327,21 +345,40 @@ mod tests {
             (1, 1) => Next::Member(0),
             (m, _) => Next::Member(m),
         });
-        let mut q = TabularQ::new(TabularConfig::default(), 2, 3, 2, 0.9);
+        let mut q = TabularQ::new(
+            TabularConfig::default(),
+            succ.clone(),
+            Members::All,
+            3,
+            2,
+            0.9,
+        );
         let obs = |s| Obs {
             state: s,
             label: Label::EMPTY,
             features: &[],
         };
-        q.observe(&obs(0), 1, &obs(1), 1, Members::All, &succ);
+        let learn = |q: &mut TabularQ, s, a, s2, current| {
+            q.record(&obs(s), a, &obs(s2), 1, current);
+            // Recorded, not learned yet.
+            let before = q.table().clone();
+            q.update(current);
+            assert_ne!(&before, q.table(), "the update changes the table");
+        };
+        learn(&mut q, 0, 1, 1, 0);
         assert_eq!(q.table().values(0, 0), &[0.0, 1.0]);
         // Member 1 bootstraps from member 0 at s′ = 1 (still 0 before this step).
         assert_eq!(q.table().values(1, 0), &[0.0, 0.0]);
-        q.observe(&obs(2), 0, &obs(0), 1, Members::All, &succ);
+        learn(&mut q, 2, 0, 0, 0);
         assert_eq!(q.table().values(1, 2), &[0.9, 0.0]);
-        // Only member 1 learns: member 0's action 1 at state 2 stays untouched.
-        q.observe(&obs(2), 1, &obs(0), 1, Members::Only(&[1]), &succ);
-        assert_eq!(q.table().values(0, 2), &[1.0, 0.0]);
-        assert_eq!(q.table().values(1, 2), &[0.9, 0.9]);
+        // Only the current member (1) learns: member 0's action 1 at state 2 stays.
+        let mut only = TabularQ::new(TabularConfig::default(), succ, Members::Current, 3, 2, 0.9);
+        only.record(&obs(0), 1, &obs(1), 1, 0);
+        only.update(0);
+        only.record(&obs(2), 1, &obs(0), 1, 0);
+        only.update(0);
+        assert_eq!(only.table().values(0, 2), &[0.0, 1.0]);
+        // Member 1 would bootstrap 0.9 from member 0 at s′ = 0, but it is not current.
+        assert_eq!(only.table().values(1, 2), &[0.0, 0.0]);
     }
 }

@@ -194,7 +194,7 @@ impl Agent for OracleBy<'_> {
             })
             .expect("at least one action")
     }
-    fn observe(
+    fn record(
         &mut self,
         _: usize,
         _: StateId,
@@ -205,6 +205,7 @@ impl Agent for OracleBy<'_> {
         _: StateId,
     ) {
     }
+    fn update(&mut self, _: usize, _: StateId) {}
     fn num_members(&self) -> usize {
         0
     }
