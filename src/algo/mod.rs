@@ -509,6 +509,13 @@ pub fn train_with<E: Env, A: Agent + ?Sized>(
 /// under way cut there), from which a run whose tasks grow goes on with a larger
 /// problem and agent: [`Resumed::add_tasks`], then `train_stage` again with a
 /// larger `cfg.steps`.
+///
+/// One training step, in order: *act* (the agent picks ε-greedily for its task),
+/// *step the world* (the environment returns the new label), *progress* the task
+/// over that label (this is where the reward comes from: the environment gives
+/// none; a formula that progresses to `true` is worth 1), *record* the transition
+/// and *update* the agent, *end the episode* if the task is decided, *test* every
+/// `test_every` steps and *checkpoint* every `checkpoint_every`.
 pub fn train_stage<E: Env, A: Agent + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
@@ -554,89 +561,77 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
     let train_seconds = |stats: &TrainStats| {
         prior_train + started.elapsed().as_secs_f64() - (stats.test_seconds - prior_test)
     };
-    let task_states = problem.automaton.tasks();
     'run: while stats.steps < cfg.steps {
-        let (task, mut q, mut len) = if let Some(episode) = pending.take() {
-            episode
-        } else {
-            let task = curriculum.task();
-            let label = env.reset(rng.random());
-            env_error(&mut env)?;
-            stats.episodes += 1;
-            let q = problem.advance(task_states[task], label);
-            if Automaton::is_terminal(q) {
-                // Satisfied or falsified by the start label alone: nothing to learn
-                // here; count the step so that the run still ends.
-                curriculum.record_episode(q == Automaton::TRUE);
-                curriculum.step();
-                stats.steps += 1;
-                continue;
-            }
-            agent.begin(task, q, &observe(&env, want, &mut f1), false);
-            (task, q, 0u64)
+        let episode = match pending.take() {
+            Some(episode) => Some(episode),
+            None => start_episode(
+                problem,
+                agent,
+                &mut env,
+                &mut curriculum,
+                &mut rng,
+                &mut stats,
+                &mut f1,
+            )?,
+        };
+        // None: the start label alone decided the task (a step was counted).
+        let Some((task, mut q, mut len)) = episode else {
+            continue;
         };
         loop {
+            // Act.
             let obs = observe(&env, want, &mut f1);
             let epsilon = cfg.epsilon.at(curriculum.visit_steps());
-            let a = agent.act(
-                task,
-                q,
-                &obs,
-                Mode::Train {
-                    epsilon,
-                    rng: &mut rng,
-                },
-            );
+            let mode = Mode::Train {
+                epsilon,
+                rng: &mut rng,
+            };
+            let a = agent.act(task, q, &obs, mode);
+            // Step the world: it reports the new label, never a reward.
             let step = env.step(a);
             env_error(&mut env)?;
+            // Progress the task over the label: the rewards (1 where a formula
+            // becomes true) and the episode's end follow from the automaton.
             let class = problem.class(step.label);
             let q2 = problem.next(q, class);
+            // Record the transition, then update.
             let obs2 = observe(&env, want, &mut f2);
             agent.record(task, q, &obs, a, &obs2, class, q2);
             agent.update(task, q);
             stats.steps += 1;
             len += 1;
-            let n_max = curriculum.n_max();
             let ended = Automaton::is_terminal(q2) || step.terminated || step.truncated;
-            if ended && len <= n_max {
-                curriculum.record_episode(q2 == Automaton::TRUE);
-            } else if !ended && len == n_max {
-                curriculum.record_episode(false);
-            }
+            record_episode_end(&mut curriculum, ended, q2, len);
+            // Test.
             if stats.steps.is_multiple_of(cfg.test_every) {
-                let t0 = Instant::now();
-                let rewards = test(problem, agent, cfg, &mut test_env, &mut ft)?;
-                stats.test_seconds += t0.elapsed().as_secs_f64();
-                hooks.on_test(&TestPoint {
-                    step: stats.steps,
-                    rewards,
-                })?;
+                test_now(
+                    problem,
+                    agent,
+                    cfg,
+                    &mut test_env,
+                    &mut ft,
+                    &mut stats,
+                    hooks,
+                )?;
             }
             let switched = curriculum.step();
             if stats.steps >= cfg.steps {
                 break 'run;
             }
+            // Checkpoint.
             let stop = hooks.should_stop();
             if stop || cfg.checkpoint_every > 0 && stats.steps.is_multiple_of(cfg.checkpoint_every)
             {
-                let state = LoopState {
-                    rng: rng.clone(),
-                    curriculum: curriculum.clone(),
-                    steps: stats.steps,
-                    episodes: stats.episodes,
-                    train_seconds: train_seconds(&stats),
-                    test_seconds: stats.test_seconds,
-                    episode: (!(ended || switched)).then_some((task, q2, len)),
-                    env: {
-                        let mut b = Vec::new();
-                        env.save_state(&mut b)?;
-                        b
-                    },
-                };
-                let mut bytes = Vec::new();
-                crate::checkpoint::put_json(&mut bytes, &state)?;
-                agent.save(&mut bytes)?;
-                hooks.on_checkpoint(stats.steps, &bytes)?;
+                let under_way = (!(ended || switched)).then_some((task, q2, len));
+                let state = LoopState::of(
+                    &rng,
+                    &curriculum,
+                    &stats,
+                    train_seconds(&stats),
+                    under_way,
+                    &env,
+                )?;
+                checkpoint_now(&state, agent, hooks)?;
                 if stop {
                     return Err(Interrupted { step: stats.steps }.into());
                 }
@@ -653,21 +648,103 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
     }
     stats.visits = curriculum.visits();
     stats.train_seconds = train_seconds(&stats);
-    let state = LoopState {
-        rng,
-        curriculum,
-        steps: stats.steps,
-        episodes: stats.episodes,
-        train_seconds: stats.train_seconds,
-        test_seconds: stats.test_seconds,
-        episode: None,
-        env: {
-            let mut b = Vec::new();
-            env.save_state(&mut b)?;
-            b
-        },
-    };
+    let state = LoopState::of(&rng, &curriculum, &stats, stats.train_seconds, None, &env)?;
     Ok((stats, Resumed { state }))
+}
+
+/// Starts an episode of the curriculum's task: `(task, automaton state, length
+/// 0)`, or None when the start label alone satisfies or falsifies the task (nothing
+/// to learn there; the step is counted so that the run still ends).
+fn start_episode<E: Env, A: Agent + ?Sized>(
+    problem: &Problem<E>,
+    agent: &mut A,
+    env: &mut E,
+    curriculum: &mut Curriculum,
+    rng: &mut ChaCha8Rng,
+    stats: &mut TrainStats,
+    features: &mut Vec<f32>,
+) -> anyhow::Result<Option<(usize, StateId, u64)>> {
+    let task = curriculum.task();
+    let label = env.reset(rng.random());
+    env_error(env)?;
+    stats.episodes += 1;
+    let q = problem.advance(problem.automaton.tasks()[task], label);
+    if Automaton::is_terminal(q) {
+        curriculum.record_episode(q == Automaton::TRUE);
+        curriculum.step();
+        stats.steps += 1;
+        return Ok(None);
+    }
+    let want = agent.needs_features();
+    agent.begin(task, q, &observe(env, want, features), false);
+    Ok(Some((task, q, 0)))
+}
+
+/// Tells the curriculum how an episode of `len` steps so far went: decided (or
+/// ended by the environment) within its `n_max` steps, or cut at `n_max`.
+fn record_episode_end(curriculum: &mut Curriculum, ended: bool, q2: StateId, len: u64) {
+    let n_max = curriculum.n_max();
+    if ended && len <= n_max {
+        curriculum.record_episode(q2 == Automaton::TRUE);
+    } else if !ended && len == n_max {
+        curriculum.record_episode(false);
+    }
+}
+
+/// Runs the greedy tests of every task and hands the point to the hooks.
+fn test_now<E: Env, A: Agent + ?Sized>(
+    problem: &Problem<E>,
+    agent: &mut A,
+    cfg: &TrainConfig,
+    test_env: &mut E,
+    features: &mut Vec<f32>,
+    stats: &mut TrainStats,
+    hooks: &mut dyn Hooks,
+) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let rewards = test(problem, agent, cfg, test_env, features)?;
+    stats.test_seconds += t0.elapsed().as_secs_f64();
+    hooks.on_test(&TestPoint {
+        step: stats.steps,
+        rewards,
+    })
+}
+
+/// Writes the loop state and the agent, and hands the bytes to the hooks.
+fn checkpoint_now<A: Agent + ?Sized>(
+    state: &LoopState,
+    agent: &mut A,
+    hooks: &mut dyn Hooks,
+) -> anyhow::Result<()> {
+    let mut bytes = Vec::new();
+    crate::checkpoint::put_json(&mut bytes, state)?;
+    agent.save(&mut bytes)?;
+    hooks.on_checkpoint(state.steps, &bytes)
+}
+
+impl LoopState {
+    /// The loop's state now, with the episode under way if any.
+    fn of<E: Env>(
+        rng: &ChaCha8Rng,
+        curriculum: &Curriculum,
+        stats: &TrainStats,
+        train_seconds: f64,
+        episode: Option<(usize, StateId, u64)>,
+        env: &E,
+    ) -> io::Result<LoopState> {
+        let mut b = Vec::new();
+        env.save_state(&mut b)?;
+        Ok(LoopState {
+            rng: rng.clone(),
+            curriculum: curriculum.clone(),
+            steps: stats.steps,
+            episodes: stats.episodes,
+            train_seconds,
+            test_seconds: stats.test_seconds,
+            episode,
+            env: b,
+        })
+    }
 }
 
 #[cfg(test)]
