@@ -204,12 +204,15 @@ fn restore_checkpoint<W: World>(
     }
 }
 
+/// A stage's problem and its agent.
+type Built<E> = (Setup<E>, Box<dyn Agent>);
+
 /// The agent of the first stage, fresh or warm-started from `cfg.init_from`.
 fn first_agent<W: World>(
     stages: &mut Stages<'_, W>,
     written: &RunConfig,
     out: &Path,
-) -> Result<(Setup<W::Env>, Box<dyn Agent>)> {
+) -> Result<Built<W::Env>> {
     let mut setup = stages.setup(0)?;
     let mut agent = build_agent(stages.world, written, &mut setup)?;
     if let Some(dir) = &stages.cfg.init_from {
