@@ -333,6 +333,16 @@ impl World for PyWorld {
         })
     }
 
+    /// The same environment and propositions without the optimal step counts,
+    /// which are this world's tasks', not a saved run's.
+    fn for_saved(&self) -> Option<PyWorld> {
+        Some(PyWorld {
+            adapter: Python::attach(|py| self.adapter.clone_ref(py)),
+            vocab: self.vocab.clone(),
+            optimal: None,
+        })
+    }
+
     /// Not known in advance: sub-tasks handed over are matched over every label of
     /// their propositions.
     fn labels(&self, _env: &PyEnv) -> anyhow::Result<Option<Vec<Label>>> {

@@ -457,8 +457,10 @@ pub fn warm_start<W: World>(
          per sub-task to carry over",
         cfg.algo.name()
     );
-    let (old_cfg, old_setup, mut old_agent) = load_agent_in(world, dir, |_| {})
-        .with_context(|| format!("cannot warm-start from {}", dir.display()))?;
+    let saved_world = world.for_saved();
+    let (old_cfg, old_setup, mut old_agent) =
+        load_agent_in(saved_world.as_ref().unwrap_or(world), dir, |_| {})
+            .with_context(|| format!("cannot warm-start from {}", dir.display()))?;
     ensure!(
         old_cfg.algo == Algo::Lpopl,
         "--init-from needs an LPOPL agent: {} holds a {} agent",

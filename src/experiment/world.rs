@@ -38,6 +38,15 @@ pub trait World {
     /// handed from one agent to another are matched over them (else over every
     /// label of their propositions, which identifies fewer formulas).
     fn labels(&self, env: &Self::Env) -> Result<Option<Vec<Label>>>;
+    /// The world to read a saved agent back in, when it is not this one (the
+    /// saved run may have other tasks than this world's settings are made for).
+    /// [default: this world]
+    fn for_saved(&self) -> Option<Self>
+    where
+        Self: Sized,
+    {
+        None
+    }
     /// Whether a replay buffer gathered on `old` is valid on `new` (the same
     /// dynamics and labels). [default: no, so a warm start keeps no buffer]
     fn same_env(&self, _old: &Self::Env, _new: &Self::Env) -> bool {
