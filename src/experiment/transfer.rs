@@ -11,7 +11,7 @@
 //! identifies them: [`match_subtasks`] builds **one** automaton over the old agent's
 //! sub-tasks (one representative formula each) and the new formulas together,
 //! extracted and minimised over the labels the environment can produce
-//! ([`CraftWorld::labels`]), not over every subset of propositions. Each old
+//! ([`crate::env::craft::CraftWorld::labels`] in the craft world), not over every subset of propositions. Each old
 //! sub-task and each new formula is a task of that automaton, so it lands on one of
 //! its states; a state reached by an old sub-task is *learned*, by that sub-task's
 //! Q-function. Formulas written differently (`F b | F (a & F b)` and `F b`), or that
@@ -36,16 +36,19 @@ use std::path::Path;
 use anyhow::{bail, ensure, Context, Result};
 use serde::Serialize;
 
+use crate::algo::flat::member_subtask;
 use crate::algo::{self, Agent, Algo, Mode, Problem};
-use crate::env::craft::{self, CraftWorld};
+use crate::env::craft;
+use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
-use crate::learn::{DqnQ, Obs, TabularQ};
+use crate::learn::{LpoplLearner, Obs};
 use crate::ltl::{
-    parse_formula, Alphabet, Automaton, FormulaId, Label, Names, StateId, Store, TaskSet,
+    parse_formula, Alphabet, Automaton, FormulaId, Label, Names, StateId, Store, TaskSet, Vocab,
 };
 use crate::run::RunConfig;
 
-use super::train::load_agent;
+use super::saved::{load_agent, load_agent_in};
+use super::world::{Setup, World};
 
 /// One automaton over an old agent's sub-tasks and new formulas, and which of its
 /// states the old agent has learned.
@@ -80,18 +83,22 @@ impl Coverage {
 /// Carries formulas written with the craft vocabulary (an automaton's state texts,
 /// a task file's lines) into `store`.
 pub fn reparse(store: &mut Store, texts: &[&str]) -> Result<Vec<FormulaId>> {
-    let vocab = craft::vocab();
+    reparse_in(store, &craft::vocab(), texts)
+}
+
+/// Carries formulas written with the propositions of `vocab` into `store`.
+pub fn reparse_in(store: &mut Store, vocab: &Vocab, texts: &[&str]) -> Result<Vec<FormulaId>> {
     texts
         .iter()
         .map(|t| {
-            parse_formula(t, &mut Names::Known(&vocab), store)
+            parse_formula(t, &mut Names::Known(vocab), store)
                 .with_context(|| format!("cannot read the formula `{t}`"))
         })
         .collect()
 }
 
 /// Matches the sub-tasks `old` (member `m` is `old[m]`, a formula in `store`)
-/// against the formulas `new` over the environment's `labels` (see the module
+/// against the formulas `new` over the craft world's `labels` (see the module
 /// doc).
 pub fn match_subtasks(
     store: &mut Store,
@@ -99,13 +106,24 @@ pub fn match_subtasks(
     old: &[FormulaId],
     new: &[FormulaId],
 ) -> Result<Matching> {
+    match_subtasks_in(store, &craft::vocab(), Some(labels), old, new)
+}
+
+/// Like [`match_subtasks`], over the propositions of `vocab` and, if known, the
+/// environment's `labels` (else every label of the formulas' propositions).
+pub fn match_subtasks_in(
+    store: &mut Store,
+    vocab: &Vocab,
+    labels: Option<&[Label]>,
+    old: &[FormulaId],
+    new: &[FormulaId],
+) -> Result<Matching> {
     let all: Vec<FormulaId> = old.iter().chain(new).copied().collect();
-    let automaton = Automaton::build(
-        store,
-        &craft::vocab(),
-        &all,
-        &Alphabet::Labels(labels.to_vec()),
-    )?;
+    let alphabet = match labels {
+        Some(l) => Alphabet::Labels(l.to_vec()),
+        None => Alphabet::AllLabels,
+    };
+    let automaton = Automaton::build(store, vocab, &all, &alphabet)?;
     let mut learned = vec![None; automaton.num_states()];
     for (m, &q) in automaton.tasks()[..old.len()].iter().enumerate() {
         if !Automaton::is_terminal(q) && learned[q].is_none() {
@@ -150,8 +168,8 @@ impl Matching {
     }
 }
 
-/// The formulas of an automaton's sub-tasks (member `m` is sub-task `m + 2`), as
-/// text.
+/// The formulas of an automaton's sub-tasks, in member order
+/// ([`crate::algo::flat::subtask_member`]), as text.
 pub fn subtask_texts(automaton: &Automaton) -> Vec<String> {
     automaton
         .subtasks()
@@ -163,7 +181,7 @@ pub fn subtask_texts(automaton: &Automaton) -> Vec<String> {
 /// automaton are handed to the old agent as the states of its own automaton.
 struct Through<'a> {
     agent: &'a mut dyn Agent,
-    /// Per matching state: the old agent's automaton state (`member + 2`).
+    /// Per matching state: the old agent's automaton state (its member's sub-task).
     state: Vec<StateId>,
 }
 
@@ -177,7 +195,7 @@ impl Agent for Through<'_> {
     fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
         self.agent.act(task, self.state[q], obs, mode)
     }
-    fn observe(
+    fn record(
         &mut self,
         _: usize,
         _: StateId,
@@ -187,6 +205,9 @@ impl Agent for Through<'_> {
         _: u32,
         _: StateId,
     ) {
+        unreachable!("a zero-shot agent only acts")
+    }
+    fn update(&mut self, _: usize, _: StateId) {
         unreachable!("a zero-shot agent only acts")
     }
     fn num_members(&self) -> usize {
@@ -269,7 +290,7 @@ pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot>
     let state: Vec<StateId> = matching
         .learned
         .iter()
-        .map(|m| m.map_or(Automaton::FALSE, |m| m + 2))
+        .map(|m| m.map_or(Automaton::FALSE, member_subtask))
         .collect();
     let problem = Problem::new(env.clone(), matching.automaton.clone(), Vec::new());
     let mut through = Through {
@@ -349,9 +370,10 @@ pub struct Inherited {
 }
 
 /// Hands what the LPOPL agent `old` (over `old_automaton`) learned to `new` (a
-/// fresh LPOPL agent over `new_automaton`, same learner): every sub-task of the new
-/// automaton that the old agent has learned (in the sense of [`match_subtasks`],
-/// over the environment's `labels`) takes its Q-function — a table row, or a
+/// fresh LPOPL agent over `new_automaton`, same learner, propositions of `vocab`):
+/// every sub-task of the new automaton that the old agent has learned (in the sense
+/// of [`match_subtasks_in`], over the environment's `labels` when known) takes its
+/// Q-function — a table row, or a
 /// network with its Adam state — and the others stay fresh. With `same_env` (the
 /// same map and settings), a DQN agent's replay buffer comes along too, when every
 /// proposition of the new tasks is one of the old tasks' (the buffer stores labels
@@ -361,21 +383,24 @@ pub fn inherit(
     old_automaton: &Automaton,
     new: &mut dyn Agent,
     new_automaton: &Automaton,
-    labels: &[Label],
+    vocab: &Vocab,
+    labels: Option<&[Label]>,
     same_env: bool,
 ) -> Result<Inherited> {
     let mut store = Store::new();
     let texts = subtask_texts(old_automaton);
-    let old_f = reparse(
+    let old_f = reparse_in(
         &mut store,
+        vocab,
         &texts.iter().map(String::as_str).collect::<Vec<_>>(),
     )?;
     let texts = subtask_texts(new_automaton);
-    let new_f = reparse(
+    let new_f = reparse_in(
         &mut store,
+        vocab,
         &texts.iter().map(String::as_str).collect::<Vec<_>>(),
     )?;
-    let matching = match_subtasks(&mut store, labels, &old_f, &new_f)?;
+    let matching = match_subtasks_in(&mut store, vocab, labels, &old_f, &new_f)?;
     let pairs: Vec<(usize, usize)> = matching
         .new
         .iter()
@@ -386,27 +411,29 @@ pub fn inherit(
         bail!("a warm start needs LPOPL agents (the baselines learn no Q-function per sub-task)");
     };
     let mut replay = false;
-    if let (Some(o), Some(n)) = (o.downcast_ref::<TabularQ>(), n.downcast_mut::<TabularQ>()) {
-        n.copy_members_from(o, &pairs)
-            .map_err(|e| anyhow::anyhow!("cannot warm-start: {e}"))?;
-    } else if let (Some(o), Some(n)) = (o.downcast_ref::<DqnQ>(), n.downcast_mut::<DqnQ>()) {
-        let subset = new_automaton.mask().0 & !old_automaton.mask().0 == 0;
-        let classes: Option<Vec<u32>> = (same_env && subset).then(|| {
-            old_automaton
-                .classes()
-                .iter()
-                .map(|&l| {
-                    new_automaton
-                        .class_of(l)
-                        .map_or(algo::NO_CLASS, |c| c as u32)
-                })
-                .collect()
-        });
-        replay = classes.is_some();
-        n.inherit(o, &pairs, classes.as_deref())
-            .context("cannot warm-start the networks")?;
-    } else {
-        bail!("a warm start needs the same learner (tabular or DQN) on both sides");
+    match (o, n) {
+        (LpoplLearner::Tabular(o), LpoplLearner::Tabular(n)) => {
+            n.copy_members_from(o, &pairs)
+                .map_err(|e| anyhow::anyhow!("cannot warm-start: {e}"))?;
+        }
+        (LpoplLearner::Dqn(o), LpoplLearner::Dqn(n)) => {
+            let subset = new_automaton.mask().0 & !old_automaton.mask().0 == 0;
+            let classes: Option<Vec<u32>> = (same_env && subset).then(|| {
+                old_automaton
+                    .classes()
+                    .iter()
+                    .map(|&l| {
+                        new_automaton
+                            .class_of(l)
+                            .map_or(algo::NO_CLASS, |c| c as u32)
+                    })
+                    .collect()
+            });
+            replay = classes.is_some();
+            n.inherit(o, &pairs, classes.as_deref())
+                .context("cannot warm-start the networks")?;
+        }
+        _ => bail!("a warm start needs the same learner (tabular or DQN) on both sides"),
     }
     Ok(Inherited {
         kept: pairs.len(),
@@ -415,12 +442,12 @@ pub fn inherit(
     })
 }
 
-/// Warm-starts `agent` (fresh, for `cfg` over `automaton` on `env`) from the
-/// agent saved in the run folder `dir` (a run trained with `--save`).
-pub fn warm_start(
+/// Warm-starts `agent` (fresh, for `cfg` on `setup` in `world`) from the agent
+/// saved in the run folder `dir` (a run trained with `--save`).
+pub fn warm_start<W: World>(
+    world: &W,
     cfg: &RunConfig,
-    env: &CraftWorld,
-    automaton: &Automaton,
+    setup: &Setup<W::Env>,
     agent: &mut dyn Agent,
     dir: &Path,
 ) -> Result<Inherited> {
@@ -430,8 +457,10 @@ pub fn warm_start(
          per sub-task to carry over",
         cfg.algo.name()
     );
-    let (old_cfg, old_setup, mut old_agent) = load_agent(dir, None)
-        .with_context(|| format!("cannot warm-start from {}", dir.display()))?;
+    let saved_world = world.for_saved();
+    let (old_cfg, old_setup, mut old_agent) =
+        load_agent_in(saved_world.as_ref().unwrap_or(world), dir, |_| {})
+            .with_context(|| format!("cannot warm-start from {}", dir.display()))?;
     ensure!(
         old_cfg.algo == Algo::Lpopl,
         "--init-from needs an LPOPL agent: {} holds a {} agent",
@@ -445,15 +474,15 @@ pub fn warm_start(
         old_cfg.learner.as_str(),
         cfg.learner.as_str()
     );
-    let old_env = &old_setup.problem.env;
-    let same_env =
-        old_env.map().to_string() == env.map().to_string() && old_env.config() == env.config();
+    let env = &setup.problem.env;
+    let same_env = world.same_env(&old_setup.problem.env, env);
     inherit(
         old_agent.as_mut(),
         &old_setup.problem.automaton,
         agent,
-        automaton,
-        &env.labels(),
+        &setup.problem.automaton,
+        env.vocab(),
+        world.labels(env)?.as_deref(),
         same_env,
     )
 }
@@ -461,7 +490,7 @@ pub fn warm_start(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::craft::{CraftConfig, CraftMap};
+    use crate::env::craft::{CraftConfig, CraftMap, CraftWorld};
 
     #[test]
     fn formulas_written_differently_match_and_others_do_not() {

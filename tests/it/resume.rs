@@ -11,14 +11,13 @@ use lpopl::experiment::train::{run, run_with, RunOptions};
 use lpopl::learn::BankConfig;
 use lpopl::run::{RunConfig, CHECKPOINT_FILE as CHECKPOINT};
 
-mod common;
-use common::{lpopl, SMALL_MAP, TWO_TASKS};
+use crate::common::{lpopl, SMALL_MAP, TWO_TASKS};
 
 const TINY_MAP: &str = "XXXXXXX\nXA   aX\nX     X\nX   b X\nXXXXXXX\n";
 const TINY_TASKS: &str = "F got_wood  # wood\nF (got_wood & F used_toolshed)  # plank\n";
 
 fn config(dir: &Path, map: &str, tasks: &str, algo: Algo) -> RunConfig {
-    let mut cfg = common::config(dir, map, tasks, algo);
+    let mut cfg = crate::common::config(dir, map, tasks, algo);
     cfg.train.seed = 3;
     cfg
 }
@@ -271,7 +270,7 @@ fn another_configuration_is_refused_and_fresh_ignores_the_checkpoint() {
 #[ignore]
 fn checkpoint_cost() {
     use lpopl::algo::{self, Hooks, TestPoint};
-    use lpopl::experiment::{dqn_agent, train::setup, train::tabular_agent};
+    use lpopl::experiment::{dqn_agent, train::setup, train::tabular_agent, world::Craft};
     use std::io::Write;
     use std::time::Instant;
 
@@ -310,8 +309,8 @@ fn checkpoint_cost() {
         cfg.train.stop_after = Some(at);
         let mut su = setup(&cfg).unwrap();
         let mut agent = match learner {
-            Learner::Dqn => dqn_agent(&cfg, &mut su).unwrap(),
-            Learner::Tabular => tabular_agent(&cfg, &mut su).unwrap(),
+            Learner::Dqn => dqn_agent(&Craft, &cfg, &mut su).unwrap(),
+            Learner::Tabular => tabular_agent(&Craft, &cfg, &mut su).unwrap(),
         };
         let mut timer = Timer {
             tested: Instant::now(),

@@ -7,17 +7,16 @@ use std::path::Path;
 use lpopl::algo::{self, Agent, Algo, Mode, Problem, TrainConfig};
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::Model;
-use lpopl::experiment::train::{run, setup, tabular_agent};
+use lpopl::experiment::train::{run, setup, tabular_agent, Craft};
 use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, StateId};
 use lpopl::run::RunConfig;
 
-mod common;
-use common::{SMALL_MAP, TWO_TASKS};
+use crate::common::{SMALL_MAP, TWO_TASKS};
 
 /// A run configuration on the small map and the two-task set, in `dir`.
 fn small(dir: &Path, algo: Algo, steps: u64) -> RunConfig {
-    let mut cfg = common::config(dir, SMALL_MAP, TWO_TASKS, algo);
+    let mut cfg = crate::common::config(dir, SMALL_MAP, TWO_TASKS, algo);
     cfg.train.steps = steps;
     cfg.train.test_every = 50;
     cfg
@@ -161,7 +160,7 @@ fn the_testers_normalisation_is_one_for_an_optimal_policy() {
     // And a policy that never moves towards anything scores 0.
     let cfg = small(dir.path(), Algo::Lpopl, 1);
     let mut su = setup(&cfg).unwrap();
-    let mut agent = tabular_agent(&cfg, &mut su).unwrap();
+    let mut agent = tabular_agent(&Craft, &cfg, &mut su).unwrap();
     let mut env = su.problem.env.clone();
     let scores = algo::test(
         &su.problem,
@@ -195,7 +194,7 @@ impl Agent for OracleBy<'_> {
             })
             .expect("at least one action")
     }
-    fn observe(
+    fn record(
         &mut self,
         _: usize,
         _: StateId,
@@ -206,6 +205,7 @@ impl Agent for OracleBy<'_> {
         _: StateId,
     ) {
     }
+    fn update(&mut self, _: usize, _: StateId) {}
     fn num_members(&self) -> usize {
         0
     }
