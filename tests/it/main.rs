@@ -3,6 +3,7 @@
 
 mod actions;
 mod cli_ltl;
+mod cluster;
 mod common;
 mod config;
 mod craft;

@@ -2,11 +2,9 @@
 //! folder that another process holds. (The end-to-end test on a real Slurm is
 //! `scripts/test-slurm.sh`.)
 
-mod common;
-
 use std::fs;
 
-use common::lpopl;
+use crate::common::lpopl;
 
 const ONE_RUN: [&str; 10] = [
     "--experiment",
