@@ -12,6 +12,7 @@
 
 pub mod algo;
 pub mod checkpoint;
+pub mod compose;
 pub mod env;
 pub mod eval;
 pub mod experiment;

@@ -3,9 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Result};
-use clap::Args;
+use clap::{Args, ValueEnum};
 
 use lpopl::algo::{normalise, run_episode};
+use lpopl::compose::run::{compose_eval, ComposeReport, EvalOptions};
+use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
 use lpopl::experiment::train::load_agent;
 use lpopl::experiment::transfer::zero_shot;
@@ -27,10 +29,38 @@ pub struct EvalArgs {
     /// With --tasks: print the result as JSON.
     #[arg(long, requires = "tasks")]
     json: bool,
+    /// With --tasks: how tasks whose sub-tasks are not all learned are run.
+    /// `safe`: planned for with the learned sub-tasks as options, never one that
+    /// may falsify the task (see docs/zero-shot.md); `relaxed`: LTL-Transfer's
+    /// relaxed option matching, for comparison; `off`: not run (coverage only).
+    #[arg(long, value_enum, default_value = "safe", requires = "tasks")]
+    compose: ComposeMode,
+    /// With --tasks and composition: evaluate under this slip probability
+    /// [default: the run's].
+    #[arg(long, requires = "tasks")]
+    slip: Option<f64>,
+    /// With --tasks and composition: episodes per task (seeds from the run's).
+    #[arg(long, default_value_t = 1, requires = "tasks")]
+    episodes: u32,
+    /// With --compose safe: the largest probability of falsifying the task an
+    /// option may have to be allowed.
+    #[arg(long, default_value_t = 0.0, requires = "tasks")]
+    tolerance: f64,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
     /// cells, `+` shelter cells, `@` the last position).
     #[arg(long, value_name = "text")]
     render: Option<String>,
+}
+
+/// How `eval --tasks` runs uncovered tasks.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ComposeMode {
+    /// Plan with exit models; options that may falsify the task are not allowed.
+    Safe,
+    /// LTL-Transfer's relaxed matching (for comparison).
+    Relaxed,
+    /// No composition: coverage, and greedy runs of the covered tasks only.
+    Off,
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
@@ -101,6 +131,32 @@ pub fn run(a: EvalArgs) -> Result<()> {
 
 /// `eval --tasks`: coverage and zero-shot scores on another task set.
 fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
+    let rule = match a.compose {
+        ComposeMode::Safe => Some(Rule::Safe),
+        ComposeMode::Relaxed => Some(Rule::Relaxed),
+        ComposeMode::Off => None,
+    };
+    if let Some(rule) = rule {
+        if !(0.0..=1.0).contains(&a.tolerance) {
+            bail!("--tolerance takes a probability in [0, 1] (got {})", a.tolerance);
+        }
+        let opts = EvalOptions {
+            rule,
+            slip: a.slip,
+            episodes: a.episodes,
+            tolerance: a.tolerance,
+        };
+        let r = compose_eval(&a.load, tasks, a.map.as_deref(), opts)?;
+        if a.json {
+            outln!("{}", serde_json::to_string_pretty(&r)?);
+        } else {
+            print_composed(&r);
+        }
+        return Ok(());
+    }
+    if a.slip.is_some() || a.episodes != 1 || a.tolerance != 0.0 {
+        bail!("--slip, --episodes and --tolerance need composition (--compose safe or relaxed)");
+    }
     let z = zero_shot(&a.load, tasks, a.map.as_deref())?;
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&z)?);
@@ -138,4 +194,61 @@ fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
         z.mean_score.map_or("—".to_string(), |m| format!("{m:.3}"))
     );
     Ok(())
+}
+
+/// The short table of a composed evaluation.
+fn print_composed(r: &ComposeReport) {
+    outln!(
+        "{:>4}  {:<8}  {:<9}  {:>5}  {:>7}  {:>5}  formula",
+        "task",
+        "plan",
+        "outcome",
+        "steps",
+        "optimal",
+        "score"
+    );
+    for (i, t) in r.tasks.iter().enumerate() {
+        let outcome = serde_json::to_value(t.outcome)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        outln!(
+            "{:>4}  {:<8}  {:<9}  {:>5}  {:>7}  {:>5.3}  {}",
+            i,
+            t.plan,
+            outcome,
+            t.steps.map_or("—".into(), |s| s.to_string()),
+            t.optimal_steps.map_or("—".into(), |s| s.to_string()),
+            t.score,
+            t.formula
+        );
+        if !t.missing.is_empty() {
+            outln!("      no option realises: {}", t.missing.join(" ; "));
+        }
+    }
+    let n = r.tasks.len() as u32 * r.episodes;
+    outln!(
+        "{} tasks x {} episodes (slip {}, rule {:?}): satisfied {} ({:.2}), falsified {}, \
+         timeout {}, no plan {} tasks ({} covered by learned sub-tasks)",
+        r.tasks.len(),
+        r.episodes,
+        r.slip,
+        r.rule,
+        r.satisfied,
+        f64::from(r.satisfied) / f64::from(n.max(1)),
+        r.falsified,
+        r.timeout,
+        r.no_plan,
+        r.learned
+    );
+    outln!(
+        "mean score {:.3}; of the satisfied {}",
+        r.mean_score,
+        r.mean_score_satisfied
+            .map_or("—".into(), |m| format!("{m:.3}"))
+    );
+    eprintln!(
+        "exit models {:.2} s, planning {:.2} s, total {:.2} s",
+        r.exit_seconds, r.plan_seconds, r.total_seconds
+    );
 }

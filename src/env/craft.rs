@@ -285,6 +285,19 @@ impl CraftWorld {
         ls
     }
 
+    /// Puts the agent in the state [`Model`] numbers `s` (its cell, and its hour
+    /// with the clock), as if it had walked there; returns false (and changes
+    /// nothing) when `s` is out of range.
+    pub fn set_state(&mut self, s: usize) -> bool {
+        let h = self.hours();
+        if s / h >= self.cell_label.len() {
+            return false;
+        }
+        self.cell = (s / h) as u32;
+        self.hour = if h == 24 { (s % 24) as u8 } else { START_HOUR };
+        true
+    }
+
     #[inline]
     fn hours(&self) -> usize {
         if self.config.clock {
