@@ -78,6 +78,11 @@ pub struct ComposeConfig {
     pub tolerance: f64,
     /// The rule that chooses options. [default: safe]
     pub rule: Rule,
+    /// Ends reached with a smaller probability than this by one option are not
+    /// planned for ahead (they count 0 in the values: a lower bound), only when
+    /// the agent actually reaches one. No effect in a deterministic world.
+    /// [default: 1e-3]
+    pub explore_min: f64,
 }
 
 impl Default for ComposeConfig {
@@ -87,6 +92,7 @@ impl Default for ComposeConfig {
             option_steps: 100,
             tolerance: 0.0,
             rule: Rule::Safe,
+            explore_min: 1e-3,
         }
     }
 }
@@ -122,6 +128,10 @@ pub struct ExitModel {
     pub timeout: f64,
     /// The probability of falsifying the task.
     pub falsify: f64,
+    /// Whether the computation stopped as soon as `falsify` passed the bound it
+    /// was given (the model is then incomplete: exits, timeout and `falsify` are
+    /// lower bounds).
+    pub aborted: bool,
 }
 
 impl ExitModel {
@@ -144,6 +154,7 @@ pub fn exit_model<W: Model + ?Sized>(
     greedy: &mut dyn Greedy,
     gamma: f64,
     limit: u32,
+    abort_above: Option<f64>,
     o: StateId,
     u: StateId,
     s: usize,
@@ -177,11 +188,15 @@ pub fn exit_model<W: Model + ?Sized>(
             model.falsify += p;
         }
     };
+    // The distribution over (world state, option state), as a list of entries;
+    // the next step's is gathered densely per option state (few: an option's
+    // formula progresses along a short chain), in the order first touched.
+    let ns = world.num_states();
     let mut cur: Vec<(usize, StateId, f64)> = vec![(s, o, 1.0)];
-    let mut next: Vec<(usize, StateId, f64)> = Vec::new();
+    let mut layers: Vec<(StateId, Vec<f64>, Vec<usize>)> = Vec::new();
     let mut succ = Vec::with_capacity(8);
+    let mut dropped = 0.0;
     for k in 1..=limit {
-        next.clear();
         for &(s, o, p) in &cur {
             let Some(m) = learned.get(o).copied().flatten() else {
                 continue;
@@ -203,24 +218,44 @@ pub fn exit_model<W: Model + ?Sized>(
                 if Automaton::is_terminal(o2) || learned.get(o2).copied().flatten().is_none() {
                     add(&mut model, u, t, p * q, k);
                 } else {
-                    next.push((t, o2, p * q));
+                    let l = match layers.iter().position(|l| l.0 == o2) {
+                        Some(l) => l,
+                        None => {
+                            layers.push((o2, vec![0.0; ns], Vec::new()));
+                            layers.len() - 1
+                        }
+                    };
+                    let layer = &mut layers[l];
+                    if layer.1[t] == 0.0 {
+                        layer.2.push(t);
+                    }
+                    layer.1[t] += p * q;
                 }
             }
         }
-        // Merge equal (state, option state) entries, in a fixed order.
-        next.sort_unstable_by_key(|&(t, o, _)| (t, o));
         cur.clear();
-        for &(t, o, p) in &next {
-            match cur.last_mut() {
-                Some(last) if last.0 == t && last.1 == o => last.2 += p,
-                _ => cur.push((t, o, p)),
+        for (o2, mass, touched) in &mut layers {
+            touched.sort_unstable();
+            for &t in touched.iter() {
+                let p = std::mem::take(&mut mass[t]);
+                // Mass below 1e-15 is dropped (counted as past the limit).
+                if p < 1e-15 {
+                    dropped += p;
+                } else {
+                    cur.push((t, *o2, p));
+                }
             }
+            touched.clear();
         }
         if cur.is_empty() {
             break;
         }
+        if abort_above.is_some_and(|t| model.falsify > t) {
+            model.aborted = true;
+            break;
+        }
     }
-    model.timeout = cur.iter().map(|&(_, _, p)| p).sum();
+    model.timeout = dropped + cur.iter().map(|&(_, _, p)| p).sum::<f64>();
     model
 }
 
@@ -323,6 +358,16 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         }
     }
 
+    /// The number of exit models built so far.
+    pub fn num_models(&self) -> usize {
+        self.models.len()
+    }
+
+    /// The number of (task state, world state) pairs planned for so far.
+    pub fn num_pairs(&self) -> usize {
+        self.nodes.len()
+    }
+
     /// The settings.
     pub fn config(&self) -> ComposeConfig {
         self.cfg
@@ -343,7 +388,9 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
 
     /// The options tried at task state `u`: those whose own formula progresses on
     /// some label class that moves `u` to a state other than `false` (an option
-    /// that reacts to nothing `u` needs cannot advance the task).
+    /// that reacts to nothing `u` needs cannot advance the task), and only on
+    /// classes that move `u` (so that it ends where it first makes progress of its
+    /// own, rather than pursuing goals of its own the task does not share).
     pub fn candidates(&mut self, u: StateId) -> Vec<StateId> {
         if let Some(c) = self.candidates.get(&u) {
             return c.clone();
@@ -359,7 +406,10 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             .options
             .iter()
             .copied()
-            .filter(|&o| moving.iter().any(|&c| a.next(o, c) != o))
+            .filter(|&o| {
+                moving.iter().any(|&c| a.next(o, c) != o)
+                    && (0..a.classes().len()).all(|c| a.next(o, c) == o || a.next(u, c) != u)
+            })
             .collect();
         self.candidates.insert(u, c.clone());
         c
@@ -385,6 +435,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             &mut self.greedy,
             self.cfg.gamma,
             self.cfg.option_steps,
+            (self.cfg.rule == Rule::Safe).then_some(self.cfg.tolerance),
             o,
             u,
             s,
@@ -416,7 +467,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             for o in self.candidates(u) {
                 let i = self.model_id(o, u, s);
                 let m = &self.models[i as usize];
-                if self.cfg.rule == Rule::Safe && m.falsify > self.cfg.tolerance {
+                if m.aborted || (self.cfg.rule == Rule::Safe && m.falsify > self.cfg.tolerance) {
                     continue;
                 }
                 // An option that cannot end anywhere but where it began, or
@@ -426,7 +477,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
                 }
                 options.push((o, i));
                 for e in &self.models[i as usize].exits {
-                    if e.prob > 0.0
+                    if e.prob >= self.cfg.explore_min.min(1.0)
                         && !Automaton::is_terminal(e.next)
                         && !self.node_index.contains_key(&(e.next, e.state))
                     {

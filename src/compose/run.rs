@@ -173,6 +173,10 @@ pub struct ComposeReport {
     pub mean_score: f64,
     /// The mean score of the satisfied episodes (None: none).
     pub mean_score_satisfied: Option<f64>,
+    /// Exit models built.
+    pub exit_models: usize,
+    /// (task state, world state) pairs planned for.
+    pub pairs: usize,
     /// Seconds spent building exit models.
     pub exit_seconds: f64,
     /// Seconds spent planning.
@@ -245,6 +249,7 @@ pub fn compose_eval(
         option_steps: cfg.train.test_steps as u32,
         tolerance: opts.tolerance,
         rule: opts.rule,
+        ..ComposeConfig::default()
     };
     let greedy = AgentGreedy::new(agent.as_mut(), &env);
     let mut composer = Composer::new(&env, &automaton, &matching.learned, greedy, ccfg);
@@ -374,6 +379,8 @@ pub fn compose_eval(
         mean_score: out.iter().map(|t| t.score).sum::<f64>() / out.len().max(1) as f64,
         mean_score_satisfied: (!sat_scores.is_empty())
             .then(|| sat_scores.iter().sum::<f64>() / sat_scores.len() as f64),
+        exit_models: composer.num_models(),
+        pairs: composer.num_pairs(),
         exit_seconds: composer.exit_seconds,
         plan_seconds: composer.plan_seconds,
         total_seconds: start.elapsed().as_secs_f64(),
