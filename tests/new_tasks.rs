@@ -140,6 +140,8 @@ fn zero_shot_scores_covered_tasks_and_names_what_the_others_miss() {
         agent.to_str().unwrap(),
         "--tasks",
         &tasks,
+        "--compose",
+        "off",
         "--json",
     ]);
     assert!(
@@ -158,7 +160,15 @@ fn zero_shot_scores_covered_tasks_and_names_what_the_others_miss() {
         "F (got_wood & F (used_toolshed & F got_wood))"
     );
     assert_eq!(t.as_object().unwrap().len(), 4, "{t}");
-    let out = lpopl(&["eval", "--load", agent.to_str().unwrap(), "--tasks", &tasks]);
+    let out = lpopl(&[
+        "eval",
+        "--load",
+        agent.to_str().unwrap(),
+        "--tasks",
+        &tasks,
+        "--compose",
+        "off",
+    ]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("covered 4 of 6 tasks; mean normalised reward of the covered: 1.000"),

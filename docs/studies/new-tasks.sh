@@ -20,7 +20,7 @@ tabular)
         seq=$OUT/tabular/sequence/lpopl/map$m/seed$s
         $L train --learner tabular --tasks sequence --map $m --seed $s --save --quiet --out "$seq"
         mkdir -p "$OUT/tabular/zero-shot"
-        $L eval --load "$seq" --tasks interleaving --json > "$OUT/tabular/zero-shot/map$m-seed$s.json"
+        $L eval --load "$seq" --tasks interleaving --compose off --json > "$OUT/tabular/zero-shot/map$m-seed$s.json"
         $L train --learner tabular --tasks interleaving --map $m --seed $s --init-from "$seq" --quiet \
             --out "$OUT/tabular-warm/interleaving/lpopl/map$m/seed$s"
         $L train --learner tabular --tasks interleaving --map $m --seed $s --quiet \
@@ -33,7 +33,7 @@ dqn)
             seq=$OUT/dqn/sequence/lpopl/map$1/seed$s
             nice $L train --tasks sequence --map $1 --seed $s --threads 1 --save --quiet --out "$seq"
             mkdir -p "$OUT/dqn/zero-shot"
-            $L eval --load "$seq" --tasks interleaving --json > "$OUT/dqn/zero-shot/map$1-seed$s.json"
+            $L eval --load "$seq" --tasks interleaving --compose off --json > "$OUT/dqn/zero-shot/map$1-seed$s.json"
             nice $L train --tasks interleaving --map $1 --seed $s --threads 1 --init-from "$seq" --quiet \
                 --out "$OUT/dqn-warm/interleaving/lpopl/map$1/seed$s"
         done
@@ -50,7 +50,7 @@ large)
         run=$OUT/large/train/lpopl/map$m/seed$s
         $L train --learner tabular --tasks "$OUT/large/large-train.ltl" --map $m --seed $s \
             --steps 300000 --save --quiet --out "$run"
-        $L eval --load "$run" --tasks "$OUT/large/large-heldout.ltl" --json \
+        $L eval --load "$run" --tasks "$OUT/large/large-heldout.ltl" --compose off --json \
             > "$OUT/large/zero-shot-map$m-seed$s.json"
         # Then the held-out tasks learned, warm-started from it and cold.
         $L train --learner tabular --tasks "$OUT/large/large-heldout.ltl" --map $m --seed $s \

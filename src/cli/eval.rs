@@ -138,7 +138,10 @@ fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
     };
     if let Some(rule) = rule {
         if !(0.0..=1.0).contains(&a.tolerance) {
-            bail!("--tolerance takes a probability in [0, 1] (got {})", a.tolerance);
+            bail!(
+                "--tolerance takes a probability in [0, 1] (got {})",
+                a.tolerance
+            );
         }
         let opts = EvalOptions {
             rule,

@@ -796,3 +796,5 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
     }
 }
 
+#[cfg(test)]
+mod tests;

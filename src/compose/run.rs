@@ -336,6 +336,12 @@ pub fn compose_eval(
         };
         if !plannable {
             t.plan = "none";
+            if optimal.is_none() {
+                t.planned_score = None;
+                t.missing = vec!["(the task cannot be satisfied on this map)".to_string()];
+                out.push(t);
+                continue;
+            }
             t.missing = composer
                 .missing_edges(u)
                 .into_iter()
