@@ -5,6 +5,7 @@ mod actions;
 mod cli_ltl;
 mod cluster;
 mod common;
+mod compose;
 mod config;
 mod craft;
 mod grid;

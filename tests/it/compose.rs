@@ -7,8 +7,7 @@ use std::fs;
 use lpopl::algo::Algo;
 use lpopl::experiment::train::{run_with, RunOptions};
 
-mod common;
-use common::lpopl;
+use crate::common::{self, lpopl};
 
 /// A room with one tree, one toolshed and one workbench.
 const MAP: &str = "\
