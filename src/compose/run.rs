@@ -14,7 +14,7 @@ use crate::env::craft::{self, CraftConfig, CraftWorld};
 use crate::env::{Env, Model};
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::experiment::train::load_agent;
-use crate::experiment::transfer::{match_subtasks, reparse};
+use crate::experiment::transfer::{match_subtasks, reparse, Through};
 use crate::learn::Obs;
 use crate::ltl::{Automaton, FormulaId, Label, StateId, TaskSet};
 
@@ -65,40 +65,6 @@ impl Greedy for AgentGreedy<'_> {
             *c = a as u8;
         }
         a
-    }
-}
-
-/// An agent seen through a matching (as zero-shot evaluation runs covered tasks):
-/// matching state `q` is the agent's state `state[q]`.
-struct Through<'a> {
-    agent: &'a mut dyn Agent,
-    state: Vec<StateId>,
-}
-
-impl Agent for Through<'_> {
-    fn needs_features(&self) -> bool {
-        self.agent.needs_features()
-    }
-    fn begin(&mut self, task: usize, q: StateId, obs: &Obs<'_>, test: bool) {
-        self.agent.begin(task, self.state[q], obs, test);
-    }
-    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
-        self.agent.act(task, self.state[q], obs, mode)
-    }
-    fn observe(
-        &mut self,
-        _: usize,
-        _: StateId,
-        _: &Obs<'_>,
-        _: usize,
-        _: &Obs<'_>,
-        _: u32,
-        _: StateId,
-    ) {
-        unreachable!("a zero-shot agent only acts")
-    }
-    fn num_members(&self) -> usize {
-        self.agent.num_members()
     }
 }
 

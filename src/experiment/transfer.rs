@@ -179,10 +179,10 @@ pub fn subtask_texts(automaton: &Automaton) -> Vec<String> {
 
 /// An agent seen through a matching: the automaton states of the matching's
 /// automaton are handed to the old agent as the states of its own automaton.
-struct Through<'a> {
-    agent: &'a mut dyn Agent,
+pub(crate) struct Through<'a> {
+    pub(crate) agent: &'a mut dyn Agent,
     /// Per matching state: the old agent's automaton state (its member's sub-task).
-    state: Vec<StateId>,
+    pub(crate) state: Vec<StateId>,
 }
 
 impl Agent for Through<'_> {
