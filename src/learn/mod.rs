@@ -13,7 +13,8 @@
 
 pub mod bank;
 pub mod dqn;
-mod kernels;
+#[doc(hidden)]
+pub mod kernels;
 pub mod qfun;
 pub mod replay;
 pub mod schedule;

@@ -11,6 +11,8 @@
 //! consumed by the member's Adam update before the next member starts, so the
 //! part holds one, not one per member.
 
+use crate::learn::kernels::Kernel;
+
 /// Which per-parameter array to read or write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Buf {
@@ -59,6 +61,8 @@ pub(super) struct Part {
     pub(super) wt: Vec<f32>,
     /// Its gradient, transposed likewise.
     pub(super) gwt: Vec<f32>,
+    /// The path the step runs on ([`Kernel::chosen`] unless a test sets another).
+    pub(super) kernel: Kernel,
 }
 
 impl Part {
@@ -99,6 +103,7 @@ impl Part {
                     .unwrap_or(0)
             ],
             gwt: vec![0.0; widths[nl - 1] * widths[nl]],
+            kernel: Kernel::chosen(),
         };
         part.reserve(cap);
         part

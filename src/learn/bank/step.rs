@@ -3,7 +3,7 @@
 //! helpers they use and the flush-to-zero guard around a step.
 
 use super::part::Part;
-use crate::learn::kernels::{self, gemm};
+use crate::learn::kernels::{gemm_on, transpose_on, Kernel};
 
 /// Adds the bias to every row and applies ReLU if asked.
 #[inline(always)]
@@ -135,7 +135,7 @@ pub(super) enum Task {
 }
 
 impl Part {
-    /// Runs one task on this part.
+    /// Runs one task on this part, on the path `self.kernel`.
     pub(super) fn run(&mut self, s: &StepArgs) {
         let _ftz = FlushDenormals::new();
         self.reserve(s.batch);
@@ -143,23 +143,43 @@ impl Part {
             self.ensure_train_buffers();
         }
         #[cfg(target_arch = "x86_64")]
-        if kernels::avx512() {
-            // SAFETY: the CPU has AVX-512F (checked just above).
-            unsafe { self.run_avx512(s) };
-            return;
+        match self.kernel {
+            Kernel::Avx512 if Kernel::Avx512.available() => {
+                // SAFETY: the CPU has AVX-512F (checked just above).
+                unsafe { self.run_avx512(s) };
+                return;
+            }
+            Kernel::Avx2 if Kernel::Avx2.available() => {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { self.run_avx2(s) };
+                return;
+            }
+            _ => {}
         }
         self.step(s);
     }
 
     /// [`Part::step`] compiled for AVX-512, so that its element-wise loops (Adam,
     /// biases, masks, the output layer) are vectorised 16 lanes wide. The same
-    /// float operations run in the same order as in the portable copy.
+    /// float operations run in the same order as in the portable copy (the
+    /// compiler does not fuse a multiply and an add that the source writes apart).
     ///
     /// # Safety
     /// The CPU has AVX-512F.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn run_avx512(&mut self, s: &StepArgs) {
+        self.step(s);
+    }
+
+    /// [`Part::step`] compiled for AVX2 and FMA: its element-wise loops 8 lanes
+    /// wide, the same float operations in the same order as in the portable copy.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn run_avx2(&mut self, s: &StepArgs) {
         self.step(s);
     }
 
@@ -185,6 +205,7 @@ impl Part {
     fn forward(&mut self, m: usize, x: &[f32], b: usize) {
         let nl = self.widths.len() - 1;
         let base = m * self.stride;
+        let kernel = self.kernel;
         for l in 0..nl {
             let (inw, outw) = (self.widths[l], self.widths[l + 1]);
             let relu = l + 1 < nl;
@@ -196,7 +217,7 @@ impl Part {
                 &mut rest[0][..b * outw]
             };
             let w = &self.params[base + self.w_off[l]..][..inw * outw];
-            gemm(b, inw, outw, a, inw, 1, w, outw, 1, c, outw);
+            gemm_on(kernel, b, inw, outw, a, inw, 1, w, outw, 1, c, outw);
             let bias = &self.params[base + self.b_off[l]..][..outw];
             bias_act(c, b, outw, bias, relu);
         }
@@ -219,6 +240,7 @@ impl Part {
         let n_in = self.widths[0];
         let base = m * self.stride;
         let scale = adam.grad_scale;
+        let kernel = self.kernel;
         // Parameter offsets in the bank (`base + …`); the gradient holds one
         // member's block, so its offsets are the layer's own.
 
@@ -231,7 +253,7 @@ impl Part {
             let dprev = &mut self.deltas[last - 1];
             // Work on Wᵀ so that the taken action's column is contiguous.
             let w = &self.params[base + w_off..][..hw * aw];
-            kernels::transpose(w, hw, aw, &mut self.wt);
+            transpose_on(kernel, w, hw, aw, &mut self.wt);
             self.gwt.fill(0.0);
             let gb = &mut self.grad[b_off..][..aw];
             gb.fill(0.0);
@@ -252,7 +274,7 @@ impl Part {
                 }
             }
             let gw = &mut self.grad[w_off..][..hw * aw];
-            kernels::transpose(&self.gwt, aw, hw, gw);
+            transpose_on(kernel, &self.gwt, aw, hw, gw);
             self.loss[m] = loss;
         }
 
@@ -267,15 +289,15 @@ impl Part {
             let (gw_all, gb_all) = self.grad.split_at_mut(b_off);
             let gw = &mut gw_all[w_off..][..inw * outw];
             // dW = Hprevᵀ · dZ
-            gemm(inw, b, outw, hprev, 1, inw, dz, outw, 1, gw, outw);
+            gemm_on(kernel, inw, b, outw, hprev, 1, inw, dz, outw, 1, gw, outw);
             col_sum(dz, b, outw, &mut gb_all[..outw]);
             // dHprev = dZ · Wᵀ (Wᵀ copied out so that its rows are contiguous),
             // then the ReLU mask.
             let w = &self.params[base + w_off..][..inw * outw];
             let wt = &mut self.wt[..inw * outw];
-            kernels::transpose(w, inw, outw, wt);
+            transpose_on(kernel, w, inw, outw, wt);
             let d = &mut dprev[..b * inw];
-            gemm(b, outw, inw, dz, outw, 1, wt, inw, 1, d, inw);
+            gemm_on(kernel, b, outw, inw, dz, outw, 1, wt, inw, 1, d, inw);
             for (dv, hv) in d.iter_mut().zip(&hprev[..b * inw]) {
                 *dv = if *hv > 0.0 { *dv } else { 0.0 };
             }
@@ -287,7 +309,20 @@ impl Part {
             let dz0 = &self.deltas[0][..b * h0];
             let (w_off, b_off) = (self.w_off[0], self.b_off[0]);
             let (gw, gb) = self.grad.split_at_mut(b_off);
-            gemm(n_in, b, h0, x, 1, n_in, dz0, h0, 1, &mut gw[w_off..], h0);
+            gemm_on(
+                kernel,
+                n_in,
+                b,
+                h0,
+                x,
+                1,
+                n_in,
+                dz0,
+                h0,
+                1,
+                &mut gw[w_off..],
+                h0,
+            );
             col_sum(dz0, b, h0, &mut gb[..h0]);
         }
 

@@ -222,6 +222,52 @@ fn one_and_two_threads_are_bit_identical() {
     }
 }
 
+/// The training step on every path this CPU can run (`LPOPL_KERNEL` aside):
+/// losses, weights and forward passes agree with the portable path's; on a CPU
+/// with FMA bit for bit (every path's products are fused sums in order, and the
+/// element-wise work is the same operations in the same order).
+#[test]
+fn every_kernel_path_trains_as_the_portable_one() {
+    use crate::learn::kernels::Kernel;
+    #[cfg(target_arch = "x86_64")]
+    let has_fma = std::arch::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    let has_fma = false;
+    let on = |kernel: Kernel, hidden: &[usize], k: usize, f: usize, threads: usize| {
+        let mut bank = Bank::new(cfg(hidden, threads), k, f, 4, 3).unwrap();
+        for part in bank.parts.iter_mut().flatten() {
+            part.kernel = kernel;
+        }
+        let losses = train(&mut bank, 6, 40);
+        let (x, _, _) = data(k, f, 4, 32, 77);
+        let out = bank.forward_batch(&x, 32).to_vec();
+        (losses, bank.member_losses(), all_layers(&bank), out)
+    };
+    let paths: Vec<Kernel> = Kernel::ALL.into_iter().filter(|k| k.available()).collect();
+    eprintln!("step paths tested on this CPU: {paths:?}");
+    for (hidden, k, f, threads) in [
+        (vec![64, 64], 5, 80, 1),
+        (vec![64, 64], 5, 80, 2),
+        (vec![7, 5, 3], 3, 9, 1),
+        (vec![16, 24], 2, 8, 1),
+    ] {
+        let want = on(Kernel::Portable, &hidden, k, f, threads);
+        for &kernel in &paths {
+            let got = on(kernel, &hidden, k, f, threads);
+            if has_fma {
+                assert_eq!(got, want, "{kernel:?} {hidden:?} k={k} threads={threads}");
+            } else {
+                for (g, w) in got.3.iter().zip(&want.3) {
+                    assert!(
+                        (g - w).abs() < 1e-4 * (1.0 + w.abs()),
+                        "{kernel:?}: {g} vs {w}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn forward_one_agrees_with_forward_batch() {
     let (k, f, a, b) = (5, 80, 4, 8);
