@@ -71,6 +71,7 @@ whole_run() {
   local name=$1
   shift
   local dir="$out/runs/$name"
+  mkdir -p "$out/runs"
   rm -rf "$dir"
   local t0 t1
   t0=$(date +%s.%N)
