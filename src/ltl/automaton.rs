@@ -12,7 +12,7 @@ use std::fmt::Write as _;
 
 use thiserror::Error;
 
-use super::formula::{FormulaId, Store};
+use super::formula::{FormulaId, Semantics, Store};
 use super::vocab::{Label, Vocab};
 
 /// The index of an automaton state.
@@ -185,9 +185,17 @@ impl Automaton {
         let nc = classes.len();
 
         // Algorithm 2: progress to a fixed point. Formula 0 and 1 are true and false.
+        // Under LTLf they are the sinks only: a transition goes to `true` when the
+        // trace that ends with its label satisfies the formula, and a residual
+        // `true` (after `X true`, say) is a sub-task of its own, satisfied at the
+        // next step.
+        let ltlf = store.semantics() == Semantics::Ltlf;
         let mut formulas = vec![Store::TRUE, Store::FALSE];
-        let mut index: HashMap<FormulaId, u32> =
-            HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)]);
+        let mut index: HashMap<FormulaId, u32> = if ltlf {
+            HashMap::from([(Store::FALSE, 1)])
+        } else {
+            HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)])
+        };
         for &t in tasks {
             if let std::collections::hash_map::Entry::Vacant(e) = index.entry(t) {
                 e.insert(formulas.len() as u32);
@@ -206,6 +214,10 @@ impl Automaton {
             }
             let f = formulas[i];
             for &l in &classes {
+                if ltlf && store.accepts_last(f, l) {
+                    table.push(0);
+                    continue;
+                }
                 let g = store.progress(f, l);
                 let next = formulas.len() as u32;
                 let j = *index.entry(g).or_insert(next);
@@ -219,8 +231,17 @@ impl Automaton {
         let unmerged = formulas.len() - 2;
 
         // Moore's partition refinement, starting from {true}, {false}, {the rest}.
+        // Under LTLf the sub-tasks from which `true` cannot be reached over the
+        // alphabet are falsified: they start in the block of `false`.
         let n = formulas.len();
-        let mut block: Vec<u32> = (0..n).map(|q| q.min(2) as u32).collect();
+        let dead = if ltlf {
+            dead_states(&table, nc)
+        } else {
+            vec![false; n]
+        };
+        let mut block: Vec<u32> = (0..n)
+            .map(|q| if dead[q] { 1 } else { q.min(2) as u32 })
+            .collect();
         let mut count = block.iter().collect::<std::collections::HashSet<_>>().len();
         loop {
             let mut sigs: HashMap<Vec<u32>, u32> = HashMap::new();
@@ -275,9 +296,13 @@ impl Automaton {
                 text: store.display(formulas[q], vocab).to_string(),
             })
             .collect();
+        // The sinks last, so that `true` and `false` name them (under LTLf a residual
+        // `true` is a sub-task of its own).
         let of_formula = formulas
             .iter()
             .enumerate()
+            .skip(2)
+            .chain(formulas.iter().enumerate().take(2))
             .map(|(q, &f)| (f, state(q)))
             .collect();
         Ok(Automaton {
@@ -397,6 +422,30 @@ impl Automaton {
         out.push_str("}\n");
         out
     }
+}
+
+/// The states of the transition table (`nc` columns) from which state 0 cannot be
+/// reached; state 0 itself is live.
+fn dead_states(table: &[u32], nc: usize) -> Vec<bool> {
+    let n = table.len() / nc.max(1);
+    let mut preds: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for q in 0..n {
+        for &r in &table[q * nc..(q + 1) * nc] {
+            preds[r as usize].push(q as u32);
+        }
+    }
+    let mut live = vec![false; n];
+    let mut stack = vec![0usize];
+    live[0] = true;
+    while let Some(r) = stack.pop() {
+        for &q in &preds[r] {
+            if !live[q as usize] {
+                live[q as usize] = true;
+                stack.push(q as usize);
+            }
+        }
+    }
+    live.iter().map(|&l| !l).collect()
 }
 
 #[cfg(test)]

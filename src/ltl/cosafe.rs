@@ -2,8 +2,9 @@
 //!
 //! Negations are pushed inward through the propositional connectives; what remains
 //! must use only `X`, `U`, `F` (and `M`, as `a M b = b U (a & b)`) with negation on
-//! propositions. `G`, `R`, `W` and negated temporal subformulas are rejected with the
-//! subformula and its span.
+//! propositions. `G`, `R`, `W`, `WX` and negated temporal subformulas are rejected
+//! with the subformula and its span; the LTLf reading of all of them is in
+//! [`super::ltlf`].
 
 use super::error::{ErrorKind, LtlError};
 use super::formula::{FormulaId, Store};
@@ -19,7 +20,7 @@ pub enum Names<'a> {
 }
 
 impl Names<'_> {
-    fn resolve(
+    pub(crate) fn resolve(
         &mut self,
         name: &str,
         input: &str,
@@ -101,7 +102,16 @@ fn convert(
                     return Err(not_cosafe(
                         f,
                         input,
-                        "uses G (always), which no finite trace can satisfy",
+                        "uses G (always), which no finite prefix settles \
+                         (write the task with F and U, or use --semantics ltlf)",
+                    ))
+                }
+                UnOp::WeakNext => {
+                    return Err(not_cosafe(
+                        f,
+                        input,
+                        "uses WX (weak next), which only has a meaning on finite traces \
+                         (use X, or use --semantics ltlf)",
                     ))
                 }
                 UnOp::Not => unreachable!("handled above"),
@@ -159,14 +169,16 @@ fn convert(
                 return Err(not_cosafe(
                     f,
                     input,
-                    "uses R (release), which is not co-safe",
+                    "uses R (release), which is not co-safe \
+                     (write the task with F and U, or use --semantics ltlf)",
                 ))
             }
             BinOp::WeakUntil => {
                 return Err(not_cosafe(
                     f,
                     input,
-                    "uses W (weak until), which is not co-safe",
+                    "uses W (weak until), which is not co-safe \
+                     (write the task with F and U, or use --semantics ltlf)",
                 ))
             }
         },
@@ -216,6 +228,7 @@ mod tests {
             ("F a <-> b", "F a", 0..3),
             ("!(a U b)", "(a U b)", 1..8),
             ("!X a", "X a", 1..4),
+            ("F (a & WX b)", "WX b", 7..11),
         ];
         for (input, sub, span) in cases {
             let e = check(input).unwrap_err();
@@ -225,6 +238,13 @@ mod tests {
                 k => panic!("{input}: {k:?}"),
             }
             assert!(e.to_string().contains("not co-safe"), "{e}");
+            // G, R, W and WX are LTLf's: the message says how to use them.
+            let hint = ["G b", "a R b", "(a W b)", "WX b"].contains(sub);
+            assert_eq!(
+                e.to_string().contains("or use --semantics ltlf"),
+                hint,
+                "{e}"
+            );
         }
     }
 

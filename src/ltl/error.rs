@@ -43,6 +43,8 @@ pub enum ErrorKind {
     },
     /// More distinct propositions than a label can hold.
     TooManyProps,
+    /// An LTLf formula that no finite trace satisfies.
+    Unsatisfiable,
 }
 
 /// An error in a formula, pointing into its text.
@@ -87,6 +89,9 @@ impl LtlError {
             }
             ErrorKind::NotCoSafe { subformula, reason } => {
                 format!("formula is not co-safe: `{subformula}` {reason}")
+            }
+            ErrorKind::Unsatisfiable => {
+                "formula is unsatisfiable: no finite trace satisfies it".to_string()
             }
             ErrorKind::TooManyProps => "more than 64 distinct propositions".to_string(),
         }

@@ -1,9 +1,15 @@
-//! The interning store of co-safe formulas in negation normal form.
+//! The interning store of formulas in negation normal form.
 //!
 //! Formulas are built only through the smart constructors of [`Store`], which keep
 //! them simplified (constants folded, `&`/`|` flattened, sorted and deduplicated,
-//! absorption, `X true = true`, ...), so that two formulas that simplify to the same
-//! form are one [`FormulaId`] and compare in O(1).
+//! absorption, `X true = true` under co-safe semantics, ...), so that two formulas
+//! that simplify to the same form are one [`FormulaId`] and compare in O(1).
+//!
+//! A store has a [`Semantics`]: co-safe LTL over infinite traces (the paper's), or
+//! LTLf over finite traces. Progression is the same under both; the store's
+//! simplifications are sound under its own semantics (under LTLf `X true` is not
+//! `true`: it asks for one more step), and [`Store::accepts_last`] gives a formula's
+//! value on a trace that ends at the step being read.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -22,7 +28,49 @@ impl FormulaId {
     }
 }
 
-/// One node of a co-safe formula in negation normal form.
+/// Which traces a formula is read over.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Semantics {
+    /// Co-safe LTL over infinite traces (the paper's): a task is satisfied when the
+    /// trace so far makes every continuation satisfy it; `G`, `R`, `W` and `WX`
+    /// are refused.
+    #[default]
+    Cosafe,
+    /// LTL over finite traces: a task is satisfied when the trace so far, taken as
+    /// a whole finite trace, satisfies it. `X` is strong next, `WX` weak next.
+    Ltlf,
+}
+
+impl Semantics {
+    /// The name used in configurations and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Semantics::Cosafe => "cosafe",
+            Semantics::Ltlf => "ltlf",
+        }
+    }
+}
+
+impl fmt::Display for Semantics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Semantics {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Semantics, String> {
+        match s {
+            "cosafe" => Ok(Semantics::Cosafe),
+            "ltlf" => Ok(Semantics::Ltlf),
+            other => Err(format!(
+                "unknown semantics `{other}` (expected `cosafe` or `ltlf`)"
+            )),
+        }
+    }
+}
+
+/// One node of a formula in negation normal form.
 #[derive(Clone, PartialEq, Eq, Hash, Debug)]
 pub enum Node {
     /// `true`.
@@ -37,10 +85,14 @@ pub enum Node {
     And(Box<[FormulaId]>),
     /// A disjunction of two or more formulas, sorted by id.
     Or(Box<[FormulaId]>),
-    /// `X φ`.
+    /// `X φ` (strong next: under LTLf a next step exists and satisfies φ).
     Next(FormulaId),
     /// `φ U ψ`; `F ψ` is `true U ψ`.
     Until(FormulaId, FormulaId),
+    /// `WX φ`, weak next: true at the last step of a finite trace (LTLf only).
+    WeakNext(FormulaId),
+    /// `φ R ψ`; `G ψ` is `false R ψ` (LTLf only).
+    Release(FormulaId, FormulaId),
 }
 
 /// An interning store of formulas with memoised progression.
@@ -52,6 +104,8 @@ pub struct Store {
     index: HashMap<Node, FormulaId>,
     memo: HashMap<(FormulaId, Label), FormulaId>,
     implies_memo: HashMap<(FormulaId, FormulaId, u32), bool>,
+    semantics: Semantics,
+    sat_memo: HashMap<FormulaId, bool>,
 }
 
 impl Default for Store {
@@ -66,8 +120,13 @@ impl Store {
     /// The formula `false`.
     pub const FALSE: FormulaId = FormulaId(1);
 
-    /// A store holding only `true` and `false`.
+    /// A store of co-safe formulas holding only `true` and `false`.
     pub fn new() -> Store {
+        Store::with_semantics(Semantics::Cosafe)
+    }
+
+    /// A store of formulas under `semantics`, holding only `true` and `false`.
+    pub fn with_semantics(semantics: Semantics) -> Store {
         let mut s = Store {
             nodes: Vec::new(),
             props: Vec::new(),
@@ -75,10 +134,17 @@ impl Store {
             index: HashMap::new(),
             memo: HashMap::new(),
             implies_memo: HashMap::new(),
+            semantics,
+            sat_memo: HashMap::new(),
         };
         s.intern(Node::True);
         s.intern(Node::False);
         s
+    }
+
+    /// The semantics of this store's formulas.
+    pub fn semantics(&self) -> Semantics {
+        self.semantics
     }
 
     /// The number of formulas interned so far.
@@ -116,8 +182,8 @@ impl Store {
             Node::And(xs) | Node::Or(xs) => xs.iter().fold((Label::EMPTY, 1), |(l, n), x| {
                 (Label(l.0 | self.props(*x).0), n + self.size(*x))
             }),
-            Node::Next(a) => (self.props(*a), 1 + self.size(*a)),
-            Node::Until(a, b) => (
+            Node::Next(a) | Node::WeakNext(a) => (self.props(*a), 1 + self.size(*a)),
+            Node::Until(a, b) | Node::Release(a, b) => (
                 Label(self.props(*a).0 | self.props(*b).0),
                 1 + self.size(*a) + self.size(*b),
             ),
@@ -140,12 +206,41 @@ impl Store {
         self.intern(Node::NotProp(p))
     }
 
-    /// `X a`, with `X true = true` and `X false = false`.
+    /// `X a`, with `X false = false`, and `X true = true` under co-safe semantics
+    /// (under LTLf, `X true` says that the trace goes on, and stays).
     pub fn next(&mut self, a: FormulaId) -> FormulaId {
-        if a == Store::TRUE || a == Store::FALSE {
+        if a == Store::FALSE || (a == Store::TRUE && self.semantics == Semantics::Cosafe) {
             return a;
         }
         self.intern(Node::Next(a))
+    }
+
+    /// `WX a` (weak next), with `WX true = true`; `WX false` says that this is the
+    /// last step, and stays.
+    pub fn weak_next(&mut self, a: FormulaId) -> FormulaId {
+        if a == Store::TRUE {
+            return a;
+        }
+        self.intern(Node::WeakNext(a))
+    }
+
+    /// `a R b`, simplified: `a R true = true`, `a R false = false`,
+    /// `true R b = b`, `a R a = a`, `G G b = G b`.
+    pub fn release(&mut self, a: FormulaId, b: FormulaId) -> FormulaId {
+        if b == Store::TRUE || b == Store::FALSE || a == Store::TRUE || a == b {
+            return b;
+        }
+        if a == Store::FALSE {
+            if let Node::Release(Store::FALSE, _) = self.node(b) {
+                return b;
+            }
+        }
+        self.intern(Node::Release(a, b))
+    }
+
+    /// `G a`, that is `false R a`.
+    pub fn always(&mut self, a: FormulaId) -> FormulaId {
+        self.release(Store::FALSE, a)
     }
 
     /// `a U b`, simplified: `a U true = true`, `a U false = false`,
@@ -381,7 +476,8 @@ impl Store {
             (_, Node::And(ys)) => ys.iter().all(|&y| self.implies(a, y, d)),
             (Node::And(xs), _) if xs.iter().any(|&x| self.implies(x, b, d)) => true,
             (_, Node::Or(ys)) if ys.iter().any(|&y| self.implies(a, y, d)) => true,
-            (Node::Next(x), Node::Next(y)) => self.implies(x, y, d),
+            (Node::Next(x), Node::Next(y) | Node::WeakNext(y))
+            | (Node::WeakNext(x), Node::WeakNext(y)) => self.implies(x, y, d),
             // x1 U y1 implies x2 U y2 when x1 implies x2, and y1 implies y2 or the
             // whole of x2 U y2 (x2 holds until y1, from where x2 U y2 holds).
             (Node::Until(x1, y1), Node::Until(x2, y2))
@@ -414,16 +510,118 @@ impl Store {
                 let ys = xs.iter().map(|&x| self.progress(x, label)).collect();
                 self.or(ys)
             }
-            Node::Next(a) => a,
+            Node::Next(a) | Node::WeakNext(a) => a,
             Node::Until(a, b) => {
                 let pb = self.progress(b, label);
                 let pa = self.progress(a, label);
                 let keep = self.and2(pa, f);
                 self.or2(pb, keep)
             }
+            Node::Release(a, b) => {
+                let pb = self.progress(b, label);
+                let pa = self.progress(a, label);
+                let stop = self.or2(pa, f);
+                self.and2(pb, stop)
+            }
         };
         self.memo.insert((f, label), r);
         r
+    }
+
+    /// Whether a finite trace whose last step has `label` satisfies `f` from that
+    /// step: the end-of-trace rules of LTLf (`X a` and `a U b` need more steps
+    /// unless `b` holds now, `WX a` and `a R b` hold at the end once `b` does).
+    /// The trace so far satisfies task `f₀` exactly when the formula reached before
+    /// its last label accepts that label here: `σ₀…σₖ ⊨ f₀` iff
+    /// `accepts_last(fₖ, σₖ)`, with `fᵢ₊₁ = progress(fᵢ, σᵢ)`.
+    pub fn accepts_last(&self, f: FormulaId, label: Label) -> bool {
+        match self.node(f) {
+            Node::True => true,
+            Node::False => false,
+            Node::Prop(p) => label.contains(*p),
+            Node::NotProp(p) => !label.contains(*p),
+            Node::And(xs) => xs.iter().all(|&x| self.accepts_last(x, label)),
+            Node::Or(xs) => xs.iter().any(|&x| self.accepts_last(x, label)),
+            Node::Next(_) => false,
+            Node::WeakNext(_) => true,
+            Node::Until(_, b) | Node::Release(_, b) => self.accepts_last(*b, label),
+        }
+    }
+
+    /// Whether some non-empty finite trace satisfies `f` under LTLf: a search over
+    /// the progressions of `f` and every label of their propositions, memoised.
+    /// `None` when the search would take more than `budget` progressions (or a
+    /// formula has more than 20 propositions), so the answer is unknown.
+    pub fn satisfiable_finite(&mut self, f: FormulaId, budget: usize) -> Option<bool> {
+        if let Some(&r) = self.sat_memo.get(&f) {
+            return Some(r);
+        }
+        // Forward search; a state is satisfiable when some label accepts it at the
+        // end or leads to a satisfiable state.
+        let mut seen: HashMap<FormulaId, usize> = HashMap::from([(f, 0)]);
+        let mut order = vec![f];
+        let mut succ: Vec<Vec<usize>> = Vec::new();
+        let mut good: Vec<bool> = Vec::new();
+        let mut spent = 0usize;
+        let mut i = 0;
+        while i < order.len() {
+            let g = order[i];
+            i += 1;
+            let mut out = Vec::new();
+            let known = self.sat_memo.get(&g).copied();
+            let mut ok = known == Some(true);
+            if known.is_none() {
+                let bits: Vec<u8> = self.props(g).props().map(|p| p.0).collect();
+                if bits.len() > 20 {
+                    return None;
+                }
+                for k in 0u64..1 << bits.len() {
+                    spent += 1;
+                    if spent > budget {
+                        return None;
+                    }
+                    let l = Label(
+                        bits.iter()
+                            .enumerate()
+                            .filter(|(j, _)| k >> j & 1 == 1)
+                            .fold(0u64, |l, (_, &b)| l | 1u64 << b),
+                    );
+                    if self.accepts_last(g, l) {
+                        ok = true;
+                        break;
+                    }
+                    let h = self.progress(g, l);
+                    if h == Store::FALSE {
+                        continue;
+                    }
+                    let next = order.len();
+                    let j = *seen.entry(h).or_insert(next);
+                    if j == next {
+                        order.push(h);
+                    }
+                    out.push(j);
+                }
+            }
+            succ.push(out);
+            good.push(ok);
+        }
+        // Backward closure: satisfiable if a successor is.
+        loop {
+            let mut changed = false;
+            for q in 0..order.len() {
+                if !good[q] && succ[q].iter().any(|&r| good[r]) {
+                    good[q] = true;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        for (q, &g) in order.iter().enumerate() {
+            self.sat_memo.insert(g, good[q]);
+        }
+        Some(good[0])
     }
 
     /// Progresses `f` through every label of `trace` in turn, stopping at `true` or
@@ -477,8 +675,8 @@ impl Display<'_> {
         let prec = match self.store.node(f) {
             Node::Or(_) => Prec::Or,
             Node::And(_) => Prec::And,
-            Node::Until(Store::TRUE, _) => Prec::Prefix,
-            Node::Until(..) => Prec::Until,
+            Node::Until(Store::TRUE, _) | Node::Release(Store::FALSE, _) => Prec::Prefix,
+            Node::Until(..) | Node::Release(..) => Prec::Until,
             _ => Prec::Prefix,
         };
         let paren = prec < ctx;
@@ -517,11 +715,24 @@ impl Display<'_> {
                 out.write_str("F ")?;
                 self.write(out, *b, Prec::Prefix)?;
             }
-            Node::Until(a, b) => {
-                // U is right-associative: the left operand needs parentheses if it
-                // is itself an until.
+            Node::WeakNext(a) => {
+                out.write_str("WX ")?;
                 self.write(out, *a, Prec::Prefix)?;
-                out.write_str(" U ")?;
+            }
+            Node::Release(Store::FALSE, b) => {
+                out.write_str("G ")?;
+                self.write(out, *b, Prec::Prefix)?;
+            }
+            Node::Until(a, b) | Node::Release(a, b) => {
+                // U and R are right-associative: the left operand needs parentheses
+                // if it is itself an until or a release.
+                let op = if matches!(self.store.node(f), Node::Until(..)) {
+                    " U "
+                } else {
+                    " R "
+                };
+                self.write(out, *a, Prec::Prefix)?;
+                out.write_str(op)?;
                 self.write(out, *b, Prec::Until)?;
             }
         }

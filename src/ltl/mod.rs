@@ -1,10 +1,11 @@
-//! Co-safe LTL: vocabulary, parser, co-safe check, interning store, progression and
-//! the minimised automaton of sub-tasks.
+//! Co-safe LTL and LTLf: vocabulary, parser, co-safe check, interning store,
+//! progression and the minimised automaton of sub-tasks.
 //!
 //! The pipeline: [`parse()`] turns text into a syntax tree with spans;
 //! [`cosafe::to_store`] checks that it is co-safe and builds the simplified formula in
-//! a [`Store`]; [`Store::progress`] is LTL progression; [`Automaton::build`] extracts
-//! the sub-tasks of a task set and merges equivalent ones.
+//! a [`Store`] (or, in a store of [`Semantics::Ltlf`], [`ltlf::to_store`] reads it
+//! over finite traces); [`Store::progress`] is LTL progression; [`Automaton::build`]
+//! extracts the sub-tasks of a task set and merges equivalent ones.
 //!
 //! ```
 //! use lpopl::ltl::{parse_formula, Alphabet, Automaton, Names, Store, Vocab};
@@ -22,6 +23,7 @@ pub mod automaton;
 pub mod cosafe;
 pub mod error;
 pub mod formula;
+pub mod ltlf;
 pub mod parse;
 pub mod tasks;
 pub mod vocab;
@@ -29,17 +31,36 @@ pub mod vocab;
 pub use automaton::{Alphabet, Automaton, AutomatonError, StateId};
 pub use cosafe::Names;
 pub use error::{ErrorKind, LtlError};
-pub use formula::{FormulaId, Node, Store};
+pub use formula::{FormulaId, Node, Semantics, Store};
 pub use parse::parse;
 pub use tasks::{TaskError, TaskSet};
 pub use vocab::{Label, Prop, Vocab, VocabError};
 
-/// Parses `input`, checks that it is co-safe and builds it in `store`.
+/// The most progressions the satisfiability check of an LTLf formula may spend; past
+/// it the formula is accepted unchecked (and a task no trace satisfies is then
+/// falsified at once by its automaton).
+pub const SAT_BUDGET: usize = 1 << 20;
+
+/// Parses `input` and builds it in `store` under the store's semantics: co-safe (it
+/// must be co-safe) or LTLf (some finite trace must satisfy it).
 pub fn parse_formula(
     input: &str,
     names: &mut Names<'_>,
     store: &mut Store,
 ) -> Result<FormulaId, LtlError> {
     let ast = parse(input)?;
-    cosafe::to_store(&ast, input, names, store)
+    match store.semantics() {
+        Semantics::Cosafe => cosafe::to_store(&ast, input, names, store),
+        Semantics::Ltlf => {
+            let f = ltlf::to_store(&ast, input, names, store)?;
+            if store.satisfiable_finite(f, SAT_BUDGET) == Some(false) {
+                return Err(LtlError::new(
+                    ErrorKind::Unsatisfiable,
+                    input,
+                    0..input.len(),
+                ));
+            }
+            Ok(f)
+        }
+    }
 }

@@ -1,7 +1,8 @@
 //! The parser of Spot's LTL syntax into a syntax tree with byte spans.
 //!
 //! Precedence, loosest first: `->` `<->` (right-associative), `|`, `xor`, `&`, then
-//! `U` `R` `W` `M` (right-associative), then the prefix operators `F` `G` `X` `!`.
+//! `U` `R` `W` `M` (right-associative), then the prefix operators `F` `G` `X` `WX` `!`.
+//! `X[!]` (Spot's strong next) is read as `X`, which is strong next under LTLf.
 //! Nesting is limited to [`MAX_DEPTH`] levels, so no input overflows the stack.
 //!
 //! # Propositions and run-in operators
@@ -16,7 +17,7 @@
 //!   `G F X a`, `Fa_b` is `F a_b`, `F_a` is `F _a`, `Fb` is `F b`.
 //! - `F`, `G` or `X` followed by a digit starts a proposition: `X0`, `F1`, `G2a` are
 //!   propositions (not `X false`), and `FX0` is `F X0`.
-//! - Any other word is one token: a keyword (`F` `G` `X` `U` `R` `W` `M` `xor`, and
+//! - Any other word is one token: a keyword (`F` `G` `X` `WX` `U` `R` `W` `M` `xor`, and
 //!   `true`/`false` in any case) or a proposition. Words that start with a
 //!   lowercase letter, `_`, or another capital are never split (`got_wood`,
 //!   `Used`, `aUb`); the binary letters `U` `R` `W` `M` are not split off a word,
@@ -73,8 +74,10 @@ pub enum BinOp {
 pub enum UnOp {
     /// `!`
     Not,
-    /// `X`
+    /// `X` (strong next; `X[!]` is the same)
     Next,
+    /// `WX` (weak next)
+    WeakNext,
     /// `F`
     Eventually,
     /// `G`
@@ -153,6 +156,10 @@ fn lex(input: &str) -> Result<Vec<(Tok, Range<usize>)>, LtlError> {
             let start = i;
             let (tok, len) = word(&input[i..end]);
             i += len;
+            // Spot's strong next `X[!]` is `X`.
+            if tok == Tok::Un(UnOp::Next) && input[i..].starts_with("[!]") {
+                i += 3;
+            }
             toks.push((tok, start..i));
             continue;
         } else if c == b'"' {
@@ -245,6 +252,7 @@ fn word(word: &str) -> (Tok, usize) {
     }
     let tok = match word {
         "X" => Tok::Un(UnOp::Next),
+        "WX" => Tok::Un(UnOp::WeakNext),
         "F" => Tok::Un(UnOp::Eventually),
         "G" => Tok::Un(UnOp::Always),
         "U" => Tok::Bin(BinOp::Until),

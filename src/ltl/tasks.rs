@@ -1,11 +1,13 @@
-//! Task sets: files of co-safe formulas, one per line, and the paper's built-in sets.
+//! Task sets: files of formulas, one per line, and the paper's built-in sets.
+//!
+//! A set is read under one [`Semantics`] (co-safe by default); its store has it.
 
 use std::fmt;
 use std::path::Path;
 
 use thiserror::Error;
 
-use super::{parse_formula, FormulaId, LtlError, Names, Store, Vocab};
+use super::{parse_formula, FormulaId, LtlError, Names, Semantics, Store, Vocab};
 
 /// The built-in task sets, by name, with their file text.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -81,12 +83,21 @@ pub enum TaskError {
 }
 
 impl TaskSet {
-    /// Reads a task set: `spec` is a built-in name (`sequence`, `interleaving`,
-    /// `safety`) or a path. With `vocab`, propositions must be known to it; without,
+    /// Reads a co-safe task set: `spec` is a built-in name (`sequence`,
+    /// `interleaving`, `safety`) or a path. With `vocab`, propositions must be known to it; without,
     /// the vocabulary is inferred from the formulas.
     pub fn load(spec: &str, vocab: Option<&Vocab>) -> Result<TaskSet, TaskError> {
+        TaskSet::load_with(spec, vocab, Semantics::Cosafe)
+    }
+
+    /// [`TaskSet::load`] under `semantics`.
+    pub fn load_with(
+        spec: &str,
+        vocab: Option<&Vocab>,
+        semantics: Semantics,
+    ) -> Result<TaskSet, TaskError> {
         if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == spec) {
-            return TaskSet::parse(name, text, vocab);
+            return TaskSet::parse_with(name, text, vocab, semantics);
         }
         let text = std::fs::read_to_string(spec).map_err(|source| {
             if source.kind() == std::io::ErrorKind::NotFound {
@@ -103,7 +114,7 @@ impl TaskSet {
         let name = Path::new(spec)
             .file_stem()
             .map_or_else(|| spec.to_string(), |s| s.to_string_lossy().into_owned());
-        TaskSet::parse(&name, &text, vocab).map_err(|e| match e {
+        TaskSet::parse_with(&name, &text, vocab, semantics).map_err(|e| match e {
             TaskError::Formula { line, error, .. } => TaskError::Formula {
                 origin: spec.to_string(),
                 line,
@@ -114,10 +125,20 @@ impl TaskSet {
         })
     }
 
-    /// Parses the text of a task file.
+    /// Parses the text of a task file (co-safe).
     pub fn parse(name: &str, text: &str, vocab: Option<&Vocab>) -> Result<TaskSet, TaskError> {
+        TaskSet::parse_with(name, text, vocab, Semantics::Cosafe)
+    }
+
+    /// Parses the text of a task file under `semantics`.
+    pub fn parse_with(
+        name: &str,
+        text: &str,
+        vocab: Option<&Vocab>,
+        semantics: Semantics,
+    ) -> Result<TaskSet, TaskError> {
         let mut inferred = vocab.cloned().unwrap_or_default();
-        let mut store = Store::new();
+        let mut store = Store::with_semantics(semantics);
         let mut tasks = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let (formula_text, comment) = match line.split_once('#') {
@@ -236,6 +257,79 @@ mod tests {
             let a = Automaton::build(&mut t.store, &t.vocab, &fs, &Alphabet::AllLabels).unwrap();
             assert_eq!(a.num_subtasks(), want, "{name}");
         }
+    }
+
+    fn automaton(set: &mut TaskSet) -> Automaton {
+        let fs = set.formulas();
+        Automaton::build(&mut set.store, &set.vocab, &fs, &Alphabet::AllLabels).unwrap()
+    }
+
+    /// Whether `a` and `b` (over the same classes) are the same automaton up to the
+    /// numbering of their sub-tasks, pairing the states reached from the tasks.
+    fn isomorphic(a: &Automaton, b: &Automaton) -> bool {
+        if a.classes() != b.classes() || a.num_states() != b.num_states() {
+            return false;
+        }
+        let mut pair: std::collections::HashMap<usize, usize> = [
+            (Automaton::TRUE, Automaton::TRUE),
+            (Automaton::FALSE, Automaton::FALSE),
+        ]
+        .into();
+        let mut stack: Vec<(usize, usize)> = a
+            .tasks()
+            .iter()
+            .copied()
+            .zip(b.tasks().iter().copied())
+            .collect();
+        while let Some((p, q)) = stack.pop() {
+            match pair.get(&p) {
+                Some(&r) if r == q => continue,
+                Some(_) => return false,
+                None => {}
+            }
+            pair.insert(p, q);
+            for c in 0..a.classes().len() {
+                stack.push((a.next(p, c), b.next(q, c)));
+            }
+        }
+        true
+    }
+
+    #[test]
+    fn the_paper_sets_give_the_same_automata_under_ltlf() {
+        for name in ["sequence", "interleaving", "safety"] {
+            let mut co = TaskSet::load(name, None).unwrap();
+            let mut lf = TaskSet::load_with(name, None, Semantics::Ltlf).unwrap();
+            let (a, b) = (automaton(&mut co), automaton(&mut lf));
+            assert_eq!(a.tasks(), b.tasks(), "{name}");
+            assert_eq!(a.classes(), b.classes(), "{name}");
+            let texts = |x: &Automaton| {
+                x.states()
+                    .iter()
+                    .map(|s| s.text.clone())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(texts(&a), texts(&b), "{name}");
+            for q in 0..a.num_states() {
+                for c in 0..a.classes().len() {
+                    assert_eq!(a.next(q, c), b.next(q, c), "{name}: state {q}, class {c}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_ltlf_safety_set_has_the_automaton_of_the_cosafe_one() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tasks/safety-ltlf.ltl");
+        let mut co = TaskSet::load("safety", None).unwrap();
+        let mut lf = TaskSet::load_with(path, Some(&co.vocab), Semantics::Ltlf).unwrap();
+        assert_eq!(lf.tasks.len(), 10);
+        let (a, b) = (automaton(&mut co), automaton(&mut lf));
+        assert_eq!(b.num_subtasks(), 34);
+        assert!(isomorphic(&a, &b));
+        // It is not co-safe, and the error says what to do.
+        let e = TaskSet::load(path, None).unwrap_err().to_string();
+        assert!(e.contains("or use --semantics ltlf"), "{e}");
     }
 
     #[test]

@@ -86,7 +86,9 @@ pub enum VocabError {
 }
 
 /// Words of the formula syntax that cannot name a proposition.
-pub(crate) const RESERVED: &[&str] = &["X", "F", "G", "U", "R", "W", "M", "true", "false", "xor"];
+pub(crate) const RESERVED: &[&str] = &[
+    "X", "WX", "F", "G", "U", "R", "W", "M", "true", "false", "xor",
+];
 
 /// Whether `s` is an identifier that may name a proposition.
 pub fn is_valid_name(s: &str) -> bool {
