@@ -100,17 +100,30 @@ impl Tasks {
         what: &str,
         vocab: Option<&crate::ltl::Vocab>,
     ) -> anyhow::Result<crate::ltl::TaskSet> {
+        self.load_with(what, vocab, crate::ltl::Semantics::Cosafe)
+    }
+
+    /// [`Tasks::load`] under `semantics`.
+    pub fn load_with(
+        &self,
+        what: &str,
+        vocab: Option<&crate::ltl::Vocab>,
+        semantics: crate::ltl::Semantics,
+    ) -> anyhow::Result<crate::ltl::TaskSet> {
         use anyhow::Context;
         Ok(match self {
-            Tasks::Set(spec) => crate::ltl::TaskSet::load(spec, vocab).with_context(|| {
-                let whose = if what == "tasks" {
-                    String::new()
-                } else {
-                    format!("{what}: ")
-                };
-                format!("{whose}cannot load tasks `{spec}`")
-            })?,
-            Tasks::Formulas(fs) => crate::ltl::TaskSet::parse(what, &fs.join("\n"), vocab)?,
+            Tasks::Set(spec) => crate::ltl::TaskSet::load_with(spec, vocab, semantics)
+                .with_context(|| {
+                    let whose = if what == "tasks" {
+                        String::new()
+                    } else {
+                        format!("{what}: ")
+                    };
+                    format!("{whose}cannot load tasks `{spec}`")
+                })?,
+            Tasks::Formulas(fs) => {
+                crate::ltl::TaskSet::parse_with(what, &fs.join("\n"), vocab, semantics)?
+            }
         })
     }
 }

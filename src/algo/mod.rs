@@ -69,6 +69,9 @@ pub struct TrainConfig {
     pub test_steps: u64,
     /// The seed of the run's random generator. [default: 0]
     pub seed: u64,
+    /// How the tasks are read: `cosafe` (the paper's) or `ltlf` (finite traces,
+    /// with `G`, `R`, `W`, `WX`; see `docs/ltlf.md`). [default: cosafe, the paper]
+    pub semantics: crate::ltl::Semantics,
     /// Exploration ε over the steps of each curriculum visit.
     /// [default: 1.0 → 0.02 over 5 000 steps, the paper]
     pub epsilon: Schedule,
@@ -97,6 +100,7 @@ impl Default for TrainConfig {
             test_every: 100,
             test_steps: 100,
             seed: 0,
+            semantics: crate::ltl::Semantics::Cosafe,
             epsilon: Schedule {
                 start: 1.0,
                 end: 0.02,

@@ -27,6 +27,11 @@ pub struct EvalArgs {
     /// With --tasks: print the result as JSON.
     #[arg(long, requires = "tasks")]
     json: bool,
+    /// The semantics the run must have been trained under (`cosafe` or `ltlf`); the
+    /// run's own is used either way, this only checks it (and `--tasks` are read
+    /// under it). [default: the run's]
+    #[arg(long, value_enum)]
+    semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
     /// cells, `+` shelter cells, `@` the last position).
     #[arg(long, value_name = "text")]
@@ -37,6 +42,18 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if let Some(r) = &a.render {
         if r != "text" {
             bail!("--render takes `text` (got `{r}`)");
+        }
+    }
+    if let Some(want) = a.semantics {
+        let path = a.load.join(lpopl::run::CONFIG_FILE);
+        let run = lpopl::run::Settings::from_file(&path).resolve()?;
+        if run.train.semantics != want {
+            bail!(
+                "{} was trained under --semantics {}, not {want}: an agent's sub-tasks \
+                 are formulas of its own semantics",
+                a.load.display(),
+                run.train.semantics
+            );
         }
     }
     if let Some(tasks) = &a.tasks {

@@ -5,7 +5,8 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 
 use lpopl::ltl::{
-    parse_formula, Alphabet, Automaton, FormulaId, Label, Names, Store, TaskSet, Vocab,
+    parse_formula, Alphabet, Automaton, FormulaId, Label, Names, Semantics, Store, TaskSet,
+    TraceStatus, Vocab, SAT_BUDGET,
 };
 
 #[derive(Subcommand)]
@@ -49,6 +50,9 @@ pub enum LtlCommand {
         /// Write the automaton in Graphviz DOT to this file (`-` for stdout).
         #[arg(long, value_name = "FILE")]
         dot: Option<String>,
+        /// How the tasks are read: `cosafe` (the paper's) or `ltlf` (finite traces).
+        #[arg(long, value_enum, default_value_t = Semantics::Cosafe)]
+        semantics: Semantics,
     },
 }
 
@@ -61,6 +65,9 @@ pub struct FormulaOpts {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
+    /// How the formula is read: `cosafe` (the paper's) or `ltlf` (finite traces).
+    #[arg(long, value_enum, default_value_t = Semantics::Cosafe)]
+    semantics: Semantics,
 }
 
 struct Parsed {
@@ -81,7 +88,7 @@ impl FormulaOpts {
             .context("bad --props")?,
             None => Vocab::new(),
         };
-        let mut store = Store::new();
+        let mut store = Store::with_semantics(self.semantics);
         let formula = if self.props.is_some() {
             parse_formula(text, &mut Names::Known(&vocab), &mut store)?
         } else {
@@ -161,11 +168,12 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
                 .split(';')
                 .map(|s| opts.label(&mut p.vocab, s))
                 .collect::<Result<Vec<_>>>()?;
-            let (g, consumed) = p.store.progress_trace(p.formula, &labels);
-            let (status, step) = match g {
-                Store::TRUE => ("satisfied", Some(consumed)),
-                Store::FALSE => ("falsified", Some(consumed)),
-                _ => ("pending", None),
+            let result = p.store.check_trace(p.formula, &labels, SAT_BUDGET);
+            let (status, step) = (result.name(), result.step());
+            let g = match result {
+                TraceStatus::Satisfied(_) => Store::TRUE,
+                TraceStatus::Falsified(_) => Store::FALSE,
+                TraceStatus::Pending(g) => g,
             };
             let text = p.store.display(g, &p.vocab).to_string();
             if opts.json {
@@ -180,8 +188,13 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
                 }
             }
         }
-        LtlCommand::Subtasks { tasks, json, dot } => {
-            let mut set = TaskSet::load(&tasks, None)
+        LtlCommand::Subtasks {
+            tasks,
+            json,
+            dot,
+            semantics,
+        } => {
+            let mut set = TaskSet::load_with(&tasks, None, semantics)
                 .with_context(|| format!("cannot load tasks `{tasks}`"))?;
             let started = std::time::Instant::now();
             let fs = set.formulas();

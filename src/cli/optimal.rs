@@ -6,7 +6,7 @@ use serde_json::json;
 
 use lpopl::env::craft::{vocab, CraftConfig, CraftMap, CraftWorld};
 use lpopl::eval::optimal::task_optima;
-use lpopl::ltl::TaskSet;
+use lpopl::ltl::{Semantics, TaskSet};
 
 /// The discount of the values printed.
 const GAMMA: f64 = 0.9;
@@ -25,10 +25,13 @@ pub struct OptimalArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
+    /// How the tasks are read: `cosafe` or `ltlf`.
+    #[arg(long, value_enum, default_value_t = Semantics::Cosafe)]
+    semantics: Semantics,
 }
 
 pub fn run(args: OptimalArgs) -> Result<()> {
-    let mut set = TaskSet::load(&args.tasks, Some(&vocab()))
+    let mut set = TaskSet::load_with(&args.tasks, Some(&vocab()), args.semantics)
         .with_context(|| format!("cannot load tasks `{}`", args.tasks))?;
     let map =
         CraftMap::load(&args.map).with_context(|| format!("cannot load map `{}`", args.map))?;

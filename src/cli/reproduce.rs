@@ -49,6 +49,10 @@ pub struct ReproduceArgs {
     /// (each can still be overridden by its own flag).
     #[arg(long)]
     quick: bool,
+    /// How every run reads its tasks (`train.semantics`): `cosafe` or `ltlf`.
+    /// [default: cosafe]
+    #[arg(long, value_enum)]
+    semantics: Option<lpopl::ltl::Semantics>,
     /// Settings of every run, as `lpopl train` takes them.
     #[command(flatten)]
     settings: SettingsArgs,
@@ -83,6 +87,9 @@ impl ReproduceArgs {
             let abs = std::path::absolute(path)
                 .with_context(|| format!("cannot resolve {}", path.display()))?;
             args.extend(["--config".to_string(), abs.to_string_lossy().into_owned()]);
+        }
+        if let Some(sem) = self.semantics {
+            args.extend(["--semantics".to_string(), sem.name().to_string()]);
         }
         for set in &s.set {
             args.extend(["--set".to_string(), set.clone()]);

@@ -46,6 +46,10 @@ impl SettingsArgs {
 pub struct TrainArgs {
     #[command(flatten)]
     settings: SettingsArgs,
+    /// How the tasks are read (`train.semantics`): `cosafe`, the paper's, or
+    /// `ltlf`, over finite traces. [default: cosafe]
+    #[arg(long, value_enum)]
+    semantics: Option<lpopl::ltl::Semantics>,
     /// The algorithm (`algo`). [default: lpopl]
     #[arg(long, value_enum)]
     algo: Option<Algo>,
@@ -126,6 +130,7 @@ impl TrainArgs {
         flag("learner", self.learner.map(|l| name(&l.as_str())));
         flag("tasks", self.tasks.as_ref().map(|t| name(t)));
         flag("map", self.map.as_ref().map(|m| name(m)));
+        flag("semantics", self.semantics.map(|s| name(&s.name())));
         flag(
             "init_from",
             self.init_from.as_ref().map(|d| name(&d.display())),

@@ -167,12 +167,13 @@ impl World for Craft {
 /// each stage of the run (before the first arrival, after it, …).
 pub fn run_tasks(cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
     let vocab = craft::vocab();
-    let mut tasks = cfg.tasks.load("tasks", Some(&vocab))?;
+    let semantics = cfg.train.semantics;
+    let mut tasks = cfg.tasks.load_with("tasks", Some(&vocab), semantics)?;
     let mut present = vec![tasks.tasks.len()];
     for (i, a) in cfg.train.arrivals.iter().enumerate() {
         let set = a
             .tasks
-            .load(&format!("train.arrivals[{i}]"), Some(&vocab))?;
+            .load_with(&format!("train.arrivals[{i}]"), Some(&vocab), semantics)?;
         for t in set.tasks {
             let formula = crate::ltl::parse_formula(
                 &t.source,

@@ -247,7 +247,8 @@ pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot>
         cfg.algo.name()
     );
     let vocab = craft::vocab();
-    let set = TaskSet::load(tasks, Some(&vocab))
+    // The tasks are read under the run's semantics, into its store.
+    let set = TaskSet::load_with(tasks, Some(&vocab), cfg.train.semantics)
         .with_context(|| format!("cannot load tasks `{tasks}`"))?;
     let env = setup.problem.env.clone();
     let old_auto = setup.problem.automaton.clone();

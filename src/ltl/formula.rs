@@ -29,7 +29,19 @@ impl FormulaId {
 }
 
 /// Which traces a formula is read over.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum Semantics {
     /// Co-safe LTL over infinite traces (the paper's): a task is satisfied when the
     /// trace so far makes every continuation satisfy it; `G`, `R`, `W` and `WX`
@@ -93,6 +105,36 @@ pub enum Node {
     WeakNext(FormulaId),
     /// `φ R ψ`; `G ψ` is `false R ψ` (LTLf only).
     Release(FormulaId, FormulaId),
+}
+
+/// What a trace does to a task ([`Store::check_trace`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TraceStatus {
+    /// Satisfied at this step (the number of labels read).
+    Satisfied(usize),
+    /// Falsified at this step.
+    Falsified(usize),
+    /// Neither, after the whole trace: the task still to do.
+    Pending(FormulaId),
+}
+
+impl TraceStatus {
+    /// `satisfied`, `falsified` or `pending`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TraceStatus::Satisfied(_) => "satisfied",
+            TraceStatus::Falsified(_) => "falsified",
+            TraceStatus::Pending(_) => "pending",
+        }
+    }
+
+    /// The step that settled the task, if one did.
+    pub fn step(self) -> Option<usize> {
+        match self {
+            TraceStatus::Satisfied(k) | TraceStatus::Falsified(k) => Some(k),
+            TraceStatus::Pending(_) => None,
+        }
+    }
 }
 
 /// An interning store of formulas with memoised progression.
@@ -634,6 +676,35 @@ impl Store {
             f = self.progress(f, l);
         }
         (f, trace.len())
+    }
+
+    /// Reads `trace` against task `f` under the store's semantics, stopping at the
+    /// first step that settles it: satisfied (co-safe: progressed to `true`; LTLf:
+    /// the trace so far satisfies `f`) or falsified (co-safe: progressed to
+    /// `false`; LTLf: no continuation can satisfy `f`, by
+    /// [`Store::satisfiable_finite`] with `budget`). Steps count labels, from 1.
+    pub fn check_trace(&mut self, f: FormulaId, trace: &[Label], budget: usize) -> TraceStatus {
+        let ltlf = self.semantics == Semantics::Ltlf;
+        // A co-safe task that is `true` or `false` is settled before any step.
+        match f {
+            Store::TRUE if !ltlf => return TraceStatus::Satisfied(0),
+            Store::FALSE => return TraceStatus::Falsified(0),
+            _ => {}
+        }
+        let mut f = f;
+        for (i, &l) in trace.iter().enumerate() {
+            if ltlf && self.accepts_last(f, l) {
+                return TraceStatus::Satisfied(i + 1);
+            }
+            f = self.progress(f, l);
+            if f == Store::TRUE && !ltlf {
+                return TraceStatus::Satisfied(i + 1);
+            }
+            if f == Store::FALSE || (ltlf && self.satisfiable_finite(f, budget) == Some(false)) {
+                return TraceStatus::Falsified(i + 1);
+            }
+        }
+        TraceStatus::Pending(f)
     }
 
     fn constant(&self, b: bool) -> FormulaId {

@@ -31,7 +31,7 @@ pub mod vocab;
 pub use automaton::{Alphabet, Automaton, AutomatonError, StateId};
 pub use cosafe::Names;
 pub use error::{ErrorKind, LtlError};
-pub use formula::{FormulaId, Node, Semantics, Store};
+pub use formula::{FormulaId, Node, Semantics, Store, TraceStatus};
 pub use parse::parse;
 pub use tasks::{TaskError, TaskSet};
 pub use vocab::{Label, Prop, Vocab, VocabError};

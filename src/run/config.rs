@@ -229,7 +229,7 @@ impl fmt::Display for Preset {
 
 /// The options of `lpopl train` (and `lpopl.train` in Python) that stand for one
 /// key each: (option, key).
-pub const OPTION_KEYS: [(&str, &str); 13] = [
+pub const OPTION_KEYS: [(&str, &str); 14] = [
     ("algo", "algo"),
     ("learner", "learner"),
     ("tasks", "tasks"),
@@ -243,6 +243,7 @@ pub const OPTION_KEYS: [(&str, &str); 13] = [
     ("alpha", "tabular.alpha"),
     ("q_init", "tabular.init"),
     ("init_from", "init_from"),
+    ("semantics", "train.semantics"),
 ];
 
 /// The key an option of [`OPTION_KEYS`] sets.
