@@ -185,18 +185,19 @@ impl Automaton {
         let nc = classes.len();
 
         // Algorithm 2: progress to a fixed point. Formula 0 and 1 are true and false.
-        // Under LTLf they are the sinks only: a transition goes to `true` when the
-        // trace that ends with its label satisfies the formula, and a residual
-        // `true` (after `X true`, say) is a sub-task of its own, satisfied at the
-        // next step.
+        // Under LTLf a transition goes to `true` when the trace that ends with its
+        // label satisfies the formula, and a residual `true` (after `X true`, say:
+        // whatever step comes next satisfies the task) is the sub-task `WX false`,
+        // satisfied at the next step ([`Store::advance`]).
         let ltlf = store.semantics() == Semantics::Ltlf;
         let mut formulas = vec![Store::TRUE, Store::FALSE];
-        let mut index: HashMap<FormulaId, u32> = if ltlf {
-            HashMap::from([(Store::FALSE, 1)])
-        } else {
-            HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)])
-        };
-        for &t in tasks {
+        let mut index: HashMap<FormulaId, u32> =
+            HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)]);
+        let tasks: Vec<FormulaId> = tasks
+            .iter()
+            .map(|&t| if ltlf { store.pending(t) } else { t })
+            .collect();
+        for &t in &tasks {
             if let std::collections::hash_map::Entry::Vacant(e) = index.entry(t) {
                 e.insert(formulas.len() as u32);
                 formulas.push(t);
@@ -218,7 +219,10 @@ impl Automaton {
                     table.push(0);
                     continue;
                 }
-                let g = store.progress(f, l);
+                let mut g = store.progress(f, l);
+                if ltlf {
+                    g = store.pending(g);
+                }
                 let next = formulas.len() as u32;
                 let j = *index.entry(g).or_insert(next);
                 if j == next {
@@ -296,13 +300,9 @@ impl Automaton {
                 text: store.display(formulas[q], vocab).to_string(),
             })
             .collect();
-        // The sinks last, so that `true` and `false` name them (under LTLf a residual
-        // `true` is a sub-task of its own).
         let of_formula = formulas
             .iter()
             .enumerate()
-            .skip(2)
-            .chain(formulas.iter().enumerate().take(2))
             .map(|(q, &f)| (f, state(q)))
             .collect();
         Ok(Automaton {
@@ -486,6 +486,38 @@ mod tests {
             a.step(qa, vocab.parse_label("b").unwrap()),
             Some(Automaton::TRUE)
         );
+    }
+
+    #[test]
+    fn under_ltlf_a_strong_next_waits_for_its_step() {
+        use super::super::Semantics;
+        // Co-safe: F (a & X true) is F a, done when a holds. LTLf: one step later.
+        let (co, _, vocab) = build(&["F (a & X true)"]);
+        assert_eq!(co.num_subtasks(), 1);
+        let a = vocab.parse_label("a").unwrap();
+        assert_eq!(co.step(co.tasks()[0], a), Some(Automaton::TRUE));
+        let mut store = Store::with_semantics(Semantics::Ltlf);
+        let mut vocab = Vocab::new();
+        let fs: Vec<_> = ["F (a & X true)", "G !b & F a", "a U (b & WX false)"]
+            .iter()
+            .map(|t| parse_formula(t, &mut Names::Infer(&mut vocab), &mut store).unwrap())
+            .collect();
+        let lf = Automaton::build(&mut store, &vocab, &fs, &Alphabet::AllLabels).unwrap();
+        let (a, b) = (
+            vocab.parse_label("a").unwrap(),
+            vocab.parse_label("b").unwrap(),
+        );
+        let q = lf.step(lf.tasks()[0], a).unwrap();
+        assert_eq!(lf.states()[q].text, "WX false");
+        assert_eq!(lf.step(q, Label::EMPTY), Some(Automaton::TRUE));
+        // G !b & F a: satisfied on a, falsified on b, whatever else.
+        assert_eq!(lf.step(lf.tasks()[1], a), Some(Automaton::TRUE));
+        assert_eq!(lf.step(lf.tasks()[1], b), Some(Automaton::FALSE));
+        assert_eq!(lf.step(lf.tasks()[1], Label::EMPTY), Some(lf.tasks()[1]));
+        // a U (b & WX false): b ends it well, a keeps it going, else it fails.
+        assert_eq!(lf.step(lf.tasks()[2], b), Some(Automaton::TRUE));
+        assert_eq!(lf.step(lf.tasks()[2], a), Some(lf.tasks()[2]));
+        assert_eq!(lf.step(lf.tasks()[2], Label::EMPTY), Some(Automaton::FALSE));
     }
 
     #[test]

@@ -678,6 +678,38 @@ impl Store {
         (f, trace.len())
     }
 
+    /// Under LTLf, `f` as a task still to do: `true` (whatever step comes next
+    /// satisfies it) is `WX false` (the trace may end at the next step), which the
+    /// next step satisfies whatever its label, and which is not `true`, the
+    /// accepting state. Any other formula, and any formula under co-safe
+    /// semantics, is itself.
+    pub fn pending(&mut self, f: FormulaId) -> FormulaId {
+        if f == Store::TRUE && self.semantics == Semantics::Ltlf {
+            self.weak_next(Store::FALSE)
+        } else {
+            f
+        }
+    }
+
+    /// One step of task `f` on `label` under the store's semantics: `true` when
+    /// the task is satisfied at this step, `false` when it is falsified (under
+    /// LTLf: by [`Store::satisfiable_finite`] with `budget`; co-safe: when it
+    /// progresses to `false`), else the task still to do (progression, with
+    /// [`Store::pending`]). Co-safe, this is [`Store::progress`].
+    pub fn advance(&mut self, f: FormulaId, label: Label, budget: usize) -> FormulaId {
+        if self.semantics == Semantics::Cosafe {
+            return self.progress(f, label);
+        }
+        if self.accepts_last(f, label) {
+            return Store::TRUE;
+        }
+        let g = self.progress(f, label);
+        if g != Store::FALSE && self.satisfiable_finite(g, budget) == Some(false) {
+            return Store::FALSE;
+        }
+        self.pending(g)
+    }
+
     /// Reads `trace` against task `f` under the store's semantics, stopping at the
     /// first step that settles it: satisfied (co-safe: progressed to `true`; LTLf:
     /// the trace so far satisfies `f`) or falsified (co-safe: progressed to
