@@ -33,15 +33,21 @@ class MapError(ValueError):
     (``origin:line:column: what is wrong``)."""
 
 class Formula:
-    """A co-safe LTL formula, simplified.
+    """An LTL formula, simplified: co-safe, or LTLf with ``semantics="ltlf"``.
 
-    ``Formula(text, props=None)`` parses Spot's syntax as ``lpopl ltl parse`` does;
-    with ``props`` any other proposition name is an error. ``str(f)`` is the
+    ``Formula(text, props=None, semantics="cosafe")`` parses Spot's syntax as
+    ``lpopl ltl parse --semantics ...`` does; with ``props`` any other proposition
+    name is an error. ``str(f)`` is the
     simplified formula as the CLI prints it; ``==`` and ``hash`` are by the
     simplified formula, process-wide. Immutable, hashable, picklable.
     """
 
-    def __init__(self, text: str, props: Optional[Labels] = None) -> None: ...
+    def __init__(
+        self, text: str, props: Optional[Labels] = None, semantics: Optional[str] = None
+    ) -> None: ...
+    @property
+    def semantics(self) -> str:
+        """``"cosafe"`` or ``"ltlf"``."""
     @property
     def props(self) -> frozenset[str]:
         """The propositions the formula mentions."""
@@ -77,18 +83,25 @@ class Check:
     def formula(self) -> Formula:
         """The formula after the trace."""
 
-def check(formula: Union[Formula, str], trace: Union[str, Iterable[Labels]]) -> Check:
+def check(
+    formula: Union[Formula, str],
+    trace: Union[str, Iterable[Labels]],
+    semantics: Optional[str] = None,
+) -> Check:
     """Progresses ``formula`` through ``trace`` (a list of labels, or the CLI's
-    ``"a;;b"``), stopping at true or false, as ``lpopl ltl check``."""
+    ``"a;;b"``), stopping at the step that satisfies or falsifies it, as
+    ``lpopl ltl check [--semantics ltlf]``."""
 
-def task_set(spec: str) -> list[Formula]:
+def task_set(spec: str, semantics: Optional[str] = None) -> list[Formula]:
     """The tasks of a built-in set (``"sequence"``, ``"interleaving"``,
     ``"safety"``) or of a task file."""
 
 def task_names(spec: str) -> list[str]:
     """The short names of a set's tasks (``plank``, ``stick``, ...)."""
 
-def subtasks(formulas: Union[str, Iterable[Union[Formula, str]]]) -> list[Formula]:
+def subtasks(
+    formulas: Union[str, Iterable[Union[Formula, str]]], semantics: Optional[str] = None
+) -> list[Formula]:
     """Φ⁺, the sub-tasks of a task list, in the order of
     ``lpopl ltl subtasks --json``."""
 
@@ -96,7 +109,11 @@ MapSpec = Union[int, str, os.PathLike[str]]
 Tasks = Union[str, os.PathLike[str], Sequence[Union[Formula, str]]]
 
 def optimal_steps(
-    map: MapSpec, tasks: Tasks, slip: float = 0.0, clock: Optional[bool] = None
+    map: MapSpec,
+    tasks: Tasks,
+    slip: float = 0.0,
+    clock: Optional[bool] = None,
+    semantics: Optional[str] = None,
 ) -> list[Optional[int]]:
     """The fewest steps that satisfy each task on a craft map (None where none
     does), as ``lpopl optimal --json``. ``clock`` defaults to on iff a task mentions
@@ -108,6 +125,7 @@ def optimal_values(
     gamma: float = 0.9,
     slip: float = 0.0,
     clock: Optional[bool] = None,
+    semantics: Optional[str] = None,
 ) -> list[float]:
     """The optimal discounted value of each task on a craft map, as
     ``lpopl optimal --json``'s ``value`` (``gamma`` 0.9, the paper's)."""
@@ -131,6 +149,7 @@ class CraftCore:
         clock: Optional[bool],
         slip: float,
         max_episode_steps: Optional[int],
+        semantics: Optional[str] = None,
     ) -> None: ...
     def reset(
         self, seed: int, task: Union[None, int, str, Formula] = None
@@ -173,6 +192,7 @@ class Model:
         config: Union[None, dict[str, Any], str, os.PathLike[str]] = None,
         optimal: Optional[list[Optional[int]]] = None,
         propositions: Optional[list[str]] = None,
+        semantics: Optional[str] = None,
     ) -> None: ...
     def learn(
         self,

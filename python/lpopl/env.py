@@ -67,6 +67,10 @@ class CraftEnv(gymnasium.Env):
       Gymnasium's ``TimeLimit`` of 100 steps instead, the paper's test episodes.
     - ``render_mode``: None, ``"ansi"`` (the map as text) or ``"rgb_array"`` (an
       image, :data:`CELL_PIXELS` pixels a cell, for Gymnasium's video recorders).
+    - ``semantics``: how the tasks are read, ``"cosafe"`` (the paper's) or
+      ``"ltlf"`` (finite traces; ``lpopl ... --semantics ltlf``): under LTLf the
+      task becomes true on the first step at which the trace so far satisfies it,
+      and false once no continuation can [default: ``"cosafe"``].
 
     ## Actions
     ``Discrete(4)``: 0 up, 1 right, 2 down, 3 left. Moving into a wall leaves the
@@ -114,12 +118,15 @@ class CraftEnv(gymnasium.Env):
         slip: float = 0.0,
         max_episode_steps: Optional[int] = None,
         render_mode: Optional[str] = None,
+        semantics: str = "cosafe",
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}"
             )
-        self._core = CraftCore(map, task, tasks, clock, float(slip), max_episode_steps)
+        self._core = CraftCore(
+            map, task, tasks, clock, float(slip), max_episode_steps, semantics
+        )
         self.render_mode = render_mode
         self._board: Optional[np.ndarray] = None
         self.observation_space = spaces.Box(

@@ -200,6 +200,11 @@ class LPOPL:
       that cannot be satisfied), when known: test scores are then normalised as in
       the paper; without it they are the discounted rewards ``γ^(t-1)``.
     - ``strict``: a label naming no proposition of the tasks raises ``ValueError``.
+    - ``semantics``: how the tasks are read, ``"cosafe"`` (the paper's) or
+      ``"ltlf"`` (finite traces: ``G``, ``R``, ``W``, ``WX``; a task is satisfied
+      at the first step at which the trace so far satisfies it) [default: that of
+      the :class:`Formula` tasks, else ``"cosafe"``]; ``train.semantics`` in
+      ``config``.
     - ``propositions``: the propositions the tasks may name, in order (bit order
       of the labels; it fixes the order of the sub-tasks, and so a DQN run's
       initial networks) [default: ``env.unwrapped.propositions`` if the
@@ -225,11 +230,16 @@ class LPOPL:
         optimal: Optional[Sequence[Optional[int]]] = None,
         strict: bool = False,
         propositions: Optional[Sequence[str]] = None,
+        semantics: Optional[str] = None,
     ) -> None:
         self._adapter = _make_adapter(env, labels, state, learner, strict, self._algo)
         if isinstance(tasks, (str, Formula)):
             tasks = [tasks]
         texts = [str(t) for t in tasks]
+        if semantics is None:
+            # Formula tasks say how they are read; strings are co-safe.
+            kinds = {t.semantics for t in tasks if isinstance(t, Formula)}
+            semantics = kinds.pop() if len(kinds) == 1 else None
         self._core = Model(
             self._adapter,
             self._algo,
@@ -239,6 +249,7 @@ class LPOPL:
             config,
             None if optimal is None else list(optimal),
             _propositions(env, propositions),
+            semantics,
         )
         self.env = env
 

@@ -13,7 +13,7 @@ use lpopl::env::craft::{
     draw, hours_to_sunset, vocab, Cell, CraftConfig, CraftMap, CraftWorld, IS_NIGHT,
 };
 use lpopl::env::Env;
-use lpopl::ltl::{parse_formula, FormulaId, Names, Store, TaskSet};
+use lpopl::ltl::{parse_formula, FormulaId, Names, Store, TaskSet, SAT_BUDGET};
 
 use crate::errors;
 use crate::ltl::{lock, Formula, Lineage, Shared};
@@ -38,13 +38,20 @@ pub fn load_map(map: &Bound<'_, PyAny>) -> PyResult<CraftMap> {
 /// one-letter aliases), as `lpopl train --tasks` and `lpopl optimal --tasks` do:
 /// a built-in set's name or a task file's path, or an iterable of formulas
 /// (Formula or strings).
-pub fn load_tasks(py: Python<'_>, tasks: &Bound<'_, PyAny>) -> PyResult<TaskSet> {
+/// `semantics`: how the tasks are read (`cosafe` when `None`).
+pub fn load_tasks(
+    py: Python<'_>,
+    tasks: &Bound<'_, PyAny>,
+    semantics: Option<&str>,
+) -> PyResult<TaskSet> {
     let v = vocab();
+    let sem = crate::ltl::semantics_arg(semantics)?;
     if let Ok(s) = tasks.cast::<PyString>() {
-        return TaskSet::load(&s.to_cow()?, Some(&v)).map_err(|e| errors::task_error(py, &e));
+        return TaskSet::load_with(&s.to_cow()?, Some(&v), sem)
+            .map_err(|e| errors::task_error(py, &e));
     }
     if let Ok(p) = tasks.extract::<PathBuf>() {
-        return TaskSet::load(&p.to_string_lossy(), Some(&v))
+        return TaskSet::load_with(&p.to_string_lossy(), Some(&v), sem)
             .map_err(|e| errors::task_error(py, &e));
     }
     let mut text = String::new();
@@ -62,7 +69,7 @@ pub fn load_tasks(py: Python<'_>, tasks: &Bound<'_, PyAny>) -> PyResult<TaskSet>
         }
         text.push('\n');
     }
-    TaskSet::parse("tasks", &text, Some(&v)).map_err(|e| errors::task_error(py, &e))
+    TaskSet::parse_with("tasks", &text, Some(&v), sem).map_err(|e| errors::task_error(py, &e))
 }
 
 /// The core of `lpopl.CraftEnv`: the world, the task's progression, and the
@@ -161,7 +168,8 @@ impl CraftCore {
 #[pymethods]
 impl CraftCore {
     #[new]
-    #[pyo3(signature = (map, task, tasks, clock, slip, max_episode_steps))]
+    #[pyo3(signature = (map, task, tasks, clock, slip, max_episode_steps, semantics=None))]
+    #[allow(clippy::too_many_arguments)]
     fn py_new(
         py: Python<'_>,
         map: &Bound<'_, PyAny>,
@@ -170,9 +178,10 @@ impl CraftCore {
         clock: Option<bool>,
         slip: f64,
         max_episode_steps: Option<u64>,
+        semantics: Option<&str>,
     ) -> PyResult<CraftCore> {
         let map = load_map(map)?;
-        let set = load_tasks(py, tasks)?;
+        let set = load_tasks(py, tasks, semantics)?;
         let ids = set.formulas();
         let probe = CraftWorld::new(map.clone(), CraftConfig::default())
             .map_err(|e| errors::config_error(&e))?;
@@ -228,7 +237,9 @@ impl CraftCore {
         }
         let label = self.world.reset(seed);
         self.steps = 0;
-        self.current = lock(&self.lineage).store.progress(self.task, label);
+        self.current = lock(&self.lineage)
+            .store
+            .advance(self.task, label, SAT_BUDGET);
         self.observe(py)
     }
 
@@ -257,7 +268,11 @@ impl CraftCore {
         let step = self.world.step(a as usize);
         self.steps += 1;
         let before = self.current;
-        self.current = lock(&self.lineage).store.progress(before, step.label);
+        // Co-safe: progression; LTLf: `true` on the step whose trace satisfies the
+        // task, `false` once nothing can.
+        self.current = lock(&self.lineage)
+            .store
+            .advance(before, step.label, SAT_BUDGET);
         let done = !self.free && (self.current == Store::TRUE || self.current == Store::FALSE);
         let reward = if !self.free && self.current == Store::TRUE && before != Store::TRUE {
             1.0

@@ -17,8 +17,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyFrozenSet, PyString, PyTuple};
 
 use lpopl::ltl::{
-    parse_formula, vocab::is_valid_name, Alphabet, Automaton, FormulaId, Label, Names, Node, Store,
-    TaskSet, Vocab,
+    parse_formula, vocab::is_valid_name, Alphabet, Automaton, FormulaId, Label, Names, Node,
+    Semantics, Store, TaskSet, TraceStatus, Vocab, SAT_BUDGET,
 };
 
 use crate::errors;
@@ -70,6 +70,11 @@ impl Lineage {
             Node::Until(a, b) => {
                 let a = self.gid(t, a);
                 Key::Until(a, self.gid(t, b))
+            }
+            Node::WeakNext(a) => Key::WeakNext(self.gid(t, a)),
+            Node::Release(a, b) => {
+                let a = self.gid(t, a);
+                Key::Release(a, self.gid(t, b))
             }
         };
         let g = t.intern(key);
@@ -146,6 +151,8 @@ enum Key {
     Or(Box<[u32]>),
     Next(u32),
     Until(u32, u32),
+    WeakNext(u32),
+    Release(u32, u32),
 }
 
 /// The process-wide interning table of simplified formulas.
@@ -183,12 +190,15 @@ static INTERNER: LazyLock<Mutex<Interner>> = LazyLock::new(|| {
 const GID_TRUE: u32 = 0;
 const GID_FALSE: u32 = 1;
 
-/// A co-safe LTL formula, simplified.
+/// An LTL formula, simplified: co-safe (the default) or LTLf.
 ///
-/// ``Formula(text, props=None)`` parses ``text`` in Spot's syntax exactly as
-/// ``lpopl ltl parse`` does (``!``, ``&``, ``|``, ``->``, ``<->``, ``xor``, ``X``,
-/// ``F``, ``U``, ``M``, ``true``/``false``; ``G``, ``R``, ``W`` and negated temporal
-/// subformulas are not co-safe) and simplifies it. Without ``props`` the
+/// ``Formula(text, props=None, semantics="cosafe")`` parses ``text`` in Spot's
+/// syntax exactly as ``lpopl ltl parse`` does (``!``, ``&``, ``|``, ``->``,
+/// ``<->``, ``xor``, ``X``, ``F``, ``U``, ``M``, ``true``/``false``; ``G``, ``R``,
+/// ``W``, ``WX`` and negated temporal subformulas are not co-safe) and simplifies
+/// it. With ``semantics="ltlf"`` it is read over finite traces (``--semantics
+/// ltlf``): every operator, ``X`` strong next, ``WX`` weak next; a formula no
+/// finite trace satisfies raises ``LtlError``. Without ``props`` the
 /// propositions are the names the formula uses; with ``props`` (an iterable of
 /// names) any other name is an error, as with ``--props``. Raises ``LtlError``.
 ///
@@ -196,13 +206,22 @@ const GID_FALSE: u32 = 1;
 /// by the simplified formula, process-wide: ``Formula("a & b") == Formula("b & a")``
 /// although each prints its members in its own order. Propositions compare by
 /// name: ``a`` is not ``got_wood`` (only the craft world's tasks read one-letter
-/// aliases). Formulas are immutable, hashable and picklable.
+/// aliases), and formulas of the two semantics are never equal. Formulas are
+/// immutable, hashable and picklable.
 #[pyclass(frozen, module = "lpopl")]
 pub struct Formula {
     lineage: Shared,
     id: FormulaId,
     gid: u32,
     text: String,
+    semantics: Semantics,
+}
+
+/// Reads a `semantics=` argument.
+pub fn semantics_arg(s: Option<&str>) -> PyResult<Semantics> {
+    s.map_or(Ok(Semantics::Cosafe), |s| {
+        s.parse().map_err(PyValueError::new_err)
+    })
 }
 
 impl Formula {
@@ -214,12 +233,18 @@ impl Formula {
             id,
             gid,
             text: l.store.display(id, &l.vocab).to_string(),
+            semantics: l.store.semantics(),
         }
     }
 
     /// Parses `text` into a new lineage.
-    pub fn parse(py: Python<'_>, text: &str, props: Option<Vec<String>>) -> PyResult<Formula> {
-        let mut store = Store::new();
+    pub fn parse(
+        py: Python<'_>,
+        text: &str,
+        props: Option<Vec<String>>,
+        semantics: Semantics,
+    ) -> PyResult<Formula> {
+        let mut store = Store::with_semantics(semantics);
         let closed = props.is_some();
         let mut vocab = match props {
             Some(names) => Vocab::from_pairs(names.iter().map(|s| (s.as_str(), None)))
@@ -253,10 +278,21 @@ impl Formula {
 #[pymethods]
 impl Formula {
     #[new]
-    #[pyo3(signature = (text, props=None))]
-    fn py_new(py: Python<'_>, text: &str, props: Option<&Bound<'_, PyAny>>) -> PyResult<Formula> {
+    #[pyo3(signature = (text, props=None, semantics=None))]
+    fn py_new(
+        py: Python<'_>,
+        text: &str,
+        props: Option<&Bound<'_, PyAny>>,
+        semantics: Option<&str>,
+    ) -> PyResult<Formula> {
         let props = props.map(names_of).transpose()?;
-        Formula::parse(py, text, props)
+        Formula::parse(py, text, props, semantics_arg(semantics)?)
+    }
+
+    /// How the formula is read: ``"cosafe"`` or ``"ltlf"``.
+    #[getter]
+    fn semantics(&self) -> &'static str {
+        self.semantics.name()
     }
 
     /// The propositions the formula mentions (a frozenset of names).
@@ -316,7 +352,7 @@ impl Formula {
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other
             .cast::<Formula>()
-            .is_ok_and(|o| o.get().gid == self.gid)
+            .is_ok_and(|o| o.get().gid == self.gid && o.get().semantics == self.semantics)
     }
 
     fn __ne__(&self, other: &Bound<'_, PyAny>) -> bool {
@@ -325,7 +361,9 @@ impl Formula {
 
     fn __hash__(&self) -> u64 {
         // Mixed so that ids do not collide with small ints' hashes.
-        (self.gid as u64 ^ 0x6c70_6f70_6c00_0000).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 1
+        let ltlf = (self.semantics == Semantics::Ltlf) as u64;
+        (self.gid as u64 ^ 0x6c70_6f70_6c00_0000 ^ ltlf << 40).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            >> 1
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
@@ -339,17 +377,30 @@ impl Formula {
             })
         };
         let cls = py.get_type::<Formula>();
-        (cls, (self.text.as_str(), props)).into_pyobject(py)
+        (cls, (self.text.as_str(), props, self.semantics.name())).into_pyobject(py)
     }
 }
 
-/// A formula argument: a `Formula`, or a string parsed as `Formula(text)`.
-pub fn formula_arg(py: Python<'_>, f: &Bound<'_, PyAny>) -> PyResult<Py<Formula>> {
+/// A formula argument: a `Formula`, or a string parsed as `Formula(text)`, under `semantics` (a string is read under it; a `Formula`
+/// must have it), or, without, a `Formula` as it is and a string as co-safe.
+pub fn formula_arg_with(
+    py: Python<'_>,
+    f: &Bound<'_, PyAny>,
+    semantics: Option<Semantics>,
+) -> PyResult<Py<Formula>> {
     if let Ok(f) = f.cast::<Formula>() {
+        if let Some(s) = semantics.filter(|&s| s != f.get().semantics) {
+            return Err(PyValueError::new_err(format!(
+                "the formula `{}` is {}, not {s}",
+                f.get().text,
+                f.get().semantics
+            )));
+        }
         return Ok(f.clone().unbind());
     }
     if let Ok(s) = f.cast::<PyString>() {
-        return Py::new(py, Formula::parse(py, &s.to_cow()?, None)?);
+        let sem = semantics.unwrap_or_default();
+        return Py::new(py, Formula::parse(py, &s.to_cow()?, None, sem)?);
     }
     Err(PyTypeError::new_err(format!(
         "expected a Formula or a formula string, not {}",
@@ -392,18 +443,25 @@ impl CheckResult {
 
 /// Says whether a finite trace satisfies, falsifies or leaves pending a formula,
 /// as ``lpopl ltl check``: progresses ``formula`` (a Formula or a string) through
-/// the labels of ``trace`` in turn, stopping at true or false.
+/// the labels of ``trace`` in turn, stopping at the step that settles it.
+/// Co-safe, that is when it progresses to true or false; under LTLf
+/// (``semantics="ltlf"``, or a Formula read so), it is satisfied at the first
+/// step at which the trace so far, as a whole finite trace, satisfies it, and
+/// falsified at the first step after which no continuation can.
 ///
 /// ``trace``: a list of labels, each an iterable of names or a comma-separated
 /// string; or one string of labels separated by ``;`` (the CLI's ``--trace``,
 /// ``"a;;b"``).
 #[pyfunction]
+#[pyo3(signature = (formula, trace, semantics=None))]
 fn check(
     py: Python<'_>,
     formula: &Bound<'_, PyAny>,
     trace: &Bound<'_, PyAny>,
+    semantics: Option<&str>,
 ) -> PyResult<CheckResult> {
-    let f = formula_arg(py, formula)?;
+    let sem = semantics.map(|s| semantics_arg(Some(s))).transpose()?;
+    let f = formula_arg_with(py, formula, sem)?;
     let f = f.get();
     let steps: Vec<Vec<String>> = if let Ok(s) = trace.cast::<PyString>() {
         let s = s.to_cow()?;
@@ -423,16 +481,15 @@ fn check(
             .iter()
             .map(|names| l.label(names))
             .collect::<PyResult<Vec<_>>>()?;
-        let (g, consumed) = l.store.progress_trace(f.id(), &labels);
-        (consumed, Formula::make(f.lineage(), &mut l, g))
+        let r = l.store.check_trace(f.id(), &labels, SAT_BUDGET);
+        let g = match r {
+            TraceStatus::Satisfied(_) => Store::TRUE,
+            TraceStatus::Falsified(_) => Store::FALSE,
+            TraceStatus::Pending(g) => g,
+        };
+        (r, Formula::make(f.lineage(), &mut l, g))
     };
-    let (status, step) = if made.is_true() {
-        ("satisfied", Some(consumed))
-    } else if made.is_false() {
-        ("falsified", Some(consumed))
-    } else {
-        ("pending", None)
-    };
+    let (status, step) = (consumed.name(), consumed.step());
     let formula = Py::new(py, made)?;
     Ok(CheckResult {
         status,
@@ -443,8 +500,8 @@ fn check(
 
 /// Loads a task set (`spec`: a built-in name or a file) with its vocabulary
 /// inferred, as `lpopl ltl subtasks` does.
-fn load_set(py: Python<'_>, spec: &str) -> PyResult<TaskSet> {
-    TaskSet::load(spec, None).map_err(|e| errors::task_error(py, &e))
+fn load_set(py: Python<'_>, spec: &str, semantics: Semantics) -> PyResult<TaskSet> {
+    TaskSet::load_with(spec, None, semantics).map_err(|e| errors::task_error(py, &e))
 }
 
 /// The formulas of a task set as a new lineage.
@@ -462,10 +519,12 @@ fn set_formulas(set: TaskSet) -> Vec<Formula> {
 /// repository) or the path of a task file (one formula per line, ``#`` starts a
 /// comment). The propositions are the names the formulas use, as with
 /// ``lpopl ltl subtasks``. Raises ``LtlError`` (with ``line``) for a bad formula,
-/// ``FileNotFoundError`` for a missing file.
+/// ``FileNotFoundError`` for a missing file. ``semantics``: ``"cosafe"`` or
+/// ``"ltlf"``, as ``Formula`` [default: ``"cosafe"``].
 #[pyfunction]
-fn task_set(py: Python<'_>, spec: &str) -> PyResult<Vec<Formula>> {
-    Ok(set_formulas(load_set(py, spec)?))
+#[pyo3(signature = (spec, semantics=None))]
+fn task_set(py: Python<'_>, spec: &str, semantics: Option<&str>) -> PyResult<Vec<Formula>> {
+    Ok(set_formulas(load_set(py, spec, semantics_arg(semantics)?)?))
 }
 
 /// The short names of a set's tasks (the first word of each line's comment, else
@@ -473,7 +532,9 @@ fn task_set(py: Python<'_>, spec: &str) -> PyResult<Vec<Formula>> {
 /// the sequence set.
 #[pyfunction]
 fn task_names(py: Python<'_>, spec: &str) -> PyResult<Vec<String>> {
-    let set = load_set(py, spec)?;
+    // Names come from comments, whatever the semantics; LTLf reads every set.
+    let set = load_set(py, spec, Semantics::Ltlf)
+        .or_else(|_| load_set(py, spec, Semantics::Cosafe))?;
     Ok((0..set.tasks.len()).map(|i| set.task_name(i)).collect())
 }
 
@@ -486,16 +547,26 @@ fn task_names(py: Python<'_>, spec: &str) -> PyResult<Vec<String>> {
 /// (``"sequence"``, ...) or a task file. Formulas built in one store (a
 /// ``task_set``, or progressions of one ``Formula``) are extracted in a copy of it,
 /// exactly as the CLI does; others are re-parsed together into a fresh store.
+/// ``semantics``: how strings and task sets are read (``"cosafe"`` or
+/// ``"ltlf"``); Formula arguments must have it [default: theirs, else co-safe].
+/// Under LTLf a sub-task is satisfied on the step whose trace satisfies it; one
+/// that any next step satisfies is ``WX false``.
 #[pyfunction]
-fn subtasks(py: Python<'_>, formulas: &Bound<'_, PyAny>) -> PyResult<Vec<Formula>> {
+#[pyo3(signature = (formulas, semantics=None))]
+fn subtasks(
+    py: Python<'_>,
+    formulas: &Bound<'_, PyAny>,
+    semantics: Option<&str>,
+) -> PyResult<Vec<Formula>> {
+    let sem = semantics.map(|s| semantics_arg(Some(s))).transpose()?;
     let (store, vocab, tasks) = if let Ok(s) = formulas.cast::<PyString>() {
-        let set = load_set(py, &s.to_cow()?)?;
+        let set = load_set(py, &s.to_cow()?, sem.unwrap_or_default())?;
         let fs = set.formulas();
         (set.store, set.vocab, fs)
     } else {
         let mut fs: Vec<Py<Formula>> = Vec::new();
         for f in formulas.try_iter()? {
-            fs.push(formula_arg(py, &f?)?);
+            fs.push(formula_arg_with(py, &f?, sem)?);
         }
         let one = fs
             .first()
@@ -509,7 +580,9 @@ fn subtasks(py: Python<'_>, formulas: &Bound<'_, PyAny>) -> PyResult<Vec<Formula
             }
             None => {
                 let text: String = fs.iter().map(|f| format!("{}\n", f.get().text())).collect();
-                let set = TaskSet::parse("formulas", &text, None)
+                let s = fs.first().map_or(sem.unwrap_or_default(), |f| f.get().semantics);
+                same_semantics(&fs, s)?;
+                let set = TaskSet::parse_with("formulas", &text, None, s)
                     .map_err(|e| errors::task_error(py, &e))?;
                 let ids = set.formulas();
                 (set.store, set.vocab, ids)
@@ -530,6 +603,18 @@ fn subtasks(py: Python<'_>, formulas: &Bound<'_, PyAny>) -> PyResult<Vec<Formula
         .iter()
         .map(|&f| Formula::make(&shared, &mut l, f))
         .collect())
+}
+
+/// Formulas of one call must share a semantics.
+fn same_semantics(fs: &[Py<Formula>], s: Semantics) -> PyResult<()> {
+    match fs.iter().find(|f| f.get().semantics != s) {
+        Some(f) => Err(PyValueError::new_err(format!(
+            "the formulas mix semantics: `{}` is {}, others {s}",
+            f.get().text,
+            f.get().semantics
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// The names of the built-in task sets.

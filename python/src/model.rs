@@ -281,7 +281,9 @@ impl World for PyWorld {
             cfg.train.arrivals.is_empty(),
             "tasks that arrive during a run (train.arrivals) need the craft world for now"
         );
-        let tasks = cfg.tasks.load("tasks", self.vocab.as_ref())?;
+        let tasks = cfg
+            .tasks
+            .load_with("tasks", self.vocab.as_ref(), cfg.train.semantics)?;
         let n = tasks.tasks.len();
         if let Some(o) = &self.optimal {
             anyhow::ensure!(
@@ -548,7 +550,7 @@ impl Model {
 impl Model {
     #[new]
     #[pyo3(signature = (adapter, algo, tasks, learner, seed, config=None, optimal=None,
-                        propositions=None))]
+                        propositions=None, semantics=None))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
         py: Python<'_>,
@@ -560,10 +562,11 @@ impl Model {
         config: Option<&Bound<'_, PyAny>>,
         optimal: Option<Vec<Option<u32>>>,
         propositions: Option<Vec<String>>,
+        semantics: Option<&str>,
     ) -> PyResult<Model> {
         use lpopl::run::Override;
         let algo = algo_of(algo)?;
-        let own = vec![
+        let mut own = vec![
             Override::new("algo", algo.name(), "algo="),
             Override::new("learner", learner, "learner="),
             Override::new("train.seed", seed as i64, "seed="),
@@ -574,6 +577,9 @@ impl Model {
             ),
             Override::new("map", "python", "env="),
         ];
+        if let Some(s) = semantics {
+            own.push(Override::new("train.semantics", s, "semantics="));
+        }
         let cfg = settings(config, own)?;
         let vocab = vocab_of(propositions)?;
         Model::build(

@@ -16,8 +16,9 @@ fn optima(
     gamma: f64,
     slip: f64,
     clock: Option<bool>,
+    semantics: Option<&str>,
 ) -> PyResult<Vec<TaskOptimum>> {
-    let mut set = load_tasks(py, tasks)?;
+    let mut set = load_tasks(py, tasks, semantics)?;
     let map = load_map(map)?;
     let fs = set.formulas();
     let mask = Label(fs.iter().fold(0, |m, &f| m | set.store.props(f).0));
@@ -40,17 +41,19 @@ fn optima(
 /// one-letter aliases). ``slip``: the probability that another action happens
 /// instead [default: 0.0]. ``clock``: the day/night clock [default: on iff a task
 /// mentions ``is_night``]. The start state's label counts: a task it satisfies
-/// takes 0 steps.
+/// takes 0 steps. ``semantics``: ``"cosafe"`` or ``"ltlf"`` (``--semantics``)
+/// [default: ``"cosafe"``].
 #[pyfunction]
-#[pyo3(signature = (map, tasks, slip=0.0, clock=None))]
+#[pyo3(signature = (map, tasks, slip=0.0, clock=None, semantics=None))]
 fn optimal_steps(
     py: Python<'_>,
     map: &Bound<'_, PyAny>,
     tasks: &Bound<'_, PyAny>,
     slip: f64,
     clock: Option<bool>,
+    semantics: Option<&str>,
 ) -> PyResult<Vec<Option<u32>>> {
-    Ok(optima(py, map, tasks, 0.9, slip, clock)?
+    Ok(optima(py, map, tasks, 0.9, slip, clock, semantics)?
         .into_iter()
         .map(|o| o.steps)
         .collect())
@@ -62,7 +65,8 @@ fn optimal_steps(
 /// iteration with slip. Arguments as ``optimal_steps``; ``gamma`` [default: 0.9,
 /// the paper's discount].
 #[pyfunction]
-#[pyo3(signature = (map, tasks, gamma=0.9, slip=0.0, clock=None))]
+#[pyo3(signature = (map, tasks, gamma=0.9, slip=0.0, clock=None, semantics=None))]
+#[allow(clippy::too_many_arguments)]
 fn optimal_values(
     py: Python<'_>,
     map: &Bound<'_, PyAny>,
@@ -70,13 +74,14 @@ fn optimal_values(
     gamma: f64,
     slip: f64,
     clock: Option<bool>,
+    semantics: Option<&str>,
 ) -> PyResult<Vec<f64>> {
     if !(gamma > 0.0 && gamma <= 1.0) {
         return Err(pyo3::exceptions::PyValueError::new_err(format!(
             "gamma {gamma} is not in (0, 1]"
         )));
     }
-    Ok(optima(py, map, tasks, gamma, slip, clock)?
+    Ok(optima(py, map, tasks, gamma, slip, clock, semantics)?
         .into_iter()
         .map(|o| o.value)
         .collect())
