@@ -533,8 +533,8 @@ fn task_set(py: Python<'_>, spec: &str, semantics: Option<&str>) -> PyResult<Vec
 #[pyfunction]
 fn task_names(py: Python<'_>, spec: &str) -> PyResult<Vec<String>> {
     // Names come from comments, whatever the semantics; LTLf reads every set.
-    let set = load_set(py, spec, Semantics::Ltlf)
-        .or_else(|_| load_set(py, spec, Semantics::Cosafe))?;
+    let set =
+        load_set(py, spec, Semantics::Ltlf).or_else(|_| load_set(py, spec, Semantics::Cosafe))?;
     Ok((0..set.tasks.len()).map(|i| set.task_name(i)).collect())
 }
 
@@ -580,7 +580,9 @@ fn subtasks(
             }
             None => {
                 let text: String = fs.iter().map(|f| format!("{}\n", f.get().text())).collect();
-                let s = fs.first().map_or(sem.unwrap_or_default(), |f| f.get().semantics);
+                let s = fs
+                    .first()
+                    .map_or(sem.unwrap_or_default(), |f| f.get().semantics);
                 same_semantics(&fs, s)?;
                 let set = TaskSet::parse_with("formulas", &text, None, s)
                     .map_err(|e| errors::task_error(py, &e))?;

@@ -736,7 +736,7 @@ impl Store {
                 return TraceStatus::Falsified(i + 1);
             }
         }
-        TraceStatus::Pending(f)
+        TraceStatus::Pending(self.pending(f))
     }
 
     fn constant(&self, b: bool) -> FormulaId {
