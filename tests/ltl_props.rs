@@ -84,6 +84,7 @@ fn from_store(s: &Store, f: FormulaId) -> G {
         Node::Or(xs) => fold(xs, false),
         Node::Next(a) => G::Next(Box::new(from_store(s, *a))),
         Node::Until(a, b) => G::Until(Box::new(from_store(s, *a)), Box::new(from_store(s, *b))),
+        Node::WeakNext(_) | Node::Release(..) => unreachable!("a co-safe store has no WX or R"),
     }
 }
 
