@@ -184,3 +184,75 @@ fn the_paper_sets_learn_bit_for_bit_alike_under_ltlf_dqn() {
     assert!(co.lines().count() > 3, "{co}");
     assert_eq!(co, lf);
 }
+
+#[test]
+fn ltlf_runs_warm_start_and_evaluate_zero_shot() {
+    // Regression: a warm start read the saved LTLf sub-tasks as co-safe and refused
+    // their `G`.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tasks = d.join("t.ltl");
+    fs::write(
+        &tasks,
+        "F (got_wood & F used_toolshed) & G !used_factory\nF got_iron & G !used_factory\n",
+    )
+    .unwrap();
+    let new = d.join("z.ltl");
+    fs::write(&new, "F used_toolshed & G !used_factory\n").unwrap();
+    let (old, warm) = (d.join("old"), d.join("warm"));
+    let common = [
+        "--quiet",
+        "--semantics",
+        "ltlf",
+        "--learner",
+        "tabular",
+        "--map",
+        "0",
+    ];
+    let mut args = vec![
+        "train",
+        "--save",
+        "--steps",
+        "30000",
+        "--out",
+        old.to_str().unwrap(),
+    ];
+    args.extend(["--tasks", tasks.to_str().unwrap()]);
+    args.extend(common);
+    stdout(&args);
+    let out = lpopl(
+        &[
+            &["train", "--steps", "2000", "--tasks", new.to_str().unwrap()][..],
+            &[
+                "--init-from",
+                old.to_str().unwrap(),
+                "--out",
+                warm.to_str().unwrap(),
+            ],
+            &common,
+        ]
+        .concat(),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("1 of 1 sub-tasks keep their Q-functions"),
+        "{err}"
+    );
+    let z = stdout(&[
+        "eval",
+        "--load",
+        old.to_str().unwrap(),
+        "--tasks",
+        new.to_str().unwrap(),
+    ]);
+    assert!(z.contains("covered 1 of 1 tasks"), "{z}");
+    let e = fails(&[
+        "eval",
+        "--load",
+        old.to_str().unwrap(),
+        "--semantics",
+        "cosafe",
+    ]);
+    assert!(e.contains("trained under --semantics ltlf"), "{e}");
+}

@@ -365,7 +365,8 @@ pub fn inherit(
     labels: &[Label],
     same_env: bool,
 ) -> Result<Inherited> {
-    let mut store = Store::new();
+    // The old sub-tasks are read under the new run's semantics.
+    let mut store = Store::with_semantics(new_automaton.semantics());
     let texts = subtask_texts(old_automaton);
     let old_f = reparse(
         &mut store,

@@ -134,6 +134,7 @@ pub struct Automaton {
     class_index: ClassIndex,
     delta: Vec<u32>,
     of_formula: HashMap<FormulaId, StateId>,
+    semantics: Semantics,
     /// The number of distinct formulas found before merging.
     pub unmerged: usize,
 }
@@ -313,6 +314,7 @@ impl Automaton {
             classes,
             delta,
             of_formula,
+            semantics: store.semantics(),
             unmerged,
         })
     }
@@ -320,6 +322,11 @@ impl Automaton {
     /// All states: `true` (0), `false` (1), then the sub-tasks.
     pub fn states(&self) -> &[State] {
         &self.states
+    }
+
+    /// The semantics of the tasks (that of the store it was built from).
+    pub fn semantics(&self) -> Semantics {
+        self.semantics
     }
 
     /// The number of states, `true` and `false` included.
