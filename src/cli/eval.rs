@@ -46,6 +46,11 @@ pub struct EvalArgs {
     /// option may have to be allowed.
     #[arg(long, default_value_t = 0.0, requires = "tasks")]
     tolerance: f64,
+    /// The semantics the run must have been trained under (`cosafe` or `ltlf`); the
+    /// run's own is used either way, this only checks it (and `--tasks` are read
+    /// under it). [default: the run's]
+    #[arg(long, value_enum)]
+    semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
     /// cells, `+` shelter cells, `@` the last position).
     #[arg(long, value_name = "text")]
@@ -67,6 +72,18 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if let Some(r) = &a.render {
         if r != "text" {
             bail!("--render takes `text` (got `{r}`)");
+        }
+    }
+    if let Some(want) = a.semantics {
+        let path = a.load.join(lpopl::run::CONFIG_FILE);
+        let run = lpopl::run::Settings::from_file(&path).resolve()?;
+        if run.train.semantics != want {
+            bail!(
+                "{} was trained under --semantics {}, not {want}: an agent's sub-tasks \
+                 are formulas of its own semantics",
+                a.load.display(),
+                run.train.semantics
+            );
         }
     }
     if let Some(tasks) = &a.tasks {

@@ -171,7 +171,8 @@ pub fn compose_eval(
         cfg.algo.name()
     );
     let vocab = craft::vocab();
-    let set = TaskSet::load(tasks, Some(&vocab))
+    // The tasks are read under the run's semantics, into its store.
+    let set = TaskSet::load_with(tasks, Some(&vocab), cfg.train.semantics)
         .with_context(|| format!("cannot load tasks `{tasks}`"))?;
     let base = setup.problem.env.clone();
     let env = match opts.slip {

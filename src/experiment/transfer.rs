@@ -268,7 +268,8 @@ pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot>
         cfg.algo.name()
     );
     let vocab = craft::vocab();
-    let set = TaskSet::load(tasks, Some(&vocab))
+    // The tasks are read under the run's semantics, into its store.
+    let set = TaskSet::load_with(tasks, Some(&vocab), cfg.train.semantics)
         .with_context(|| format!("cannot load tasks `{tasks}`"))?;
     let env = setup.problem.env.clone();
     let old_auto = setup.problem.automaton.clone();
@@ -387,7 +388,8 @@ pub fn inherit(
     labels: Option<&[Label]>,
     same_env: bool,
 ) -> Result<Inherited> {
-    let mut store = Store::new();
+    // The old sub-tasks are read under the new run's semantics.
+    let mut store = Store::with_semantics(new_automaton.semantics());
     let texts = subtask_texts(old_automaton);
     let old_f = reparse_in(
         &mut store,

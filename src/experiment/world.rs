@@ -78,10 +78,13 @@ pub trait World {
 /// each stage of the run (before the first arrival, after it, …). With `vocab` the
 /// propositions are those; without, they are named as they appear.
 pub fn load_run_tasks(cfg: &RunConfig, vocab: Option<&Vocab>) -> Result<(TaskSet, Vec<usize>)> {
-    let mut tasks = cfg.tasks.load("tasks", vocab)?;
+    let semantics = cfg.train.semantics;
+    let mut tasks = cfg.tasks.load_with("tasks", vocab, semantics)?;
     let mut present = vec![tasks.tasks.len()];
     for (i, a) in cfg.train.arrivals.iter().enumerate() {
-        let set = a.tasks.load(&format!("train.arrivals[{i}]"), vocab)?;
+        let set = a
+            .tasks
+            .load_with(&format!("train.arrivals[{i}]"), vocab, semantics)?;
         for t in set.tasks {
             let formula = match vocab {
                 Some(v) => {

@@ -12,7 +12,7 @@ use std::fmt::Write as _;
 
 use thiserror::Error;
 
-use super::formula::{FormulaId, Store};
+use super::formula::{FormulaId, Semantics, Store};
 use super::vocab::{Label, Vocab};
 
 /// The index of an automaton state.
@@ -134,6 +134,7 @@ pub struct Automaton {
     class_index: ClassIndex,
     delta: Vec<u32>,
     of_formula: HashMap<FormulaId, StateId>,
+    semantics: Semantics,
     /// The number of distinct formulas found before merging.
     pub unmerged: usize,
 }
@@ -185,10 +186,19 @@ impl Automaton {
         let nc = classes.len();
 
         // Algorithm 2: progress to a fixed point. Formula 0 and 1 are true and false.
+        // Under LTLf a transition goes to `true` when the trace that ends with its
+        // label satisfies the formula, and a residual `true` (after `X true`, say:
+        // whatever step comes next satisfies the task) is the sub-task `WX false`,
+        // satisfied at the next step ([`Store::advance`]).
+        let ltlf = store.semantics() == Semantics::Ltlf;
         let mut formulas = vec![Store::TRUE, Store::FALSE];
         let mut index: HashMap<FormulaId, u32> =
             HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)]);
-        for &t in tasks {
+        let tasks: Vec<FormulaId> = tasks
+            .iter()
+            .map(|&t| if ltlf { store.pending(t) } else { t })
+            .collect();
+        for &t in &tasks {
             if let std::collections::hash_map::Entry::Vacant(e) = index.entry(t) {
                 e.insert(formulas.len() as u32);
                 formulas.push(t);
@@ -206,7 +216,14 @@ impl Automaton {
             }
             let f = formulas[i];
             for &l in &classes {
-                let g = store.progress(f, l);
+                if ltlf && store.accepts_last(f, l) {
+                    table.push(0);
+                    continue;
+                }
+                let mut g = store.progress(f, l);
+                if ltlf {
+                    g = store.pending(g);
+                }
                 let next = formulas.len() as u32;
                 let j = *index.entry(g).or_insert(next);
                 if j == next {
@@ -219,8 +236,17 @@ impl Automaton {
         let unmerged = formulas.len() - 2;
 
         // Moore's partition refinement, starting from {true}, {false}, {the rest}.
+        // Under LTLf the sub-tasks from which `true` cannot be reached over the
+        // alphabet are falsified: they start in the block of `false`.
         let n = formulas.len();
-        let mut block: Vec<u32> = (0..n).map(|q| q.min(2) as u32).collect();
+        let dead = if ltlf {
+            dead_states(&table, nc)
+        } else {
+            vec![false; n]
+        };
+        let mut block: Vec<u32> = (0..n)
+            .map(|q| if dead[q] { 1 } else { q.min(2) as u32 })
+            .collect();
         let mut count = block.iter().collect::<std::collections::HashSet<_>>().len();
         loop {
             let mut sigs: HashMap<Vec<u32>, u32> = HashMap::new();
@@ -288,6 +314,7 @@ impl Automaton {
             classes,
             delta,
             of_formula,
+            semantics: store.semantics(),
             unmerged,
         })
     }
@@ -295,6 +322,11 @@ impl Automaton {
     /// All states: `true` (0), `false` (1), then the sub-tasks.
     pub fn states(&self) -> &[State] {
         &self.states
+    }
+
+    /// The semantics of the tasks (that of the store it was built from).
+    pub fn semantics(&self) -> Semantics {
+        self.semantics
     }
 
     /// The number of states, `true` and `false` included.
@@ -399,6 +431,30 @@ impl Automaton {
     }
 }
 
+/// The states of the transition table (`nc` columns) from which state 0 cannot be
+/// reached; state 0 itself is live.
+fn dead_states(table: &[u32], nc: usize) -> Vec<bool> {
+    let n = table.len() / nc.max(1);
+    let mut preds: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for q in 0..n {
+        for &r in &table[q * nc..(q + 1) * nc] {
+            preds[r as usize].push(q as u32);
+        }
+    }
+    let mut live = vec![false; n];
+    let mut stack = vec![0usize];
+    live[0] = true;
+    while let Some(r) = stack.pop() {
+        for &q in &preds[r] {
+            if !live[q as usize] {
+                live[q as usize] = true;
+                stack.push(q as usize);
+            }
+        }
+    }
+    live.iter().map(|&l| !l).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::{parse_formula, Names};
@@ -437,6 +493,38 @@ mod tests {
             a.step(qa, vocab.parse_label("b").unwrap()),
             Some(Automaton::TRUE)
         );
+    }
+
+    #[test]
+    fn under_ltlf_a_strong_next_waits_for_its_step() {
+        use super::super::Semantics;
+        // Co-safe: F (a & X true) is F a, done when a holds. LTLf: one step later.
+        let (co, _, vocab) = build(&["F (a & X true)"]);
+        assert_eq!(co.num_subtasks(), 1);
+        let a = vocab.parse_label("a").unwrap();
+        assert_eq!(co.step(co.tasks()[0], a), Some(Automaton::TRUE));
+        let mut store = Store::with_semantics(Semantics::Ltlf);
+        let mut vocab = Vocab::new();
+        let fs: Vec<_> = ["F (a & X true)", "G !b & F a", "a U (b & WX false)"]
+            .iter()
+            .map(|t| parse_formula(t, &mut Names::Infer(&mut vocab), &mut store).unwrap())
+            .collect();
+        let lf = Automaton::build(&mut store, &vocab, &fs, &Alphabet::AllLabels).unwrap();
+        let (a, b) = (
+            vocab.parse_label("a").unwrap(),
+            vocab.parse_label("b").unwrap(),
+        );
+        let q = lf.step(lf.tasks()[0], a).unwrap();
+        assert_eq!(lf.states()[q].text, "WX false");
+        assert_eq!(lf.step(q, Label::EMPTY), Some(Automaton::TRUE));
+        // G !b & F a: satisfied on a, falsified on b, whatever else.
+        assert_eq!(lf.step(lf.tasks()[1], a), Some(Automaton::TRUE));
+        assert_eq!(lf.step(lf.tasks()[1], b), Some(Automaton::FALSE));
+        assert_eq!(lf.step(lf.tasks()[1], Label::EMPTY), Some(lf.tasks()[1]));
+        // a U (b & WX false): b ends it well, a keeps it going, else it fails.
+        assert_eq!(lf.step(lf.tasks()[2], b), Some(Automaton::TRUE));
+        assert_eq!(lf.step(lf.tasks()[2], a), Some(lf.tasks()[2]));
+        assert_eq!(lf.step(lf.tasks()[2], Label::EMPTY), Some(Automaton::FALSE));
     }
 
     #[test]

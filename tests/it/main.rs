@@ -10,6 +10,8 @@ mod config;
 mod craft;
 mod grid;
 mod learn;
+mod ltlf;
+mod ltlf_props;
 mod ltl_props;
 mod new_tasks;
 mod resume;
