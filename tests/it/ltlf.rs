@@ -2,7 +2,6 @@
 //! the LTLf safety set's optimal values, and runs of the paper's sets under LTLf,
 //! which must be the co-safe runs bit for bit.
 
-
 use std::fs;
 
 use crate::common::lpopl;
@@ -244,6 +243,8 @@ fn ltlf_runs_warm_start_and_evaluate_zero_shot() {
         old.to_str().unwrap(),
         "--tasks",
         new.to_str().unwrap(),
+        "--compose",
+        "off",
     ]);
     assert!(z.contains("covered 1 of 1 tasks"), "{z}");
     let e = fails(&[
