@@ -622,6 +622,10 @@ fn same_semantics(fs: &[Py<Formula>], s: Semantics) -> PyResult<()> {
 /// The names of the built-in task sets.
 const TASK_SETS: [&str; 3] = ["sequence", "interleaving", "safety"];
 
+/// A test-only hook: panics while holding the interner's lock, so a test can check that a
+/// Rust panic reaches Python as an exception and leaves the tables usable. Only built with
+/// the `test-hooks` feature (CI builds its test wheel with it); never in a released wheel.
+#[cfg(feature = "test-hooks")]
 #[pyfunction]
 fn _panic_for_tests() {
     let _guard = lock(&INTERNER);
@@ -635,6 +639,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(task_set, m)?)?;
     m.add_function(wrap_pyfunction!(task_names, m)?)?;
     m.add_function(wrap_pyfunction!(subtasks, m)?)?;
+    #[cfg(feature = "test-hooks")]
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("TASK_SETS", PyTuple::new(m.py(), TASK_SETS)?)?;
     Ok(())

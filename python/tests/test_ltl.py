@@ -236,6 +236,11 @@ def test_task_sets_and_names():
     assert "is_night" in lpopl.task_set("safety")[0].props
 
 
+@pytest.mark.skipif(
+    not hasattr(lpopl._lpopl, "_panic_for_tests"),
+    reason="needs the test-hooks build: "
+    'MATURIN_PEP517_ARGS="--features test-hooks" pip install ./python',
+)
 def test_a_rust_panic_is_a_python_exception_and_the_tables_survive():
     with pytest.raises(BaseException, match="deliberate panic"):
         lpopl._lpopl._panic_for_tests()
