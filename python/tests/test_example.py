@@ -47,4 +47,10 @@ def test_both_learners_run_on_the_room(tmp_path):
         m = cls(ex.make_env(), ex.TASKS, labels=ex.labels, state=ex.state,
                 config={"dqn": {"feature_divisor": 10.0}, "train": {"test_every": 250}})
         m.learn(500, out=tmp_path / cls.__name__, progress=False)
-        assert lpopl.load_run(tmp_path / cls.__name__).done
+        run = lpopl.load_run(tmp_path / cls.__name__)
+        assert run.done
+        # A test every 250 steps, a score in [0, 1] per task, the same in the folder.
+        assert [p["step"] for p in m.curve] == [250, 500] == list(run.curve["step"])
+        for p in m.curve:
+            assert len(p["scores"]) == len(ex.TASKS)
+            assert all(0.0 <= x <= 1.0 for x in p["scores"]), m.curve

@@ -500,8 +500,27 @@ mod tests {
         for (i, algo) in [Algo::DqnL, Algo::HrlE, Algo::HrlL].into_iter().enumerate() {
             let mut cfg = tiny_dqn(dir.path(), algo);
             cfg.train.steps = 1_000;
-            let s = run(&cfg, &dir.path().join(i.to_string()), |_| {}).unwrap();
+            let out = dir.path().join(i.to_string());
+            let s = run(&cfg, &out, |_| {}).unwrap();
             assert_eq!(s.steps, 1_000);
+            // The curve has a row per test (every 500 steps), a score in [0, 1] per task
+            // and their mean, and the summary's final score is that last mean.
+            let curve = fs::read_to_string(out.join(crate::run::CURVE_FILE)).unwrap();
+            let mut lines = curve.lines();
+            assert_eq!(lines.next(), Some("step,wood,plank,mean"), "{algo:?}");
+            let rows: Vec<Vec<f64>> = lines
+                .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+                .collect();
+            let steps: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+            assert_eq!(steps, [500.0, 1_000.0], "{algo:?}");
+            for r in &rows {
+                assert!(
+                    r[1..].iter().all(|x| (0.0..=1.0).contains(x)),
+                    "{algo:?}: {r:?}"
+                );
+                assert!((r[3] - (r[1] + r[2]) / 2.0).abs() < 1e-6, "{algo:?}: {r:?}");
+            }
+            assert!((s.final_score - rows[1][3]).abs() < 1e-6, "{algo:?}");
         }
     }
 }

@@ -275,7 +275,19 @@ proptest! {
     fn parser_never_panics_on_arbitrary_strings(s in "\\PC{0,40}") {
         let mut vocab = Vocab::new();
         let mut store = Store::new();
-        let _ = parse_formula(&s, &mut Names::Infer(&mut vocab), &mut store);
+        match parse_formula(&s, &mut Names::Infer(&mut vocab), &mut store) {
+            // An error points into the text and says something.
+            Err(e) => {
+                prop_assert!(e.span.start <= e.span.end && e.span.end <= s.len(), "{e:?}");
+                prop_assert!(!e.to_string().is_empty());
+            }
+            // A formula that reads prints to text that reads back as itself.
+            Ok(f) => {
+                let printed = store.display(f, &vocab).to_string();
+                let again = parse_formula(&printed, &mut Names::Known(&vocab), &mut store);
+                prop_assert_eq!(again, Ok(f), "{} printed as {}", s, printed);
+            }
+        }
     }
 
     /// ... nor on strings made of the syntax's own tokens.

@@ -2,7 +2,6 @@
 //! the LTLf safety set's optimal values, and runs of the paper's sets under LTLf,
 //! which must be the co-safe runs bit for bit.
 
-
 use std::fs;
 
 use crate::common::lpopl;
