@@ -237,12 +237,15 @@ fn ltlf_runs_warm_start_and_evaluate_zero_shot() {
         err.contains("1 of 1 sub-tasks keep their Q-functions"),
         "{err}"
     );
+    // The zero-shot report (composition, the default since, is tested in compose.rs).
     let z = stdout(&[
         "eval",
         "--load",
         old.to_str().unwrap(),
         "--tasks",
         new.to_str().unwrap(),
+        "--compose",
+        "off",
     ]);
     assert!(z.contains("covered 1 of 1 tasks"), "{z}");
     let e = fails(&[
