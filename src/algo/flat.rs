@@ -11,7 +11,7 @@
 
 use rand::Rng;
 
-use crate::learn::{LpoplLearner, Next, Obs, QFunctions, Successors};
+use crate::learn::{LpoplLearner, Member, Next, Obs, QFunctions, Successors};
 use crate::ltl::{Automaton, StateId};
 
 use super::{Agent, Mode};
@@ -128,11 +128,11 @@ impl<Q: QFunctions> FlatAgent<Q> {
         &self.q
     }
 
-    fn member(&self, task: usize, q: StateId) -> usize {
-        match &self.kind {
+    fn member(&self, task: usize, q: StateId) -> Member {
+        Member(match &self.kind {
             Kind::Lpopl => subtask_member(q),
             Kind::DqnL(p) => p.index[task][q].expect("the task's current state is reachable"),
-        }
+        })
     }
 }
 

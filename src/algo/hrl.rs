@@ -12,7 +12,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::learn::{Obs, QFunctions};
+use crate::learn::{Member, Obs, QFunctions};
 use crate::ltl::{Automaton, Label, Prop, StateId};
 
 use super::flat::{lpopl_successors, subtask_member};
@@ -53,7 +53,7 @@ struct Running {
 pub struct HrlAgent<Q> {
     options_q: Q,
     option_props: Vec<Prop>,
-    option_member: Vec<usize>,
+    option_member: Vec<Member>,
     /// The options' automaton (its classes label the options' transitions).
     options: Automaton,
     /// `useful[q * n + o]`: option o progresses task state q (HRL-L's filter).
@@ -104,7 +104,11 @@ impl<Q: QFunctions> HrlAgent<Q> {
             })
             .collect();
         HrlAgent {
-            option_member: options.tasks().iter().map(|&q| subtask_member(q)).collect(),
+            option_member: options
+                .tasks()
+                .iter()
+                .map(|&q| Member(subtask_member(q)))
+                .collect(),
             options_q,
             options: options.clone(),
             useful,
@@ -243,7 +247,10 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
         _class: u32,
         q2: StateId,
     ) {
-        let current = self.train.option.map_or(0, |o| self.option_member[o]);
+        let current = self
+            .train
+            .option
+            .map_or(Member(0), |o| self.option_member[o]);
         if let Some(c) = self.options.class_of(obs2.label) {
             self.options_q.record(obs, action, obs2, c as u32, current);
         }

@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::bank::{Bank, BankConfig, BankError};
-use super::qfun::{LpoplLearner, Next, Obs, QFunctions, Successors};
+use super::qfun::{LpoplLearner, Member, Next, Obs, QFunctions, Successors};
 use super::replay::{Minibatch, Replay};
 use crate::checkpoint::{self as ck, invalid};
 
@@ -315,9 +315,9 @@ impl QFunctions for DqnQ {
         self.online.n_out()
     }
 
-    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32] {
+    fn values(&mut self, member: Member, obs: &Obs<'_>) -> &[f32] {
         scale_into(obs.features, self.scale, &mut self.x);
-        self.online.forward_one(member, &self.x, &mut self.q_out);
+        self.online.forward_one(member.0, &self.x, &mut self.q_out);
         &self.q_out
     }
 
@@ -340,13 +340,13 @@ impl QFunctions for DqnQ {
 
     /// Every member learns from every transition (the buffer holds the label
     /// class; each member's target follows its own successor).
-    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, _current: usize) {
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, _current: Member) {
         scale_into(s.features, self.scale, &mut self.x);
         scale_into(s2.features, self.scale, &mut self.x2);
         self.replay.push(&self.x, action as u32, &self.x2, class);
     }
 
-    fn update(&mut self, _current: usize) {
+    fn update(&mut self, _current: Member) {
         self.steps += 1;
         let (train, copy) = self.cfg.due(self.steps, self.replay.is_empty());
         if train {
@@ -519,8 +519,8 @@ impl QFunctions for ProductDqnQ {
         self.n_actions
     }
 
-    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32] {
-        let (t, l) = self.members[member];
+    fn values(&mut self, member: Member, obs: &Obs<'_>) -> &[f32] {
+        let (t, l) = self.members[member.0];
         let states = self.nets[t].states;
         self.encode(obs.features, Some(l), states, false);
         let n = self.n_features + states;
@@ -557,8 +557,8 @@ impl QFunctions for ProductDqnQ {
 
     /// Only the current member learns: the transition goes into its task's buffer,
     /// with its automaton state before and after.
-    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: usize) {
-        let m = current;
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: Member) {
+        let m = current.0;
         let (t, l) = self.members[m];
         let states = self.nets[t].states;
         let (code, next) = match self.successors.get(m, class) {
@@ -574,8 +574,8 @@ impl QFunctions for ProductDqnQ {
             .push(&self.x[..n], action as u32, &self.x2[..n], code);
     }
 
-    fn update(&mut self, current: usize) {
-        let t = self.members[current].0;
+    fn update(&mut self, current: Member) {
+        let t = self.members[current.0].0;
         let net = &mut self.nets[t];
         net.steps += 1;
         let (train, copy) = self.cfg.due(net.steps, net.replay.is_empty());
@@ -629,16 +629,16 @@ mod tests {
         for i in 0..3000 {
             let a = i % 2;
             let class = a as u32;
-            q.record(&obs(&[1.0]), a, &obs(&[1.0]), class, 0);
-            q.update(0);
+            q.record(&obs(&[1.0]), a, &obs(&[1.0]), class, Member(0));
+            q.update(Member(0));
         }
-        let v = q.values(0, &obs(&[1.0])).to_vec();
+        let v = q.values(Member(0), &obs(&[1.0])).to_vec();
         // Q*_0 = [0.9, 1], Q*_1 = [0.81, 0.9].
         assert!(
             (v[1] - 1.0).abs() < 0.05 && (v[0] - 0.9).abs() < 0.05,
             "member 0: {v:?}"
         );
-        let v = q.values(1, &obs(&[1.0])).to_vec();
+        let v = q.values(Member(1), &obs(&[1.0])).to_vec();
         assert!(
             (v[1] - 0.9).abs() < 0.05 && (v[0] - 0.81).abs() < 0.05,
             "member 1: {v:?}"
@@ -655,17 +655,17 @@ mod tests {
         let mut q = ProductDqnQ::new(cfg(), &[(0, 2), (1, 2)], succ.clone(), 1, 2, 3).unwrap();
         for i in 0..4000 {
             let a = i % 2;
-            let m = (i / 7) % 2;
+            let m = Member((i / 7) % 2);
             q.record(&obs(&[1.0]), a, &obs(&[1.0]), a as u32, m);
             q.update(m);
         }
-        let v = q.values(0, &obs(&[1.0])).to_vec();
+        let v = q.values(Member(0), &obs(&[1.0])).to_vec();
         // Q*_0 = [0.9, 1], Q*_1 = [1, 0.9].
         assert!(
             (v[1] - 1.0).abs() < 0.05 && (v[0] - 0.9).abs() < 0.05,
             "task 0: {v:?}"
         );
-        let v = q.values(1, &obs(&[1.0])).to_vec();
+        let v = q.values(Member(1), &obs(&[1.0])).to_vec();
         assert!(
             (v[0] - 1.0).abs() < 0.05 && (v[1] - 0.9).abs() < 0.05,
             "task 1: {v:?}"

@@ -22,7 +22,9 @@ pub mod tabular;
 
 pub use bank::{Bank, BankConfig, BankError, Init, Loss};
 pub use dqn::{DqnConfig, DqnQ, ProductDqnQ};
-pub use qfun::{LpoplLearner, Members, Next, Obs, QFunctions, Successors, TabularConfig, TabularQ};
+pub use qfun::{
+    LpoplLearner, Member, Members, Next, Obs, QFunctions, Successors, TabularConfig, TabularQ,
+};
 pub use replay::{Minibatch, Replay, ReplayError};
 pub use schedule::{Schedule, Steps};
 pub use tabular::QTable;

@@ -13,6 +13,12 @@ use crate::ltl::Label;
 
 use super::tabular::{argmax_random_tie, QTable};
 
+/// The index of a member (one Q-function) of a learner: an LPOPL sub-task, an HRL
+/// option or a DQN-L (task, state) pair. The learner interface takes members in this
+/// type, so an automaton state or a task index cannot be passed for one by mistake.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Member(pub usize);
+
 /// What an agent sees of a state.
 #[derive(Clone, Copy, Debug)]
 pub struct Obs<'a> {
@@ -127,18 +133,18 @@ pub trait QFunctions: Send {
     fn successors(&self) -> &Successors;
     /// The action values of `member` at `obs`, one per action (a view into the
     /// learner's own table or output buffer, valid until the next call).
-    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32];
+    fn values(&mut self, member: Member, obs: &Obs<'_>) -> &[f32];
     /// Records the transition (s, a, s′) whose s′ label has class `class`, taken
     /// while the behaviour followed member `current`.
-    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: usize);
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: Member);
     /// Learns, once per environment step after [`QFunctions::record`]: the tabular
     /// learner updates from the transition recorded, the DQN learner trains from its
     /// replay buffer on its schedule. `current` is the member the behaviour follows.
-    fn update(&mut self, current: usize);
+    fn update(&mut self, current: Member);
 
     /// The greedy action of `member` (ties: the first), or with `rand01` in [0, 1),
     /// a uniformly random one among the ties.
-    fn greedy(&mut self, member: usize, obs: &Obs<'_>, rand01: Option<f32>) -> usize {
+    fn greedy(&mut self, member: Member, obs: &Obs<'_>, rand01: Option<f32>) -> usize {
         let v = self.values(member, obs);
         match rand01 {
             Some(r) => argmax_random_tie(v, r),
@@ -286,9 +292,9 @@ impl QFunctions for TabularQ {
         self.table.num_actions()
     }
 
-    fn values(&mut self, member: usize, obs: &Obs<'_>) -> &[f32] {
+    fn values(&mut self, member: Member, obs: &Obs<'_>) -> &[f32] {
         self.table.ensure(obs.state);
-        self.table.values(member, obs.state)
+        self.table.values(member.0, obs.state)
     }
 
     fn save(&self, w: &mut dyn Write) -> io::Result<()> {
@@ -304,11 +310,11 @@ impl QFunctions for TabularQ {
         Some(LpoplLearner::Tabular(self))
     }
 
-    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: usize) {
-        self.recorded = Some((s.state, action, s2.state, class, current));
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: Member) {
+        self.recorded = Some((s.state, action, s2.state, class, current.0));
     }
 
-    fn update(&mut self, _current: usize) {
+    fn update(&mut self, _current: Member) {
         let Some((s, action, s2, class, current)) = self.recorded.take() else {
             return;
         };
@@ -358,25 +364,25 @@ mod tests {
             label: Label::EMPTY,
             features: &[],
         };
-        let learn = |q: &mut TabularQ, s, a, s2, current| {
+        let learn = |q: &mut TabularQ, s, a, s2, current: Member| {
             q.record(&obs(s), a, &obs(s2), 1, current);
             // Recorded, not learned yet.
             let before = q.table().clone();
             q.update(current);
             assert_ne!(&before, q.table(), "the update changes the table");
         };
-        learn(&mut q, 0, 1, 1, 0);
+        learn(&mut q, 0, 1, 1, Member(0));
         assert_eq!(q.table().values(0, 0), &[0.0, 1.0]);
         // Member 1 bootstraps from member 0 at s′ = 1 (still 0 before this step).
         assert_eq!(q.table().values(1, 0), &[0.0, 0.0]);
-        learn(&mut q, 2, 0, 0, 0);
+        learn(&mut q, 2, 0, 0, Member(0));
         assert_eq!(q.table().values(1, 2), &[0.9, 0.0]);
         // Only the current member (1) learns: member 0's action 1 at state 2 stays.
         let mut only = TabularQ::new(TabularConfig::default(), succ, Members::Current, 3, 2, 0.9);
-        only.record(&obs(0), 1, &obs(1), 1, 0);
-        only.update(0);
-        only.record(&obs(2), 1, &obs(0), 1, 0);
-        only.update(0);
+        only.record(&obs(0), 1, &obs(1), 1, Member(0));
+        only.update(Member(0));
+        only.record(&obs(2), 1, &obs(0), 1, Member(0));
+        only.update(Member(0));
         assert_eq!(only.table().values(0, 2), &[0.0, 1.0]);
         // Member 1 would bootstrap 0.9 from member 0 at s′ = 0, but it is not current.
         assert_eq!(only.table().values(1, 2), &[0.0, 0.0]);
