@@ -237,6 +237,7 @@ fn ltlf_runs_warm_start_and_evaluate_zero_shot() {
         err.contains("1 of 1 sub-tasks keep their Q-functions"),
         "{err}"
     );
+    // The zero-shot report (composition, the default since, is tested in compose.rs).
     let z = stdout(&[
         "eval",
         "--load",
