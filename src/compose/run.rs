@@ -5,18 +5,18 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{bail, ensure, Context, Result};
+use anyhow::{ensure, Context, Result};
 use serde::Serialize;
 
 use super::{ComposeConfig, Composer, Greedy, Outcome, Rule};
-use crate::algo::{self, Agent, Algo, Mode, Problem};
-use crate::env::craft::{self, CraftConfig, CraftWorld};
+use crate::algo::{self, Agent, Mode, Problem};
+use crate::env::craft::{CraftConfig, CraftWorld};
 use crate::env::{Env, Model};
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::experiment::train::load_agent;
-use crate::experiment::transfer::{match_subtasks, reparse, Through};
+use crate::experiment::transfer::{match_new_tasks, NewTasks, Through};
 use crate::learn::Obs;
-use crate::ltl::{Automaton, FormulaId, Label, StateId, TaskSet};
+use crate::ltl::Automaton;
 
 /// The greedy actions of an LPOPL agent's members, read at any state of the craft
 /// world (placed there for the features), and cached.
@@ -163,17 +163,6 @@ pub fn compose_eval(
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
     let (cfg, mut setup, mut agent) = load_agent(dir, map)?;
-    ensure!(
-        cfg.algo == Algo::Lpopl,
-        "zero-shot evaluation needs LPOPL: {} holds a {} agent, which has no \
-         Q-function per sub-task to reuse on other tasks",
-        dir.display(),
-        cfg.algo.name()
-    );
-    let vocab = craft::vocab();
-    // The tasks are read under the run's semantics, into its store.
-    let set = TaskSet::load_with(tasks, Some(&vocab), cfg.train.semantics)
-        .with_context(|| format!("cannot load tasks `{tasks}`"))?;
     let base = setup.problem.env.clone();
     let env = match opts.slip {
         Some(p) => CraftWorld::new(
@@ -187,27 +176,12 @@ pub fn compose_eval(
         None => base,
     };
     let slip = env.config().slip;
-    let old_auto = setup.problem.automaton.clone();
-    let store = &mut setup.tasks.store;
-    let old: Vec<FormulaId> = old_auto
-        .subtasks()
-        .map(|q| old_auto.states()[q].formula)
-        .collect();
-    let sources: Vec<&str> = set.tasks.iter().map(|t| t.source.as_str()).collect();
-    let new = reparse(store, &sources)?;
-    let mask = Label(new.iter().fold(0, |m, &f| m | store.props(f).0));
-    if mask.contains(craft::IS_NIGHT) && !env.config().clock {
-        bail!(
-            "the tasks mention is_night, but {} was trained without the day/night clock",
-            dir.display()
-        );
-    }
-    let matching = match_subtasks(store, &env.labels(), &old, &new)?;
-    let state: Vec<StateId> = matching
-        .learned
-        .iter()
-        .map(|m| m.map_or(Automaton::FALSE, |m| m + 2))
-        .collect();
+    let NewTasks {
+        set,
+        old,
+        matching,
+        state,
+    } = match_new_tasks(&cfg, &mut setup, &env, tasks, dir)?;
     let automaton = matching.automaton.clone();
     let problem = Problem::new(env.clone(), automaton.clone(), Vec::new());
     let gamma = cfg.train.gamma;

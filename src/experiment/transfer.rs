@@ -38,7 +38,7 @@ use serde::Serialize;
 
 use crate::algo::flat::member_subtask;
 use crate::algo::{self, Agent, Algo, Mode, Problem};
-use crate::env::craft;
+use crate::env::craft::{self, CraftWorld};
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::learn::{LpoplLearner, Obs};
@@ -254,12 +254,29 @@ pub struct ZeroShot {
     pub mean_score: Option<f64>,
 }
 
-/// Evaluates the LPOPL agent saved in the run folder `dir` on the task set `tasks`
-/// (a built-in name or a file), on `map` if given (else the run's): coverage of
-/// every task, and greedy runs of the covered ones scored against their exact
-/// optimum, as in training.
-pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot> {
-    let (cfg, mut setup, mut agent) = load_agent(dir, map)?;
+/// New tasks matched against the sub-tasks a saved LPOPL agent has learned.
+pub(crate) struct NewTasks {
+    /// The new tasks, read under the run's semantics.
+    pub(crate) set: TaskSet,
+    /// The agent's sub-tasks, in member order.
+    pub(crate) old: Vec<FormulaId>,
+    /// The matching of the new tasks' sub-tasks with the agent's.
+    pub(crate) matching: Matching,
+    /// Per matching state: the agent's automaton state of the same sub-task
+    /// ([`Automaton::FALSE`] where the agent has not learned it).
+    pub(crate) state: Vec<StateId>,
+}
+
+/// Reads `tasks` into the store of the agent saved in `dir` (set up as `setup`,
+/// trained as `cfg`) and matches their sub-tasks with the agent's over the labels
+/// of `env` (zero-shot evaluation and composition).
+pub(crate) fn match_new_tasks(
+    cfg: &RunConfig,
+    setup: &mut Setup,
+    env: &CraftWorld,
+    tasks: &str,
+    dir: &Path,
+) -> Result<NewTasks> {
     ensure!(
         cfg.algo == Algo::Lpopl,
         "zero-shot evaluation needs LPOPL: {} holds a {} agent, which has no \
@@ -271,7 +288,6 @@ pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot>
     // The tasks are read under the run's semantics, into its store.
     let set = TaskSet::load_with(tasks, Some(&vocab), cfg.train.semantics)
         .with_context(|| format!("cannot load tasks `{tasks}`"))?;
-    let env = setup.problem.env.clone();
     let old_auto = setup.problem.automaton.clone();
     let store = &mut setup.tasks.store;
     let old: Vec<FormulaId> = old_auto
@@ -293,6 +309,27 @@ pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot>
         .iter()
         .map(|m| m.map_or(Automaton::FALSE, member_subtask))
         .collect();
+    Ok(NewTasks {
+        set,
+        old,
+        matching,
+        state,
+    })
+}
+
+/// Evaluates the LPOPL agent saved in the run folder `dir` on the task set `tasks`
+/// (a built-in name or a file), on `map` if given (else the run's): coverage of
+/// every task, and greedy runs of the covered ones scored against their exact
+/// optimum, as in training.
+pub fn zero_shot(dir: &Path, tasks: &str, map: Option<&str>) -> Result<ZeroShot> {
+    let (cfg, mut setup, mut agent) = load_agent(dir, map)?;
+    let env = setup.problem.env.clone();
+    let NewTasks {
+        set,
+        old,
+        matching,
+        state,
+    } = match_new_tasks(&cfg, &mut setup, &env, tasks, dir)?;
     let problem = Problem::new(env.clone(), matching.automaton.clone(), Vec::new());
     let mut through = Through {
         agent: agent.as_mut(),
