@@ -118,38 +118,8 @@ fn convert(
             }
         }
         Ast::Binary(op, a, b) => match op {
-            BinOp::And | BinOp::Or => {
-                let x = go(a, negated, names, store)?;
-                let y = go(b, negated, names, store)?;
-                // De Morgan: under negation & becomes |.
-                if (*op == BinOp::And) != negated {
-                    store.and2(x, y)
-                } else {
-                    store.or2(x, y)
-                }
-            }
-            BinOp::Implies => {
-                // a -> b  =  !a | b;   !(a -> b)  =  a & !b
-                let x = go(a, !negated, names, store)?;
-                let y = go(b, negated, names, store)?;
-                if negated {
-                    store.and2(x, y)
-                } else {
-                    store.or2(x, y)
-                }
-            }
-            BinOp::Iff | BinOp::Xor => {
-                // a <-> b = (a & b) | (!a & !b);  a xor b = !(a <-> b).
-                let neg = negated != (*op == BinOp::Xor);
-                let pa = go(a, false, names, store)?;
-                let na = go(a, true, names, store)?;
-                let (pb, nb) = (go(b, false, names, store)?, go(b, true, names, store)?);
-                let (l, r) = if neg {
-                    (store.and2(pa, nb), store.and2(na, pb))
-                } else {
-                    (store.and2(pa, pb), store.and2(na, nb))
-                };
-                store.or2(l, r)
+            BinOp::And | BinOp::Or | BinOp::Implies | BinOp::Iff | BinOp::Xor => {
+                connective(*op, a, b, negated, names, store, &go)?
             }
             BinOp::Until | BinOp::StrongRelease => {
                 if negated {
@@ -185,7 +155,62 @@ fn convert(
     })
 }
 
-fn bool_id(b: bool) -> FormulaId {
+/// A conversion of an operand: formula, negated, names, store.
+pub(super) type Convert<'a> =
+    dyn Fn(&Spanned, bool, &mut Names<'_>, &mut Store) -> Result<FormulaId, LtlError> + 'a;
+
+/// The propositional connective `op` of `a` and `b` (negated if `negated`), in
+/// negation normal form, its operands converted by `go`: the same under both
+/// semantics, which differ only in their temporal operators.
+pub(super) fn connective(
+    op: BinOp,
+    a: &Spanned,
+    b: &Spanned,
+    negated: bool,
+    names: &mut Names<'_>,
+    store: &mut Store,
+    go: &Convert<'_>,
+) -> Result<FormulaId, LtlError> {
+    Ok(match op {
+        BinOp::And | BinOp::Or => {
+            let x = go(a, negated, names, store)?;
+            let y = go(b, negated, names, store)?;
+            // De Morgan: under negation & becomes |.
+            if (op == BinOp::And) != negated {
+                store.and2(x, y)
+            } else {
+                store.or2(x, y)
+            }
+        }
+        BinOp::Implies => {
+            // a -> b  =  !a | b;   !(a -> b)  =  a & !b
+            let x = go(a, !negated, names, store)?;
+            let y = go(b, negated, names, store)?;
+            if negated {
+                store.and2(x, y)
+            } else {
+                store.or2(x, y)
+            }
+        }
+        BinOp::Iff | BinOp::Xor => {
+            // a <-> b = (a & b) | (!a & !b);  a xor b = !(a <-> b).
+            let neg = negated != (op == BinOp::Xor);
+            let pa = go(a, false, names, store)?;
+            let na = go(a, true, names, store)?;
+            let (pb, nb) = (go(b, false, names, store)?, go(b, true, names, store)?);
+            let (l, r) = if neg {
+                (store.and2(pa, nb), store.and2(na, pb))
+            } else {
+                (store.and2(pa, pb), store.and2(na, nb))
+            };
+            store.or2(l, r)
+        }
+        _ => unreachable!("{op:?} is a temporal operator, not a connective"),
+    })
+}
+
+/// The constant `b`.
+pub(super) fn bool_id(b: bool) -> FormulaId {
     if b {
         Store::TRUE
     } else {

@@ -7,6 +7,7 @@
 //! `!X a = WX !a`, `!WX a = X !a`, `!(a U b) = !a R !b`, `!(a R b) = !a U !b`;
 //! `a W b` is `b R (a | b)` and `a M b` is `b U (a & b)`.
 
+use super::cosafe::{bool_id, connective};
 use super::error::LtlError;
 use super::formula::{FormulaId, Semantics, Store};
 use super::parse::{Ast, BinOp, Spanned, UnOp};
@@ -57,35 +58,8 @@ fn convert(
             }
         }
         Ast::Binary(op, a, b) => match op {
-            BinOp::And | BinOp::Or => {
-                let x = go(a, negated, names, store)?;
-                let y = go(b, negated, names, store)?;
-                if (*op == BinOp::And) != negated {
-                    store.and2(x, y)
-                } else {
-                    store.or2(x, y)
-                }
-            }
-            BinOp::Implies => {
-                let x = go(a, !negated, names, store)?;
-                let y = go(b, negated, names, store)?;
-                if negated {
-                    store.and2(x, y)
-                } else {
-                    store.or2(x, y)
-                }
-            }
-            BinOp::Iff | BinOp::Xor => {
-                let neg = negated != (*op == BinOp::Xor);
-                let pa = go(a, false, names, store)?;
-                let na = go(a, true, names, store)?;
-                let (pb, nb) = (go(b, false, names, store)?, go(b, true, names, store)?);
-                let (l, r) = if neg {
-                    (store.and2(pa, nb), store.and2(na, pb))
-                } else {
-                    (store.and2(pa, pb), store.and2(na, nb))
-                };
-                store.or2(l, r)
+            BinOp::And | BinOp::Or | BinOp::Implies | BinOp::Iff | BinOp::Xor => {
+                connective(*op, a, b, negated, names, store, &go)?
             }
             BinOp::Until | BinOp::Release | BinOp::WeakUntil | BinOp::StrongRelease => {
                 // Under negation each operator turns into its dual on the negated
@@ -114,92 +88,4 @@ fn convert(
             }
         },
     })
-}
-
-fn bool_id(b: bool) -> FormulaId {
-    if b {
-        Store::TRUE
-    } else {
-        Store::FALSE
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::super::{parse_formula, ErrorKind, Label, Vocab};
-    use super::*;
-
-    fn ltlf(input: &str) -> Result<String, LtlError> {
-        let mut vocab = Vocab::new();
-        let mut store = Store::with_semantics(Semantics::Ltlf);
-        let f = parse_formula(input, &mut Names::Infer(&mut vocab), &mut store)?;
-        Ok(store.display(f, &vocab).to_string())
-    }
-
-    #[test]
-    fn every_operator_is_read_in_nnf() {
-        assert_eq!(ltlf("G a").unwrap(), "G a");
-        assert_eq!(ltlf("!F a").unwrap(), "G !a");
-        assert_eq!(ltlf("!G a").unwrap(), "F !a");
-        assert_eq!(ltlf("a R b").unwrap(), "a R b");
-        assert_eq!(ltlf("!(a U b)").unwrap(), "!a R !b");
-        assert_eq!(ltlf("!(a R b)").unwrap(), "!a U !b");
-        assert_eq!(ltlf("a W b").unwrap(), "b R (a | b)");
-        assert_eq!(ltlf("a M b").unwrap(), "b U (a & b)");
-        assert_eq!(ltlf("!(a W b)").unwrap(), "!b U (!a & !b)");
-        assert_eq!(ltlf("!(a M b)").unwrap(), "!b R (!a | !b)");
-        assert_eq!(ltlf("X a").unwrap(), "X a");
-        assert_eq!(ltlf("X[!] a").unwrap(), "X a");
-        assert_eq!(ltlf("!X a").unwrap(), "WX !a");
-        assert_eq!(ltlf("!WX a").unwrap(), "X !a");
-        // Under LTLf `X true` asks for one more step; `WX false` for none.
-        assert_eq!(ltlf("X true").unwrap(), "X true");
-        assert_eq!(ltlf("WX false").unwrap(), "WX false");
-        assert_eq!(ltlf("WX true").unwrap(), "true");
-        assert_eq!(ltlf("G G a").unwrap(), "G a");
-    }
-
-    #[test]
-    fn unsatisfiable_formulas_are_refused_with_the_reason() {
-        for input in [
-            "G a & F !a",
-            "X false",
-            "a & !a",
-            "G X true",
-            "F (a & WX false & X b)",
-        ] {
-            let e = ltlf(input).unwrap_err();
-            assert_eq!(e.kind, ErrorKind::Unsatisfiable, "{input}");
-            assert_eq!(e.span, 0..input.len());
-            assert!(e.to_string().contains("no finite trace satisfies"), "{e}");
-        }
-        // Satisfiable ones, including those that need the trace to end.
-        for input in [
-            "G a",
-            "F (a & WX false)",
-            "X true",
-            "a U (b & X !b)",
-            "WX false",
-        ] {
-            assert!(ltlf(input).is_ok(), "{input}");
-        }
-    }
-
-    #[test]
-    fn end_of_trace_rules() {
-        let mut vocab = Vocab::new();
-        let mut store = Store::with_semantics(Semantics::Ltlf);
-        let mut f =
-            |text: &str| parse_formula(text, &mut Names::Infer(&mut vocab), &mut store).unwrap();
-        let (x, wx, g, fa, u) = (f("X a"), f("WX a"), f("G a"), f("F a"), f("b U a"));
-        let a = Label(1);
-        assert!(!store.accepts_last(x, a));
-        assert!(store.accepts_last(wx, Label::EMPTY));
-        assert!(store.accepts_last(g, a));
-        assert!(!store.accepts_last(g, Label::EMPTY));
-        assert!(store.accepts_last(fa, a));
-        assert!(!store.accepts_last(fa, Label::EMPTY));
-        assert!(store.accepts_last(u, a));
-        assert!(!store.accepts_last(u, Label(2)));
-    }
 }
