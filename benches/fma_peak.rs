@@ -15,33 +15,9 @@
 //! shared machine do not count, though they still share the core's caches and,
 //! with SMT, its units.
 
+mod common;
+use common::{cpu_model, thread_ns};
 use std::hint::black_box;
-use std::time::Instant;
-
-/// Nanoseconds this thread has run (Linux), or wall-clock nanoseconds since a
-/// fixed instant elsewhere.
-fn thread_ns() -> u64 {
-    if let Ok(s) = std::fs::read_to_string("/proc/thread-self/schedstat") {
-        if let Some(ns) = s.split_whitespace().next().and_then(|v| v.parse().ok()) {
-            return ns;
-        }
-    }
-    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
-    START.get_or_init(Instant::now).elapsed().as_nanos() as u64
-}
-
-/// The CPU's model name from `/proc/cpuinfo`, or "unknown".
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|v| v.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
-}
 
 /// One timed case: `run(iters)` performs `iters` loop trips of `flops_per_iter`
 /// FLOPs each. Returns GFLOP/s of the best and the median of seven timings.

@@ -16,33 +16,10 @@
 //! thread's CPU time (Linux, `/proc/thread-self/schedstat`), and the ratio of the
 //! median to the fastest kernel's on that shape.
 
+mod common;
+use common::{cpu_model, thread_ns};
 use lpopl::learn::kernels::{gemm_on, Kernel};
 use std::hint::black_box;
-
-fn thread_ns() -> u64 {
-    if let Ok(s) = std::fs::read_to_string("/proc/thread-self/schedstat") {
-        if let Some(ns) = s.split_whitespace().next().and_then(|v| v.parse().ok()) {
-            return ns;
-        }
-    }
-    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    START
-        .get_or_init(std::time::Instant::now)
-        .elapsed()
-        .as_nanos() as u64
-}
-
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|v| v.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
-}
 
 /// One product: C (m×n, row stride n) ← A (m×k, strides rsa, csa) · B (k×n,
 /// row-major).
