@@ -89,3 +89,83 @@ fn convert(
         },
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{parse_formula, ErrorKind, Label, Vocab};
+    use super::*;
+
+    fn ltlf(input: &str) -> Result<String, LtlError> {
+        let mut vocab = Vocab::new();
+        let mut store = Store::with_semantics(Semantics::Ltlf);
+        let f = parse_formula(input, &mut Names::Infer(&mut vocab), &mut store)?;
+        Ok(store.display(f, &vocab).to_string())
+    }
+
+    #[test]
+    fn every_operator_is_read_in_nnf() {
+        assert_eq!(ltlf("G a").unwrap(), "G a");
+        assert_eq!(ltlf("!F a").unwrap(), "G !a");
+        assert_eq!(ltlf("!G a").unwrap(), "F !a");
+        assert_eq!(ltlf("a R b").unwrap(), "a R b");
+        assert_eq!(ltlf("!(a U b)").unwrap(), "!a R !b");
+        assert_eq!(ltlf("!(a R b)").unwrap(), "!a U !b");
+        assert_eq!(ltlf("a W b").unwrap(), "b R (a | b)");
+        assert_eq!(ltlf("a M b").unwrap(), "b U (a & b)");
+        assert_eq!(ltlf("!(a W b)").unwrap(), "!b U (!a & !b)");
+        assert_eq!(ltlf("!(a M b)").unwrap(), "!b R (!a | !b)");
+        assert_eq!(ltlf("X a").unwrap(), "X a");
+        assert_eq!(ltlf("X[!] a").unwrap(), "X a");
+        assert_eq!(ltlf("!X a").unwrap(), "WX !a");
+        assert_eq!(ltlf("!WX a").unwrap(), "X !a");
+        // Under LTLf `X true` asks for one more step; `WX false` for none.
+        assert_eq!(ltlf("X true").unwrap(), "X true");
+        assert_eq!(ltlf("WX false").unwrap(), "WX false");
+        assert_eq!(ltlf("WX true").unwrap(), "true");
+        assert_eq!(ltlf("G G a").unwrap(), "G a");
+    }
+
+    #[test]
+    fn unsatisfiable_formulas_are_refused_with_the_reason() {
+        for input in [
+            "G a & F !a",
+            "X false",
+            "a & !a",
+            "G X true",
+            "F (a & WX false & X b)",
+        ] {
+            let e = ltlf(input).unwrap_err();
+            assert_eq!(e.kind, ErrorKind::Unsatisfiable, "{input}");
+            assert_eq!(e.span, 0..input.len());
+            assert!(e.to_string().contains("no finite trace satisfies"), "{e}");
+        }
+        // Satisfiable ones, including those that need the trace to end.
+        for input in [
+            "G a",
+            "F (a & WX false)",
+            "X true",
+            "a U (b & X !b)",
+            "WX false",
+        ] {
+            assert!(ltlf(input).is_ok(), "{input}");
+        }
+    }
+
+    #[test]
+    fn end_of_trace_rules() {
+        let mut vocab = Vocab::new();
+        let mut store = Store::with_semantics(Semantics::Ltlf);
+        let mut f =
+            |text: &str| parse_formula(text, &mut Names::Infer(&mut vocab), &mut store).unwrap();
+        let (x, wx, g, fa, u) = (f("X a"), f("WX a"), f("G a"), f("F a"), f("b U a"));
+        let a = Label(1);
+        assert!(!store.accepts_last(x, a));
+        assert!(store.accepts_last(wx, Label::EMPTY));
+        assert!(store.accepts_last(g, a));
+        assert!(!store.accepts_last(g, Label::EMPTY));
+        assert!(store.accepts_last(fa, a));
+        assert!(!store.accepts_last(fa, Label::EMPTY));
+        assert!(store.accepts_last(u, a));
+        assert!(!store.accepts_last(u, Label(2)));
+    }
+}
