@@ -39,11 +39,12 @@ evaluate() {
     done
 }
 
-# train SIZE MAP SEED [extra args]: a tabular run of 1 M steps, saved.
+# train SIZE MAP SEED: a tabular run of 1 M steps, saved; prints its folder (the
+# training's own report goes to stderr).
 train() {
     run=$OUT/tabular/mixed$1/map$2/seed$3
     [ -f "$run/agent.bin" ] || $L train --learner tabular --tasks "$T/train-mixed-$1.ltl" --map "$2" \
-        --seed "$3" --steps 1000000 --test-every 10000 --save --quiet --out "$run"
+        --seed "$3" --steps 1000000 --test-every 10000 --save --quiet --out "$run" >&2
     echo "$run"
 }
 
@@ -61,7 +62,7 @@ grid)
 dqn)
     run=$OUT/dqn/mixed50/map0/seed0
     [ -f "$run/agent.bin" ] || nice $L train --tasks "$T/train-mixed-50.ltl" --map 0 --seed 0 \
-        --steps "${STEPS:-60000}" --test-every 5000 --threads 1 --save --quiet --out "$run"
+        --steps "${STEPS:-60000}" --test-every 5000 --threads 1 --save --quiet --out "$run" >&2
     evaluate "$run" "dqn-mixed50-map0-seed0" ;;
 *)
     echo "usage: sh docs/studies/zero-shot.sh must|grid|dqn" >&2; exit 2 ;;
