@@ -7,13 +7,17 @@
 #   sh docs/studies/zero-shot.sh must    # tabular, 50 mixed tasks, map 0, seeds 0-2
 #   sh docs/studies/zero-shot.sh grid    # tabular, 10-50 tasks, maps 0 1 5 6, seeds 0-2
 #   sh docs/studies/zero-shot.sh dqn     # DQN, 50 mixed tasks, map 0, seed 0 (STEPS=...)
+#   sh docs/studies/zero-shot.sh slip    # tabular, 50 mixed tasks, map 0, seed 0: the safe
+#                                        # rule at TOLERANCES under TOL_SLIPS, and relaxed
 #   python3 docs/studies/zero_shot_summary.py runs-zeroshot
 #
 # Every run and every evaluation is skipped when its result exists, so the script
-# can be stopped and started again. SLIPS and EPISODES (at slip > 0) may be set.
+# can be stopped and started again. SLIPS and EPISODES (at slip > 0) may be set;
+# EVAL puts the evaluations elsewhere than $OUT/eval (the runs stay read-only).
 set -e
 L=${LPOPL:-target/release/lpopl}
 OUT=${OUT:-runs-zeroshot}
+EVAL=${EVAL:-$OUT/eval}
 T=${TASKS:-tasks/zero-shot}
 SLIPS=${SLIPS:-0 0.2 0.4}
 EPISODES=${EPISODES:-20}
@@ -22,7 +26,7 @@ SHAPES="hard soft soft-strict mixed none"
 
 # evaluate RUN NAME: every shape x rule x slip, JSON into $OUT/eval/NAME/.
 evaluate() {
-    d=$OUT/eval/$2
+    d=$EVAL/$2
     mkdir -p "$d"
     for slip in $SLIPS; do
         n=1; [ "$slip" = 0 ] || n=$EPISODES
@@ -34,6 +38,23 @@ evaluate() {
                 [ -s "$f" ] && continue
                 $L eval --load "$1" --tasks "$T/heldout-$shape.ltl" --compose $rule \
                     --slip "$slip" --episodes $n --json > "$f.tmp" && mv "$f.tmp" "$f"
+            done
+        done
+    done
+}
+
+# tolerances RUN NAME: the safe rule at every tolerance of TOLERANCES (0 is
+# evaluate's) under every slip of TOL_SLIPS, JSON into $EVAL/NAME/.
+tolerances() {
+    d=$EVAL/$2
+    mkdir -p "$d"
+    for slip in ${TOL_SLIPS:-0.2 0.4}; do
+        for shape in $SHAPES; do
+            for tol in ${TOLERANCES:-0.05 0.2 1}; do
+                f=$d/safe-tol$tol-slip$slip-$shape.json
+                [ -s "$f" ] && continue
+                $L eval --load "$1" --tasks "$T/heldout-$shape.ltl" --tolerance "$tol" \
+                    --slip "$slip" --episodes "$EPISODES" --json > "$f.tmp" && mv "$f.tmp" "$f"
             done
         done
     done
@@ -64,6 +85,10 @@ dqn)
     [ -f "$run/agent.bin" ] || nice $L train --tasks "$T/train-mixed-50.ltl" --map 0 --seed 0 \
         --steps "${STEPS:-60000}" --test-every 5000 --threads 1 --save --quiet --out "$run" >&2
     evaluate "$run" "dqn-mixed50-map0-seed0" ;;
+slip)
+    run=$(train 50 0 0)
+    SLIPS="0 ${TOL_SLIPS:-0.2 0.4}" evaluate "$run" tabular-mixed50-map0-seed0
+    tolerances "$run" tabular-mixed50-map0-seed0 ;;
 *)
-    echo "usage: sh docs/studies/zero-shot.sh must|grid|dqn" >&2; exit 2 ;;
+    echo "usage: sh docs/studies/zero-shot.sh must|grid|dqn|slip" >&2; exit 2 ;;
 esac

@@ -78,11 +78,6 @@ pub struct ComposeConfig {
     pub tolerance: f64,
     /// The rule that chooses options. [default: safe]
     pub rule: Rule,
-    /// Ends reached with a smaller probability than this by one option are not
-    /// planned for ahead (they count 0 in the values: a lower bound), only when
-    /// the agent actually reaches one. No effect in a deterministic world.
-    /// [default: 1e-3]
-    pub explore_min: f64,
 }
 
 impl Default for ComposeConfig {
@@ -92,7 +87,6 @@ impl Default for ComposeConfig {
             option_steps: 100,
             tolerance: 0.0,
             rule: Rule::Safe,
-            explore_min: 1e-3,
         }
     }
 }
@@ -259,15 +253,197 @@ pub fn exit_model<W: Model + ?Sized>(
     model
 }
 
-/// One (task state, world state) pair of a plan.
+/// An option's run at one task state as an absorbing Markov chain over
+/// (option state, world state), every world state a possible start: row
+/// `i · n + s` is option state `states[i]` at world state `s` (`n` world states,
+/// `states[0]` the option itself), with its moves to other rows and its exits.
+struct Chain {
+    ns: usize,
+    /// Per row, where its moves and its exits begin (one more entry than rows).
+    row: Vec<(u32, u32)>,
+    /// Moves to another row: (row, probability).
+    moves: Vec<(u32, f64)>,
+    /// Exits: (next task state, world state, probability).
+    exits: Vec<(StateId, u32, f64)>,
+    /// Whether some run ends in the task state itself (the option's own formula
+    /// ended before the task moved).
+    self_exit: bool,
+}
+
+impl Chain {
+    /// The chain of option `o` at task state `u`, over the world states `reach`
+    /// marks (the others get no rows' content: they end nowhere).
+    #[allow(clippy::too_many_arguments)]
+    fn new<W: Model + ?Sized>(
+        world: &W,
+        automaton: &Automaton,
+        learned: &[Option<usize>],
+        classes: &[u32],
+        reach: &[bool],
+        greedy: &mut dyn Greedy,
+        o: StateId,
+        u: StateId,
+    ) -> Chain {
+        let advance = |q: StateId, c: u32| {
+            if c == NO_CLASS {
+                Automaton::FALSE
+            } else {
+                automaton.next(q, c as usize)
+            }
+        };
+        let ns = world.num_states();
+        let mut c = Chain {
+            ns,
+            row: vec![(0, 0)],
+            moves: Vec::new(),
+            exits: Vec::new(),
+            self_exit: false,
+        };
+        let mut states = vec![o];
+        let mut succ = Vec::with_capacity(8);
+        let mut i = 0;
+        while i < states.len() {
+            let q = states[i];
+            let member = learned.get(q).copied().flatten();
+            for s in 0..ns {
+                if let (Some(m), true) = (member, reach[s]) {
+                    let a = greedy.action(m, s);
+                    succ.clear();
+                    world.successors(s, a, &mut succ);
+                    for &(t, p) in &succ {
+                        if p <= 0.0 || t >= ns {
+                            continue;
+                        }
+                        let cl = classes.get(t).copied().unwrap_or(NO_CLASS);
+                        let u2 = advance(u, cl);
+                        if u2 != u {
+                            c.exits.push((u2, t as u32, p));
+                            continue;
+                        }
+                        let q2 = advance(q, cl);
+                        if Automaton::is_terminal(q2) || learned.get(q2).copied().flatten().is_none()
+                        {
+                            c.exits.push((u, t as u32, p));
+                            c.self_exit = true;
+                            continue;
+                        }
+                        let j = match states.iter().position(|&x| x == q2) {
+                            Some(j) => j,
+                            None => {
+                                states.push(q2);
+                                states.len() - 1
+                            }
+                        };
+                        c.moves.push(((j * ns + t) as u32, p));
+                    }
+                }
+                c.row.push((c.moves.len() as u32, c.exits.len() as u32));
+            }
+            i += 1;
+        }
+        c
+    }
+
+    /// For every start world state (option state `states[0]`), `E[γ_j^k x_j(v, t)]`
+    /// over the runs that end within `limit` steps (k their steps, `(v, t)` the
+    /// next task state and world state they end in), per component `j`; runs cut
+    /// off by the limit count 0. Backward: `W_h = γ (e + P W_(h−1))`, `W_0 = 0`,
+    /// `e` the exits' expected `x` in one step; stops early at an exact fixed point.
+    fn expect<const K: usize>(
+        &self,
+        gammas: [f64; K],
+        limit: u32,
+        x: impl Fn(StateId, usize) -> [f64; K],
+    ) -> Vec<[f64; K]> {
+        let rows = self.row.len() - 1;
+        let mut e = vec![[0.0; K]; rows];
+        for (r, er) in e.iter_mut().enumerate() {
+            let (a, b) = (self.row[r].1 as usize, self.row[r + 1].1 as usize);
+            for &(v, t, p) in &self.exits[a..b] {
+                let xv = x(v, t as usize);
+                for k in 0..K {
+                    er[k] += p * xv[k];
+                }
+            }
+        }
+        let mut w = vec![[0.0; K]; rows];
+        let mut next = w.clone();
+        for _ in 0..limit {
+            for r in 0..rows {
+                let mut acc = e[r];
+                let (a, b) = (self.row[r].0 as usize, self.row[r + 1].0 as usize);
+                for &(col, p) in &self.moves[a..b] {
+                    let wc = &w[col as usize];
+                    for k in 0..K {
+                        acc[k] += p * wc[k];
+                    }
+                }
+                for k in 0..K {
+                    next[r][k] = gammas[k] * acc[k];
+                }
+            }
+            let fixed = next == w;
+            std::mem::swap(&mut w, &mut next);
+            if fixed {
+                break;
+            }
+        }
+        w.truncate(self.ns);
+        w
+    }
+
+    /// The ends (next task state, world state) that runs from world state `s`
+    /// reach with positive probability within `limit` steps, in the order found.
+    fn ends(&self, s: usize, limit: u32) -> Vec<(StateId, usize)> {
+        let rows = self.row.len() - 1;
+        let mut depth = vec![u32::MAX; rows];
+        let mut queue = std::collections::VecDeque::new();
+        let mut out: Vec<(StateId, usize)> = Vec::new();
+        if s < rows {
+            depth[s] = 0;
+            queue.push_back(s);
+        }
+        while let Some(r) = queue.pop_front() {
+            let d = depth[r];
+            if d >= limit {
+                continue;
+            }
+            let (a, b) = (self.row[r].1 as usize, self.row[r + 1].1 as usize);
+            for &(v, t, _) in &self.exits[a..b] {
+                if !out.contains(&(v, t as usize)) {
+                    out.push((v, t as usize));
+                }
+            }
+            let (a, b) = (self.row[r].0 as usize, self.row[r + 1].0 as usize);
+            for &(col, _) in &self.moves[a..b] {
+                if depth[col as usize] == u32::MAX {
+                    depth[col as usize] = d + 1;
+                    queue.push_back(col as usize);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// What an option does at one task state, from every world state at once.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OptionSummary {
+    /// Per start world state: the probability of falsifying the task.
+    pub falsify: Vec<f64>,
+    /// Per start world state: the probability of running past the step limit.
+    pub timeout: Vec<f64>,
+    /// Per start world state: the option's value under the exit values it was
+    /// computed with (`E[γ^(k−1)]` on an exit that satisfies the task,
+    /// `E[γ^k V(u', s')]` on the others).
+    pub value: Vec<f64>,
+}
+
+/// The values of one task state: per world state, the plan's value and option.
 #[derive(Clone, Debug)]
-struct Node {
-    u: StateId,
-    s: usize,
-    /// The allowed options and their exit models (indices into the model cache).
-    options: Vec<(StateId, u32)>,
-    value: f64,
-    best: Option<StateId>,
+struct Solved {
+    value: Vec<f64>,
+    best: Vec<Option<StateId>>,
 }
 
 /// How one composed episode ended.
@@ -304,16 +480,25 @@ pub struct Composer<'a, W: Model, G: Greedy> {
     automaton: &'a Automaton,
     learned: &'a [Option<usize>],
     classes: Vec<u32>,
+    /// The world states reachable from the start (by any actions).
+    reach: Vec<bool>,
     cfg: ComposeConfig,
     greedy: G,
     /// The options: the learned states.
     options: Vec<StateId>,
     /// Per task state: the options worth trying there (see [`Composer::candidates`]).
     candidates: HashMap<StateId, Vec<StateId>>,
+    /// Forward exit models (for [`Composer::model`], the report of missing edges
+    /// and the plan table).
     models: Vec<ExitModel>,
     model_index: HashMap<(StateId, StateId, usize), u32>,
-    nodes: Vec<Node>,
-    node_index: HashMap<(StateId, usize), u32>,
+    /// The task states solved, with their values over all world states.
+    solved: HashMap<StateId, Solved>,
+    /// The relaxed rule's probabilities of taking a wanted edge, per (option,
+    /// task state), over all world states.
+    relaxed: HashMap<(StateId, StateId), Vec<f64>>,
+    /// Backward option summaries computed.
+    summaries: usize,
     /// Seconds spent building exit models.
     pub exit_seconds: f64,
     /// Seconds spent planning (value iteration and choices).
@@ -330,7 +515,8 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         greedy: G,
         cfg: ComposeConfig,
     ) -> Self {
-        let classes = (0..world.num_states())
+        let ns = world.num_states();
+        let classes = (0..ns)
             .map(|s| {
                 automaton
                     .class_of(world.state_label(s))
@@ -340,32 +526,57 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         let options = (0..automaton.num_states())
             .filter(|&q| !Automaton::is_terminal(q) && learned.get(q).copied().flatten().is_some())
             .collect();
+        let mut reach = vec![false; ns];
+        let s0 = world.start_state();
+        let mut stack = Vec::new();
+        if s0 < ns {
+            reach[s0] = true;
+            stack.push(s0);
+        }
+        let mut succ = Vec::new();
+        while let Some(s) = stack.pop() {
+            for a in 0..world.num_actions() {
+                succ.clear();
+                world.successors(s, a, &mut succ);
+                for &(t, p) in &succ {
+                    if p > 0.0 && t < ns && !reach[t] {
+                        reach[t] = true;
+                        stack.push(t);
+                    }
+                }
+            }
+        }
         Composer {
             world,
             automaton,
             learned,
             classes,
+            reach,
             cfg,
             greedy,
             options,
             candidates: HashMap::new(),
             models: Vec::new(),
             model_index: HashMap::new(),
-            nodes: Vec::new(),
-            node_index: HashMap::new(),
+            solved: HashMap::new(),
+            relaxed: HashMap::new(),
+            summaries: 0,
             exit_seconds: 0.0,
             plan_seconds: 0.0,
         }
     }
 
-    /// The number of exit models built so far.
+    /// The number of exit models built so far: backward summaries (one per
+    /// option and task state, for all world states at once) and forward models
+    /// (one per option, task state and world state).
     pub fn num_models(&self) -> usize {
-        self.models.len()
+        self.summaries + self.models.len()
     }
 
-    /// The number of (task state, world state) pairs planned for so far.
+    /// The number of (task state, world state) pairs valued so far (every world
+    /// state of every task state solved).
     pub fn num_pairs(&self) -> usize {
-        self.nodes.len()
+        self.solved.len() * self.world.num_states()
     }
 
     /// The settings.
@@ -415,8 +626,8 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         c
     }
 
-    /// The exit model of option `o` from world state `s` at task state `u`
-    /// (cached).
+    /// The forward exit model of option `o` from world state `s` at task state
+    /// `u` (cached).
     pub fn model(&mut self, o: StateId, u: StateId, s: usize) -> &ExitModel {
         let i = self.model_id(o, u, s);
         &self.models[i as usize]
@@ -447,101 +658,193 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         i
     }
 
-    /// Adds the pairs reachable from (u, s) through allowed options, with their
-    /// options' exit models.
-    fn explore(&mut self, u: StateId, s: usize) {
-        if Automaton::is_terminal(u) || self.node_index.contains_key(&(u, s)) {
-            return;
-        }
-        let mut stack = vec![(u, s)];
-        self.node_index.insert((u, s), self.nodes.len() as u32);
-        self.nodes.push(Node {
+    fn chain(&mut self, o: StateId, u: StateId) -> Chain {
+        Chain::new(
+            self.world,
+            self.automaton,
+            self.learned,
+            &self.classes,
+            &self.reach,
+            &mut self.greedy,
+            o,
             u,
-            s,
-            options: Vec::new(),
-            value: 0.0,
-            best: None,
-        });
-        while let Some((u, s)) = stack.pop() {
-            let mut options = Vec::new();
-            for o in self.candidates(u) {
-                let i = self.model_id(o, u, s);
-                let m = &self.models[i as usize];
-                if m.aborted || (self.cfg.rule == Rule::Safe && m.falsify > self.cfg.tolerance) {
-                    continue;
-                }
-                // An option that cannot end anywhere but where it began, or
-                // only past the limit, is no use.
-                if m.exits.iter().all(|e| e.next == u && e.state == s) {
-                    continue;
-                }
-                options.push((o, i));
-                for e in &self.models[i as usize].exits {
-                    if e.prob >= self.cfg.explore_min.min(1.0)
-                        && !Automaton::is_terminal(e.next)
-                        && !self.node_index.contains_key(&(e.next, e.state))
-                    {
-                        self.node_index
-                            .insert((e.next, e.state), self.nodes.len() as u32);
-                        self.nodes.push(Node {
-                            u: e.next,
-                            s: e.state,
-                            options: Vec::new(),
-                            value: 0.0,
-                            best: None,
-                        });
-                        stack.push((e.next, e.state));
-                    }
-                }
-            }
-            let n = self.node_index[&(u, s)] as usize;
-            self.nodes[n].options = options;
+        )
+    }
+
+    /// The value of ending in task state `v` at world state `t` as the planner
+    /// counts it: `1/γ` for `true` (the reward comes on the step that satisfies
+    /// the task, `γ^(k−1)`), 0 for `false`, else the current value of (v, t).
+    fn exit_value(&self, v: StateId, t: usize) -> f64 {
+        match v {
+            Automaton::TRUE => 1.0 / self.cfg.gamma,
+            Automaton::FALSE => 0.0,
+            v => self.solved.get(&v).map_or(0.0, |x| x.value[t]),
         }
     }
 
-    fn option_value(&self, i: u32) -> f64 {
+    /// Option `o` at task state `u`, for every world state at once, by backward
+    /// dynamic programming over the step limit, with the exit values of the task
+    /// states solved so far (0 for the others).
+    pub fn summary(&mut self, o: StateId, u: StateId) -> OptionSummary {
+        let (falsify, value, _) = self.summary_inner(o, u);
+        let chain = self.chain(o, u);
+        let timeout = chain
+            .expect([1.0], self.cfg.option_steps, |_, _| [1.0])
+            .into_iter()
+            .map(|x| (1.0 - x[0]).max(0.0))
+            .collect();
+        OptionSummary {
+            falsify,
+            timeout,
+            value,
+        }
+    }
+
+    /// The falsification probabilities and values of option `o` at task state
+    /// `u` for every world state, and whether some run ends in `u` itself.
+    fn summary_inner(&mut self, o: StateId, u: StateId) -> (Vec<f64>, Vec<f64>, bool) {
+        let t = Instant::now();
+        let chain = self.chain(o, u);
         let g = self.cfg.gamma;
-        self.models[i as usize]
-            .exits
-            .iter()
-            .map(|e| match e.next {
-                Automaton::TRUE => e.discount / g,
-                Automaton::FALSE => 0.0,
-                v => match self.node_index.get(&(v, e.state)) {
-                    Some(&j) => e.discount * self.nodes[j as usize].value,
-                    None => 0.0,
-                },
-            })
-            .sum()
+        let w = chain.expect([1.0, g], self.cfg.option_steps, |v, t| {
+            [f64::from(v == Automaton::FALSE), self.exit_value(v, t)]
+        });
+        self.summaries += 1;
+        self.exit_seconds += t.elapsed().as_secs_f64();
+        (
+            w.iter().map(|x| x[0]).collect(),
+            w.iter().map(|x| x[1]).collect(),
+            chain.self_exit,
+        )
     }
 
-    /// Value iteration over the pairs explored from index `first` on (Gauss–Seidel,
-    /// until the largest change is below 1e-12). Pairs explored before are solved
-    /// already, and never lead to later ones (every exit of a pair is explored with
-    /// it).
-    fn solve(&mut self, first: usize) {
-        for _ in 0..100_000 {
-            let mut change = 0f64;
-            for n in (first..self.nodes.len()).rev() {
-                let mut best = (0.0, None);
-                for &(o, i) in &self.nodes[n].options {
-                    let v = self.option_value(i);
-                    if v > best.0 + 1e-15 {
-                        best = (v, Some(o));
+    /// One pass of value iteration at task state `u`: per world state, the best
+    /// allowed option's value (ties: the first candidate). Returns whether some
+    /// option may end in `u` itself.
+    fn sweep(&mut self, u: StateId) -> (Solved, bool) {
+        let ns = self.world.num_states();
+        let mut out = Solved {
+            value: vec![0.0; ns],
+            best: vec![None; ns],
+        };
+        let mut self_exit = false;
+        for o in self.candidates(u) {
+            let (falsify, value, e) = self.summary_inner(o, u);
+            self_exit |= e;
+            let t = Instant::now();
+            for s in 0..ns {
+                if falsify[s] > self.cfg.tolerance {
+                    continue;
+                }
+                if value[s] > out.value[s] + 1e-15 {
+                    out.value[s] = value[s];
+                    out.best[s] = Some(o);
+                }
+            }
+            self.plan_seconds += t.elapsed().as_secs_f64();
+        }
+        (out, self_exit)
+    }
+
+    /// The non-terminal task states reachable from `u0` that are not solved yet,
+    /// as strongly connected components, successors first (Tarjan).
+    fn components(&self, u0: StateId) -> Vec<Vec<StateId>> {
+        struct Tarjan<'b> {
+            a: &'b Automaton,
+            solved: &'b HashMap<StateId, Solved>,
+            index: HashMap<StateId, (usize, usize)>,
+            stack: Vec<StateId>,
+            on: Vec<StateId>,
+            out: Vec<Vec<StateId>>,
+        }
+        impl Tarjan<'_> {
+            fn visit(&mut self, u: StateId) {
+                let i = self.index.len();
+                self.index.insert(u, (i, i));
+                self.stack.push(u);
+                self.on.push(u);
+                for c in 0..self.a.classes().len() {
+                    let v = self.a.next(u, c);
+                    if v == u || Automaton::is_terminal(v) || self.solved.contains_key(&v) {
+                        continue;
+                    }
+                    if !self.index.contains_key(&v) {
+                        self.visit(v);
+                        let lv = self.index[&v].1;
+                        let e = self.index.get_mut(&u).unwrap();
+                        e.1 = e.1.min(lv);
+                    } else if self.on.contains(&v) {
+                        let iv = self.index[&v].0;
+                        let e = self.index.get_mut(&u).unwrap();
+                        e.1 = e.1.min(iv);
                     }
                 }
-                change = change.max((best.0 - self.nodes[n].value).abs());
-                self.nodes[n].value = best.0;
-                self.nodes[n].best = best.1;
+                let (i, low) = self.index[&u];
+                if i == low {
+                    let mut scc = Vec::new();
+                    while let Some(v) = self.stack.pop() {
+                        self.on.retain(|&x| x != v);
+                        scc.push(v);
+                        if v == u {
+                            break;
+                        }
+                    }
+                    self.out.push(scc);
+                }
             }
-            if change < 1e-12 {
-                break;
+        }
+        let mut t = Tarjan {
+            a: self.automaton,
+            solved: &self.solved,
+            index: HashMap::new(),
+            stack: Vec::new(),
+            on: Vec::new(),
+            out: Vec::new(),
+        };
+        if !Automaton::is_terminal(u0) && !self.solved.contains_key(&u0) {
+            t.visit(u0);
+        }
+        t.out
+    }
+
+    /// Solves task state `u` and every task state reachable from it, for all
+    /// world states: components of the automaton successors first; a component
+    /// with a cycle (or an option that may end where it began) by Gauss–Seidel
+    /// value iteration until the largest change is below 1e-12.
+    fn solve(&mut self, u: StateId) {
+        for scc in self.components(u) {
+            let ns = self.world.num_states();
+            for &v in &scc {
+                self.solved.insert(
+                    v,
+                    Solved {
+                        value: vec![0.0; ns],
+                        best: vec![None; ns],
+                    },
+                );
+            }
+            for _ in 0..10_000 {
+                let mut change = 0f64;
+                let mut again = scc.len() > 1;
+                for &v in &scc {
+                    let (x, self_exit) = self.sweep(v);
+                    again |= self_exit;
+                    let old = &self.solved[&v].value;
+                    for (a, b) in x.value.iter().zip(old) {
+                        change = change.max((a - b).abs());
+                    }
+                    self.solved.insert(v, x);
+                }
+                if !again || change < 1e-12 {
+                    break;
+                }
             }
         }
     }
 
-    /// Plans from (u, s): explores and solves; returns the value of (u, s)
-    /// (the expected discounted reward of the plan from there).
+    /// Plans from (u, s): solves `u` and the task states after it (for all world
+    /// states at once); returns the value of (u, s) (the expected discounted
+    /// reward of the plan from there).
     pub fn plan(&mut self, u: StateId, s: usize) -> f64 {
         if u == Automaton::TRUE {
             return 1.0;
@@ -549,14 +852,12 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         if u == Automaton::FALSE {
             return 0.0;
         }
-        let first = self.nodes.len();
-        self.explore(u, s);
-        let t = Instant::now();
-        if self.nodes.len() > first {
-            self.solve(first);
-        }
-        self.plan_seconds += t.elapsed().as_secs_f64();
-        self.nodes[self.node_index[&(u, s)] as usize].value
+        self.solve(u);
+        self.solved
+            .get(&u)
+            .and_then(|x| x.value.get(s))
+            .copied()
+            .unwrap_or(0.0)
     }
 
     /// The option the plan runs at (u, s), planning first if needed.
@@ -564,9 +865,11 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         match self.cfg.rule {
             Rule::Safe => {
                 self.plan(u, s);
-                self.node_index
-                    .get(&(u, s))
-                    .and_then(|&n| self.nodes[n as usize].best)
+                self.solved
+                    .get(&u)
+                    .and_then(|x| x.best.get(s))
+                    .copied()
+                    .flatten()
             }
             Rule::Relaxed => self.relaxed_choice(u, s),
         }
@@ -612,23 +915,95 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             })
     }
 
+    /// The (task state, world state) pairs reachable from (u0, s0), each with the
+    /// options that may run there and the ends each reaches with positive
+    /// probability: with `all`, every allowed option (falsification probability
+    /// at most the tolerance, some end other than where it began); otherwise the
+    /// plan's choice only. Solves the task states first.
+    #[allow(clippy::type_complexity)]
+    fn reachable(
+        &mut self,
+        u0: StateId,
+        s0: usize,
+        all: bool,
+    ) -> Vec<(StateId, usize, Vec<(StateId, Vec<(StateId, usize)>)>)> {
+        self.plan(u0, s0);
+        let t = Instant::now();
+        let mut chains: HashMap<(StateId, StateId), (Chain, Vec<f64>)> = HashMap::new();
+        let mut seen: std::collections::HashSet<(StateId, usize)> = Default::default();
+        let mut out = Vec::new();
+        let mut stack = Vec::new();
+        if !Automaton::is_terminal(u0) {
+            seen.insert((u0, s0));
+            stack.push((u0, s0));
+        }
+        while let Some((u, s)) = stack.pop() {
+            let options = if all {
+                self.candidates(u)
+            } else {
+                self.solved
+                    .get(&u)
+                    .and_then(|x| x.best.get(s).copied().flatten())
+                    .into_iter()
+                    .collect()
+            };
+            let mut row = Vec::new();
+            for o in options {
+                if !chains.contains_key(&(o, u)) {
+                    let c = self.chain(o, u);
+                    let f = c
+                        .expect([1.0], self.cfg.option_steps, |v, _| {
+                            [f64::from(v == Automaton::FALSE)]
+                        })
+                        .into_iter()
+                        .map(|x| x[0])
+                        .collect();
+                    chains.insert((o, u), (c, f));
+                }
+                let (c, f) = &chains[&(o, u)];
+                if f.get(s).is_none_or(|&f| f > self.cfg.tolerance) {
+                    continue;
+                }
+                let ends = c.ends(s, self.cfg.option_steps);
+                if ends.iter().all(|&e| e == (u, s)) {
+                    continue;
+                }
+                for &(v, t) in &ends {
+                    if !Automaton::is_terminal(v) && seen.insert((v, t)) {
+                        stack.push((v, t));
+                    }
+                }
+                row.push((o, ends));
+            }
+            out.push((u, s, row));
+        }
+        self.exit_seconds += t.elapsed().as_secs_f64();
+        out
+    }
+
     /// The task edges from `u0` on that no option realises: for [`Rule::Safe`],
-    /// no explored pair has an allowed option that takes the edge with positive
-    /// probability; for [`Rule::Relaxed`], no option matches it.
-    pub fn missing_edges(&mut self, u0: StateId) -> Vec<(StateId, StateId)> {
+    /// no pair reachable from (u0, s0) through allowed options has an allowed
+    /// option that takes the edge with positive probability; for
+    /// [`Rule::Relaxed`], no option matches it.
+    pub fn missing_edges(&mut self, u0: StateId, s0: usize) -> Vec<(StateId, StateId)> {
         let edges = self.edges(u0);
+        let taken: Vec<(StateId, StateId)> = match self.cfg.rule {
+            Rule::Safe => self
+                .reachable(u0, s0, true)
+                .into_iter()
+                .flat_map(|(u, _, row)| {
+                    row.into_iter()
+                        .flat_map(|(_, ends)| ends.into_iter().map(|e| e.0))
+                        .filter(move |&v| v != u)
+                        .map(move |v| (u, v))
+                })
+                .collect(),
+            Rule::Relaxed => Vec::new(),
+        };
         let mut out = Vec::new();
         for (u, v, guard) in edges {
             let realised = match self.cfg.rule {
-                Rule::Safe => self.nodes.iter().any(|n| {
-                    n.u == u
-                        && n.options.iter().any(|&(_, i)| {
-                            self.models[i as usize]
-                                .exits
-                                .iter()
-                                .any(|e| e.next == v && e.prob > 0.0)
-                        })
-                }),
+                Rule::Safe => taken.contains(&(u, v)),
                 Rule::Relaxed => self
                     .options
                     .iter()
@@ -670,9 +1045,9 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
 
     /// The relaxed rule's option at (u, s): among the options matching an edge
     /// from `u` into a state that still leads to `true`, the one most likely to
-    /// take such an edge from `s` (by its exit model; ties: the first).
+    /// take such an edge from `s` (ties: the first). The probabilities come from
+    /// one backward computation per (option, task state), for all world states.
     fn relaxed_choice(&mut self, u: StateId, s: usize) -> Option<StateId> {
-        let t = Instant::now();
         let good = self.relaxed_good(u);
         let edges: Vec<(StateId, StateId, Vec<usize>)> = self
             .edges(u)
@@ -689,31 +1064,39 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             if targets.is_empty() {
                 continue;
             }
-            let p: f64 = self
-                .model(o, u, s)
-                .exits
-                .iter()
-                .filter(|e| targets.contains(&e.next))
-                .map(|e| e.prob)
-                .sum();
+            if !self.relaxed.contains_key(&(o, u)) {
+                let t = Instant::now();
+                let chain = self.chain(o, u);
+                let p = chain
+                    .expect([1.0], self.cfg.option_steps, |v, _| {
+                        [f64::from(targets.contains(&v))]
+                    })
+                    .into_iter()
+                    .map(|x| x[0])
+                    .collect();
+                self.summaries += 1;
+                self.exit_seconds += t.elapsed().as_secs_f64();
+                self.relaxed.insert((o, u), p);
+            }
+            let p = self.relaxed[&(o, u)].get(s).copied().unwrap_or(0.0);
             if best.is_none_or(|(bp, _)| p > bp) {
                 best = Some((p, o));
             }
         }
-        self.plan_seconds += t.elapsed().as_secs_f64();
         best.map(|b| b.1)
     }
 
-    /// The plan for inspection: per task state reachable from (u0, s0) in the
-    /// explored pairs, the options the plan runs (with the world states), and the
-    /// plan's value from the start.
+    /// The plan for inspection: the (task state, world state, option) the plan
+    /// runs at the pairs it reaches from (u0, s0) with positive probability, and
+    /// the plan's value from the start.
     pub fn plan_table(&mut self, u0: StateId, s0: usize) -> (f64, Vec<(StateId, usize, StateId)>) {
         let v = self.plan(u0, s0);
-        let rows = self
-            .nodes
-            .iter()
-            .filter_map(|n| n.best.map(|o| (n.u, n.s, o)))
+        let mut rows: Vec<(StateId, usize, StateId)> = self
+            .reachable(u0, s0, false)
+            .into_iter()
+            .filter_map(|(u, s, row)| row.first().map(|r| (u, s, r.0)))
             .collect();
+        rows.sort_unstable();
         (v, rows)
     }
 

@@ -284,7 +284,7 @@ pub fn compose_eval(
                 continue;
             }
             t.missing = composer
-                .missing_edges(u)
+                .missing_edges(u, s0)
                 .into_iter()
                 .map(|(a, b)| format!("{} → {}", matching.text(a), matching.text(b)))
                 .collect();

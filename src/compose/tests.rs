@@ -215,6 +215,24 @@ fn exit_models_agree_with_brute_force_enumeration() {
                     assert!(m.exits.iter().any(|e| e.next == n && e.state == t));
                 }
                 checked += usize::from(m.exits.len() > 1);
+                // The backward computation over all start states agrees with the
+                // paths from this one: falsification, timeout, the value under
+                // arbitrary exit values, and the ends reached.
+                let chain = Chain::new(&w, &a, &learned, &classes, &[true; 5], &mut table, o, u);
+                let x = |v: StateId, t: usize| 0.1 * (v as f64 + 1.0) + 0.01 * t as f64;
+                let b = chain.expect([1.0, 1.0, gamma], limit, |v, t| {
+                    [f64::from(v == Automaton::FALSE), 1.0, x(v, t)]
+                });
+                let value: f64 = paths.iter().map(|&(v, t, _, d, _)| d * x(v, t)).sum();
+                assert!((b[s][0] - falsify).abs() < 1e-12, "o {o} u {u} s {s}");
+                assert!((1.0 - b[s][1] - timeout).abs() < 1e-12, "o {o} u {u} s {s}");
+                assert!((b[s][2] - value).abs() < 1e-12, "o {o} u {u} s {s}");
+                let mut ends = chain.ends(s, limit);
+                ends.sort_unstable();
+                let mut want: Vec<(StateId, usize)> = paths.iter().map(|e| (e.0, e.1)).collect();
+                want.sort_unstable();
+                want.dedup();
+                assert_eq!(ends, want, "o {o} u {u} s {s}");
             }
         }
     }
@@ -256,6 +274,9 @@ fn an_option_that_may_falsify_the_task_is_never_chosen() {
     let mut c = Composer::new(&w, &a, &learned, table(), cfg);
     assert!((c.model(fast, u, 0).falsify - 0.1).abs() < 1e-12);
     assert_eq!(c.model(safe, u, 0).falsify, 0.0);
+    assert!((c.summary(fast, u).falsify[0] - 0.1).abs() < 1e-12);
+    assert_eq!(c.summary(safe, u).falsify[0], 0.0);
+    assert_eq!(c.summary(safe, u).timeout[0], 0.0);
     let v = c.plan(u, 0);
     assert_eq!(c.choice(u, 0), Some(safe));
     assert!((v - 0.9f64.powi(2)).abs() < 1e-12, "{v}");
@@ -282,5 +303,110 @@ fn an_option_that_may_falsify_the_task_is_never_chosen() {
     let mut c = Composer::new(&w, &a, &only_fast, table(), cfg);
     assert_eq!(c.plan(u, 0), 0.0);
     assert_eq!(c.choice(u, 0), None);
-    assert_eq!(c.missing_edges(u), vec![(u, Automaton::TRUE)]);
+    assert_eq!(c.missing_edges(u, 0), vec![(u, Automaton::TRUE)]);
+}
+
+/// The corridor with the wood and the workbench swapped: workbench at 1, wood at
+/// 3, toolshed at 4 (wood and toolshed adjacent).
+fn corridor_swapped() -> Toy {
+    let mut w = corridor();
+    w.labels[1] = label(&[craft::USED_WORKBENCH]);
+    w.labels[3] = label(&[craft::GOT_WOOD]);
+    w
+}
+
+#[test]
+fn plans_agree_with_value_iteration_over_forward_exit_models_on_a_cyclic_task() {
+    // `F (got_wood & X used_toolshed)`: after the wood the task waits for the
+    // toolshed on the next step and goes back to its start otherwise, a cycle
+    // the slips take often.
+    let w = corridor_swapped();
+    let old = ["F got_wood", "F used_toolshed", "F used_workbench"];
+    let new = ["F (got_wood & X used_toolshed)", "!got_wood U used_toolshed"];
+    let (a, learned, new_q) = automaton(&w.labels, &old, &new);
+    let table = || Table(vec![vec![1, 1, 1, 1, 0], vec![1; 5], vec![0; 5]]);
+    let classes: Vec<u32> = w
+        .labels
+        .iter()
+        .map(|&l| a.class_of(l).map_or(NO_CLASS, |c| c as u32))
+        .collect();
+    for tolerance in [0.0, 0.5, 1.0] {
+        let cfg = ComposeConfig {
+            tolerance,
+            option_steps: 9,
+            ..ComposeConfig::default()
+        };
+        let mut c = Composer::new(&w, &a, &learned, table(), cfg);
+        // The task states after each new task's start, and all after them.
+        let mut us: Vec<StateId> = new_q.iter().map(|&q| a.step(q, w.labels[0]).unwrap()).collect();
+        let mut i = 0;
+        while i < us.len() {
+            for cl in 0..a.classes().len() {
+                let v = a.next(us[i], cl);
+                if !Automaton::is_terminal(v) && !us.contains(&v) {
+                    us.push(v);
+                }
+            }
+            i += 1;
+        }
+        let cyclic = us.iter().any(|&u| {
+            (0..a.classes().len()).any(|cl| {
+                let v = a.next(u, cl);
+                v != u && (0..a.classes().len()).any(|c2| a.next(v, c2) == u)
+            })
+        });
+        assert!(cyclic, "the test task should have a cycle");
+        // Value iteration over the forward exit model of every (u, s).
+        let mut g = table();
+        let mut v: HashMap<(StateId, usize), f64> = HashMap::new();
+        let mut models = HashMap::new();
+        for &u in &us {
+            for o in c.candidates(u) {
+                for s in 0..5 {
+                    let m = exit_model(&w, &a, &learned, &classes, &mut g, 0.9, 9, None, o, u, s);
+                    models.insert((o, u, s), m);
+                }
+            }
+        }
+        for _ in 0..10_000 {
+            let mut change = 0f64;
+            for &u in &us {
+                for s in 0..5 {
+                    let mut best = 0f64;
+                    for o in c.candidates(u) {
+                        let m = &models[&(o, u, s)];
+                        if m.falsify > tolerance {
+                            continue;
+                        }
+                        let q: f64 = m
+                            .exits
+                            .iter()
+                            .map(|e| match e.next {
+                                Automaton::TRUE => e.discount / 0.9,
+                                Automaton::FALSE => 0.0,
+                                n => e.discount * v.get(&(n, e.state)).copied().unwrap_or(0.0),
+                            })
+                            .sum();
+                        best = best.max(q);
+                    }
+                    let old = v.insert((u, s), best).unwrap_or(0.0);
+                    change = change.max((best - old).abs());
+                }
+            }
+            if change < 1e-14 {
+                break;
+            }
+        }
+        let mut positive = 0;
+        for &u in &us {
+            for s in 0..5 {
+                let p = c.plan(u, s);
+                let want = v[&(u, s)];
+                assert!((p - want).abs() < 1e-9, "tol {tolerance} u {u} s {s}: {p} vs {want}");
+                positive += usize::from(p > 0.0);
+                assert_eq!(c.choice(u, s).is_some(), p > 0.0);
+            }
+        }
+        assert!(positive > 5, "tol {tolerance}: {positive}");
+    }
 }
