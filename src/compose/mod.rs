@@ -321,7 +321,8 @@ impl Chain {
                             continue;
                         }
                         let q2 = advance(q, cl);
-                        if Automaton::is_terminal(q2) || learned.get(q2).copied().flatten().is_none()
+                        if Automaton::is_terminal(q2)
+                            || learned.get(q2).copied().flatten().is_none()
                         {
                             c.exits.push((u, t as u32, p));
                             c.self_exit = true;

@@ -322,7 +322,10 @@ fn plans_agree_with_value_iteration_over_forward_exit_models_on_a_cyclic_task() 
     // the slips take often.
     let w = corridor_swapped();
     let old = ["F got_wood", "F used_toolshed", "F used_workbench"];
-    let new = ["F (got_wood & X used_toolshed)", "!got_wood U used_toolshed"];
+    let new = [
+        "F (got_wood & X used_toolshed)",
+        "!got_wood U used_toolshed",
+    ];
     let (a, learned, new_q) = automaton(&w.labels, &old, &new);
     let table = || Table(vec![vec![1, 1, 1, 1, 0], vec![1; 5], vec![0; 5]]);
     let classes: Vec<u32> = w
@@ -338,7 +341,10 @@ fn plans_agree_with_value_iteration_over_forward_exit_models_on_a_cyclic_task() 
         };
         let mut c = Composer::new(&w, &a, &learned, table(), cfg);
         // The task states after each new task's start, and all after them.
-        let mut us: Vec<StateId> = new_q.iter().map(|&q| a.step(q, w.labels[0]).unwrap()).collect();
+        let mut us: Vec<StateId> = new_q
+            .iter()
+            .map(|&q| a.step(q, w.labels[0]).unwrap())
+            .collect();
         let mut i = 0;
         while i < us.len() {
             for cl in 0..a.classes().len() {
@@ -402,7 +408,10 @@ fn plans_agree_with_value_iteration_over_forward_exit_models_on_a_cyclic_task() 
             for s in 0..5 {
                 let p = c.plan(u, s);
                 let want = v[&(u, s)];
-                assert!((p - want).abs() < 1e-9, "tol {tolerance} u {u} s {s}: {p} vs {want}");
+                assert!(
+                    (p - want).abs() < 1e-9,
+                    "tol {tolerance} u {u} s {s}: {p} vs {want}"
+                );
                 positive += usize::from(p > 0.0);
                 assert_eq!(c.choice(u, s).is_some(), p > 0.0);
             }
