@@ -306,7 +306,7 @@ impl Chain {
             let q = states[i];
             let member = learned.get(q).copied().flatten();
             for s in 0..ns {
-                if let (Some(m), true) = (member, reach[s]) {
+                if let (Some(m), true) = (member, reach.get(s).copied().unwrap_or(false)) {
                     let a = greedy.action(m, s);
                     succ.clear();
                     world.successors(s, a, &mut succ);
@@ -950,7 +950,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             };
             let mut row = Vec::new();
             for o in options {
-                if !chains.contains_key(&(o, u)) {
+                if let std::collections::hash_map::Entry::Vacant(slot) = chains.entry((o, u)) {
                     let c = self.chain(o, u);
                     let f = c
                         .expect([1.0], self.cfg.option_steps, |v, _| {
@@ -959,7 +959,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
                         .into_iter()
                         .map(|x| x[0])
                         .collect();
-                    chains.insert((o, u), (c, f));
+                    slot.insert((c, f));
                 }
                 let (c, f) = &chains[&(o, u)];
                 if f.get(s).is_none_or(|&f| f > self.cfg.tolerance) {

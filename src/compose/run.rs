@@ -190,7 +190,6 @@ pub fn compose_eval(
         option_steps: cfg.train.test_steps as u32,
         tolerance: opts.tolerance,
         rule: opts.rule,
-        ..ComposeConfig::default()
     };
     let greedy = AgentGreedy::new(agent.as_mut(), &env);
     let mut composer = Composer::new(&env, &automaton, &matching.learned, greedy, ccfg);
