@@ -7,7 +7,7 @@ exit models and planning (safe) and the relaxed rule, at slip 0. Each point is t
 mean over the maps and seeds found under OUT/eval/ (folders named
 tabular-mixedK-mapM-seedS); the bars span the lowest and highest of them. The
 mixed panel also shows the curve LTL-Transfer reports for its relaxed rule (its
-DQN agents on map 0, read from its paper's result figures; not rerun here).
+DQN agents on map 0, read from the result figures published with its code; not rerun here).
 
 Usage: python3 docs/studies/zero_shot_figure.py OUT FIGURE.svg [SLIP]
 
@@ -117,7 +117,7 @@ def main(argv):
                     parts.append(f'<polyline points="{" ".join(pts)}" fill="none" stroke="{colour}" stroke-width="1.4"{dash}/>')
     legend = [(label, colour, ' stroke-dasharray="1.5,2"' if p == "relaxed" else "")
               for p, label, colour in SERIES]
-    legend.append(("LTL-Transfer, relaxed, as its paper reports (DQN, map 0)", "#2a9d4a", ' stroke-dasharray="4,2"'))
+    legend.append(("LTL-Transfer, relaxed, as its published results give it (DQN, map 0)", "#2a9d4a", ' stroke-dasharray="4,2"'))
     ly = 2 * H + 8
     for i, (label, colour, dash) in enumerate(legend):
         x = ML + (i % 2) * 2.5 * W
