@@ -3,7 +3,9 @@
 OUT/eval/ (or the folders given), per shape, the exact coverage (--compose off)
 and success / violation / no-plan / mean normalised score of the satisfied, for
 the safe and the relaxed rule at each slip, with the seconds to build exit models
-and plan. Seeds of one setting are shown as their mean and range.
+and plan; then every evaluation (the safe rule's other tolerances included, files
+safe-tolP-slipS-SHAPE.json) as one row with the mean score over all tasks too.
+Seeds of one setting are shown as their mean and range.
 
 Usage: python3 docs/studies/zero_shot_summary.py OUT [SETTING-PREFIX]
 """
@@ -75,7 +77,30 @@ def main(argv):
             print(f"- {r}, slip {s}: exit models + planning per 100 tasks: "
                   f"{fmt(v)} s (wall clock)")
         print()
-
+        every = sorted({m.group(1, 2, 3) for f in files
+                        if (m := re.match(r"(safe|relaxed)(?:-tol([\d.]+))?-slip([\d.]+)-", f))},
+                       key=lambda k: (float(k[2]), k[0] != "safe", float(k[1] or 0)))
+        print("| rule | tolerance | slip | shape | success | violations | no plan "
+              "| mean score | mean score of the satisfied | exit models + planning (s) |")
+        print("|---" * 10 + "|")
+        for r, tol, s in every:
+            name = f"{r}-tol{tol}-slip{s}" if tol else f"{r}-slip{s}"
+            for shape in SHAPES:
+                rs = [load(p) for d in dirs
+                      if os.path.exists(p := os.path.join(d, f"{name}-{shape}.json"))]
+                if not rs:
+                    continue
+                tcol = "—" if r == "relaxed" else (tol or "0")
+                print(f"| {r} | {tcol} | {s} | {shape} | "
+                      + " | ".join([
+                          fmt([x["success"] for x in rs], 3),
+                          fmt([x["violation"] for x in rs], 3),
+                          fmt([x["no_plan"] for x in rs], 0),
+                          fmt([x["mean_score"] for x in rs], 3),
+                          fmt([x["mean_score_satisfied"] or 0 for x in rs], 3),
+                          fmt([x["exit_seconds"] + x["plan_seconds"] for x in rs], 1),
+                      ]) + " |")
+        print()
 
 if __name__ == "__main__":
     main(sys.argv[1:])

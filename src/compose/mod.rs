@@ -13,27 +13,31 @@
 //! For a new task's automaton state `u`, a world state `s` and an option `o`, the
 //! option runs from `s` until the task leaves `u`, until its own formula becomes
 //! `true` or `false` (or reaches a sub-task no member learned), or until
-//! [`ComposeConfig::option_steps`] steps have passed. Its [`ExitModel`] is the
-//! distribution over the ends — (next task state, world state) with probability,
-//! `E[γ^k]` and `E[k]` — and the probability of running past the limit. In a
-//! world that can be enumerated ([`Model`]) it is computed exactly, as the
-//! absorbing Markov chain of the greedy policy: the distribution over
-//! (world state, option state) is pushed forward step by step, and the mass that
-//! leaves is collected. A deterministic world gives one trajectory; a slippery one
-//! a distribution. Models are cached per (option, task state, world state), and an
-//! automaton shared by many tasks shares them.
+//! [`ComposeConfig::option_steps`] steps have passed. In a world that can be
+//! enumerated ([`Model`]) the greedy policy makes this an absorbing Markov chain
+//! over (world state, option state), and the planner needs three numbers of it
+//! per start state: the probability of falsifying the task, of running past the
+//! limit, and the option's value given the values of the ends. They are computed
+//! backward, for all start states of one (o, u) at once, by dynamic programming
+//! over the step limit (`W_h = γ (e + P W_(h−1))`, `W_0 = 0`, exact, no sampling;
+//! [`Composer::summary`]). The forward [`ExitModel`] of one start state — the
+//! distribution over the ends, (next task state, world state) with probability,
+//! `E[γ^k]` and `E[k]` — is kept for inspection ([`Composer::model`],
+//! [`exit_model`]): the distribution over (world state, option state) pushed
+//! forward step by step.
 //!
 //! # Planning
-//! The planner builds the (task state × world state) pairs reachable from the
-//! start through the exit models, and solves
-//! `V(u, s) = max_o Σ_exits p · (γ^(k−1) if u' = true; γ^k V(u', s') otherwise)`
-//! by value iteration: the expected discounted reward of the task as the paper's
-//! score measures it (reward 1 on the step that satisfies it, discount γ per
-//! step). With [`Rule::Safe`], an option is allowed at (u, s) only if its
-//! probability of falsifying the task is at most [`ComposeConfig::tolerance`]
-//! (0: never). Execution is closed loop ([`Composer::run`]): after every option
-//! ends, the next is chosen from the state the agent is actually in, and a state
-//! the plan did not reach is planned for when it is met.
+//! `V(u, s) = max_o Σ_exits p · (γ^(k−1) if u' = true; γ^k V(u', s') otherwise)`:
+//! the expected discounted reward of the task as the paper's score measures it
+//! (reward 1 on the step that satisfies it, discount γ per step; falsifying
+//! scores 0). The task states reachable from the start are solved for every world
+//! state, successors first (strongly connected components of the automaton in
+//! reverse topological order; a component with a cycle by Gauss–Seidel value
+//! iteration to convergence). With [`Rule::Safe`], an option is allowed at
+//! (u, s) only if its probability of falsifying the task is at most
+//! [`ComposeConfig::tolerance`] (0: never). Execution is closed loop
+//! ([`Composer::run`]): after every option ends, the next is chosen from the
+//! state the agent is actually in.
 //!
 //! [`Rule::Relaxed`] is the relaxed matching of the transfer literature's option
 //! compositions (LTL-Transfer), for comparison: an option is keyed by its own
@@ -483,6 +487,8 @@ pub struct Composer<'a, W: Model, G: Greedy> {
     classes: Vec<u32>,
     /// The world states reachable from the start (by any actions).
     reach: Vec<bool>,
+    /// Whether every action has one outcome in every reachable state.
+    deterministic: bool,
     cfg: ComposeConfig,
     greedy: G,
     /// The options: the learned states.
@@ -535,10 +541,12 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             stack.push(s0);
         }
         let mut succ = Vec::new();
+        let mut deterministic = true;
         while let Some(s) = stack.pop() {
             for a in 0..world.num_actions() {
                 succ.clear();
                 world.successors(s, a, &mut succ);
+                deterministic &= succ.iter().filter(|e| e.1 > 0.0).count() <= 1;
                 for &(t, p) in &succ {
                     if p > 0.0 && t < ns && !reach[t] {
                         reach[t] = true;
@@ -553,6 +561,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             learned,
             classes,
             reach,
+            deterministic,
             cfg,
             greedy,
             options,
@@ -1047,7 +1056,8 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
     /// The relaxed rule's option at (u, s): among the options matching an edge
     /// from `u` into a state that still leads to `true`, the one most likely to
     /// take such an edge from `s` (ties: the first). The probabilities come from
-    /// one backward computation per (option, task state), for all world states.
+    /// one backward computation per (option, task state), for all world states
+    /// (in a deterministic world: from the forward exit model of `s`).
     fn relaxed_choice(&mut self, u: StateId, s: usize) -> Option<StateId> {
         let good = self.relaxed_good(u);
         let edges: Vec<(StateId, StateId, Vec<usize>)> = self
@@ -1065,21 +1075,32 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             if targets.is_empty() {
                 continue;
             }
-            if !self.relaxed.contains_key(&(o, u)) {
-                let t = Instant::now();
-                let chain = self.chain(o, u);
-                let p = chain
-                    .expect([1.0], self.cfg.option_steps, |v, _| {
-                        [f64::from(targets.contains(&v))]
-                    })
-                    .into_iter()
-                    .map(|x| x[0])
-                    .collect();
-                self.summaries += 1;
-                self.exit_seconds += t.elapsed().as_secs_f64();
-                self.relaxed.insert((o, u), p);
-            }
-            let p = self.relaxed[&(o, u)].get(s).copied().unwrap_or(0.0);
+            // In a deterministic world the run from `s` is one path, cheaper
+            // forward than for every start state.
+            let p = if self.deterministic {
+                self.model(o, u, s)
+                    .exits
+                    .iter()
+                    .filter(|e| targets.contains(&e.next))
+                    .map(|e| e.prob)
+                    .sum()
+            } else {
+                if !self.relaxed.contains_key(&(o, u)) {
+                    let t = Instant::now();
+                    let chain = self.chain(o, u);
+                    let p = chain
+                        .expect([1.0], self.cfg.option_steps, |v, _| {
+                            [f64::from(targets.contains(&v))]
+                        })
+                        .into_iter()
+                        .map(|x| x[0])
+                        .collect();
+                    self.summaries += 1;
+                    self.exit_seconds += t.elapsed().as_secs_f64();
+                    self.relaxed.insert((o, u), p);
+                }
+                self.relaxed[&(o, u)].get(s).copied().unwrap_or(0.0)
+            };
             if best.is_none_or(|(bp, _)| p > bp) {
                 best = Some((p, o));
             }
