@@ -43,6 +43,7 @@
 //! its edge from the current state is run. No values, no step costs and no check
 //! of the option's other exits.
 
+pub mod rollout;
 pub mod run;
 
 use std::collections::HashMap;
@@ -259,6 +260,51 @@ pub fn exit_model<W: Model + ?Sized>(
     model
 }
 
+/// The options of `options` tried at task state `u` (see [`Composer::candidates`]).
+pub fn candidate_options(automaton: &Automaton, options: &[StateId], u: StateId) -> Vec<StateId> {
+    let a = automaton;
+    let moving: Vec<usize> = (0..a.classes().len())
+        .filter(|&c| {
+            let v = a.next(u, c);
+            v != u && v != Automaton::FALSE
+        })
+        .collect();
+    options
+        .iter()
+        .copied()
+        .filter(|&o| {
+            moving.iter().any(|&c| a.next(o, c) != o)
+                && (0..a.classes().len()).all(|c| a.next(o, c) == o || a.next(u, c) != u)
+        })
+        .collect()
+}
+
+/// The edges (u → v, v not `false`, u ≠ v) of `automaton` reachable from `u0`,
+/// with their classes.
+pub fn task_edges(automaton: &Automaton, u0: StateId) -> Vec<(StateId, StateId, Vec<usize>)> {
+    let a = automaton;
+    let mut seen = vec![false; a.num_states()];
+    let mut stack = vec![u0];
+    let mut out: Vec<(StateId, StateId, Vec<usize>)> = Vec::new();
+    while let Some(u) = stack.pop() {
+        if Automaton::is_terminal(u) || std::mem::replace(&mut seen[u], true) {
+            continue;
+        }
+        for c in 0..a.classes().len() {
+            let v = a.next(u, c);
+            if v == u || v == Automaton::FALSE {
+                continue;
+            }
+            match out.iter_mut().find(|e| e.0 == u && e.1 == v) {
+                Some(e) => e.2.push(c),
+                None => out.push((u, v, vec![c])),
+            }
+            stack.push(v);
+        }
+    }
+    out
+}
+
 /// One (task state, world state) pair of a plan.
 #[derive(Clone, Debug)]
 struct Node {
@@ -395,24 +441,17 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         if let Some(c) = self.candidates.get(&u) {
             return c.clone();
         }
-        let a = self.automaton;
-        let moving: Vec<usize> = (0..a.classes().len())
-            .filter(|&c| {
-                let v = a.next(u, c);
-                v != u && v != Automaton::FALSE
-            })
-            .collect();
-        let c: Vec<StateId> = self
-            .options
-            .iter()
-            .copied()
-            .filter(|&o| {
-                moving.iter().any(|&c| a.next(o, c) != o)
-                    && (0..a.classes().len()).all(|c| a.next(o, c) == o || a.next(u, c) != u)
-            })
-            .collect();
+        let c = candidate_options(self.automaton, &self.options, u);
         self.candidates.insert(u, c.clone());
         c
+    }
+
+    /// The allowed options of the pair (u, s), if it was planned for (see
+    /// [`Composer::plan`]), in the order tried.
+    pub fn allowed(&self, u: StateId, s: usize) -> Option<Vec<StateId>> {
+        self.node_index
+            .get(&(u, s))
+            .map(|&n| self.nodes[n as usize].options.iter().map(|o| o.0).collect())
     }
 
     /// The exit model of option `o` from world state `s` at task state `u`
@@ -574,27 +613,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
 
     /// The task's edges (u → v, v not `false`, u ≠ v) reachable from `u0`, by class.
     fn edges(&self, u0: StateId) -> Vec<(StateId, StateId, Vec<usize>)> {
-        let a = self.automaton;
-        let mut seen = vec![false; a.num_states()];
-        let mut stack = vec![u0];
-        let mut out: Vec<(StateId, StateId, Vec<usize>)> = Vec::new();
-        while let Some(u) = stack.pop() {
-            if Automaton::is_terminal(u) || std::mem::replace(&mut seen[u], true) {
-                continue;
-            }
-            for c in 0..a.classes().len() {
-                let v = a.next(u, c);
-                if v == u || v == Automaton::FALSE {
-                    continue;
-                }
-                match out.iter_mut().find(|e| e.0 == u && e.1 == v) {
-                    Some(e) => e.2.push(c),
-                    None => out.push((u, v, vec![c])),
-                }
-                stack.push(v);
-            }
-        }
-        out
+        task_edges(self.automaton, u0)
     }
 
     /// Whether option `o` matches the task edge `u → v` (guard classes `guard`)
