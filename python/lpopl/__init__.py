@@ -35,7 +35,7 @@ from ._lpopl import (
     task_set,
 )
 from .env import ACTIONS, CraftEnv
-from .model import DQNL, HRLE, HRLL, LPOPL, EnvError
+from .model import DQNL, HRLE, HRLL, LPOPL, EnvError, Plan, PlanState
 from .run import Run, load_run, train
 
 __all__ = [
@@ -51,6 +51,8 @@ __all__ = [
     "LPOPL",
     "LtlError",
     "MapError",
+    "Plan",
+    "PlanState",
     "Run",
     "__version__",
     "check",

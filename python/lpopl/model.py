@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import numbers
 import os
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Optional, Sequence, Union
 
 import gymnasium
@@ -17,8 +18,9 @@ import numpy as np
 from gymnasium import spaces
 
 from ._lpopl import EnvError, Formula, Model
+from .env import CraftEnv
 
-__all__ = ["LPOPL", "DQNL", "HRLE", "HRLL", "EnvError"]
+__all__ = ["LPOPL", "DQNL", "HRLE", "HRLL", "EnvError", "Plan", "PlanState"]
 
 Labels = Callable[[Any, dict], Iterable[str]]
 State = Callable[[Any, dict], int]
@@ -88,6 +90,39 @@ class _Adapter:
             self._index,
             self._order,
         )
+
+    def around(self, env: gymnasium.Env) -> "_Adapter":
+        """An adapter around ``env`` as it is (not copied, never stepped: the
+        planner copies it with :meth:`snapshot`)."""
+        return _Adapter(
+            self.template,
+            env,
+            self._labels,
+            self._state,
+            self._features,
+            self._strict,
+            self._index,
+            self._order,
+        )
+
+    def snapshot(self, seed: int) -> "_Adapter":
+        """A copy of this adapter's environment in its current state, for one
+        rollout: ``copy.deepcopy``, with ``np_random`` of the copy reseeded from
+        ``seed`` (so that rollouts from one state differ where the environment
+        draws from it)."""
+        try:
+            env = copy.deepcopy(self.env)
+        except Exception as e:  # noqa: BLE001 — any failure: say what rollouts need
+            raise TypeError(
+                f"cannot copy the environment in its state ({type(e).__name__}: {e}); "
+                "composition by rollouts runs the options in deep copies of it: make it "
+                "deep-copyable"
+            ) from e
+        try:
+            env.unwrapped.np_random = np.random.default_rng(seed)
+        except AttributeError:
+            pass
+        return self.around(env)
 
     def reset(self, seed: int):
         obs, info = self.env.reset(seed=seed)
@@ -296,16 +331,105 @@ class LPOPL:
         self.curve = [{"step": s, "scores": r, "mean": float(np.mean(r))} for s, r in points]
         return self
 
-    def predict(self, obs: Any, formula: Union[str, Formula], info: Optional[dict] = None) -> int:
+    def predict(
+        self,
+        obs: Any,
+        formula: Union[str, Formula],
+        info: Optional[dict] = None,
+        compose: bool = True,
+        env: Optional[gymnasium.Env] = None,
+        rollouts: int = 20,
+        depth: int = 4,
+    ) -> int:
         """The greedy action for ``formula`` at ``obs`` (``info`` for the labels and
-        the state where those read it). ``formula`` is any task or sub-task the
-        model has learned: progress the task as you step
-        (``formula = formula.progress(labels)``) and ask again. A formula without
-        a Q-function raises ``KeyError``."""
+        the state where those read it). Progress the task as you step
+        (``formula = formula.progress(labels)``) and ask again.
+
+        A task or sub-task the model has learned runs on its own Q-function. Any
+        other co-safe formula over the model's propositions is run by
+        **composition** (LPOPL models): the learned sub-tasks are options, and
+        the plan (see :meth:`plan`) chooses one; it runs until the task moves,
+        its own formula ends or the test step limit passes, then the next is
+        chosen from where the agent is (so call ``predict`` once per step).
+        On a :class:`lpopl.CraftEnv` the exit models are exact (``info`` must
+        hold ``info["state"]``); on any other environment they are estimated
+        from ``rollouts`` runs per option in deep copies of ``env`` (the
+        environment the agent acts in, in its current state; default: the
+        model's ``env``), planning ``depth`` options ahead. ``compose=False``:
+        a formula without a Q-function raises ``KeyError``, as does one no plan
+        satisfies without risk; a formula over other propositions, or not
+        co-safe, raises :class:`lpopl.LtlError`."""
         a = self._adapter
         # Without info, the default labels (info["labels"]) are empty: only HRL reads them.
         bits = a.bits(obs, info) if info is not None or a.custom_labels else 0
-        return self._core.predict(a.features(obs), a.index(obs, info), bits, str(formula))
+        features, index = a.features(obs), a.index(obs, info)
+        try:
+            return self._core.predict(features, index, bits, str(formula))
+        except KeyError:
+            if not compose:
+                raise
+        if info is None and not a.custom_labels:
+            raise ValueError(
+                "composition reads the labels of every step: pass info (info['labels']) "
+                "or build the model with labels="
+            )
+        return self._core.compose_predict(
+            features, index, bits, str(formula), *self._compose_args(info, env),
+            int(rollouts), int(depth),
+        )
+
+    def new_episode(self) -> None:
+        """Forgets the option that a composed :meth:`predict` has under way: call it
+        after ``env.reset()`` when a composed formula is run again (on a
+        :class:`lpopl.CraftEnv` a state the last action cannot lead to is noticed
+        by itself; elsewhere the option would go on from the new start while the
+        task state is the same)."""
+        self._core.new_episode()
+
+    def plan(
+        self,
+        formula: Union[str, Formula],
+        obs: Any = None,
+        info: Optional[dict] = None,
+        env: Optional[gymnasium.Env] = None,
+        rollouts: int = 20,
+        depth: int = 4,
+        seed: Optional[int] = None,
+    ) -> "Plan":
+        """The plan by which :meth:`predict` composes ``formula`` from the
+        observation ``obs`` (with ``info``), as a :class:`Plan`: per task state
+        it passes through, its formula, the allowed and the chosen options (the
+        sub-tasks' formulas), and the planned value (the expected discounted
+        reward ``γ^(t-1)``). Without ``obs``: from the start (the map's start on
+        a :class:`lpopl.CraftEnv`; else a copy of ``env`` reset with ``seed``,
+        default the model's seed). A formula the model covers has ``kind``
+        ``"learned"``; one with no plan ``"none"`` with the task's edges no
+        allowed option takes in ``missing``."""
+        a = self._adapter
+        base = self.env if env is None else env
+        if obs is None:
+            base = _copy_env(base)
+            obs, info = base.reset(seed=self._core.seed if seed is None else int(seed))
+        features, index = a.features(obs), a.index(obs, info)
+        bits = a.bits(obs, info) if info is not None or a.custom_labels else 0
+        d = self._core.compose_plan(
+            features, index, bits, str(formula), *self._compose_args(info, base),
+            int(rollouts), int(depth),
+        )
+        d["states"] = [PlanState(**s) for s in d["states"]]
+        return Plan(**d)
+
+    def _compose_args(self, info: Optional[dict], env: Optional[gymnasium.Env]):
+        """The craft core and world state (exact composition), and the adapter
+        around the environment to copy (rollouts)."""
+        base = self.env if env is None else env
+        u = base.unwrapped
+        craft = u._core if isinstance(u, CraftEnv) else None
+        state = None
+        if craft is not None and info is not None:
+            state = info.get("state")
+        return craft, state, self._adapter.around(base)
+
 
     def save(self, path: Union[str, os.PathLike]) -> None:
         """Writes the model into the folder ``path``: ``config.toml``, ``agent.bin``,
@@ -365,6 +489,68 @@ class LPOPL:
     def config(self) -> str:
         """The resolved settings, as ``config.toml`` holds them."""
         return self._core.config_toml
+
+
+@dataclass(frozen=True)
+class PlanState:
+    """One task state of a :class:`Plan`: its ``formula``, the options
+    ``allowed`` there (options that may falsify the task are not) and those the
+    plan ``chosen`` (each option named by its sub-task's formula; several when
+    the plan chooses by where the agent is), and the planned ``value`` from the
+    first world state the plan reaches it in (None for a learned task)."""
+
+    formula: str
+    allowed: list
+    chosen: list
+    value: Optional[float]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The plan of :meth:`LPOPL.plan`.
+
+    - ``kind``: ``"learned"`` (the model covers the formula: its own sub-tasks
+      run), ``"composed"`` or ``"none"`` (no plan: ``states`` is empty and
+      ``missing`` lists the task's edges ``from → to`` that no allowed option
+      takes).
+    - ``value``: the planned expected discounted reward from the start.
+    - ``exact``: the exit models are exact (the craft world); else they are
+      estimated from ``rollouts`` runs per option, planning ``depth`` options
+      ahead (``exit_models`` estimated, ``rollouts_run`` runs so far).
+    """
+
+    formula: str
+    kind: str
+    exact: bool
+    rollouts: Optional[int]
+    depth: Optional[int]
+    value: Optional[float]
+    states: list
+    missing: list
+    exit_models: int
+    rollouts_run: int
+
+    def __bool__(self) -> bool:
+        return self.kind != "none"
+
+    @property
+    def models(self) -> str:
+        """How the exit models were obtained, in words."""
+        if self.kind == "learned":
+            return "none (learned)"
+        if self.exact:
+            return "exact"
+        return f"estimated from {self.rollouts} rollouts per option (depth {self.depth})"
+
+    def __str__(self) -> str:
+        value = "-" if self.value is None else f"{self.value:.4f}"
+        lines = [f"plan for {self.formula}: {self.kind}, value {value}, exit models {self.models}"]
+        for s in self.states:
+            lines.append(f"  {s.formula}: chosen {', '.join(s.chosen) or '-'} "
+                         f"(allowed: {', '.join(s.allowed) or '-'})")
+        for m in self.missing:
+            lines.append(f"  missing: {m}")
+        return "\n".join(lines)
 
 
 class DQNL(LPOPL):

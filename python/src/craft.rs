@@ -93,6 +93,11 @@ pub struct CraftCore {
 }
 
 impl CraftCore {
+    /// The world (for exact composition on it).
+    pub(crate) fn world(&self) -> &CraftWorld {
+        &self.world
+    }
+
     fn formula_obj(&mut self, py: Python<'_>, id: FormulaId) -> PyResult<Py<Formula>> {
         if let Some(f) = self.formulas.get(&id) {
             return Ok(f.clone_ref(py));

@@ -9,6 +9,7 @@
 
 use pyo3::prelude::*;
 
+mod compose;
 mod craft;
 mod errors;
 mod ltl;

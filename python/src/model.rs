@@ -17,20 +17,26 @@ use anyhow::Context;
 use numpy::PyReadonlyArray1;
 use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
+use lpopl::algo::flat::member_subtask;
 use lpopl::algo::{self, Agent, Algo, Interrupted, Mode, Problem};
+use lpopl::compose::rollout::{RolloutPlanner, Snapshot};
+use lpopl::env::craft::CraftWorld;
 use lpopl::env::{Env, Step};
 use lpopl::eval::optimal::value_of_steps;
 use lpopl::experiment::agents::{build_agent, written_config};
 use lpopl::experiment::run_folder::write_atomic;
 use lpopl::experiment::saved::{load_agent_in, save_agent};
 use lpopl::experiment::train::{run_in, RunOptions};
+use lpopl::experiment::transfer::match_subtasks_in;
 use lpopl::experiment::world::{load_run_tasks, Setup, World};
 use lpopl::learn::Obs;
 
+use crate::compose::{self as comp, Composition, Exact, Running, Source};
+use crate::craft::CraftCore;
 use crate::progress::{progress_bar, Feedback};
-use lpopl::ltl::{Alphabet, Automaton, Label, Names, StateId, TaskSet, Vocab};
+use lpopl::ltl::{Alphabet, Automaton, FormulaId, Label, Names, StateId, TaskSet, Vocab};
 use lpopl::run::{RunConfig, Settings, CONFIG_FILE};
 
 pyo3::create_exception!(
@@ -142,6 +148,53 @@ impl PyEnv {
                     }
                 }
             }
+        })
+    }
+}
+
+impl PyEnv {
+    /// `adapter` (around an environment in its current state), bound to `vocab`,
+    /// at the observation given as `features`, dense `state` and label `bits`.
+    pub(crate) fn at(
+        py: Python<'_>,
+        adapter: &Py<PyAny>,
+        vocab: &Vocab,
+        features: Vec<f32>,
+        state: usize,
+        bits: u64,
+    ) -> anyhow::Result<PyEnv> {
+        let mut e = PyEnv::bind(py, adapter, vocab).map_err(|err| EnvFailed {
+            during: "the setup of the environment to plan in".into(),
+            err,
+        })?;
+        e.features = features;
+        e.state = state;
+        e.label = Label(bits);
+        Ok(e)
+    }
+}
+
+/// A copy for a rollout: the adapter's `snapshot(seed)` deep-copies the
+/// environment in its current state and reseeds its `np_random`.
+impl Snapshot for PyEnv {
+    fn snapshot(&self, seed: u64) -> anyhow::Result<PyEnv> {
+        Python::attach(|py| {
+            let a = self
+                .adapter
+                .bind(py)
+                .call_method1("snapshot", (seed,))
+                .map_err(|err| EnvFailed {
+                    during: "a copy of the environment for a rollout".into(),
+                    err,
+                })?;
+            let mut e = PyEnv::bind(py, &a.unbind(), &self.vocab).map_err(|err| EnvFailed {
+                during: "the rollout copy's setup".into(),
+                err,
+            })?;
+            e.label = self.label;
+            e.state = self.state;
+            e.features = self.features.clone();
+            Ok(e)
         })
     }
 }
@@ -374,6 +427,10 @@ pub struct Model {
     /// The automaton state and task of the last `predict` (HRL keeps its option
     /// while they stay).
     last: Option<(StateId, usize)>,
+    /// The compositions built so far, one per formula (see `compose.rs`).
+    comps: Vec<Composition>,
+    /// The option under way in a composed `predict`.
+    running: Option<Running>,
 }
 
 fn algo_of(name: &str) -> PyResult<Algo> {
@@ -431,7 +488,112 @@ impl Model {
             setup,
             agent,
             last: None,
+            comps: Vec::new(),
+            running: None,
         })
+    }
+
+    /// Composition needs LPOPL's one Q-function per sub-task.
+    fn check_composable(&self) -> PyResult<()> {
+        if self.cfg.algo != Algo::Lpopl {
+            return Err(PyValueError::new_err(format!(
+                "composition needs an LPOPL model: {} has no Q-function per sub-task to \
+                 run as an option (pass compose=False)",
+                self.cfg.algo.name()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether the model's propositions are the craft world's, in its order (the
+    /// labels of the world are then the model's).
+    fn craft_vocab(&self) -> bool {
+        let v = &self.setup.tasks.vocab;
+        let c = lpopl::env::craft::vocab();
+        v.len() == c.len() && v.props().zip(c.props()).all(|(a, b)| v.name(a) == c.name(b))
+    }
+
+    /// The composition that holds `formula` (parsed in the model's store) as a
+    /// state, built with the model's sub-tasks if there is none yet: exact on
+    /// `craft`, else from rollouts (`rcfg`). Returns it and the formula's state.
+    fn composition(
+        &mut self,
+        py: Python<'_>,
+        formula: &str,
+        craft: Option<CraftWorld>,
+        rcfg: lpopl::compose::rollout::RolloutConfig,
+    ) -> PyResult<(usize, StateId)> {
+        let p = &mut self.setup;
+        let f: FormulaId =
+            lpopl::ltl::parse_formula(formula, &mut Names::Known(&p.tasks.vocab), &mut p.tasks.store)
+                .map_err(|e| crate::errors::ltl_error(py, &e, None))?;
+        let exact = craft.is_some();
+        for (i, c) in self.comps.iter().enumerate() {
+            let same = match &c.source {
+                Source::Exact(_) => exact,
+                Source::Rollout(r) => !exact && r.rollout_config() == rcfg,
+            };
+            if let (true, Some(q)) = (same, c.matching.automaton.state_of(f)) {
+                return Ok((i, q));
+            }
+        }
+        let old_auto = &p.problem.automaton;
+        let old: Vec<FormulaId> = old_auto
+            .subtasks()
+            .map(|q| old_auto.states()[q].formula)
+            .collect();
+        let labels = craft.as_ref().map(|w| w.labels());
+        let matching = match_subtasks_in(
+            &mut p.tasks.store,
+            &p.tasks.vocab,
+            labels.as_deref(),
+            &old,
+            &[f],
+        )
+        .map_err(|e| py_error(py, &e))?;
+        let q = matching.new[0];
+        let ccfg = comp::compose_config(self.cfg.train.gamma, self.cfg.train.test_steps);
+        let source = match craft {
+            Some(w) => Source::Exact(Box::new(Exact::new(w))),
+            None => Source::Rollout(Box::new(RolloutPlanner::new(
+                matching.automaton.clone(),
+                matching.learned.clone(),
+                ccfg,
+                rcfg,
+            ))),
+        };
+        self.comps.push(Composition { matching, source });
+        Ok((self.comps.len() - 1, q))
+    }
+
+    /// The craft world to compose exactly on, when `craft` is given and the
+    /// model's propositions are the world's.
+    fn exact_world(&self, craft: Option<PyRef<'_, CraftCore>>) -> Option<CraftWorld> {
+        craft
+            .filter(|_| self.craft_vocab())
+            .map(|c| c.world().clone())
+    }
+
+    /// The sampled state of the observation in the environment `here` (an
+    /// adapter around it), for rollouts.
+    fn sampled_state(
+        &mut self,
+        py: Python<'_>,
+        ci: usize,
+        here: Option<&Py<PyAny>>,
+        features: Vec<f32>,
+        state: usize,
+        bits: u64,
+    ) -> PyResult<usize> {
+        let here = here.ok_or_else(|| {
+            PyValueError::new_err("composition by rollouts needs the environment to copy (env=)")
+        })?;
+        let env = PyEnv::at(py, here, &self.setup.tasks.vocab, features, state, bits)
+            .map_err(|e| py_error(py, &e))?;
+        let Source::Rollout(r) = &mut self.comps[ci].source else {
+            unreachable!("a rollout composition")
+        };
+        r.state_of(&env).map_err(|e| py_error(py, &e))
     }
 
     /// The first task whose automaton reaches `q` (DQN-L and HRL act per task).
@@ -577,6 +739,9 @@ impl Model {
         };
         bar.finish_and_clear();
         self.last = None;
+        // The agent changed: plans and cached greedy actions are stale.
+        self.comps.clear();
+        self.running = None;
         match result {
             Ok(()) => Ok(fb.points),
             Err(e) if e.downcast_ref::<Interrupted>().is_some() => match fb.raised {
@@ -642,6 +807,203 @@ impl Model {
         Ok(self.agent.act(task, q, &obs, Mode::Test))
     }
 
+    /// The greedy action for `formula` by composition (see `compose.rs`): the
+    /// running option's, or the plan's choice from here. `craft`: the craft world's
+    /// core for exact exit models (with `craft_state`, the world state); `here`:
+    /// an adapter around the environment to copy for rollouts.
+    #[pyo3(signature = (features, state, bits, formula, craft=None, craft_state=None,
+                        here=None, rollouts=20, depth=4))]
+    #[allow(clippy::too_many_arguments)]
+    fn compose_predict(
+        &mut self,
+        py: Python<'_>,
+        features: Option<PyReadonlyArray1<'_, f32>>,
+        state: usize,
+        bits: u64,
+        formula: &str,
+        craft: Option<PyRef<'_, CraftCore>>,
+        craft_state: Option<usize>,
+        here: Option<Py<PyAny>>,
+        rollouts: u32,
+        depth: u32,
+    ) -> PyResult<usize> {
+        self.check_composable()?;
+        let fs = comp::features_of(features);
+        let nf = self.setup.problem.env.num_features();
+        if self.agent.needs_features() && fs.len() != nf {
+            return Err(PyValueError::new_err(format!(
+                "{} features where the model takes {nf}",
+                fs.len()
+            )));
+        }
+        let world = self.exact_world(craft);
+        if world.is_some() && craft_state.is_none() {
+            return Err(PyValueError::new_err(
+                "exact composition on the craft world needs the world state: pass info \
+                 (CraftEnv's info[\"state\"])",
+            ));
+        }
+        let rcfg = comp::rollout_config(rollouts.max(1), depth.max(1), self.cfg.train.seed);
+        let (ci, u) = self.composition(py, formula, world, rcfg)?;
+        if Automaton::is_terminal(u) {
+            return Err(PyValueError::new_err(format!(
+                "`{formula}` is already {}: there is no action to choose",
+                if u == Automaton::TRUE { "true" } else { "false" }
+            )));
+        }
+        let obs = Obs {
+            state,
+            label: Label(bits),
+            features: &fs,
+        };
+        let c = &self.comps[ci];
+        let a = &c.matching.automaton;
+        let learned = &c.matching.learned;
+        // Covered from here: the task's own sub-tasks, as without composition.
+        if learned[u].is_some() && c.matching.coverage(u).covered() {
+            self.running = None;
+            let m = learned[u].expect("learned");
+            return Ok(self.agent.act(0, member_subtask(m), &obs, Mode::Test));
+        }
+        let class = a.class_of(Label(bits));
+        let limit = comp::compose_config(self.cfg.train.gamma, self.cfg.train.test_steps).option_steps;
+        // The option under way goes on while the task stays in `u`, its own
+        // formula goes on, and its steps are below the limit.
+        let mut pick = None;
+        if let Some(r) = self.running.take() {
+            // On the craft world, a state the last action cannot lead to is a new
+            // episode.
+            let follows = match (&self.comps[ci].source, r.last, craft_state) {
+                (Source::Exact(ex), Some((s0, a0)), Some(s)) => {
+                    let mut next = Vec::new();
+                    lpopl::env::Model::successors(&ex.world, s0, a0, &mut next);
+                    next.iter().any(|&(t, p)| t == s && p > 0.0)
+                }
+                _ => true,
+            };
+            if r.comp == ci && r.u == u && follows {
+                if let Some(c) = class {
+                    let o2 = a.next(r.o, c);
+                    if !Automaton::is_terminal(o2) && learned[o2].is_some() && r.k + 1 < limit {
+                        pick = Some((o2, r.k + 1));
+                    }
+                }
+            }
+        }
+        if pick.is_none() {
+            let ccfg = comp::compose_config(self.cfg.train.gamma, self.cfg.train.test_steps);
+            let choice = match craft_state {
+                Some(s) if matches!(self.comps[ci].source, Source::Exact(_)) => {
+                    let c = &mut self.comps[ci];
+                    let Source::Exact(ex) = &mut c.source else {
+                        unreachable!()
+                    };
+                    let adapter = &self.world.adapter;
+                    comp::exact_choice(ex, &c.matching, self.agent.as_mut(), adapter, ccfg, u, s)?
+                }
+                _ => {
+                    let s = self.sampled_state(py, ci, here.as_ref(), fs.clone(), state, bits)?;
+                    let Source::Rollout(r) = &mut self.comps[ci].source else {
+                        unreachable!("a rollout composition")
+                    };
+                    comp::rollout_choice(r, self.agent.as_mut(), u, s)
+                        .map_err(|e| py_error(py, &e))?
+                }
+            };
+            let Some(o) = choice else {
+                return Err(PyKeyError::new_err(format!(
+                    "no composed plan for `{formula}` from here: no sequence of the model's \
+                     sub-tasks satisfies it without a risk of falsifying it \
+                     (model.plan(formula) shows the missing edges)"
+                )));
+            };
+            pick = Some((o, 0));
+        }
+        let (o, k) = pick.expect("an option");
+        let m = self.comps[ci].matching.learned[o].expect("an option is learned");
+        let action = self.agent.act(0, member_subtask(m), &obs, Mode::Test);
+        self.running = Some(Running {
+            comp: ci,
+            u,
+            o,
+            k,
+            last: craft_state.map(|s| (s, action)),
+        });
+        Ok(action)
+    }
+
+    /// The plan for `formula` from the observation given (see `model.plan`).
+    #[pyo3(signature = (features, state, bits, formula, craft=None, craft_state=None,
+                        here=None, rollouts=20, depth=4))]
+    #[allow(clippy::too_many_arguments)]
+    fn compose_plan<'py>(
+        &mut self,
+        py: Python<'py>,
+        features: Option<PyReadonlyArray1<'py, f32>>,
+        state: usize,
+        bits: u64,
+        formula: &str,
+        craft: Option<PyRef<'py, CraftCore>>,
+        craft_state: Option<usize>,
+        here: Option<Py<PyAny>>,
+        rollouts: u32,
+        depth: u32,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        self.check_composable()?;
+        let fs = comp::features_of(features);
+        let world = self.exact_world(craft);
+        let s0 = world.as_ref().map(|w| craft_state.unwrap_or_else(|| lpopl::env::Model::start_state(w)));
+        let rcfg = comp::rollout_config(rollouts.max(1), depth.max(1), self.cfg.train.seed);
+        let (ci, u) = self.composition(py, formula, world, rcfg)?;
+        let ccfg = comp::compose_config(self.cfg.train.gamma, self.cfg.train.test_steps);
+        let covered = {
+            let m = &self.comps[ci].matching;
+            !Automaton::is_terminal(u) && m.learned[u].is_some() && m.coverage(u).covered()
+        };
+        if Automaton::is_terminal(u) || covered {
+            let c = &self.comps[ci];
+            let d = comp::plan_dict(py, formula, &c.matching, if covered { "learned" } else { "none" }, None, s0.is_some(), None, (0, 0))?;
+            if covered {
+                let states = PyList::empty(py);
+                for q in c.matching.coverage(u).subtasks {
+                    let r = PyDict::new(py);
+                    let t = c.matching.text(q).to_string();
+                    r.set_item("formula", &t)?;
+                    r.set_item("allowed", vec![t.clone()])?;
+                    r.set_item("chosen", vec![t])?;
+                    r.set_item("value", py.None())?;
+                    states.append(r)?;
+                }
+                d.set_item("states", states)?;
+            }
+            return Ok(d);
+        }
+        let (view, exact, r) = match s0 {
+            Some(s0) => {
+                let c = &mut self.comps[ci];
+                let Source::Exact(ex) = &mut c.source else {
+                    unreachable!()
+                };
+                let v = comp::exact_plan(ex, &c.matching, self.agent.as_mut(), &self.world.adapter, ccfg, u, s0)?;
+                (v, true, None)
+            }
+            None => {
+                let s = self.sampled_state(py, ci, here.as_ref(), fs, state, bits)?;
+                let Source::Rollout(r) = &mut self.comps[ci].source else {
+                    unreachable!("a rollout composition")
+                };
+                let v = comp::rollout_plan(r, self.agent.as_mut(), u, s).map_err(|e| py_error(py, &e))?;
+                (v, false, Some(rcfg))
+            }
+        };
+        let counts = match &self.comps[ci].source {
+            Source::Exact(_) => (0, 0),
+            Source::Rollout(r) => (r.num_models(), r.rollouts_run),
+        };
+        let kind = if view.value > 0.0 { "composed" } else { "none" };
+        comp::plan_dict(py, formula, &self.comps[ci].matching, kind, Some(&view), exact, r, counts)
+    }
+
     /// Writes the model into `dir` as `lpopl train --save` does.
     fn save(&self, py: Python<'_>, dir: PathBuf) -> PyResult<()> {
         let r = (|| -> anyhow::Result<()> {
@@ -679,6 +1041,8 @@ impl Model {
             setup,
             agent,
             last: None,
+            comps: Vec::new(),
+            running: None,
         })
     }
 
@@ -723,6 +1087,17 @@ impl Model {
     fn subtasks(&self) -> Vec<String> {
         let a = &self.setup.problem.automaton;
         a.subtasks().map(|q| a.states()[q].text.clone()).collect()
+    }
+
+    /// Forgets the option under way in a composed `predict` (a new episode).
+    fn new_episode(&mut self) {
+        self.running = None;
+    }
+
+    /// The run's seed.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.cfg.train.seed
     }
 
     /// Whether the learner reads features (DQN) rather than a state index.

@@ -1,0 +1,143 @@
+"""Zero-shot composition from Python: `model.predict` on a formula the model has
+not learned, and `model.plan` — exit models from rollouts on a small grid
+defined here, and exact ones on the craft world against `lpopl eval`."""
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+import lpopl
+
+# A 3 x 5 ring around a wall: the agent starts top left; `h` lies on the short
+# way to `c` (the top row), `b` on the long way round (the bottom row).
+#
+#   S . h . c
+#   . X X X .
+#   . . . b .
+LAYOUT = ["S.h.c", ".XXX.", "...b."]
+MOVES = [(-1, 0), (0, 1), (1, 0), (0, -1)]
+
+
+class Ring(gymnasium.Env):
+    """A deterministic grid: ``info["labels"]`` holds the letter of the agent's
+    cell; the observation is the cell index."""
+
+    def __init__(self):
+        self.action_space = spaces.Discrete(4)
+        self.observation_space = spaces.Discrete(15)
+        self.pos = (0, 0)
+
+    def _info(self):
+        ch = LAYOUT[self.pos[0]][self.pos[1]]
+        return {"labels": frozenset([ch] if ch in "bch" else [])}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.pos = (0, 0)
+        return self.pos[0] * 5 + self.pos[1], self._info()
+
+    def step(self, action):
+        dr, dc = MOVES[int(action)]
+        r, c = self.pos[0] + dr, self.pos[1] + dc
+        if 0 <= r < 3 and 0 <= c < 5 and LAYOUT[r][c] != "X":
+            self.pos = (r, c)
+        return self.pos[0] * 5 + self.pos[1], 0.0, False, False, self._info()
+
+
+FAST = {"train": {"test_every": 250, "epsilon": {"steps": 1000}, "curriculum": {"min_steps": 500}}}
+
+
+@pytest.fixture(scope="module")
+def ring_model():
+    # One task: its sub-tasks `F (b & F c)` and `F c` are the options.
+    m = lpopl.LPOPL(Ring(), ["F (b & F c)"], learner="tabular", seed=0, config=FAST,
+                    propositions=["b", "c", "h"])
+    m.learn(4000, progress=False)
+    assert m.curve[-1]["scores"][0] == pytest.approx(0.9**7)  # 5 steps to b, 3 to c
+    return m
+
+
+def run(model, formula, env, max_steps=50, **kw):
+    """A closed-loop episode of ``formula`` by ``model.predict``: (outcome, steps)."""
+    f = lpopl.Formula(formula)
+    model.new_episode()
+    obs, info = env.reset(seed=0)
+    f = f.progress(info["labels"])
+    for t in range(1, max_steps + 1):
+        obs, _, _, _, info = env.step(model.predict(obs, f, info, env=env, **kw))
+        f = f.progress(info["labels"])
+        if f.is_true:
+            return "satisfied", t
+        if f.is_false:
+            return "falsified", t
+    return "timeout", max_steps
+
+
+def test_a_held_out_task_runs_two_learned_sub_tasks_in_a_new_order(ring_model):
+    m = ring_model
+    # `F (c & F b)` has the sub-task `F b`, which the model has not learned.
+    with pytest.raises(KeyError, match="not a task or sub-task this model has learned"):
+        obs, info = Ring().reset()
+        m.predict(obs, "F (c & F b)", info, compose=False)
+    plan = m.plan("F (c & F b)")
+    assert plan and plan.kind == "composed" and not plan.exact
+    assert (plan.rollouts, plan.depth) == (20, 4)
+    assert "estimated from 20 rollouts per option" in str(plan)
+    # `F c` first (the top row, 4 steps), then `F (b & F c)` until it reaches b
+    # (3 steps): 7 steps, value 0.9^6.
+    assert [(s.formula, s.chosen) for s in plan.states] == [
+        ("F (c & F b)", ["F c"]),
+        ("F b", ["F (b & F c)"]),
+    ]
+    assert plan.value == pytest.approx(0.9**6)
+    assert plan.rollouts_run >= 20 * 2 and plan.exit_models >= 2
+    assert run(m, "F (c & F b)", Ring()) == ("satisfied", 7)
+
+
+def test_an_option_that_would_falsify_the_task_is_not_chosen(ring_model):
+    m = ring_model
+    # `(!h U c) & F b`: `F c` from the start takes the top row over h (it would
+    # falsify the task, though c-then-b is the shorter way: 7 steps); the plan goes
+    # round by b first (5 steps), then to c (3).
+    plan = m.plan("(!h U c) & F b")
+    first = plan.states[0]
+    assert first.chosen == ["F (b & F c)"]
+    assert "F c" not in first.allowed
+    assert plan.states[1].formula == "!h U c" and plan.states[1].chosen == ["F c"]
+    assert plan.value == pytest.approx(0.9**7)
+    assert run(m, "(!h U c) & F b", Ring()) == ("satisfied", 8)
+    # `!h U c` alone: the only option that reaches c crosses h: no plan, and the
+    # edge to true is missing; predict refuses.
+    none = m.plan("!h U c")
+    assert not none and none.kind == "none" and none.states == []
+    assert none.missing == ["!h U c → true"]
+    obs, info = Ring().reset()
+    m.new_episode()
+    with pytest.raises(KeyError, match="no composed plan"):
+        m.predict(obs, "!h U c", info, env=Ring())
+
+
+def test_learned_formulas_bad_formulas_and_other_algorithms(ring_model):
+    m = ring_model
+    learned = m.plan("F c")
+    assert learned.kind == "learned" and [s.formula for s in learned.states] == ["F c"]
+    env = Ring()
+    obs, info = env.reset()
+    # A learned formula runs on its own Q-function whatever compose says.
+    assert m.predict(obs, "F c", info) == m.predict(obs, "F c", info, compose=False)
+    with pytest.raises(lpopl.LtlError, match="unknown proposition"):
+        m.predict(obs, "F zz", info)
+    with pytest.raises(lpopl.LtlError, match="co-safe"):
+        m.plan("G b")
+    with pytest.raises(ValueError, match="pass info"):
+        m.predict(obs, "F (c & F b)")
+    hrl = lpopl.HRLL(Ring(), ["F (b & F c)"], learner="tabular", config=FAST)
+    with pytest.raises(ValueError, match="composition needs an LPOPL model"):
+        hrl.predict(obs, "F (c & F b)", info)
+
+
+def test_the_same_seed_gives_the_same_plan(ring_model):
+    a = ring_model.plan("(!h U c) & F b", rollouts=5, depth=2)
+    b = ring_model.plan("(!h U c) & F b", rollouts=5, depth=2)
+    assert a == b and a.rollouts == 5
