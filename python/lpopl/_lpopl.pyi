@@ -212,6 +212,31 @@ class Model:
         bits: int,
         formula: str,
     ) -> int: ...
+    def compose_predict(
+        self,
+        features: Optional[npt.NDArray[np.float32]],
+        state: int,
+        bits: int,
+        formula: str,
+        craft: Optional[CraftCore] = None,
+        craft_state: Optional[int] = None,
+        here: Any = None,
+        rollouts: int = 20,
+        depth: int = 4,
+    ) -> int: ...
+    def compose_plan(
+        self,
+        features: Optional[npt.NDArray[np.float32]],
+        state: int,
+        bits: int,
+        formula: str,
+        craft: Optional[CraftCore] = None,
+        craft_state: Optional[int] = None,
+        here: Any = None,
+        rollouts: int = 20,
+        depth: int = 4,
+    ) -> dict[str, Any]: ...
+    def new_episode(self) -> None: ...
     def save(self, dir: str) -> None: ...
     @staticmethod
     def load(
@@ -227,3 +252,4 @@ class Model:
     propositions: list[str]
     subtasks: list[str]
     needs_features: bool
+    seed: int

@@ -293,11 +293,19 @@ pub(crate) fn exact_plan(
             let v = c.plan(u, s);
             let chosen = c.choice(u, s);
             choices.push((u, s, chosen));
-            add_row(&mut rows, u, &c.allowed(u, s).unwrap_or_default(), chosen, v);
+            add_row(
+                &mut rows,
+                u,
+                &c.allowed(u, s).unwrap_or_default(),
+                chosen,
+                v,
+            );
             let Some(o) = chosen else { continue };
             let exits = c.model(o, u, s).exits.clone();
             for e in exits {
-                if e.prob > 0.0 && !Automaton::is_terminal(e.next) && !seen.contains(&(e.next, e.state))
+                if e.prob > 0.0
+                    && !Automaton::is_terminal(e.next)
+                    && !seen.contains(&(e.next, e.state))
                 {
                     seen.push((e.next, e.state));
                     todo.push((e.next, e.state));
@@ -397,8 +405,14 @@ pub(crate) fn plan_dict<'py>(
                 for r in &v.rows {
                     let s = PyDict::new(py);
                     s.set_item("formula", text(r.u))?;
-                    s.set_item("allowed", r.allowed.iter().map(|&o| text(o)).collect::<Vec<_>>())?;
-                    s.set_item("chosen", r.chosen.iter().map(|&o| text(o)).collect::<Vec<_>>())?;
+                    s.set_item(
+                        "allowed",
+                        r.allowed.iter().map(|&o| text(o)).collect::<Vec<_>>(),
+                    )?;
+                    s.set_item(
+                        "chosen",
+                        r.chosen.iter().map(|&o| text(o)).collect::<Vec<_>>(),
+                    )?;
                     s.set_item("value", r.value)?;
                     states.append(s)?;
                 }

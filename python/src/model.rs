@@ -510,7 +510,10 @@ impl Model {
     fn craft_vocab(&self) -> bool {
         let v = &self.setup.tasks.vocab;
         let c = lpopl::env::craft::vocab();
-        v.len() == c.len() && v.props().zip(c.props()).all(|(a, b)| v.name(a) == c.name(b))
+        v.len() == c.len()
+            && v.props()
+                .zip(c.props())
+                .all(|(a, b)| v.name(a) == c.name(b))
     }
 
     /// The composition that holds `formula` (parsed in the model's store) as a
@@ -524,9 +527,12 @@ impl Model {
         rcfg: lpopl::compose::rollout::RolloutConfig,
     ) -> PyResult<(usize, StateId)> {
         let p = &mut self.setup;
-        let f: FormulaId =
-            lpopl::ltl::parse_formula(formula, &mut Names::Known(&p.tasks.vocab), &mut p.tasks.store)
-                .map_err(|e| crate::errors::ltl_error(py, &e, None))?;
+        let f: FormulaId = lpopl::ltl::parse_formula(
+            formula,
+            &mut Names::Known(&p.tasks.vocab),
+            &mut p.tasks.store,
+        )
+        .map_err(|e| crate::errors::ltl_error(py, &e, None))?;
         let exact = craft.is_some();
         for (i, c) in self.comps.iter().enumerate() {
             let same = match &c.source {
@@ -848,7 +854,11 @@ impl Model {
         if Automaton::is_terminal(u) {
             return Err(PyValueError::new_err(format!(
                 "`{formula}` is already {}: there is no action to choose",
-                if u == Automaton::TRUE { "true" } else { "false" }
+                if u == Automaton::TRUE {
+                    "true"
+                } else {
+                    "false"
+                }
             )));
         }
         let obs = Obs {
@@ -866,7 +876,8 @@ impl Model {
             return Ok(self.agent.act(0, member_subtask(m), &obs, Mode::Test));
         }
         let class = a.class_of(Label(bits));
-        let limit = comp::compose_config(self.cfg.train.gamma, self.cfg.train.test_steps).option_steps;
+        let limit =
+            comp::compose_config(self.cfg.train.gamma, self.cfg.train.test_steps).option_steps;
         // The option under way goes on while the task stays in `u`, its own
         // formula goes on, and its steps are below the limit.
         let mut pick = None;
@@ -952,7 +963,9 @@ impl Model {
         self.check_composable()?;
         let fs = comp::features_of(features);
         let world = self.exact_world(craft);
-        let s0 = world.as_ref().map(|w| craft_state.unwrap_or_else(|| lpopl::env::Model::start_state(w)));
+        let s0 = world
+            .as_ref()
+            .map(|w| craft_state.unwrap_or_else(|| lpopl::env::Model::start_state(w)));
         let rcfg = comp::rollout_config(rollouts.max(1), depth.max(1), self.cfg.train.seed);
         let (ci, u) = self.composition(py, formula, world, rcfg)?;
         let ccfg = comp::compose_config(self.cfg.train.gamma, self.cfg.train.test_steps);
@@ -962,7 +975,16 @@ impl Model {
         };
         if Automaton::is_terminal(u) || covered {
             let c = &self.comps[ci];
-            let d = comp::plan_dict(py, formula, &c.matching, if covered { "learned" } else { "none" }, None, s0.is_some(), None, (0, 0))?;
+            let d = comp::plan_dict(
+                py,
+                formula,
+                &c.matching,
+                if covered { "learned" } else { "none" },
+                None,
+                s0.is_some(),
+                None,
+                (0, 0),
+            )?;
             if covered {
                 let states = PyList::empty(py);
                 for q in c.matching.coverage(u).subtasks {
@@ -984,7 +1006,15 @@ impl Model {
                 let Source::Exact(ex) = &mut c.source else {
                     unreachable!()
                 };
-                let v = comp::exact_plan(ex, &c.matching, self.agent.as_mut(), &self.world.adapter, ccfg, u, s0)?;
+                let v = comp::exact_plan(
+                    ex,
+                    &c.matching,
+                    self.agent.as_mut(),
+                    &self.world.adapter,
+                    ccfg,
+                    u,
+                    s0,
+                )?;
                 (v, true, None)
             }
             None => {
@@ -992,7 +1022,8 @@ impl Model {
                 let Source::Rollout(r) = &mut self.comps[ci].source else {
                     unreachable!("a rollout composition")
                 };
-                let v = comp::rollout_plan(r, self.agent.as_mut(), u, s).map_err(|e| py_error(py, &e))?;
+                let v = comp::rollout_plan(r, self.agent.as_mut(), u, s)
+                    .map_err(|e| py_error(py, &e))?;
                 (v, false, Some(rcfg))
             }
         };
@@ -1001,7 +1032,16 @@ impl Model {
             Source::Rollout(r) => (r.num_models(), r.rollouts_run),
         };
         let kind = if view.value > 0.0 { "composed" } else { "none" };
-        comp::plan_dict(py, formula, &self.comps[ci].matching, kind, Some(&view), exact, r, counts)
+        comp::plan_dict(
+            py,
+            formula,
+            &self.comps[ci].matching,
+            kind,
+            Some(&view),
+            exact,
+            r,
+            counts,
+        )
     }
 
     /// Writes the model into `dir` as `lpopl train --save` does.

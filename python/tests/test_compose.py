@@ -9,6 +9,8 @@ from gymnasium import spaces
 
 import lpopl
 
+from conftest import REPO
+
 # A 3 x 5 ring around a wall: the agent starts top left; `h` lies on the short
 # way to `c` (the top row), `b` on the long way round (the bottom row).
 #
@@ -141,3 +143,49 @@ def test_the_same_seed_gives_the_same_plan(ring_model):
     a = ring_model.plan("(!h U c) & F b", rollouts=5, depth=2)
     b = ring_model.plan("(!h U c) & F b", rollouts=5, depth=2)
     assert a == b and a.rollouts == 5
+
+
+def test_on_the_craft_world_python_composes_as_lpopl_eval(cli, tmp_path):
+    """The same training through Python and natively (the curves agree, so do the
+    greedy policies); then the Python plans and closed-loop episodes of held-out
+    tasks against `lpopl eval --tasks` on the native run."""
+    train = str(REPO / "tasks/zero-shot/train-mixed-10.ltl")
+    steps = "20000"
+    cli.ok(
+        "train", "--learner", "tabular", "--tasks", train, "--map", "0", "--steps", steps,
+        "--seed", "0", "--quiet", "--save", "--out", str(tmp_path / "native"),
+    )
+    tasks = [str(f) for f in lpopl.task_set(train)]
+    model = lpopl.LPOPL(
+        lpopl.CraftEnv(map=0, task=None, tasks=train),
+        tasks,
+        learner="tabular",
+        seed=0,
+        state=lambda obs, info: info["state"],
+        optimal=lpopl.optimal_steps(0, train),
+    )
+    model.learn(int(steps), progress=False)
+    held = [str(f) for f in lpopl.task_set(str(REPO / "tasks/zero-shot/heldout-mixed.ltl"))][:6]
+    (tmp_path / "held.ltl").write_text("\n".join(held) + "\n")
+    report = cli.json("eval", "--load", str(tmp_path / "native"), "--tasks",
+                      str(tmp_path / "held.ltl"), "--json")
+    composed = 0
+    for t, formula in zip(report["tasks"], held):
+        plan = model.plan(formula)
+        assert plan.exact and plan.models == "exact"
+        want = {"learned": "learned", "composed": "composed", "none": "none"}[t["plan"]]
+        assert plan.kind == want, formula
+        if t["plan"] == "learned":
+            continue
+        best = 0.9 ** (t["optimal_steps"] - 1)
+        assert plan.value / best == pytest.approx(t["planned_score"], abs=1e-9), formula
+        if t["plan"] == "none":
+            # The CLI plans every task of the file in one composer and names the
+            # edges no pair of any task realises; here only this task's pairs count.
+            assert plan.states == [] and set(t["missing"]) <= set(plan.missing)
+            continue
+        composed += 1
+        env = lpopl.CraftEnv(map=0, task=None)
+        outcome, n = run(model, formula, env, max_steps=100)
+        assert (outcome, n) == (t["outcome"], t["steps"]), formula
+    assert composed >= 3

@@ -22,6 +22,8 @@
 //! leaves is collected. A deterministic world gives one trajectory; a slippery one
 //! a distribution. Models are cached per (option, task state, world state), and an
 //! automaton shared by many tasks shares them.
+//! Where the world cannot be enumerated, [`rollout`] estimates them from
+//! rollouts in copies of the environment instead.
 //!
 //! # Planning
 //! The planner builds the (task state × world state) pairs reachable from the
