@@ -189,3 +189,55 @@ def test_on_the_craft_world_python_composes_as_lpopl_eval(cli, tmp_path):
         outcome, n = run(model, formula, env, max_steps=100)
         assert (outcome, n) == (t["outcome"], t["steps"]), formula
     assert composed >= 3
+
+
+class SlipperyRing(Ring):
+    """The ring where, with probability 0.2, the action taken is a random one
+    (drawn from ``np_random``, which each rollout's copy has reseeded)."""
+
+    def step(self, action):
+        if self.np_random.random() < 0.2:
+            action = int(self.np_random.integers(4))
+        return super().step(action)
+
+
+class BrokenRing(Ring):
+    """The ring that raises once ``broken`` is set (as the copies the rollouts
+    run in inherit it)."""
+
+    broken = False
+
+    def step(self, action):
+        if self.broken:
+            raise RuntimeError("the ring broke")
+        return super().step(action)
+
+
+def test_rollouts_see_a_slippery_world_and_repeat_for_the_same_seed():
+    def model():
+        # Its own model: exit models are cached per state for the model's life,
+        # for one environment's dynamics.
+        m = lpopl.LPOPL(Ring(), ["F (b & F c)"], learner="tabular", seed=0, config=FAST,
+                        propositions=["b", "c", "h"])
+        return m.learn(4000, progress=False)
+
+    env = SlipperyRing()
+    env.reset(seed=3)
+    plan = model().plan("F (c & F b)", env=env, rollouts=50)
+    # Slips lengthen the runs: the estimated value is below the deterministic
+    # world's 0.9^6, and still positive.
+    assert 0 < plan.value < 0.9**6 - 0.01
+    assert model().plan("F (c & F b)", env=env, rollouts=50) == plan
+
+
+def test_an_exception_in_a_rollout_raises_env_error():
+    # A fresh model (the ring model's exit models from the start are cached).
+    m = lpopl.LPOPL(Ring(), ["F (b & F c)"], learner="tabular", seed=0, config=FAST,
+                    propositions=["b", "c", "h"])
+    m.learn(1000, progress=False)
+    env = BrokenRing()
+    obs, info = env.reset()
+    env.broken = True
+    with pytest.raises(lpopl.EnvError, match="the ring broke") as e:
+        m.predict(obs, "F (c & F b)", info, env=env)
+    assert isinstance(e.value.__cause__, RuntimeError)

@@ -257,9 +257,12 @@ def test_bad_inputs_raise_named_exceptions(tmp_path):
         m.learn(300, progress=False)
     with pytest.raises(lpopl.EnvError, match="no 'labels'"):
         lpopl.LPOPL(grid, TASKS, learner="tabular").learn(300, progress=False)
-    # predict: a formula without a Q-function.
+    # predict: a formula without a Q-function (without composition).
     m = lpopl.LPOPL(Grid(), TASKS, learner="tabular")
     with pytest.raises(KeyError, match=r"F \(b & F a\) \| F h` is not a task or sub-task"):
+        m.predict(0, "F (b & F a) | F h", compose=False)
+    # With it (the default), composition needs the labels.
+    with pytest.raises(ValueError, match="pass info"):
         m.predict(0, "F (b & F a) | F h")
     assert m.predict(0, "F a") in range(4)
 

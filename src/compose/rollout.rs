@@ -11,8 +11,9 @@
 //! model — when the task leaves `u`, when the option's own formula becomes true
 //! or false (or reaches a sub-task no member learned), or after
 //! [`ComposeConfig::option_steps`] steps; a run the environment terminates or
-//! truncates first ends nowhere (counted with the runs past the limit). Each
-//! end's probability is the fraction of runs that end there, its `E[γ^k]` and
+//! truncates first ends nowhere (counted with the runs past the limit; a state
+//! the environment ended in on the step that ended the option is kept, but no
+//! option is planned from it). Each end's probability is the fraction of runs that end there, its `E[γ^k]` and
 //! `E[k]` the means over those runs (summed into [`Exit::discount`] and
 //! [`Exit::steps`] weighted by 1/N), and the falsification probability the
 //! fraction of runs that make the task false.
@@ -336,12 +337,14 @@ impl<E: Snapshot> RolloutPlanner<E> {
             self.rollouts_run += 1;
             let mut o = o0;
             let mut k = 0u32;
-            let end = loop {
+            // The end (None: past the limit, or the environment ended first), and
+            // whether the environment ended there.
+            let (end, ended) = loop {
                 if k >= limit {
-                    break None;
+                    break (None, false);
                 }
                 let Some(m) = self.learned.get(o).copied().flatten() else {
-                    break Some(u);
+                    break (Some(u), false);
                 };
                 let a = greedy.action(m, &env);
                 let step = env.step(a);
@@ -349,17 +352,19 @@ impl<E: Snapshot> RolloutPlanner<E> {
                     return Err(e);
                 }
                 k += 1;
+                let over = step.terminated || step.truncated;
                 let c = self.class(&env);
                 let u2 = self.advance(u, c);
                 if u2 != u {
-                    break Some(u2);
+                    break (Some(u2), over);
                 }
                 let o2 = self.advance(o, c);
-                if Automaton::is_terminal(o2) || self.learned.get(o2).copied().flatten().is_none() {
-                    break Some(u);
+                if Automaton::is_terminal(o2) || self.learned.get(o2).copied().flatten().is_none()
+                {
+                    break (Some(u), over);
                 }
-                if step.terminated || step.truncated {
-                    break None;
+                if over {
+                    break (None, true);
                 }
                 o = o2;
             };
@@ -371,7 +376,7 @@ impl<E: Snapshot> RolloutPlanner<E> {
                 usize::MAX
             } else {
                 let key = key_of(&env, &mut self.buf);
-                let ended = env.is_dead_end();
+                let ended = ended || env.is_dead_end();
                 self.keep(key, env, ended)
             };
             let i = *index.entry((next, state)).or_insert_with(|| {
