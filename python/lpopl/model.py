@@ -350,7 +350,8 @@ class LPOPL:
         **composition** (LPOPL models): the learned sub-tasks are options, and
         the plan (see :meth:`plan`) chooses one; it runs until the task moves,
         its own formula ends or the test step limit passes, then the next is
-        chosen from where the agent is (so call ``predict`` once per step).
+        chosen from where the agent is (so call ``predict`` once per step, and
+        :meth:`new_episode` after a reset when a composed formula runs again).
         On a :class:`lpopl.CraftEnv` the exit models are exact (``info`` must
         hold ``info["state"]``); on any other environment they are estimated
         from ``rollouts`` runs per option in deep copies of ``env`` (the

@@ -2,14 +2,15 @@
 not learned, and `model.plan` — exit models from rollouts on a small grid
 defined here, and exact ones on the craft world against `lpopl eval`."""
 
+from pathlib import Path
+
 import gymnasium
-import numpy as np
 import pytest
 from gymnasium import spaces
 
 import lpopl
 
-from conftest import REPO
+REPO = Path(__file__).resolve().parents[2]
 
 # A 3 x 5 ring around a wall: the agent starts top left; `h` lies on the short
 # way to `c` (the top row), `b` on the long way round (the bottom row).
