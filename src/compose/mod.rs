@@ -25,6 +25,8 @@
 //! `E[γ^k]` and `E[k]` — is kept for inspection ([`Composer::model`],
 //! [`exit_model`]): the distribution over (world state, option state) pushed
 //! forward step by step.
+//! Where the world cannot be enumerated, [`rollout`] estimates them from
+//! rollouts in copies of the environment instead.
 //!
 //! # Planning
 //! `V(u, s) = max_o Σ_exits p · (γ^(k−1) if u' = true; γ^k V(u', s') otherwise)`:
@@ -47,6 +49,7 @@
 //! its edge from the current state is run. No values, no step costs and no check
 //! of the option's other exits.
 
+pub mod rollout;
 pub mod run;
 
 use std::collections::HashMap;
@@ -444,6 +447,52 @@ pub struct OptionSummary {
     pub value: Vec<f64>,
 }
 
+
+/// The options of `options` tried at task state `u` (see [`Composer::candidates`]).
+pub fn candidate_options(automaton: &Automaton, options: &[StateId], u: StateId) -> Vec<StateId> {
+    let a = automaton;
+    let moving: Vec<usize> = (0..a.classes().len())
+        .filter(|&c| {
+            let v = a.next(u, c);
+            v != u && v != Automaton::FALSE
+        })
+        .collect();
+    options
+        .iter()
+        .copied()
+        .filter(|&o| {
+            moving.iter().any(|&c| a.next(o, c) != o)
+                && (0..a.classes().len()).all(|c| a.next(o, c) == o || a.next(u, c) != u)
+        })
+        .collect()
+}
+
+/// The edges (u → v, v not `false`, u ≠ v) of `automaton` reachable from `u0`,
+/// with their classes.
+pub fn task_edges(automaton: &Automaton, u0: StateId) -> Vec<(StateId, StateId, Vec<usize>)> {
+    let a = automaton;
+    let mut seen = vec![false; a.num_states()];
+    let mut stack = vec![u0];
+    let mut out: Vec<(StateId, StateId, Vec<usize>)> = Vec::new();
+    while let Some(u) = stack.pop() {
+        if Automaton::is_terminal(u) || std::mem::replace(&mut seen[u], true) {
+            continue;
+        }
+        for c in 0..a.classes().len() {
+            let v = a.next(u, c);
+            if v == u || v == Automaton::FALSE {
+                continue;
+            }
+            match out.iter_mut().find(|e| e.0 == u && e.1 == v) {
+                Some(e) => e.2.push(c),
+                None => out.push((u, v, vec![c])),
+            }
+            stack.push(v);
+        }
+    }
+    out
+}
+
 /// The values of one task state: per world state, the plan's value and option.
 #[derive(Clone, Debug)]
 struct Solved {
@@ -501,6 +550,9 @@ pub struct Composer<'a, W: Model, G: Greedy> {
     model_index: HashMap<(StateId, StateId, usize), u32>,
     /// The task states solved, with their values over all world states.
     solved: HashMap<StateId, Solved>,
+    /// Per (option, task state), the probability of falsifying the task from
+    /// each world state (it does not depend on the values).
+    falsify: HashMap<(StateId, StateId), Vec<f64>>,
     /// The relaxed rule's probabilities of taking a wanted edge, per (option,
     /// task state), over all world states.
     relaxed: HashMap<(StateId, StateId), Vec<f64>>,
@@ -569,6 +621,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             models: Vec::new(),
             model_index: HashMap::new(),
             solved: HashMap::new(),
+            falsify: HashMap::new(),
             relaxed: HashMap::new(),
             summaries: 0,
             exit_seconds: 0.0,
@@ -616,24 +669,31 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         if let Some(c) = self.candidates.get(&u) {
             return c.clone();
         }
-        let a = self.automaton;
-        let moving: Vec<usize> = (0..a.classes().len())
-            .filter(|&c| {
-                let v = a.next(u, c);
-                v != u && v != Automaton::FALSE
-            })
-            .collect();
-        let c: Vec<StateId> = self
-            .options
-            .iter()
-            .copied()
-            .filter(|&o| {
-                moving.iter().any(|&c| a.next(o, c) != o)
-                    && (0..a.classes().len()).all(|c| a.next(o, c) == o || a.next(u, c) != u)
-            })
-            .collect();
+        let c = candidate_options(self.automaton, &self.options, u);
         self.candidates.insert(u, c.clone());
         c
+    }
+
+    /// The options allowed at (u, s) — under [`Rule::Safe`], those whose
+    /// probability of falsifying the task from `s` is at most the tolerance — in
+    /// the order tried, if `u` was planned for (see [`Composer::plan`]).
+    pub fn allowed(&mut self, u: StateId, s: usize) -> Option<Vec<StateId>> {
+        if !self.solved.contains_key(&u) {
+            return None;
+        }
+        let mut out = Vec::new();
+        for o in self.candidates(u) {
+            if !self.falsify.contains_key(&(o, u)) {
+                self.summary_inner(o, u);
+            }
+            if self.falsify[&(o, u)]
+                .get(s)
+                .is_some_and(|&f| f <= self.cfg.tolerance)
+            {
+                out.push(o);
+            }
+        }
+        Some(out)
     }
 
     /// The forward exit model of option `o` from world state `s` at task state
@@ -721,8 +781,10 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         });
         self.summaries += 1;
         self.exit_seconds += t.elapsed().as_secs_f64();
+        let falsify: Vec<f64> = w.iter().map(|x| x[0]).collect();
+        self.falsify.insert((o, u), falsify.clone());
         (
-            w.iter().map(|x| x[0]).collect(),
+            falsify,
             w.iter().map(|x| x[1]).collect(),
             chain.self_exit,
         )
@@ -887,27 +949,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
 
     /// The task's edges (u → v, v not `false`, u ≠ v) reachable from `u0`, by class.
     fn edges(&self, u0: StateId) -> Vec<(StateId, StateId, Vec<usize>)> {
-        let a = self.automaton;
-        let mut seen = vec![false; a.num_states()];
-        let mut stack = vec![u0];
-        let mut out: Vec<(StateId, StateId, Vec<usize>)> = Vec::new();
-        while let Some(u) = stack.pop() {
-            if Automaton::is_terminal(u) || std::mem::replace(&mut seen[u], true) {
-                continue;
-            }
-            for c in 0..a.classes().len() {
-                let v = a.next(u, c);
-                if v == u || v == Automaton::FALSE {
-                    continue;
-                }
-                match out.iter_mut().find(|e| e.0 == u && e.1 == v) {
-                    Some(e) => e.2.push(c),
-                    None => out.push((u, v, vec![c])),
-                }
-                stack.push(v);
-            }
-        }
-        out
+        task_edges(self.automaton, u0)
     }
 
     /// Whether option `o` matches the task edge `u → v` (guard classes `guard`)
