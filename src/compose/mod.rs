@@ -447,7 +447,6 @@ pub struct OptionSummary {
     pub value: Vec<f64>,
 }
 
-
 /// The options of `options` tried at task state `u` (see [`Composer::candidates`]).
 pub fn candidate_options(automaton: &Automaton, options: &[StateId], u: StateId) -> Vec<StateId> {
     let a = automaton;
@@ -783,11 +782,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         self.exit_seconds += t.elapsed().as_secs_f64();
         let falsify: Vec<f64> = w.iter().map(|x| x[0]).collect();
         self.falsify.insert((o, u), falsify.clone());
-        (
-            falsify,
-            w.iter().map(|x| x[1]).collect(),
-            chain.self_exit,
-        )
+        (falsify, w.iter().map(|x| x[1]).collect(), chain.self_exit)
     }
 
     /// One pass of value iteration at task state `u`: per world state, the best

@@ -359,8 +359,7 @@ impl<E: Snapshot> RolloutPlanner<E> {
                     break (Some(u2), over);
                 }
                 let o2 = self.advance(o, c);
-                if Automaton::is_terminal(o2) || self.learned.get(o2).copied().flatten().is_none()
-                {
+                if Automaton::is_terminal(o2) || self.learned.get(o2).copied().flatten().is_none() {
                     break (Some(u), over);
                 }
                 if over {

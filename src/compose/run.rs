@@ -75,7 +75,9 @@ pub struct EvalOptions {
     pub rule: Rule,
     /// The slip probability to evaluate under [default: the run's].
     pub slip: Option<f64>,
-    /// Episodes per task (seeds: the run's seed, +1, ...). [default: 1]
+    /// Episodes per task. Episode `e` of the `i`-th task has seed
+    /// `seed + i · episodes + e` (`seed` the run's), so no two episodes of one
+    /// evaluation share their slips. [default: 1]
     pub episodes: u32,
     /// The largest falsification probability of an allowed option. [default: 0]
     pub tolerance: f64,
@@ -249,7 +251,7 @@ pub fn compose_eval(
                     &mut run_env,
                     &mut features,
                     task,
-                    cfg.train.seed + u64::from(e),
+                    episode_seed(cfg.train.seed, i, opts.episodes, e),
                     |w: &CraftWorld| {
                         steps += 1;
                         q = problem.advance(q, w.label());
@@ -294,7 +296,7 @@ pub fn compose_eval(
         for e in 0..opts.episodes {
             let ep = composer.run(
                 &mut run_env,
-                cfg.train.seed + u64::from(e),
+                episode_seed(cfg.train.seed, i, opts.episodes, e),
                 q0,
                 cfg.train.test_steps as u32,
                 |w: &CraftWorld| w.state_index(),
@@ -332,4 +334,11 @@ pub fn compose_eval(
         total_seconds: start.elapsed().as_secs_f64(),
         tasks: out,
     })
+}
+
+/// The seed of episode `e` of the `i`-th task of an evaluation of `episodes`
+/// episodes a task (see [`EvalOptions::episodes`]).
+fn episode_seed(seed: u64, i: usize, episodes: u32, e: u32) -> u64 {
+    seed.wrapping_add((i as u64).wrapping_mul(u64::from(episodes)))
+        .wrapping_add(u64::from(e))
 }
