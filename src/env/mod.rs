@@ -5,6 +5,7 @@
 
 pub mod craft;
 pub mod generate;
+pub mod zones;
 
 use crate::ltl::{Label, Vocab};
 

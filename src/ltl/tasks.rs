@@ -14,6 +14,9 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("sequence", include_str!("../../tasks/sequence.ltl")),
     ("interleaving", include_str!("../../tasks/interleaving.ltl")),
     ("safety", include_str!("../../tasks/safety.ltl")),
+    ("zones-sequence", include_str!("../../tasks/zones-sequence.ltl")),
+    ("zones-interleaving", include_str!("../../tasks/zones-interleaving.ltl")),
+    ("zones-avoidance", include_str!("../../tasks/zones-avoidance.ltl")),
 ];
 
 /// The names of the built-in task sets, comma-separated.

@@ -1,0 +1,359 @@
+//! The zones world: a point robot on a bounded plane among coloured circular zones.
+//!
+//! ## Description
+//! The plane is the square `[-1, 1] × [-1, 1]`, enclosed by walls. Circular zones,
+//! each red, green, blue or yellow (several of a colour allowed), lie on it; a
+//! [`Layout`] places them and the robot's start (built-in layouts `0`–`3`, random
+//! ones by seed, or a layout file). The robot's position and velocity are the
+//! state; the task, a co-safe LTL formula over the colours, says which zones to
+//! reach, in which order, and which to avoid.
+//!
+//! ## Actions
+//! A velocity command `a ∈ [-1, 1]²` (two `f32`), in units of [`MAX_SPEED`]. A
+//! command longer than 1 is scaled to length 1 (so the robot is no faster on a
+//! diagonal); components outside `[-1, 1]` are clamped first. A NaN or infinite
+//! component, or an action of another length than 2, is an error
+//! ([`ActionError`]), never clamped.
+//!
+//! ## Dynamics
+//! One step is one unit of time. The velocity moves a fraction [`RESPONSE`] of the
+//! way to the command, then the position moves by the new velocity:
+//! `v ← v + RESPONSE · (MAX_SPEED · a − v)`, `p ← p + v`. A coordinate that leaves
+//! the plane is put back on its edge and that component of the velocity set to 0
+//! (the walls stop the robot). The speed never exceeds [`MAX_SPEED`]. There is no
+//! noise: the same actions give the same trajectory.
+//!
+//! ## Observation
+//! The label: the colours of the zones whose interior holds the robot. Features
+//! (`f32`, [`ZonesWorld::num_features`] = `4 + 2 · zones`): the position `x, y`
+//! (in `[-1, 1]`), the velocity over [`MAX_SPEED`] (in `[-1, 1]`; clamped there
+//! against rounding), then for each
+//! zone in the layout's order the offset of its centre from the robot, `cx − x`,
+//! `cy − y` (in `[-2, 2]`). Offsets rather than a lidar of the colours: the layout
+//! is fixed for a run, so the zone of each feature pair never changes and its
+//! colour is known from its index; the offsets are exact and cost four flops a
+//! zone, where a lidar is a coarse, sampled picture of the same facts.
+//!
+//! ## Starting state
+//! The layout's start, at rest.
+//!
+//! ## Reward
+//! None from the environment: the reward comes from the task.
+//!
+//! ## Episode end
+//! The world never terminates nor truncates by itself.
+//!
+//! ```
+//! use lpopl::env::zones::{Layout, ZonesWorld, RED};
+//!
+//! let mut world = ZonesWorld::new(Layout::load("0").unwrap());
+//! world.reset(0);
+//! // Layout 0 starts at the centre; a red zone is up and to the right.
+//! let mut step = world.step(&[1.0, 1.0]).unwrap();
+//! for _ in 0..20 {
+//!     if step.label.contains(RED) {
+//!         break;
+//!     }
+//!     step = world.step(&[1.0, 1.0]).unwrap();
+//! }
+//! assert!(step.label.contains(RED));
+//! ```
+
+mod layout;
+pub mod reference;
+mod render;
+
+use thiserror::Error;
+
+pub use layout::{Layout, LayoutError, Zone, BUILTIN, MAX_ZONES};
+pub use render::draw;
+
+use super::Step;
+use crate::ltl::{Label, Prop, Vocab};
+
+/// Half the side of the plane: it is `[-HALF, HALF]²`.
+pub const HALF: f64 = 1.0;
+/// The fastest the robot moves, in plane units a step (the command's unit).
+pub const MAX_SPEED: f64 = 0.1;
+/// The fraction of the way from the velocity to the command that one step goes.
+pub const RESPONSE: f64 = 0.75;
+/// The number of action components.
+pub const ACTION_DIM: usize = 2;
+
+/// The colour names, in proposition order.
+pub const COLOURS: [&str; 4] = ["red", "green", "blue", "yellow"];
+
+/// `red`, alias `r`.
+pub const RED: Prop = Prop(0);
+/// `green`, alias `g`.
+pub const GREEN: Prop = Prop(1);
+/// `blue`, alias `b`.
+pub const BLUE: Prop = Prop(2);
+/// `yellow`, alias `y`.
+pub const YELLOW: Prop = Prop(3);
+
+/// A zone's colour: its proposition's index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Colour(pub u8);
+
+impl Colour {
+    /// The colour of a name (`red`, …) or one-letter alias (`r`, …).
+    pub fn from_name(s: &str) -> Option<Colour> {
+        COLOURS
+            .iter()
+            .position(|&c| c == s || (s.len() == 1 && c.starts_with(s)))
+            .map(|i| Colour(i as u8))
+    }
+
+    /// The colour's name.
+    pub fn name(self) -> &'static str {
+        COLOURS[self.0 as usize]
+    }
+
+    /// The colour's proposition.
+    pub fn prop(self) -> Prop {
+        Prop(self.0)
+    }
+}
+
+/// The zones world's propositions, in index order: red (r), green (g), blue (b),
+/// yellow (y).
+pub fn vocab() -> Vocab {
+    let mut v = Vocab::new();
+    for name in COLOURS {
+        // The names are valid and distinct: adding cannot fail.
+        let _ = v.add(name, name.chars().next());
+    }
+    v
+}
+
+/// A bad action.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum ActionError {
+    /// Not two components.
+    #[error("a zones action has {ACTION_DIM} components (a velocity command), not {0}")]
+    Length(usize),
+    /// A NaN or infinite component.
+    #[error("action component {index} is {value}: a zones action must be finite")]
+    NotFinite {
+        /// The component.
+        index: usize,
+        /// Its value.
+        value: f32,
+    },
+}
+
+/// The zones world on one layout.
+#[derive(Clone, Debug)]
+pub struct ZonesWorld {
+    layout: Layout,
+    vocab: Vocab,
+    pos: [f64; 2],
+    vel: [f64; 2],
+    /// The error of the last step through [`crate::env::Env`], if it failed.
+    error: Option<ActionError>,
+}
+
+impl ZonesWorld {
+    /// The world on `layout`, the robot at its start, at rest.
+    pub fn new(layout: Layout) -> ZonesWorld {
+        let (x, y) = layout.start;
+        ZonesWorld {
+            layout,
+            vocab: vocab(),
+            pos: [x, y],
+            vel: [0.0; 2],
+            error: None,
+        }
+    }
+
+    /// The layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// The propositions.
+    pub fn vocab(&self) -> &Vocab {
+        &self.vocab
+    }
+
+    /// The robot's position `(x, y)`.
+    pub fn position(&self) -> (f64, f64) {
+        (self.pos[0], self.pos[1])
+    }
+
+    /// The robot's velocity `(vx, vy)`, in plane units a step.
+    pub fn velocity(&self) -> (f64, f64) {
+        (self.vel[0], self.vel[1])
+    }
+
+    /// The bounds of each action component: `[-1, 1]`.
+    pub fn action_bounds(&self) -> ([f32; ACTION_DIM], [f32; ACTION_DIM]) {
+        ([-1.0; ACTION_DIM], [1.0; ACTION_DIM])
+    }
+
+    /// The robot back at the start, at rest. There is no randomness in the world,
+    /// so `_seed` changes nothing (it is there for the `Env` contract). Returns
+    /// the start's label.
+    pub fn reset(&mut self, _seed: u64) -> Label {
+        let (x, y) = self.layout.start;
+        self.pos = [x, y];
+        self.vel = [0.0; 2];
+        self.error = None;
+        self.label()
+    }
+
+    /// One step with the velocity command `action` (see the module's doc). On a bad
+    /// action nothing moves.
+    #[inline]
+    pub fn step(&mut self, action: &[f32]) -> Result<Step, ActionError> {
+        if action.len() != ACTION_DIM {
+            return Err(ActionError::Length(action.len()));
+        }
+        let mut cmd = [0.0f64; ACTION_DIM];
+        for (i, (&a, c)) in action.iter().zip(&mut cmd).enumerate() {
+            if !a.is_finite() {
+                return Err(ActionError::NotFinite { index: i, value: a });
+            }
+            *c = f64::from(a).clamp(-1.0, 1.0);
+        }
+        let norm = cmd[0].hypot(cmd[1]);
+        if norm > 1.0 {
+            cmd[0] /= norm;
+            cmd[1] /= norm;
+        }
+        for i in 0..2 {
+            self.vel[i] += RESPONSE * (MAX_SPEED * cmd[i] - self.vel[i]);
+            let p = self.pos[i] + self.vel[i];
+            if p > HALF || p < -HALF {
+                self.pos[i] = p.clamp(-HALF, HALF);
+                self.vel[i] = 0.0;
+            } else {
+                self.pos[i] = p;
+            }
+        }
+        Ok(Step {
+            label: self.label(),
+            terminated: false,
+            truncated: false,
+        })
+    }
+
+    /// The colours of the zones the robot is in.
+    #[inline]
+    pub fn label(&self) -> Label {
+        label_at(&self.layout, self.pos[0], self.pos[1])
+    }
+
+    /// The length of the feature vector: `4 + 2 · zones`.
+    pub fn num_features(&self) -> usize {
+        4 + 2 * self.layout.zones.len()
+    }
+
+    /// Writes the features (see the module's doc) into `out`, as many as it holds
+    /// room for.
+    #[inline]
+    pub fn features(&self, out: &mut [f32]) {
+        let (x, y) = (self.pos[0], self.pos[1]);
+        let head = [
+            x as f32,
+            y as f32,
+            (self.vel[0] / MAX_SPEED).clamp(-1.0, 1.0) as f32,
+            (self.vel[1] / MAX_SPEED).clamp(-1.0, 1.0) as f32,
+        ];
+        for (o, v) in out.iter_mut().zip(head) {
+            *o = v;
+        }
+        let rest = out.get_mut(4..).unwrap_or(&mut []);
+        for (pair, z) in rest.chunks_mut(2).zip(&self.layout.zones) {
+            pair[0] = (z.x - x) as f32;
+            if let Some(o) = pair.get_mut(1) {
+                *o = (z.y - y) as f32;
+            }
+        }
+    }
+
+    /// The exact range of each feature: `(low, high)`.
+    pub fn feature_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        let mut low = vec![-1.0f32; 4];
+        let mut high = vec![1.0f32; 4];
+        for z in &self.layout.zones {
+            for c in [z.x, z.y] {
+                low.push((c - HALF) as f32);
+                high.push((c + HALF) as f32);
+            }
+        }
+        (low, high)
+    }
+
+    /// A second world like this one, in the same state.
+    pub fn fork(&self) -> ZonesWorld {
+        self.clone()
+    }
+
+    /// Every label a state can have, sorted: without overlapping zones the empty
+    /// label and each colour of the layout alone (exact); with overlaps, every
+    /// subset of the layout's colours (a superset of those that occur).
+    pub fn labels(&self) -> Vec<Label> {
+        let colours = self
+            .layout
+            .zones
+            .iter()
+            .fold(0u64, |m, z| m | Label::single(z.colour.prop()).0);
+        let mut ls: Vec<Label> = if self.layout.overlaps() {
+            (0..=colours)
+                .filter(|s| s & !colours == 0)
+                .map(Label)
+                .collect()
+        } else {
+            std::iter::once(Label::EMPTY)
+                .chain(Label(colours).props().map(Label::single))
+                .collect()
+        };
+        ls.sort_unstable();
+        ls.dedup();
+        ls
+    }
+
+    /// Writes the robot's state (position and velocity, bit for bit).
+    pub fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        crate::checkpoint::put_f64s(w, &[self.pos[0], self.pos[1], self.vel[0], self.vel[1]])
+    }
+
+    /// Restores a state written by [`ZonesWorld::save_state`]; refuses one off the
+    /// plane or faster than [`MAX_SPEED`].
+    pub fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<bool> {
+        let mut s = [0.0f64; 4];
+        crate::checkpoint::get_f64s_into(r, &mut s)?;
+        let on_plane = s[..2].iter().all(|p| (-HALF..=HALF).contains(p));
+        let speed_ok = s[2].hypot(s[3]) <= MAX_SPEED * (1.0 + 1e-9);
+        if !on_plane || !speed_ok {
+            return Err(crate::checkpoint::invalid(
+                "zones world state off the plane or too fast",
+            ));
+        }
+        self.pos = [s[0], s[1]];
+        self.vel = [s[2], s[3]];
+        Ok(true)
+    }
+
+    /// The error of the last step taken through [`crate::env::Env`], if it failed.
+    pub fn take_error(&mut self) -> Option<ActionError> {
+        self.error.take()
+    }
+}
+
+/// The colours of the zones of `layout` that hold the point `(x, y)`.
+#[inline]
+pub fn label_at(layout: &Layout, x: f64, y: f64) -> Label {
+    let mut bits = 0u64;
+    for z in &layout.zones {
+        if z.contains(x, y) {
+            bits |= 1 << z.colour.0;
+        }
+    }
+    Label(bits)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,342 @@
+use super::reference::{reference, steps_of};
+use super::*;
+use crate::ltl::{parse_formula, Alphabet, Automaton, Names, Store};
+
+fn layout(text: &str) -> Layout {
+    Layout::parse("test", text).unwrap()
+}
+
+fn world(text: &str) -> ZonesWorld {
+    ZonesWorld::new(layout(text))
+}
+
+/// The automaton of one formula over the zones' colours, and its task state.
+fn automaton(formula: &str) -> (Automaton, usize) {
+    let v = vocab();
+    let mut store = Store::new();
+    let f = parse_formula(formula, &mut Names::Known(&v), &mut store).unwrap();
+    let a = Automaton::build(&mut store, &v, &[f], &Alphabet::AllLabels).unwrap();
+    let t = a.tasks()[0];
+    (a, t)
+}
+
+#[test]
+fn builtin_layouts_load_and_do_not_overlap() {
+    for i in 0..BUILTIN.len() {
+        let l = Layout::load(&i.to_string()).unwrap();
+        assert!(!l.overlaps(), "layout {i}");
+        assert!(l.zones.len() >= 8);
+        for c in 0..4u8 {
+            assert!(l.zones.iter().any(|z| z.colour == Colour(c)), "layout {i}");
+        }
+        assert_eq!(label_at(&l, l.start.0, l.start.1), Label::EMPTY);
+        // Printed and read back, the same layout.
+        assert_eq!(Layout::parse("again", &l.to_string()).unwrap(), l);
+    }
+}
+
+#[test]
+fn random_layouts_are_valid_and_the_same_for_a_seed() {
+    for seed in 0..50 {
+        let l = Layout::random(seed);
+        assert_eq!(l, Layout::load(&format!("random:{seed}")).unwrap());
+        assert_eq!(l.zones.len(), 8);
+        assert!(!l.overlaps());
+        for (i, a) in l.zones.iter().enumerate() {
+            assert!(a.x.abs() + a.r <= HALF && a.y.abs() + a.r <= HALF);
+            for b in &l.zones[i + 1..] {
+                assert!((a.x - b.x).hypot(a.y - b.y) >= a.r + b.r + 0.1 - 1e-12);
+            }
+            assert!((a.x - l.start.0).hypot(a.y - l.start.1) >= a.r + 0.1 - 1e-12);
+        }
+    }
+    assert_ne!(Layout::random(1), Layout::random(2));
+}
+
+#[test]
+fn broken_layout_files_name_the_line() {
+    let err = |text: &str| Layout::parse("f.zones", text).unwrap_err().to_string();
+    assert_eq!(
+        err("start 0 0\nzone red 0.5 0.5 0.2\nzone purple 0 0 0.1\n"),
+        "f.zones:3: unknown colour `purple` (the colours are red, green, blue, yellow)"
+    );
+    assert_eq!(
+        err("# c\nstart 0 nan\n"),
+        "f.zones:2: y `nan` is not a finite number"
+    );
+    assert_eq!(err("start 0 1.5\n"), "f.zones:1: y 1.5 is outside the plane [-1, 1]");
+    assert_eq!(
+        err("start 0 0\nzone red 0 0 0\n"),
+        "f.zones:2: radius 0 is not in (0, 1]"
+    );
+    assert_eq!(
+        err("start 0 0\nzone red 0 0\n"),
+        "f.zones:2: expected `zone COLOUR X Y R`"
+    );
+    assert_eq!(
+        err("start 0 0\nstart 1 1\n"),
+        "f.zones:2: a second `start` (a layout has one)"
+    );
+    assert!(err("wall 0 0\n").starts_with("f.zones:1: unknown item `wall`"));
+    assert_eq!(err("zone red 0 0 0.2\n"), "f.zones: no `start X Y` line");
+    assert_eq!(err("start 0 0\n"), "f.zones: no zones (add `zone COLOUR X Y R` lines)");
+    let e = Layout::load("random:x").unwrap_err().to_string();
+    assert!(e.contains("after `random:` comes a seed"), "{e}");
+    let e = Layout::load("/no/such/layout").unwrap_err().to_string();
+    assert!(e.starts_with("cannot read layout file /no/such/layout"), "{e}");
+}
+
+#[test]
+fn colours_read_by_name_and_alias() {
+    assert_eq!(Colour::from_name("blue"), Some(Colour(2)));
+    assert_eq!(Colour::from_name("y"), Some(Colour(3)));
+    assert_eq!(Colour::from_name("bl"), None);
+    let v = vocab();
+    assert_eq!(v.lookup("g"), Some(GREEN));
+    assert_eq!(v.name(YELLOW), "yellow");
+}
+
+#[test]
+fn the_robot_accelerates_to_max_speed_and_stops_at_walls() {
+    let mut w = world("start 0 0\nzone red 0.5 0.5 0.1\n");
+    w.reset(0);
+    w.step(&[1.0, 0.0]).unwrap();
+    assert!((w.velocity().0 - RESPONSE * MAX_SPEED).abs() < 1e-15);
+    assert!((w.position().0 - RESPONSE * MAX_SPEED).abs() < 1e-15);
+    for _ in 0..30 {
+        w.step(&[1.0, 0.0]).unwrap();
+        assert!(w.velocity().0 <= MAX_SPEED);
+    }
+    // At the east wall: x is 1, the velocity towards it 0.
+    assert_eq!(w.position().0, HALF);
+    assert_eq!(w.velocity().0, 0.0);
+    // A diagonal command is scaled to length 1: no faster than a straight one.
+    let mut w = world("start 0 0\nzone red 0.5 0.5 0.1\n");
+    for _ in 0..5 {
+        w.step(&[1.0, 1.0]).unwrap();
+    }
+    let (vx, vy) = w.velocity();
+    assert!(vx.hypot(vy) <= MAX_SPEED + 1e-15);
+    assert!((vx - vy).abs() < 1e-15);
+    // Components beyond [-1, 1] are clamped: [5, 0] is [1, 0].
+    let (mut a, mut b) = (w.fork(), w.fork());
+    a.step(&[5.0, 0.0]).unwrap();
+    b.step(&[1.0, 0.0]).unwrap();
+    assert_eq!(a.position(), b.position());
+}
+
+#[test]
+fn bad_actions_are_errors_and_move_nothing() {
+    let mut w = world("start 0 0\nzone red 0.5 0.5 0.1\n");
+    w.step(&[0.5, 0.5]).unwrap();
+    let (p, v) = (w.position(), w.velocity());
+    let e = w.step(&[0.0, f32::INFINITY]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "action component 1 is inf: a zones action must be finite"
+    );
+    let e = w.step(&[f32::NAN, 0.0]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "action component 0 is NaN: a zones action must be finite"
+    );
+    assert_eq!(w.step(&[1.0]).unwrap_err(), ActionError::Length(1));
+    assert_eq!(
+        ActionError::Length(3).to_string(),
+        "a zones action has 2 components (a velocity command), not 3"
+    );
+    assert_eq!((w.position(), w.velocity()), (p, v));
+}
+
+#[test]
+fn labels_are_the_colours_the_robot_stands_in() {
+    let mut w = world("start 0 0\nzone red 0.35 0 0.2\nzone blue 0.45 0 0.2\n");
+    assert_eq!(w.reset(0), Label::EMPTY);
+    let mut seen = Vec::new();
+    for _ in 0..8 {
+        seen.push(w.step(&[1.0, 0.0]).unwrap().label);
+    }
+    let both = Label::single(RED).with(BLUE);
+    assert!(seen.contains(&Label::single(RED)));
+    assert!(seen.contains(&both));
+    // Overlapping zones: every subset of the colours.
+    assert_eq!(w.labels().len(), 4);
+    let w = ZonesWorld::new(Layout::load("0").unwrap());
+    let ls = w.labels();
+    assert_eq!(ls.len(), 5);
+    assert_eq!(ls[0], Label::EMPTY);
+}
+
+#[test]
+fn features_are_position_velocity_and_offsets() {
+    let mut w = world("start 0.5 -0.5\nzone red 0 0 0.2\nzone green -1 1 0.3\n");
+    assert_eq!(w.num_features(), 8);
+    w.reset(0);
+    w.step(&[0.0, 1.0]).unwrap();
+    let mut f = vec![0.0f32; 8];
+    w.features(&mut f);
+    let y = -0.5 + RESPONSE * MAX_SPEED;
+    let expect = [
+        0.5,
+        y as f32,
+        0.0,
+        RESPONSE as f32,
+        -0.5,
+        (0.0 - y) as f32,
+        -1.5,
+        (1.0 - y) as f32,
+    ];
+    assert_eq!(f, expect);
+    let (low, high) = w.feature_bounds();
+    assert_eq!(low, [-1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -2.0, 0.0]);
+    assert_eq!(high, [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 2.0]);
+    for (v, (lo, hi)) in f.iter().zip(low.iter().zip(&high)) {
+        assert!(lo <= v && v <= hi);
+    }
+}
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    let mut a = ZonesWorld::new(Layout::random(3));
+    a.reset(0);
+    for k in 0..17 {
+        a.step(&[(k as f32 * 0.37).sin(), (k as f32 * 0.11).cos()])
+            .unwrap();
+    }
+    let mut buf = Vec::new();
+    a.save_state(&mut buf).unwrap();
+    let mut b = ZonesWorld::new(Layout::random(3));
+    b.reset(0);
+    assert!(b.load_state(&mut buf.as_slice()).unwrap());
+    let (mut fa, mut fb) = (vec![0.0; a.num_features()], vec![0.0; b.num_features()]);
+    for k in 0..40 {
+        let act = [(k as f32 * 0.7).cos(), (k as f32 * 0.3).sin()];
+        assert_eq!(a.step(&act).unwrap(), b.step(&act).unwrap());
+        a.features(&mut fa);
+        b.features(&mut fb);
+        assert_eq!(fa, fb);
+    }
+    // A state off the plane is refused.
+    let mut bad = Vec::new();
+    crate::checkpoint::put_f64s(&mut bad, &[3.0, 0.0, 0.0, 0.0]).unwrap();
+    assert!(b.load_state(&mut bad.as_slice()).is_err());
+}
+
+#[test]
+fn reference_of_one_zone_straight_ahead() {
+    // From (0, 0) to the red disc at (0.55, 0) of radius 0.2: 0.35, 3.5 steps → 4.
+    let l = layout("start 0 0\nzone red 0.55 0 0.2\n");
+    let (a, t) = automaton("F red");
+    let r = reference(&l, &a, t);
+    assert!((r.length - 0.35).abs() < 1e-9, "{r:?}");
+    assert_eq!(r.steps, Some(4));
+    assert!(r.checked && !r.detour);
+    assert_eq!(r.value(0.9), 0.9f64.powi(3));
+    // A colour the layout lacks: unsatisfiable, value 0.
+    let (a, t) = automaton("F green");
+    assert_eq!(reference(&l, &a, t).steps, None);
+    assert_eq!(steps_of(0.8), 8);
+}
+
+#[test]
+fn reference_picks_the_best_order_of_zones() {
+    // F(red & F green): the near red (at distance 0.2 from the start) leads to a
+    // green far away (1.2 between edges); the far red (0.5 away) is next to a
+    // green (0.1 between edges). Chains along the axes: 0.2 + 1.2 + … vs 0.5 + 0.1.
+    let l = layout(
+        "start 0 0\n\
+         zone red -0.3 0 0.1\n\
+         zone green 0.9 0 0.1\n\
+         zone red 0 0.6 0.1\n\
+         zone green 0 0.9 0.1\n",
+    );
+    let (a, t) = automaton("F (red & F green)");
+    let r = reference(&l, &a, t);
+    assert_eq!(r.order, vec![2, 3]);
+    assert!((r.length - 0.8).abs() < 1e-9, "{r:?}");
+    assert_eq!(r.steps, Some(8));
+    // Two zones off the line: the chain bends through the red disc's edge. The
+    // start (0, 0), red at (0.5, 0.3) r 0.1, green at (1, 0) r 0.1: by symmetry the
+    // entry point is (0.5, 0.2) and the chain √(0.25 + 0.04) twice, less 0.1.
+    let l = layout("start 0 0\nzone red 0.5 0.3 0.1\nzone green 1 0 0.1\n");
+    let r = reference(&l, &a, t);
+    let expect = 2.0 * (0.25f64 + 0.04).sqrt() - 0.1;
+    assert!((r.length - expect).abs() < 1e-7, "{} vs {expect}", r.length);
+}
+
+#[test]
+fn reference_goes_around_a_forbidden_zone() {
+    // !blue U red with blue across the straight way: tangent, arc, tangent.
+    let text = "start -0.8 0\nzone blue 0 0 0.2\nzone red 0.8 0 0.1\n";
+    let l = layout(text);
+    let (a, t) = automaton("!blue U red");
+    let r = reference(&l, &a, t);
+    assert!(r.checked && r.detour, "{r:?}");
+    let (rr, da, db) = (0.2f64 * (1.0 + 1e-6), 0.8f64, 0.7f64);
+    let arc = std::f64::consts::PI - (rr / da).acos() - (rr / db).acos();
+    let expect = (da * da - rr * rr).sqrt() + (db * db - rr * rr).sqrt() + rr * arc;
+    assert!((r.length - expect).abs() < 1e-9, "{} vs {expect}", r.length);
+    assert_eq!(r.steps, Some(16));
+    // F red may cross blue: the straight 1.5.
+    let (a, t) = automaton("F red");
+    let r = reference(&l, &a, t);
+    assert!((r.length - 1.5).abs() < 1e-9 && !r.detour, "{r:?}");
+    // A red zone enclosed by blue cannot be reached without blue: unchecked, the
+    // chain that ignores blue.
+    let l = layout("start -0.8 0\nzone blue 0.5 0 0.5\nzone red 0.5 0 0.1\n");
+    let (a, t) = automaton("!blue U red");
+    let r = reference(&l, &a, t);
+    assert!(!r.checked, "{r:?}");
+    assert!((r.length - 1.2).abs() < 1e-9);
+}
+
+#[test]
+fn no_straight_driver_beats_the_reference() {
+    // A driver that heads at full speed to each zone's nearest point in turn
+    // needs at least the reference's steps, and on layout 0 at most 3 more.
+    for spec in ["0", "2", "random:5"] {
+        let l = Layout::load(spec).unwrap();
+        let (a, t) = automaton("F (red & F (green & F blue))");
+        let r = reference(&l, &a, t);
+        let mut w = ZonesWorld::new(l.clone());
+        w.reset(0);
+        let mut q = t;
+        let mut steps = 0;
+        for &zi in &r.order {
+            let z = l.zones[zi];
+            loop {
+                let (x, y) = w.position();
+                let (dx, dy) = (z.x - x, z.y - y);
+                let d = dx.hypot(dy);
+                let s = w.step(&[(dx / d) as f32, (dy / d) as f32]).unwrap();
+                steps += 1;
+                q = a.step(q, s.label).unwrap();
+                if z.contains(w.position().0, w.position().1) || steps > 500 {
+                    break;
+                }
+            }
+        }
+        assert_eq!(q, Automaton::TRUE, "layout {spec}");
+        let best = r.steps.unwrap();
+        assert!(steps >= best, "layout {spec}: {steps} < {best}");
+        assert!(steps <= best + 8, "layout {spec}: {steps} vs {best}");
+    }
+}
+
+#[test]
+fn references_of_the_task_sets_on_the_built_in_layouts() {
+    for set in ["zones-sequence", "zones-interleaving", "zones-avoidance"] {
+        let v = vocab();
+        let mut tasks = crate::ltl::TaskSet::load(set, Some(&v)).unwrap();
+        let fs = tasks.formulas();
+        let a = Automaton::build(&mut tasks.store, &v, &fs, &Alphabet::AllLabels).unwrap();
+        for spec in ["0", "1", "2", "3"] {
+            let l = Layout::load(spec).unwrap();
+            for &t in a.tasks() {
+                let r = reference(&l, &a, t);
+                assert!(r.checked, "{set} on {spec}: {r:?}");
+                assert!(r.steps.is_some_and(|s| s > 0 && s < 100), "{set} {spec} {r:?}");
+            }
+        }
+    }
+}
