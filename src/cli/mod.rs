@@ -44,6 +44,7 @@ mod report;
 mod reproduce;
 mod slurm;
 mod train;
+mod zones;
 
 /// Teach many co-safe LTL tasks at once to an RL agent (LPOPL, AAMAS 2018).
 #[derive(Parser)]
@@ -75,6 +76,9 @@ enum Command {
     Train(train::TrainArgs),
     /// Run or list the experiment grid (task set × algorithm × map × seed).
     Reproduce(reproduce::ReproduceArgs),
+    /// Show the continuous zones world's layouts and its tasks' references.
+    #[command(subcommand)]
+    Zones(zones::ZonesCommand),
 }
 
 /// Parses the arguments, runs the command and maps errors to exit codes:
@@ -96,6 +100,7 @@ pub fn main() -> ExitCode {
         Command::Report(a) => report::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Zones(c) => zones::run(c),
         Command::Train(a) => train::run_cmd(a),
         Command::Eval(a) => eval::run(a),
     };

@@ -60,8 +60,14 @@ pub struct TrainArgs {
     /// [default: sequence]
     #[arg(long)]
     tasks: Option<String>,
-    /// The map (`map`): `0`..`9` (the paper's) or a map file. [default: 0]
-    #[arg(long)]
+    /// The world (`world`): `craft`, the paper's, or `zones`, the continuous one
+    /// (docs/zones.md). [default: craft]
+    #[arg(long, value_enum)]
+    world: Option<lpopl::run::WorldKind>,
+    /// The map (`map`): `0`..`9` (the paper's) or a map file; with `--world zones`
+    /// the layout, `0`..`3`, `random:SEED` or a layout file (`--layout` says the
+    /// same). [default: 0]
+    #[arg(long, visible_alias = "layout")]
     map: Option<String>,
     /// The seed of the run (`train.seed`). [default: 0]
     #[arg(long)]
@@ -146,6 +152,14 @@ impl TrainArgs {
         let short = |v: Option<f32>| float(v.map(lpopl::learn::short_f32::widen));
         flag("alpha", short(self.alpha));
         flag("q_init", short(self.q_init));
+        if let Some(w) = self.world {
+            let value = if w == lpopl::run::WorldKind::Zones {
+                "zones"
+            } else {
+                "craft"
+            };
+            overrides.push(Override::new("world", value, "--world"));
+        }
         self.settings.settings(overrides)
     }
 }

@@ -8,7 +8,8 @@
 //! presence means the run is done) and `config.toml`.
 //!
 //! The modules, in the order they import one another: [`world`] (where problems
-//! come from: the [`world::World`] trait and the craft world), [`agents`] (the
+//! come from: the [`world::World`] trait and the craft world; [`zones`] beside it,
+//! the zones world), [`agents`] (the
 //! agent of every algorithm with every learner), [`run_folder`] (the checkpoint
 //! format, the lock, atomic writes), [`saved`] (saving and loading agents),
 //! [`transfer`] (sub-tasks handed from one agent to another), [`train`] (one run,
@@ -21,5 +22,6 @@ pub mod saved;
 pub mod train;
 pub mod transfer;
 pub mod world;
+pub mod zones;
 
 pub use agents::{auto_threads, cores, dqn_agent, resolved_dqn_config};

@@ -14,7 +14,9 @@ use anyhow::{Context, Result};
 use crate::algo::{self, Agent, Resumed, TestPoint};
 use crate::env::Env;
 use crate::ltl::TaskSet;
-use crate::run::{RunConfig, Summary, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE};
+use crate::run::{
+    RunConfig, Summary, WorldKind, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE,
+};
 
 use super::run_folder::{
     curve_prefix, decode_checkpoint, encode_checkpoint, existing_run, lock_run_folder,
@@ -124,7 +126,10 @@ pub fn run_with(
     opts: RunOptions,
     progress: impl FnMut(&TestPoint),
 ) -> Result<Summary> {
-    run_in(&Craft, cfg, out, opts, progress, &mut None)
+    match cfg.world {
+        WorldKind::Craft => run_in(&Craft, cfg, out, opts, progress, &mut None),
+        WorldKind::Zones => Err(super::zones::refuse_learner(cfg)),
+    }
 }
 
 /// The stages of a run: stage j trains up to step `ends[j]` with the first

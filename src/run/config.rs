@@ -39,6 +39,28 @@ impl Learner {
     }
 }
 
+/// The world a run trains in.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum WorldKind {
+    /// The paper's craft world (`map`: `0`..`9` or a map file).
+    #[default]
+    Craft,
+    /// The continuous zones world (`map`: a layout, `0`..`3`, `random:SEED` or a
+    /// layout file); see `docs/zones.md`.
+    Zones,
+}
+
+impl WorldKind {
+    /// Whether this is the craft world (the default, which `config.toml` leaves
+    /// out).
+    pub fn is_craft(&self) -> bool {
+        *self == WorldKind::Craft
+    }
+}
+
 /// Everything that defines a run; written to `config.toml` in the run folder.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -50,7 +72,11 @@ pub struct RunConfig {
     /// The task set: a built-in name (`sequence`, `interleaving`, `safety`), a
     /// file, or a list of formulas. [default: sequence]
     pub tasks: Tasks,
-    /// The map: `0`..`9` (the paper's) or a file. [default: 0]
+    /// The world: `craft` or `zones`. [default: craft, left out of `config.toml`]
+    #[serde(skip_serializing_if = "WorldKind::is_craft")]
+    pub world: WorldKind,
+    /// The map: `0`..`9` (the paper's) or a file; in the zones world the layout,
+    /// `0`..`3`, `random:SEED` or a layout file. [default: 0]
     #[serde(deserialize_with = "string_or_integer")]
     pub map: String,
     /// The probability that another action happens instead. [default: 0.0]
@@ -78,6 +104,7 @@ impl Default for RunConfig {
             algo: Algo::Lpopl,
             learner: Learner::Dqn,
             tasks: "sequence".into(),
+            world: WorldKind::Craft,
             map: "0".into(),
             slip: 0.0,
             init_from: None,

@@ -6,7 +6,9 @@
 pub mod config;
 pub mod folder;
 
-pub use config::{differences, ConfigError, Learner, Override, Preset, RunConfig, Settings};
+pub use config::{
+    differences, ConfigError, Learner, Override, Preset, RunConfig, Settings, WorldKind,
+};
 pub use folder::{
     Summary, AGENT_FILE, ALGOS, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, EXPERIMENTS, LOCK_FILE,
     SUBTASKS_FILE, SUMMARY_FILE,

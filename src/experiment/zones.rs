@@ -1,0 +1,138 @@
+//! The zones world as a source of problems: its tasks (over the colours), its
+//! layout (the run's `map` key: `0`..`3`, `random:SEED` or a layout file), and the
+//! reference of each task that test scores are divided by
+//! ([`crate::env::zones::reference`]), in the place of the craft world's exact
+//! optimum.
+
+use anyhow::{bail, Context, Result};
+
+use super::world::{load_run_tasks, Setup};
+use crate::algo::Problem;
+use crate::env::zones::reference::{reference, Reference};
+use crate::env::zones::{vocab, Layout, ZonesWorld};
+use crate::ltl::{Alphabet, Automaton, TaskSet};
+use crate::run::RunConfig;
+
+/// The zones world: tasks by name (`zones-sequence`, `zones-interleaving`,
+/// `zones-avoidance`) or file, layouts by number, seed or file.
+pub struct Zones;
+
+/// The craft world's task sets, which a zones run refuses by name.
+const CRAFT_SETS: [&str; 3] = ["sequence", "interleaving", "safety"];
+
+/// Every task of a zones run ([`load_run_tasks`] over the colours); a craft task
+/// set's name is refused with the zones sets' names.
+pub fn run_tasks(cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
+    if let crate::algo::Tasks::Set(name) = &cfg.tasks {
+        if CRAFT_SETS.contains(&name.as_str()) && !std::path::Path::new(name).exists() {
+            bail!(
+                "tasks = \"{name}\" is a craft-world task set; the zones world's are \
+                 zones-sequence, zones-interleaving and zones-avoidance (or a task file \
+                 over red, green, blue, yellow)"
+            );
+        }
+    }
+    load_run_tasks(cfg, Some(&vocab()))
+}
+
+/// The layout of a run: its `map` key.
+pub fn layout(cfg: &RunConfig) -> Result<Layout> {
+    Layout::load(&cfg.map).with_context(|| format!("cannot load zones layout `{}`", cfg.map))
+}
+
+/// The zones world, the automaton of the first `present` tasks of `tasks` (which
+/// keeps only those) and each task's reference.
+pub fn zones_problem(
+    cfg: &RunConfig,
+    tasks: &mut TaskSet,
+    present: usize,
+) -> Result<(ZonesWorld, Automaton, Vec<Reference>)> {
+    let world = ZonesWorld::new(layout(cfg)?);
+    tasks.tasks.truncate(present);
+    let formulas = tasks.formulas();
+    let automaton = Automaton::build(
+        &mut tasks.store,
+        world.vocab(),
+        &formulas,
+        &Alphabet::AllLabels,
+    )?;
+    let refs = automaton
+        .tasks()
+        .iter()
+        .map(|&t| reference(world.layout(), &automaton, t))
+        .collect();
+    Ok((world, automaton, refs))
+}
+
+/// The problem of the first `present` tasks of `tasks`, scored against the
+/// references: `optimal` holds each reference's `γ^(T−1)`, `optimal_steps` its
+/// `T` (None: no order of zones satisfies the task).
+pub fn setup_of(cfg: &RunConfig, mut tasks: TaskSet, present: usize) -> Result<Setup<ZonesWorld>> {
+    let (world, automaton, refs) = zones_problem(cfg, &mut tasks, present)?;
+    let gamma = cfg.train.gamma;
+    let optimal = refs.iter().map(|r| r.value(gamma)).collect();
+    let steps = refs.iter().map(|r| r.steps).collect();
+    let p_succ = cfg.train.curriculum.p_succ.unwrap_or(0.9);
+    Ok(Setup {
+        problem: Problem::new(world, automaton, optimal),
+        tasks,
+        optimal_steps: steps,
+        p_succ,
+    })
+}
+
+/// Why a run's learner cannot act in the zones world: its actions are continuous
+/// (a velocity in `[-1, 1]²`), and the tabular and DQN learners pick among
+/// discrete actions.
+pub fn refuse_learner(cfg: &RunConfig) -> anyhow::Error {
+    anyhow::anyhow!(
+        "the zones world's actions are continuous (a velocity in [-1, 1]^2): learner = \
+         \"{}\" picks among discrete actions; the zones world needs a continuous-action \
+         learner, which this build does not have",
+        cfg.learner.as_str()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(tasks: &str, map: &str) -> RunConfig {
+        RunConfig {
+            tasks: tasks.into(),
+            map: map.into(),
+            ..RunConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_zones_setup_scores_against_the_references() {
+        let c = cfg("zones-sequence", "0");
+        let (tasks, present) = run_tasks(&c).unwrap();
+        assert_eq!(present, vec![10]);
+        let s = setup_of(&c, tasks, 10).unwrap();
+        assert_eq!(s.problem.optimal.len(), 10);
+        for (v, t) in s.problem.optimal.iter().zip(&s.optimal_steps) {
+            let t = t.expect("every sequence task is satisfiable on layout 0");
+            assert_eq!(*v, 0.9f64.powi(t as i32 - 1));
+        }
+    }
+
+    #[test]
+    fn craft_task_sets_and_bad_layouts_are_refused_clearly() {
+        let e = run_tasks(&cfg("sequence", "0")).unwrap_err().to_string();
+        assert!(
+            e.contains("zones-sequence, zones-interleaving and zones-avoidance"),
+            "{e}"
+        );
+        let e = run_tasks(&cfg("F got_wood", "0")).map(drop);
+        assert!(e.is_err());
+        let e = layout(&cfg("zones-sequence", "7")).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("cannot load zones layout `7`"),
+            "{e:#}"
+        );
+        let e = refuse_learner(&cfg("zones-sequence", "0")).to_string();
+        assert!(e.contains("learner = \"dqn\""), "{e}");
+    }
+}
