@@ -7,6 +7,8 @@ Python bindings of the Rust library ``lpopl``:
   (the same results as ``lpopl ltl parse|progress|check|subtasks``);
 - :class:`CraftEnv`: the paper's craft world as a Gymnasium environment, also
   registered as ``lpopl/Craft-v0`` for ``gymnasium.make``;
+- :class:`ZonesEnv`: the continuous zones world (a point robot among coloured
+  zones, ``Box`` actions), registered as ``lpopl/Zones-v0``;
 - :func:`optimal_steps`, :func:`optimal_values`: exact optimal step counts and
   values of tasks on a map (``lpopl optimal``);
 - :func:`train`: one training run, as ``lpopl train``, with its run folder;
@@ -37,6 +39,7 @@ from ._lpopl import (
 from .env import ACTIONS, CraftEnv
 from .model import DQNL, HRLE, HRLL, LPOPL, EnvError
 from .run import Run, load_run, train
+from .zones import ZonesEnv
 
 __all__ = [
     "ACTIONS",
@@ -61,6 +64,7 @@ __all__ = [
     "task_names",
     "task_set",
     "train",
+    "ZonesEnv",
 ]
 
 
@@ -72,6 +76,12 @@ def _register() -> None:
             id="lpopl/Craft-v0",
             entry_point="lpopl.env:CraftEnv",
             # The paper's test episodes: at most n_max = 100 steps.
+            max_episode_steps=100,
+        )
+    if "lpopl/Zones-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="lpopl/Zones-v0",
+            entry_point="lpopl.zones:ZonesEnv",
             max_episode_steps=100,
         )
 

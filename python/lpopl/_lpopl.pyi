@@ -174,6 +174,39 @@ class CraftCore:
     propositions: list[str]
     map_text: str
 
+class ZonesCore:
+    """The native core of :class:`lpopl.ZonesEnv`; use that class."""
+
+    def __init__(
+        self,
+        layout: Union[int, str, os.PathLike[str]],
+        task: Union[None, int, str, Formula],
+        tasks: Tasks,
+        max_episode_steps: Optional[int],
+        semantics: Optional[str] = None,
+    ) -> None: ...
+    def reset(
+        self, seed: int, task: Union[None, int, str, Formula] = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
+    def step(
+        self, action: Any
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]: ...
+    def render(self) -> str: ...
+    low: npt.NDArray[np.float32]
+    high: npt.NDArray[np.float32]
+    task: Formula
+    tasks: list[Formula]
+    formula: Formula
+    labels: frozenset[str]
+    position: tuple[float, float]
+    velocity: tuple[float, float]
+    start: tuple[float, float]
+    zones: list[tuple[str, float, float, float]]
+    steps: int
+    max_episode_steps: Optional[int]
+    propositions: list[str]
+    layout_text: str
+
 class EnvError(RuntimeError):
     """An exception raised inside the user's environment (or its ``labels`` /
     ``state`` callables) while lpopl trained or tested on it; ``__cause__`` is the

@@ -44,14 +44,23 @@ pub fn load_tasks(
     tasks: &Bound<'_, PyAny>,
     semantics: Option<&str>,
 ) -> PyResult<TaskSet> {
-    let v = vocab();
+    load_tasks_over(py, tasks, semantics, &vocab())
+}
+
+/// [`load_tasks`] over the propositions `v` (another world's).
+pub fn load_tasks_over(
+    py: Python<'_>,
+    tasks: &Bound<'_, PyAny>,
+    semantics: Option<&str>,
+    v: &lpopl::ltl::Vocab,
+) -> PyResult<TaskSet> {
     let sem = crate::ltl::semantics_arg(semantics)?;
     if let Ok(s) = tasks.cast::<PyString>() {
-        return TaskSet::load_with(&s.to_cow()?, Some(&v), sem)
+        return TaskSet::load_with(&s.to_cow()?, Some(v), sem)
             .map_err(|e| errors::task_error(py, &e));
     }
     if let Ok(p) = tasks.extract::<PathBuf>() {
-        return TaskSet::load_with(&p.to_string_lossy(), Some(&v), sem)
+        return TaskSet::load_with(&p.to_string_lossy(), Some(v), sem)
             .map_err(|e| errors::task_error(py, &e));
     }
     let mut text = String::new();
@@ -69,7 +78,7 @@ pub fn load_tasks(
         }
         text.push('\n');
     }
-    TaskSet::parse_with("tasks", &text, Some(&v), sem).map_err(|e| errors::task_error(py, &e))
+    TaskSet::parse_with("tasks", &text, Some(v), sem).map_err(|e| errors::task_error(py, &e))
 }
 
 /// The core of `lpopl.CraftEnv`: the world, the task's progression, and the

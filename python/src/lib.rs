@@ -16,6 +16,7 @@ mod model;
 mod optimal;
 mod progress;
 mod run;
+mod zones;
 
 /// The native part of lpopl; use the `lpopl` package, which re-exports it.
 #[pymodule]
@@ -26,6 +27,7 @@ fn _lpopl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     ltl::register(m)?;
     craft::register(m)?;
+    zones::register(m)?;
     optimal::register(m)?;
     run::register(m)?;
     model::register(m)?;

@@ -119,6 +119,19 @@ mod tests {
     }
 
     #[test]
+    fn the_world_key_is_written_for_zones_only() {
+        assert!(!RunConfig::default().to_toml().contains("world"));
+        let z = RunConfig {
+            world: crate::run::WorldKind::Zones,
+            ..RunConfig::default()
+        };
+        let text = z.to_toml();
+        assert!(text.contains("world = \"zones\""), "{text}");
+        let back: RunConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, z);
+    }
+
+    #[test]
     fn craft_task_sets_and_bad_layouts_are_refused_clearly() {
         let e = run_tasks(&cfg("sequence", "0")).unwrap_err().to_string();
         assert!(

@@ -14,9 +14,18 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("sequence", include_str!("../../tasks/sequence.ltl")),
     ("interleaving", include_str!("../../tasks/interleaving.ltl")),
     ("safety", include_str!("../../tasks/safety.ltl")),
-    ("zones-sequence", include_str!("../../tasks/zones-sequence.ltl")),
-    ("zones-interleaving", include_str!("../../tasks/zones-interleaving.ltl")),
-    ("zones-avoidance", include_str!("../../tasks/zones-avoidance.ltl")),
+    (
+        "zones-sequence",
+        include_str!("../../tasks/zones-sequence.ltl"),
+    ),
+    (
+        "zones-interleaving",
+        include_str!("../../tasks/zones-interleaving.ltl"),
+    ),
+    (
+        "zones-avoidance",
+        include_str!("../../tasks/zones-avoidance.ltl"),
+    ),
 ];
 
 /// The names of the built-in task sets, comma-separated.
@@ -87,7 +96,8 @@ pub enum TaskError {
 
 impl TaskSet {
     /// Reads a co-safe task set: `spec` is a built-in name (`sequence`,
-    /// `interleaving`, `safety`) or a path. With `vocab`, propositions must be known to it; without,
+    /// `interleaving`, `safety`; over the zones world's colours `zones-sequence`,
+    /// `zones-interleaving`, `zones-avoidance`) or a path. With `vocab`, propositions must be known to it; without,
     /// the vocabulary is inferred from the formulas.
     pub fn load(spec: &str, vocab: Option<&Vocab>) -> Result<TaskSet, TaskError> {
         TaskSet::load_with(spec, vocab, Semantics::Cosafe)
@@ -351,7 +361,8 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "/no/such/file.ltl: no such file, and not a built-in task set \
-             (the built-in sets are sequence, interleaving, safety)"
+             (the built-in sets are sequence, interleaving, safety, zones-sequence, \
+             zones-interleaving, zones-avoidance)"
         );
         let e = TaskSet::load(std::env::temp_dir().to_str().unwrap(), None).unwrap_err();
         assert!(e.to_string().starts_with("cannot read task file "), "{e}");

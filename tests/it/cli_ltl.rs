@@ -197,7 +197,8 @@ fn missing_task_file_is_a_clear_error() {
     assert_eq!(
         err,
         "error: cannot load tasks `/no/such/tasks.ltl`: /no/such/tasks.ltl: no such file, \
-         and not a built-in task set (the built-in sets are sequence, interleaving, safety)\n"
+         and not a built-in task set (the built-in sets are sequence, interleaving, safety, \
+         zones-sequence, zones-interleaving, zones-avoidance)\n"
     );
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().to_str().unwrap();

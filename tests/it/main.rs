@@ -15,3 +15,4 @@ mod ltlf;
 mod ltlf_props;
 mod new_tasks;
 mod resume;
+mod zones;

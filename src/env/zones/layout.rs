@@ -223,9 +223,9 @@ impl Layout {
                         }
                         let x = rng.random_range(-HALF + r..=HALF - r);
                         let y = rng.random_range(-HALF + r..=HALF - r);
-                        let clear = zones.iter().all(|z| {
-                            (z.x - x).hypot(z.y - y) >= z.r + r + GAP
-                        });
+                        let clear = zones
+                            .iter()
+                            .all(|z| (z.x - x).hypot(z.y - y) >= z.r + r + GAP);
                         if clear {
                             break Zone {
                                 colour: Colour(c as u8),
@@ -241,10 +241,7 @@ impl Layout {
             for _ in 0..1000 {
                 let x = rng.random_range(-0.9..=0.9);
                 let y = rng.random_range(-0.9..=0.9);
-                if zones
-                    .iter()
-                    .all(|z| (z.x - x).hypot(z.y - y) >= z.r + GAP)
-                {
+                if zones.iter().all(|z| (z.x - x).hypot(z.y - y) >= z.r + GAP) {
                     return Layout {
                         start: (x, y),
                         zones,

@@ -316,7 +316,10 @@ fn avoiding_path(
     for (&zi, &p) in order.iter().zip(points) {
         let out = step(q, Label::EMPTY);
         let forbidden: Vec<usize> = (0..layout.zones.len())
-            .filter(|&j| j != zi && step(out, Label::single(layout.zones[j].colour.prop())) == Automaton::FALSE)
+            .filter(|&j| {
+                j != zi
+                    && step(out, Label::single(layout.zones[j].colour.prop())) == Automaton::FALSE
+            })
             .collect();
         let mut leg = vec![Piece::Line(prev, p)];
         for _ in 0..3 {
@@ -385,7 +388,10 @@ fn around(a: [f64; 2], b: [f64; 2], c: [f64; 2], r: f64) -> Option<[Piece; 3]> {
     if da <= r || db <= r {
         return None;
     }
-    let (ta, tb) = ((a[1] - c[1]).atan2(a[0] - c[0]), (b[1] - c[1]).atan2(b[0] - c[0]));
+    let (ta, tb) = (
+        (a[1] - c[1]).atan2(a[0] - c[0]),
+        (b[1] - c[1]).atan2(b[0] - c[0]),
+    );
     let (aa, ab) = ((r / da).acos(), (r / db).acos());
     let point = |th: f64| [c[0] + r * th.cos(), c[1] + r * th.sin()];
     let mut best: Option<(f64, [Piece; 3])> = None;

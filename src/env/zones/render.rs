@@ -12,9 +12,8 @@ const ROWS: usize = 21;
 /// `.` outside every zone, `A` the robot at `robot`, inside a frame of walls.
 pub fn draw(layout: &Layout, robot: (f64, f64)) -> String {
     let cell = |i: usize, n: usize| -HALF + (i as f64 + 0.5) * 2.0 * HALF / n as f64;
-    let index = |v: f64, n: usize| {
-        (((v + HALF) / (2.0 * HALF) * n as f64).floor() as usize).min(n - 1)
-    };
+    let index =
+        |v: f64, n: usize| (((v + HALF) / (2.0 * HALF) * n as f64).floor() as usize).min(n - 1);
     let (ac, ar) = (index(robot.0, COLS), ROWS - 1 - index(robot.1, ROWS));
     let mut out = String::with_capacity((COLS + 3) * (ROWS + 2));
     let wall = format!("+{}+\n", "-".repeat(COLS));

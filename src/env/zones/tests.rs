@@ -64,7 +64,10 @@ fn broken_layout_files_name_the_line() {
         err("# c\nstart 0 nan\n"),
         "f.zones:2: y `nan` is not a finite number"
     );
-    assert_eq!(err("start 0 1.5\n"), "f.zones:1: y 1.5 is outside the plane [-1, 1]");
+    assert_eq!(
+        err("start 0 1.5\n"),
+        "f.zones:1: y 1.5 is outside the plane [-1, 1]"
+    );
     assert_eq!(
         err("start 0 0\nzone red 0 0 0\n"),
         "f.zones:2: radius 0 is not in (0, 1]"
@@ -79,11 +82,17 @@ fn broken_layout_files_name_the_line() {
     );
     assert!(err("wall 0 0\n").starts_with("f.zones:1: unknown item `wall`"));
     assert_eq!(err("zone red 0 0 0.2\n"), "f.zones: no `start X Y` line");
-    assert_eq!(err("start 0 0\n"), "f.zones: no zones (add `zone COLOUR X Y R` lines)");
+    assert_eq!(
+        err("start 0 0\n"),
+        "f.zones: no zones (add `zone COLOUR X Y R` lines)"
+    );
     let e = Layout::load("random:x").unwrap_err().to_string();
     assert!(e.contains("after `random:` comes a seed"), "{e}");
     let e = Layout::load("/no/such/layout").unwrap_err().to_string();
-    assert!(e.starts_with("cannot read layout file /no/such/layout"), "{e}");
+    assert!(
+        e.starts_with("cannot read layout file /no/such/layout"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -335,7 +344,10 @@ fn references_of_the_task_sets_on_the_built_in_layouts() {
             for &t in a.tasks() {
                 let r = reference(&l, &a, t);
                 assert!(r.checked, "{set} on {spec}: {r:?}");
-                assert!(r.steps.is_some_and(|s| s > 0 && s < 100), "{set} {spec} {r:?}");
+                assert!(
+                    r.steps.is_some_and(|s| s > 0 && s < 100),
+                    "{set} {spec} {r:?}"
+                );
             }
         }
     }

@@ -1,0 +1,189 @@
+"""The zones world as a Gymnasium environment."""
+
+from __future__ import annotations
+
+from typing import Any, Optional, Sequence, Union
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ._lpopl import Formula, ZonesCore
+
+#: The colours of the zones, in proposition order.
+COLOURS = ("red", "green", "blue", "yellow")
+
+
+class ZonesEnv(gymnasium.Env):
+    """A point robot on a bounded plane among coloured circular zones, with one
+    co-safe LTL task over the colours (the Rust library's ``lpopl::env::zones``).
+
+    ## Description
+    The plane is the square ``[-1, 1] x [-1, 1]`` (``x`` right, ``y`` up), enclosed
+    by walls. Circular zones, each ``red``, ``green``, ``blue`` or ``yellow``, lie
+    on it; the propositions true in a state are the colours of the zones the robot
+    is inside. The task says which zones to reach, in which order, and which to
+    avoid; it is progressed over the label of every state the robot visits.
+
+    ## Arguments
+    - ``layout``: ``0``-``3`` (the built-in layouts), ``"random:SEED"`` (a random
+      layout: two zones of each colour) or a layout file [default: 0].
+    - ``task``: an index into ``tasks``, a formula string (colour names or their
+      aliases ``r``, ``g``, ``b``, ``y``) or a :class:`Formula` [default: 0]; or
+      None, no task of its own (never terminates, reward 0).
+    - ``tasks``: a task set's name (``"zones-sequence"``,
+      ``"zones-interleaving"``, ``"zones-avoidance"``), a task file, or a list of
+      formulas [default: ``"zones-sequence"``].
+    - ``max_episode_steps``: truncate episodes after this many steps [default:
+      None, no limit]. ``gymnasium.make("lpopl/Zones-v0")`` adds Gymnasium's
+      ``TimeLimit`` of 100 steps instead.
+    - ``render_mode``: None or ``"ansi"`` (the layout as text).
+    - ``semantics``: ``"cosafe"`` or ``"ltlf"``, as for :class:`CraftEnv`
+      [default: ``"cosafe"``].
+
+    ## Actions
+    ``Box(-1, 1, (2,), float32)``: a velocity command in units of the top speed
+    (0.1 plane units a step). A command longer than 1 is scaled to length 1;
+    components outside ``[-1, 1]`` are clamped. A NaN or infinite component, or
+    an action of another shape, raises ``ValueError``.
+
+    ## Dynamics
+    Each step the velocity moves three quarters of the way to the command, then
+    the position moves by the velocity; a wall stops the robot (that velocity
+    component becomes 0). No noise.
+
+    ## Observation
+    ``Box(float32)`` of ``4 + 2 * len(zones)``: the position ``x, y``, the velocity
+    over the top speed (both in ``[-1, 1]``), then for each zone of :attr:`zones`
+    in order the offset of its centre from the robot (``cx - x, cy - y``). The
+    bounds are exact.
+
+    ## Starting state
+    The layout's start, at rest. The start's label is progressed before any action.
+
+    ## Reward
+    1.0 on the step where the task becomes true, else 0.0.
+
+    ## Episode end
+    ``terminated`` when the task becomes true or false; ``truncated`` after
+    ``max_episode_steps`` steps.
+
+    ## Info
+    ``info["labels"]``: the frozenset of the colours the robot is in;
+    ``info["formula"]``: the progressed task, a :class:`Formula`.
+
+    ## Seeding
+    The world has no randomness: ``reset(seed=s)`` seeds ``self.np_random`` (for
+    Gymnasium's contract), and every episode from the same layout and actions is
+    the same.
+    """
+
+    metadata = {"render_modes": ["ansi"], "render_fps": 10}
+
+    def __init__(
+        self,
+        layout: Union[int, str] = 0,
+        task: Union[int, str, Formula, None] = 0,
+        tasks: Union[str, Sequence[Union[str, Formula]]] = "zones-sequence",
+        max_episode_steps: Optional[int] = None,
+        render_mode: Optional[str] = None,
+        semantics: str = "cosafe",
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}"
+            )
+        self._core = ZonesCore(layout, task, tasks, max_episode_steps, semantics)
+        self.render_mode = render_mode
+        self.observation_space = spaces.Box(
+            low=self._core.low, high=self._core.high, dtype=np.float32
+        )
+        self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[dict] = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Starts an episode; returns ``(obs, info)``.
+
+        ``options={"task": t}`` switches the task first (an index into ``tasks``, a
+        formula string or a :class:`Formula`).
+        """
+        super().reset(seed=seed)
+        task = None if options is None else options.get("task")
+        episode_seed = int(self.np_random.integers(0, 2**63))
+        return self._core.reset(episode_seed, task)
+
+    def step(
+        self, action: Any
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Takes ``action``; returns ``(obs, reward, terminated, truncated, info)``."""
+        return self._core.step(action)
+
+    def render(self) -> Optional[str]:
+        """With ``render_mode="ansi"``: the layout as text, ``y`` up, each character
+        the colour letter of the point at its centre (``.`` outside the zones, ``+``
+        where zones of several colours overlap), ``A`` the robot."""
+        if self.render_mode == "ansi":
+            return self._core.render()
+        return None
+
+    @property
+    def task(self) -> Formula:
+        """The episode's task, before progression."""
+        return self._core.task
+
+    @property
+    def tasks(self) -> list[Formula]:
+        """The task set."""
+        return self._core.tasks
+
+    @property
+    def formula(self) -> Formula:
+        """The task progressed through the episode so far."""
+        return self._core.formula
+
+    @property
+    def labels(self) -> frozenset[str]:
+        """The colours the robot is in."""
+        return self._core.labels
+
+    @property
+    def position(self) -> tuple[float, float]:
+        """The robot's ``(x, y)``."""
+        return self._core.position
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """The robot's velocity ``(vx, vy)``, in plane units a step."""
+        return self._core.velocity
+
+    @property
+    def start(self) -> tuple[float, float]:
+        """The robot's start ``(x, y)``."""
+        return self._core.start
+
+    @property
+    def zones(self) -> list[tuple[str, float, float, float]]:
+        """The zones ``(colour, x, y, radius)``, in the order of the offset
+        features."""
+        return self._core.zones
+
+    @property
+    def max_episode_steps(self) -> Optional[int]:
+        """The step limit of an episode (None: no limit)."""
+        return self._core.max_episode_steps
+
+    @property
+    def elapsed_steps(self) -> int:
+        """The steps taken in the current episode."""
+        return self._core.steps
+
+    @property
+    def propositions(self) -> list[str]:
+        """The world's propositions in the Rust library's order."""
+        return self._core.propositions
+
+    @property
+    def layout_text(self) -> str:
+        """The layout in the file syntax."""
+        return self._core.layout_text
