@@ -19,14 +19,14 @@ fn bench(c: &mut Criterion) {
     c.bench_function("craft step (clock)", |b| {
         b.iter(|| {
             i = i.wrapping_add(1);
-            black_box(w.step(black_box(((i * 7) >> 2) & 3)))
+            black_box(w.step(&black_box(((i * 7) >> 2) & 3)))
         })
     });
     let mut f = vec![0.0f32; w.num_features()];
     c.bench_function("craft step + features (clock)", |b| {
         b.iter(|| {
             i = i.wrapping_add(1);
-            let s = w.step(black_box(((i * 7) >> 2) & 3));
+            let s = w.step(&black_box(((i * 7) >> 2) & 3));
             w.features(&mut f);
             black_box((s, &f));
         })

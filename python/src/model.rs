@@ -160,19 +160,21 @@ fn set_adapter_states(py: Python<'_>, adapter: &Py<PyAny>, states: Vec<i64>) -> 
 }
 
 impl Env for PyEnv {
+    type Action = usize;
+
     fn vocab(&self) -> &Vocab {
         &self.vocab
     }
 
-    fn num_actions(&self) -> usize {
-        self.num_actions
+    fn action_space(&self) -> lpopl::env::ActionSpace {
+        lpopl::env::ActionSpace::Discrete(self.num_actions)
     }
 
     fn reset(&mut self, seed: u64) -> Label {
         self.exchange(false, seed).label
     }
 
-    fn step(&mut self, action: usize) -> Step {
+    fn step(&mut self, &action: &usize) -> Step {
         self.exchange(true, action as u64)
     }
 
@@ -639,7 +641,9 @@ impl Model {
             }
         };
         self.last = Some((q, task));
-        Ok(self.agent.act(task, q, &obs, Mode::Test))
+        let mut action = 0;
+        self.agent.act(task, q, &obs, Mode::Test, &mut action);
+        Ok(action)
     }
 
     /// Writes the model into `dir` as `lpopl train --save` does.

@@ -134,16 +134,9 @@ impl<Q: QFunctions> FlatAgent<Q> {
             Kind::DqnL(p) => p.index[task][q].expect("the task's current state is reachable"),
         })
     }
-}
 
-impl<Q: QFunctions> Agent for FlatAgent<Q> {
-    fn needs_features(&self) -> bool {
-        self.q.needs_features()
-    }
-
-    fn begin(&mut self, _task: usize, _q: StateId, _obs: &Obs<'_>, _test: bool) {}
-
-    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
+    /// The action for `task` in automaton state `q` at `obs` ([`Agent::act`]).
+    fn choose(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
         let m = self.member(task, q);
         match mode {
             Mode::Test => self.q.greedy(m, obs, None),
@@ -157,19 +150,31 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
             }
         }
     }
+}
+
+impl<Q: QFunctions> Agent for FlatAgent<Q> {
+    fn needs_features(&self) -> bool {
+        self.q.needs_features()
+    }
+
+    fn begin(&mut self, _task: usize, _q: StateId, _obs: &Obs<'_>, _test: bool) {}
+
+    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>, action: &mut usize) {
+        *action = self.choose(task, q, obs, mode);
+    }
 
     fn record(
         &mut self,
         task: usize,
         q: StateId,
         obs: &Obs<'_>,
-        action: usize,
+        action: &usize,
         obs2: &Obs<'_>,
         class: u32,
         _q2: StateId,
     ) {
         let m = self.member(task, q);
-        self.q.record(obs, action, obs2, class, m);
+        self.q.record(obs, *action, obs2, class, m);
     }
 
     fn update(&mut self, task: usize, q: StateId) {

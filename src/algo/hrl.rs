@@ -172,23 +172,9 @@ impl<Q: QFunctions> HrlAgent<Q> {
         let option = self.offered.iter().copied().filter(is_best).nth(pick);
         (option.expect("at least one option is offered"), best)
     }
-}
 
-impl<Q: QFunctions> Agent for HrlAgent<Q> {
-    fn needs_features(&self) -> bool {
-        self.options_q.needs_features()
-    }
-
-    fn begin(&mut self, _task: usize, _q: StateId, _obs: &Obs<'_>, test: bool) {
-        let slot = if test {
-            &mut self.test
-        } else {
-            &mut self.train
-        };
-        *slot = Running::default();
-    }
-
-    fn act(&mut self, _task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
+    /// The action for `task` in automaton state `q` at `obs` ([`Agent::act`]).
+    fn choose(&mut self, _task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
         let test = matches!(mode, Mode::Test);
         let running = if test { self.test } else { self.train };
         let done = running
@@ -234,6 +220,25 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
             }
         }
     }
+}
+
+impl<Q: QFunctions> Agent for HrlAgent<Q> {
+    fn needs_features(&self) -> bool {
+        self.options_q.needs_features()
+    }
+
+    fn begin(&mut self, _task: usize, _q: StateId, _obs: &Obs<'_>, test: bool) {
+        let slot = if test {
+            &mut self.test
+        } else {
+            &mut self.train
+        };
+        *slot = Running::default();
+    }
+
+    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>, action: &mut usize) {
+        *action = self.choose(task, q, obs, mode);
+    }
 
     /// The options learn off-policy from every transition whose label the options'
     /// automaton knows.
@@ -242,7 +247,7 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
         _task: usize,
         _q: StateId,
         obs: &Obs<'_>,
-        action: usize,
+        action: &usize,
         obs2: &Obs<'_>,
         _class: u32,
         q2: StateId,
@@ -252,7 +257,7 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
             .option
             .map_or(Member(0), |o| self.option_member[o]);
         if let Some(c) = self.options.class_of(obs2.label) {
-            self.options_q.record(obs, action, obs2, c as u32, current);
+            self.options_q.record(obs, *action, obs2, c as u32, current);
         }
         self.recorded = Some((q2, obs2.label, obs2.state));
     }

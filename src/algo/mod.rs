@@ -213,13 +213,19 @@ pub enum Mode<'a> {
 }
 
 /// An agent: picks actions for a task and learns from transitions.
-pub trait Agent: Send {
+///
+/// `A` is the action the agent takes, its environment's [`Env::Action`]: `usize`
+/// (discrete actions, the default) for every agent over the craft world and the
+/// discrete Python environments, `Vec<f32>` for continuous ones.
+pub trait Agent<A = usize>: Send {
     /// Whether observations must carry features.
     fn needs_features(&self) -> bool;
     /// An episode of `task` starts in automaton state `q` at `obs`.
     fn begin(&mut self, task: usize, q: StateId, obs: &Obs<'_>, test: bool);
-    /// The action for `task` in automaton state `q` at `obs`.
-    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize;
+    /// Writes into `action` the action for `task` in automaton state `q` at `obs`
+    /// (a buffer the caller keeps from step to step, so that a vector action needs
+    /// no allocation).
+    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>, action: &mut A);
     /// Records a training transition: `obs` in `q`, `action`, then `obs2` whose
     /// label has class `class`, the task now in `q2`.
     #[allow(clippy::too_many_arguments)]
@@ -228,7 +234,7 @@ pub trait Agent: Send {
         task: usize,
         q: StateId,
         obs: &Obs<'_>,
-        action: usize,
+        action: &A,
         obs2: &Obs<'_>,
         class: u32,
         q2: StateId,
@@ -296,7 +302,7 @@ pub struct TrainStats {
 ///
 /// # Errors
 /// The environment's, if it failed.
-pub fn test<E: Env, A: Agent + ?Sized>(
+pub fn test<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -327,7 +333,7 @@ pub fn normalise(reward: f64, optimal: f64) -> f64 {
 /// # Errors
 /// The environment's, if it failed.
 #[allow(clippy::too_many_arguments)]
-pub fn run_episode<E: Env, A: Agent + ?Sized>(
+pub fn run_episode<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -346,14 +352,15 @@ pub fn run_episode<E: Env, A: Agent + ?Sized>(
     }
     let obs = observe(env, want, features);
     agent.begin(task, q, &obs, true);
+    let mut action = E::Action::default();
     let mut discount = 1.0;
     for _ in 0..cfg.test_steps {
         if q == Automaton::FALSE {
             break;
         }
         let obs = observe(env, want, features);
-        let a = agent.act(task, q, &obs, Mode::Test);
-        let step = env.step(a);
+        agent.act(task, q, &obs, Mode::Test, &mut action);
+        let step = env.step(&action);
         env_error(env)?;
         on_step(env);
         q = problem.advance(q, step.label);
@@ -457,7 +464,7 @@ impl Resumed {
 /// Reads a checkpoint written through [`Hooks::on_checkpoint`]: restores `agent`
 /// (built as for the original run) and returns the loop state. On an error the
 /// agent may be half restored: build it anew.
-pub fn restore<E: Env, A: Agent + ?Sized>(
+pub fn restore<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     mut bytes: &[u8],
@@ -480,7 +487,7 @@ pub fn restore<E: Env, A: Agent + ?Sized>(
 
 /// Trains `agent` on `problem` for `cfg.steps` steps; `on_test` receives every test
 /// point as it is measured (so results can be written as they come). No checkpoints.
-pub fn train<E: Env, A: Agent + ?Sized>(
+pub fn train<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -498,7 +505,7 @@ pub fn train<E: Env, A: Agent + ?Sized>(
 /// `hooks` every `cfg.checkpoint_every` steps (at a step boundary, after that
 /// step's test). Resuming from a checkpoint of the same configuration gives the
 /// same test points as the run that wrote it.
-pub fn train_with<E: Env, A: Agent + ?Sized>(
+pub fn train_with<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -520,7 +527,7 @@ pub fn train_with<E: Env, A: Agent + ?Sized>(
 /// none; a formula that progresses to `true` is worth 1), *record* the transition
 /// and *update* the agent, *end the episode* if the task is decided, *test* every
 /// `test_every` steps and *checkpoint* every `checkpoint_every`.
-pub fn train_stage<E: Env, A: Agent + ?Sized>(
+pub fn train_stage<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -532,6 +539,7 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
     let mut test_env = problem.env.fork()?;
     let want = agent.needs_features();
     let (mut f1, mut f2, mut ft) = (Vec::new(), Vec::new(), Vec::new());
+    let mut action = E::Action::default();
     let mut stats = TrainStats {
         steps: 0,
         episodes: 0,
@@ -590,9 +598,9 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
                 epsilon,
                 rng: &mut rng,
             };
-            let a = agent.act(task, q, &obs, mode);
+            agent.act(task, q, &obs, mode, &mut action);
             // Step the world: it reports the new label, never a reward.
-            let step = env.step(a);
+            let step = env.step(&action);
             env_error(&mut env)?;
             // Progress the task over the label: the rewards (1 where a formula
             // becomes true) and the episode's end follow from the automaton.
@@ -600,7 +608,7 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
             let q2 = problem.next(q, class);
             // Record the transition, then update.
             let obs2 = observe(&env, want, &mut f2);
-            agent.record(task, q, &obs, a, &obs2, class, q2);
+            agent.record(task, q, &obs, &action, &obs2, class, q2);
             agent.update(task, q);
             stats.steps += 1;
             len += 1;
@@ -659,7 +667,7 @@ pub fn train_stage<E: Env, A: Agent + ?Sized>(
 /// Starts an episode of the curriculum's task: `(task, automaton state, length
 /// 0)`, or None when the start label alone satisfies or falsifies the task (nothing
 /// to learn there; the step is counted so that the run still ends).
-fn start_episode<E: Env, A: Agent + ?Sized>(
+fn start_episode<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     env: &mut E,
@@ -696,7 +704,7 @@ fn record_episode_end(curriculum: &mut Curriculum, ended: bool, q2: StateId, len
 }
 
 /// Runs the greedy tests of every task and hands the point to the hooks.
-fn test_now<E: Env, A: Agent + ?Sized>(
+fn test_now<E: Env, A: Agent<E::Action> + ?Sized>(
     problem: &Problem<E>,
     agent: &mut A,
     cfg: &TrainConfig,
@@ -715,7 +723,7 @@ fn test_now<E: Env, A: Agent + ?Sized>(
 }
 
 /// Writes the loop state and the agent, and hands the bytes to the hooks.
-fn checkpoint_now<A: Agent + ?Sized>(
+fn checkpoint_now<X, A: Agent<X> + ?Sized>(
     state: &LoopState,
     agent: &mut A,
     hooks: &mut dyn Hooks,

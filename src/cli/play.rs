@@ -101,7 +101,7 @@ pub fn run(args: PlayArgs) -> Result<()> {
                     continue;
                 }
             };
-            let step = world.step(action);
+            let step = world.step(&action);
             steps += 1;
             q = automaton.step(q, step.label).unwrap_or(Automaton::FALSE);
             let reward = if q == Automaton::TRUE { 1.0 } else { 0.0 };

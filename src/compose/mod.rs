@@ -721,7 +721,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
     /// (before the start label) in `env`, reset with `seed`, for at most
     /// `max_steps` steps: after every option ends the next is chosen from the
     /// state reached. `state` maps the environment to the model's state index.
-    pub fn run<E: Env>(
+    pub fn run<E: Env<Action = usize>>(
         &mut self,
         env: &mut E,
         seed: u64,
@@ -772,7 +772,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
                     break;
                 };
                 let a = self.greedy.action(m, state(env));
-                let step = env.step(a);
+                let step = env.step(&a);
                 if let Some(e) = env.take_error() {
                     return Err(e);
                 }

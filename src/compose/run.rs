@@ -60,7 +60,8 @@ impl Greedy for AgentGreedy<'_> {
             label: self.world.label(),
             features: if want { &self.features } else { &[] },
         };
-        let a = self.agent.act(0, member + 2, &obs, Mode::Test);
+        let mut a = 0;
+        self.agent.act(0, member + 2, &obs, Mode::Test, &mut a);
         if let Some(c) = self.cache.get_mut(i) {
             *c = a as u8;
         }

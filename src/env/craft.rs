@@ -41,7 +41,7 @@
 //! let map = CraftMap::load("0").unwrap();
 //! let mut world = CraftWorld::new(map, CraftConfig::default()).unwrap();
 //! world.reset(0);
-//! let step = world.step(1); // right, onto a shelter cell
+//! let step = world.step(&1); // right, onto a shelter cell
 //! assert!(step.label.contains(AT_SHELTER));
 //! ```
 
@@ -309,12 +309,14 @@ impl CraftWorld {
 }
 
 impl Env for CraftWorld {
+    type Action = usize;
+
     fn vocab(&self) -> &Vocab {
         &self.vocab
     }
 
-    fn num_actions(&self) -> usize {
-        Self::NUM_ACTIONS
+    fn action_space(&self) -> crate::env::ActionSpace {
+        crate::env::ActionSpace::Discrete(Self::NUM_ACTIONS)
     }
 
     fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
@@ -349,8 +351,8 @@ impl Env for CraftWorld {
     /// Moves the agent; an action of 4 or more leaves it in place (the clock still
     /// advances).
     #[inline]
-    fn step(&mut self, action: usize) -> Step {
-        let mut a = action;
+    fn step(&mut self, action: &usize) -> Step {
+        let mut a = *action;
         if self.config.slip > 0.0 && self.rng.random::<f64>() < self.config.slip {
             a = (a + 1 + self.rng.random_range(0..3usize)) % 4;
         }

@@ -6,12 +6,12 @@ use anyhow::Result;
 use crate::algo::flat::{lpopl_successors, FlatAgent, Product};
 use crate::algo::hrl::HrlAgent;
 use crate::algo::{Agent, Algo, Problem};
-use crate::env::Env;
+use crate::env::{ActionSpace, Env};
 use crate::learn::{DqnConfig, DqnQ, Members, ProductDqnQ, QFunctions, Successors, TabularQ};
 use crate::ltl::{Alphabet, Automaton, Prop};
 use crate::run::{Learner, RunConfig};
 
-use super::world::{craft_problem, run_tasks, Setup, World};
+use super::world::{craft_problem, run_tasks, BoxedAgent, Setup, World};
 
 /// The DQN settings of a run, resolved against its problem: γ from the training
 /// loop, the feature divisor (0 = the environment's
@@ -116,11 +116,65 @@ pub fn build_agent<W: World>(
     world: &W,
     cfg: &RunConfig,
     setup: &mut Setup<W::Env>,
-) -> Result<Box<dyn Agent>> {
-    check_actions(Env::num_actions(&setup.problem.env), None)?;
-    match cfg.learner {
-        Learner::Tabular => tabular_agent(world, cfg, setup),
-        Learner::Dqn => dqn_agent(world, cfg, setup),
+) -> Result<BoxedAgent<W::Env>> {
+    let space = setup.problem.env.action_space();
+    match space {
+        ActionSpace::Discrete(n) => {
+            check_actions(n, None)?;
+            let agent = match cfg.learner {
+                Learner::Tabular => tabular_agent(world, cfg, setup)?,
+                Learner::Dqn => dqn_agent(world, cfg, setup)?,
+            };
+            agent_of(agent, &space)
+        }
+        ActionSpace::Box { .. } => {
+            space.check()?;
+            anyhow::bail!(
+                "the environment's actions are {}: the {} learner takes discrete actions \
+                 only",
+                space.describe(),
+                cfg.learner.as_str()
+            )
+        }
+    }
+}
+
+/// `agent` (over actions `X`) as an agent over the environment's actions `A`:
+/// the factory builds each learner for its own kind of action (`usize` for the
+/// discrete learners), and the environment's [`ActionSpace`] says which is built.
+///
+/// # Errors
+/// An environment whose action type is not the one its action space implies (a
+/// discrete space with actions other than `usize`, a box with other than
+/// `Vec<f32>`).
+fn agent_of<X: 'static, A: 'static>(
+    agent: Box<dyn Agent<X>>,
+    space: &ActionSpace,
+) -> Result<Box<dyn Agent<A>>> {
+    let any: Box<dyn std::any::Any> = Box::new(agent);
+    any.downcast::<Box<dyn Agent<A>>>()
+        .map(|b| *b)
+        .map_err(|_| {
+            anyhow::anyhow!(
+                "the environment's actions are {} but its action type is {} (expected {})",
+                space.describe(),
+                std::any::type_name::<A>(),
+                std::any::type_name::<X>()
+            )
+        })
+}
+
+/// The number of discrete actions of `env`.
+///
+/// # Errors
+/// A continuous environment.
+fn discrete_actions<E: Env>(env: &E) -> Result<usize> {
+    match env.action_space() {
+        ActionSpace::Discrete(n) => Ok(n),
+        space => anyhow::bail!(
+            "the environment's actions are {}: this learner takes discrete actions only",
+            space.describe()
+        ),
     }
 }
 
@@ -132,7 +186,7 @@ pub fn tabular_agent<W: World>(
 ) -> Result<Box<dyn Agent>> {
     let p = &setup.problem;
     let states = Env::num_states(&p.env);
-    let actions = Env::num_actions(&p.env);
+    let actions = discrete_actions(&p.env)?;
     let gamma = cfg.train.gamma as f32;
     let q = |successors: Successors, learn| -> Result<TabularQ> {
         check_actions(actions, Some((successors.members(), states)))?;
@@ -175,7 +229,7 @@ pub fn dqn_agent<W: World>(
     let p = &setup.problem;
     let dqn = resolved_dqn_config(cfg, &p.env, &p.automaton);
     let n_features = Env::num_features(&p.env);
-    let actions = Env::num_actions(&p.env);
+    let actions = discrete_actions(&p.env)?;
     let seed = cfg.train.seed;
     Ok(match cfg.algo {
         Algo::Lpopl => {

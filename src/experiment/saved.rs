@@ -11,12 +11,12 @@ use crate::run::{RunConfig, AGENT_FILE, CONFIG_FILE, SUBTASKS_FILE};
 
 use super::agents::build_agent;
 use super::run_folder::write_atomic;
-use super::world::{Craft, Setup, World};
+use super::world::{BoxedAgent, Craft, Setup, World};
 
 /// Writes what [`load_agent`] reads of a trained agent into the run folder `out`:
 /// `agent.bin`, the network weights (`weights*.safetensors`) and `subtasks.json`
 /// (the sub-tasks of `automaton`, in member order).
-pub fn save_agent(out: &Path, automaton: &Automaton, agent: &dyn Agent) -> Result<()> {
+pub fn save_agent<A>(out: &Path, automaton: &Automaton, agent: &dyn Agent<A>) -> Result<()> {
     let mut bytes = Vec::new();
     agent.save(&mut bytes).context("cannot save the agent")?;
     write_atomic(&out.join(AGENT_FILE), &bytes)?;
@@ -43,7 +43,7 @@ pub fn load_agent(dir: &Path, map: Option<&str>) -> Result<(RunConfig, Setup, Bo
 }
 
 /// A saved agent read back: its configuration, problem and agent.
-pub type Loaded<E> = (RunConfig, Setup<E>, Box<dyn Agent>);
+pub type Loaded<E> = (RunConfig, Setup<E>, BoxedAgent<E>);
 
 /// Like [`load_agent`], in any world; `adjust` may change the configuration read
 /// from the folder before the problem is built.

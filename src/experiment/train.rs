@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
-use crate::algo::{self, Agent, Resumed, TestPoint};
+use crate::algo::{self, Resumed, TestPoint};
 use crate::env::Env;
 use crate::ltl::TaskSet;
 use crate::run::{RunConfig, Summary, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE};
@@ -29,7 +29,9 @@ pub use super::agents::{
 };
 pub use super::run_folder::{default_out, other_settings, write_atomic, Clash};
 pub use super::saved::{load_agent, load_agent_in, save_agent, Loaded};
-pub use super::world::{load_run_tasks, run_tasks, setup, setup_of, Craft, Setup, World};
+pub use super::world::{
+    load_run_tasks, run_tasks, setup, setup_of, ActionOf, BoxedAgent, Craft, Setup, World,
+};
 
 /// How [`run_with`] treats the run folder.
 #[derive(Clone, Debug, Default)]
@@ -153,7 +155,7 @@ impl<W: World> Stages<'_, W> {
 
 /// What a run starts from: a checkpoint's stage, progress, loop state, setup and
 /// agent.
-type Restored<E> = (RunProgress, Resumed, Setup<E>, Box<dyn Agent>);
+type Restored<E> = (RunProgress, Resumed, Setup<E>, BoxedAgent<E>);
 
 /// Reads the checkpoint of `out`, if it is this run's (`config_text`) and whole;
 /// else says why not on stderr and returns None.
@@ -205,7 +207,7 @@ fn restore_checkpoint<W: World>(
 }
 
 /// A stage's problem and its agent.
-type Built<E> = (Setup<E>, Box<dyn Agent>);
+type Built<E> = (Setup<E>, BoxedAgent<E>);
 
 /// The agent of the first stage, fresh or warm-started from `cfg.init_from`.
 fn first_agent<W: World>(
@@ -265,7 +267,7 @@ fn train_stages<W: World, P: FnMut(&TestPoint)>(
     written: &RunConfig,
     first: usize,
     setup: &mut Setup<W::Env>,
-    agent: &mut Box<dyn Agent>,
+    agent: &mut BoxedAgent<W::Env>,
     resumed: &mut Option<Resumed>,
     hooks: &mut RunHooks<P>,
 ) -> Result<algo::TrainStats> {
@@ -316,7 +318,7 @@ pub fn run_in<W: World>(
     out: &Path,
     opts: RunOptions,
     progress: impl FnMut(&TestPoint),
-    trained: &mut Option<Box<dyn Agent>>,
+    trained: &mut Option<BoxedAgent<W::Env>>,
 ) -> Result<Summary> {
     let started = Instant::now();
     cfg.validate()?;

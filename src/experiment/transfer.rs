@@ -48,7 +48,7 @@ use crate::ltl::{
 use crate::run::RunConfig;
 
 use super::saved::{load_agent, load_agent_in};
-use super::world::{Setup, World};
+use super::world::{ActionOf, Setup, World};
 
 /// One automaton over an old agent's sub-tasks and new formulas, and which of its
 /// states the old agent has learned.
@@ -179,28 +179,28 @@ pub fn subtask_texts(automaton: &Automaton) -> Vec<String> {
 
 /// An agent seen through a matching: the automaton states of the matching's
 /// automaton are handed to the old agent as the states of its own automaton.
-pub(crate) struct Through<'a> {
-    pub(crate) agent: &'a mut dyn Agent,
+pub(crate) struct Through<'a, A = usize> {
+    pub(crate) agent: &'a mut dyn Agent<A>,
     /// Per matching state: the old agent's automaton state (its member's sub-task).
     pub(crate) state: Vec<StateId>,
 }
 
-impl Agent for Through<'_> {
+impl<A> Agent<A> for Through<'_, A> {
     fn needs_features(&self) -> bool {
         self.agent.needs_features()
     }
     fn begin(&mut self, task: usize, q: StateId, obs: &Obs<'_>, test: bool) {
         self.agent.begin(task, self.state[q], obs, test);
     }
-    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>) -> usize {
-        self.agent.act(task, self.state[q], obs, mode)
+    fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>, action: &mut A) {
+        self.agent.act(task, self.state[q], obs, mode, action);
     }
     fn record(
         &mut self,
         _: usize,
         _: StateId,
         _: &Obs<'_>,
-        _: usize,
+        _: &A,
         _: &Obs<'_>,
         _: u32,
         _: StateId,
@@ -416,10 +416,10 @@ pub struct Inherited {
 /// same map and settings), a DQN agent's replay buffer comes along too, when every
 /// proposition of the new tasks is one of the old tasks' (the buffer stores labels
 /// as classes of the old automaton, which hold only the old propositions).
-pub fn inherit(
-    old: &mut dyn Agent,
+pub fn inherit<A>(
+    old: &mut dyn Agent<A>,
     old_automaton: &Automaton,
-    new: &mut dyn Agent,
+    new: &mut dyn Agent<A>,
     new_automaton: &Automaton,
     vocab: &Vocab,
     labels: Option<&[Label]>,
@@ -487,7 +487,7 @@ pub fn warm_start<W: World>(
     world: &W,
     cfg: &RunConfig,
     setup: &Setup<W::Env>,
-    agent: &mut dyn Agent,
+    agent: &mut dyn Agent<ActionOf<W>>,
     dir: &Path,
 ) -> Result<Inherited> {
     ensure!(

@@ -23,6 +23,12 @@ pub struct Setup<E = CraftWorld> {
     pub p_succ: f64,
 }
 
+/// The action of a world's environment.
+pub type ActionOf<W> = <<W as World>::Env as Env>::Action;
+
+/// An agent over the environment `E`, as the agent factory builds it.
+pub type BoxedAgent<E> = Box<dyn crate::algo::Agent<<E as Env>::Action>>;
+
 /// Where the problems of a run come from: the environment and its tasks. The run
 /// folder and the agents are the same whatever the world; [`Craft`] is the
 /// paper's, and the Python package brings any Gymnasium environment.

@@ -4,7 +4,7 @@
 
 use lpopl::algo::Tasks;
 use lpopl::algo::{self, Algo, Problem};
-use lpopl::env::{Env, Step};
+use lpopl::env::{ActionSpace, Env, Step};
 use lpopl::experiment::agents::build_agent;
 use lpopl::experiment::world::{Setup, World};
 use lpopl::ltl::{Alphabet, Automaton, Label, TaskSet, Vocab};
@@ -34,17 +34,18 @@ impl Corridor {
 }
 
 impl Env for Corridor {
+    type Action = usize;
     fn vocab(&self) -> &Vocab {
         &self.vocab
     }
-    fn num_actions(&self) -> usize {
-        self.actions
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace::Discrete(self.actions)
     }
     fn reset(&mut self, _seed: u64) -> Label {
         self.at = 0;
         self.label()
     }
-    fn step(&mut self, action: usize) -> Step {
+    fn step(&mut self, &action: &usize) -> Step {
         if action + 1 == self.actions {
             self.at = (self.at + 1).min(self.len - 1);
         } else if action == 0 {

@@ -36,11 +36,11 @@ fn labels_on_hand_checked_cells_of_map_0() {
     let mut w = map0(false, 0.0);
     assert_eq!(w.reset(0), Label::EMPTY);
     assert_eq!(w.position(), (10, 10));
-    assert_eq!(w.step(RIGHT).label, Label::single(AT_SHELTER));
+    assert_eq!(w.step(&RIGHT).label, Label::single(AT_SHELTER));
     w.reset(0);
-    w.step(DOWN);
-    w.step(DOWN);
-    let s = w.step(DOWN);
+    w.step(&DOWN);
+    w.step(&DOWN);
+    let s = w.step(&DOWN);
     assert_eq!(
         (w.position(), s.label),
         ((13, 10), Label::single(USED_TOOLSHED))
@@ -48,22 +48,22 @@ fn labels_on_hand_checked_cells_of_map_0() {
     assert!(!s.terminated && !s.truncated && !w.is_dead_end());
     w.reset(0);
     for _ in 0..5 {
-        w.step(LEFT);
+        w.step(&LEFT);
     }
     assert_eq!(
         (w.position(), w.label()),
         ((10, 5), Label::single(GOT_GRASS))
     );
-    w.step(LEFT);
+    w.step(&LEFT);
     assert_eq!(w.label(), Label::single(GOT_IRON));
     // Walk into the left wall: the agent stays at column 1.
     for _ in 0..10 {
-        w.step(LEFT);
+        w.step(&LEFT);
     }
     assert_eq!(w.position(), (10, 1));
     assert_eq!(w.state_index(), 10 * 21 + 1);
     // An action out of range leaves the agent in place.
-    w.step(7);
+    w.step(&7);
     assert_eq!(w.position(), (10, 1));
 }
 
@@ -80,7 +80,7 @@ fn features_on_hand_checked_positions_of_map_0() {
     // The last object is f at (19,8); then the hours until sunset at hour 12.
     assert_eq!(f[objects - 1], 11.0);
     assert_eq!(f[objects], 10.0);
-    w.step(UP);
+    w.step(&UP);
     w.features(&mut f);
     assert_eq!(&f[..2], &[8.0, 13.0]);
     assert_eq!(f[objects], 9.0);
@@ -96,7 +96,7 @@ fn clock_turns_to_night_after_ten_steps() {
     let mut f = vec![0.0; w.num_features()];
     let last = f.len() - 1;
     for step in 1..=24 {
-        let s = w.step(UP);
+        let s = w.step(&UP);
         let hour = (12 + step) % 24;
         assert_eq!(w.hour(), Some(hour as u8));
         assert_eq!(
@@ -117,10 +117,10 @@ fn clock_turns_to_night_after_ten_steps() {
     // Hour 22 is the first night hour: ten steps after reset.
     w.reset(0);
     for _ in 0..9 {
-        w.step(UP);
+        w.step(&UP);
     }
     assert!(!w.label().contains(IS_NIGHT));
-    assert!(w.step(UP).label.contains(IS_NIGHT));
+    assert!(w.step(&UP).label.contains(IS_NIGHT));
     assert_eq!(map0(false, 0.0).hour(), None);
 }
 
@@ -131,7 +131,7 @@ fn same_seed_same_rollout_with_slip() {
         w.reset(seed);
         (0..300)
             .map(|i| {
-                w.step(i % 4);
+                w.step(&(i % 4));
                 w.state_index()
             })
             .collect::<Vec<_>>()
@@ -141,7 +141,7 @@ fn same_seed_same_rollout_with_slip() {
     // Without slip the actions are followed exactly.
     let mut w = map0(false, 0.0);
     w.reset(1);
-    w.step(UP);
+    w.step(&UP);
     assert_eq!(w.position(), (9, 10));
 }
 
@@ -219,7 +219,7 @@ fn brute_force(world: &CraftWorld, store: &mut Store, f0: FormulaId, depth: u32)
             let mut g = f;
             let mut code = seq;
             for _ in 0..d {
-                g = store.progress(g, w.step(code % 4).label);
+                g = store.progress(g, w.step(&(code % 4)).label);
                 code /= 4;
                 if g == Store::FALSE || g == Store::TRUE {
                     break;

@@ -181,9 +181,9 @@ impl Agent for OracleBy<'_> {
         false
     }
     fn begin(&mut self, _: usize, _: StateId, _: &Obs<'_>, _: bool) {}
-    fn act(&mut self, _: usize, q: StateId, obs: &Obs<'_>, _: Mode<'_>) -> usize {
+    fn act(&mut self, _: usize, q: StateId, obs: &Obs<'_>, _: Mode<'_>, action: &mut usize) {
         let o = &*self.0;
-        (0..o.na)
+        *action = (0..o.na)
             .min_by_key(|&a| {
                 let t = o.next[obs.state * o.na + a];
                 match self.1.advance(q, self.1.env.state_label(t)) {
@@ -192,14 +192,14 @@ impl Agent for OracleBy<'_> {
                     r => o.dist[t * o.nq + r].saturating_add(1),
                 }
             })
-            .expect("at least one action")
+            .expect("at least one action");
     }
     fn record(
         &mut self,
         _: usize,
         _: StateId,
         _: &Obs<'_>,
-        _: usize,
+        _: &usize,
         _: &Obs<'_>,
         _: u32,
         _: StateId,
