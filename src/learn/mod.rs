@@ -17,6 +17,7 @@ pub mod dqn;
 pub mod kernels;
 pub mod qfun;
 pub mod replay;
+pub mod sac;
 pub mod schedule;
 pub mod tabular;
 

@@ -56,7 +56,7 @@ mod config;
 mod error;
 mod io;
 mod part;
-mod step;
+pub(crate) mod step;
 mod worker;
 
 use rand::{Rng, SeedableRng};

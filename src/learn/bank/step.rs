@@ -7,7 +7,7 @@ use crate::learn::kernels::{gemm_on, transpose_on, Kernel};
 
 /// Adds the bias to every row and applies ReLU if asked.
 #[inline(always)]
-fn bias_act(z: &mut [f32], rows: usize, stride: usize, bias: &[f32], relu: bool) {
+pub(crate) fn bias_act(z: &mut [f32], rows: usize, stride: usize, bias: &[f32], relu: bool) {
     let n = bias.len();
     for r in 0..rows {
         let row = &mut z[r * stride..r * stride + n];
@@ -25,7 +25,7 @@ fn bias_act(z: &mut [f32], rows: usize, stride: usize, bias: &[f32], relu: bool)
 
 /// `out[c] = Σ_r z[r·stride + c]`.
 #[inline(always)]
-fn col_sum(z: &[f32], rows: usize, stride: usize, out: &mut [f32]) {
+pub(crate) fn col_sum(z: &[f32], rows: usize, stride: usize, out: &mut [f32]) {
     out.fill(0.0);
     let n = out.len();
     for r in 0..rows {
@@ -55,7 +55,7 @@ fn matvec(x: &[f32], w: &[f32], stride: usize, b: &[f32], y: &mut [f32], relu: b
 /// One Adam update (TensorFlow's form: the bias corrections are folded into
 /// `lr_t`, ε is added to √v) of a block of parameters.
 #[inline(always)]
-fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) {
+pub(crate) fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) {
     let (b1, b2) = (s.beta1, s.beta2);
     let (c1, c2) = (1.0 - b1, 1.0 - b2);
     let n = p.len();
@@ -70,14 +70,14 @@ fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamSt
 
 /// Sets the x86 flush-to-zero and denormals-are-zero modes for the current
 /// thread while alive, and restores the previous mode when dropped.
-struct FlushDenormals {
+pub(crate) struct FlushDenormals {
     #[cfg(target_arch = "x86_64")]
     saved: u32,
 }
 
 impl FlushDenormals {
     #[inline]
-    fn new() -> FlushDenormals {
+    pub(crate) fn new() -> FlushDenormals {
         #[cfg(target_arch = "x86_64")]
         {
             #[allow(deprecated)]
@@ -119,13 +119,13 @@ pub(super) struct StepArgs<'a> {
 
 /// One training step's constants, the same for every part.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct AdamStep {
+pub(crate) struct AdamStep {
     /// d loss / d (Q − t) per unit of error: 2/B for the mean, 1 for half the sum.
-    pub(super) grad_scale: f32,
-    pub(super) lr_t: f32,
-    pub(super) beta1: f32,
-    pub(super) beta2: f32,
-    pub(super) eps: f32,
+    pub(crate) grad_scale: f32,
+    pub(crate) lr_t: f32,
+    pub(crate) beta1: f32,
+    pub(crate) beta2: f32,
+    pub(crate) eps: f32,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

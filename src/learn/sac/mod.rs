@@ -1,0 +1,881 @@
+//! Soft actor-critic for continuous actions: a bank of K members, each a
+//! squashed-Gaussian actor, two Q critics with Polyak-averaged target copies and
+//! its own entropy temperature, all trained on one shared minibatch per step.
+//!
+//! # One member
+//!
+//! The actor maps features to a mean μ and a log standard deviation (clamped to
+//! [`SacConfig::log_std_min`], [`SacConfig::log_std_max`]); an action is
+//! `tanh(μ + σ·ε)` with ε standard normal, a point of [−1, 1]^d, which the agent
+//! scales to the environment's bounds. Its log-probability carries the tanh
+//! correction, `Σ_i log N(u_i; μ_i, σ_i) − log(1 − tanh(u_i)² + 10⁻⁶)`. The critics
+//! read the features and the action in [−1, 1]^d (the replay buffer stores
+//! actions there). The temperature α = exp(log α) starts at
+//! [`SacConfig::init_alpha`] and is tuned to the target entropy −dim(A), the
+//! default of Stable-Baselines3's SAC and of CleanRL's: these settings follow
+//! Stable-Baselines3 (log-std clamped to [−20, 2], one update of every network
+//! per training step, τ = 0.005, one learning rate 3·10⁻⁴ for the actor, the
+//! critics and α), whose single-network SAC is the usual reference.
+//!
+//! # The successor bootstrap
+//!
+//! Member m's critic target on a transition (s, a, s′) whose s′ label has class c
+//! is, by the successor table: 1 when m's formula becomes true, 0 when it becomes
+//! false (no bootstrap either way), and otherwise `γ · V_j(s′)` where j is m's
+//! successor on c and `V_j(s′) = min_i Q̄_{j,i}(s′, a′) − α_j log π_j(a′|s′)`,
+//! a′ ~ π_j(·|s′): the successor's own soft value, read from *its* actor, its
+//! target critics and its temperature. That is the DQN bank's reading (which
+//! bootstraps from the successor's target values): the value of being in s′ is
+//! the value of the sub-task left there, and only the successor's networks
+//! estimate it. Every member's soft value is computed once per step on the batch
+//! (each member is the successor of many), then every member trains on it.
+//!
+//! # One step
+//!
+//! As Stable-Baselines3 orders it, per member, with every network as the step
+//! found it unless said: the soft values of all members at s′ (all actors and
+//! target critics); then per member, the actor samples ã at s; the temperature's
+//! loss `−log α · (log π(ã|s) − d)` (mean over the batch, the log-probability held
+//! fixed); the critics' loss `½ Σ_i mean (Q_i(s, a) − y)²`; the actor's loss
+//! `mean (α log π(ã|s) − min_i Q_i(s, ã))` with the critics just updated (α as
+//! the step found it); Adam on the critics, the actor and log α; Polyak averaging
+//! of the target critics.
+//!
+//! # Speed and determinism
+//!
+//! Members are batched as in the DQN bank: member-major parameter blocks, one
+//! member's passes and update before the next's, the bank's products and Adam,
+//! flush-to-zero during a step, and with `threads = 2` the members split in two
+//! parts, the second on a scoped thread. All noise of a step is drawn first, on
+//! the caller, from the bank's own ChaCha stream, so results are bit-identical
+//! whatever the number of threads.
+
+mod net;
+#[cfg(test)]
+mod tests;
+
+use std::io::{self, Read, Write};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{self as ck, invalid};
+use crate::learn::bank::step::{AdamStep, FlushDenormals};
+use crate::learn::kernels::Kernel;
+use crate::learn::{Next, Successors};
+use net::{Net, Scratch};
+
+/// The tanh correction's ε (Stable-Baselines3's and CleanRL's).
+const TANH_EPS: f32 = 1e-6;
+/// ½ log 2π.
+const HALF_LOG_TAU: f32 = 0.918_938_5;
+
+/// Settings of the SAC networks and their training.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Widths of the hidden ReLU layers of the actor and of each critic.
+    /// [default: `[64, 64]`, the DQN bank's]
+    pub hidden: Vec<usize>,
+    /// Adam learning rate of the actor, the critics and log α. [default: 3e-4,
+    /// Stable-Baselines3]
+    #[serde(with = "crate::learn::short_f32")]
+    pub lr: f32,
+    /// Polyak coefficient of the target critics. [default: 0.005]
+    #[serde(with = "crate::learn::short_f32")]
+    pub tau: f32,
+    /// The temperature α at the start. [default: 1, Stable-Baselines3's `auto`]
+    #[serde(with = "crate::learn::short_f32")]
+    pub init_alpha: f32,
+    /// The actor's log-std is clamped from below here. [default: −20]
+    #[serde(with = "crate::learn::short_f32")]
+    pub log_std_min: f32,
+    /// … and from above here. [default: 2]
+    #[serde(with = "crate::learn::short_f32")]
+    pub log_std_max: f32,
+    /// Replay buffer capacity, transitions. [default: 100 000]
+    pub replay: usize,
+    /// Minibatch size. [default: 64]
+    pub batch: usize,
+    /// Environment steps before training starts. [default: 1 000]
+    pub learning_starts: u64,
+    /// One training step every this many environment steps. [default: 1]
+    pub train_every: u64,
+    /// Threads of a step (1 or 2; 0 lets a run choose). [default: 0]
+    pub threads: usize,
+    /// The features are divided by this before they enter a network; 0 means the
+    /// environment's own divisor. [default: 0]
+    #[serde(with = "crate::learn::short_f32")]
+    pub feature_divisor: f32,
+    /// Discount γ (a run sets it from `train.gamma`, so it is not written).
+    #[serde(skip)]
+    pub gamma: f32,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        SacConfig {
+            hidden: vec![64, 64],
+            lr: 3e-4,
+            tau: 0.005,
+            init_alpha: 1.0,
+            log_std_min: -20.0,
+            log_std_max: 2.0,
+            replay: 100_000,
+            batch: 64,
+            learning_starts: 1_000,
+            train_every: 1,
+            threads: 0,
+            feature_divisor: 0.0,
+            gamma: 0.9,
+        }
+    }
+}
+
+impl SacConfig {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// A setting out of its range, named.
+    pub fn check(&self) -> Result<(), String> {
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return Err(format!(
+                "sac.hidden must list at least one positive width (got {:?})",
+                self.hidden
+            ));
+        }
+        if self.batch == 0 || self.replay == 0 || self.train_every == 0 {
+            return Err("sac: batch, replay and train_every must be positive".into());
+        }
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return Err(format!("sac.lr must be positive (got {})", self.lr));
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return Err(format!("sac.tau must lie in (0, 1] (got {})", self.tau));
+        }
+        if !(self.init_alpha > 0.0 && self.init_alpha.is_finite()) {
+            return Err(format!(
+                "sac.init_alpha must be positive (got {})",
+                self.init_alpha
+            ));
+        }
+        if !(self.log_std_min < self.log_std_max)
+            || !self.log_std_min.is_finite()
+            || !self.log_std_max.is_finite()
+        {
+            return Err(format!(
+                "sac.log_std_min must be below sac.log_std_max (got {} and {})",
+                self.log_std_min, self.log_std_max
+            ));
+        }
+        if self.threads > 2 {
+            return Err(format!(
+                "sac.threads must be 0, 1 or 2 (got {})",
+                self.threads
+            ));
+        }
+        if self.feature_divisor.is_nan() || self.feature_divisor < 0.0 {
+            return Err(format!(
+                "sac.feature_divisor must be 0 (automatic) or positive (got {})",
+                self.feature_divisor
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A minibatch for [`SacBank::train_step`]: features of s and s′ (`[b][n]`,
+/// already scaled), actions in [−1, 1] (`[b][d]`), label classes of s′.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SacBatch {
+    /// Features of s.
+    pub s: Vec<f32>,
+    /// Actions taken, in [−1, 1].
+    pub a: Vec<f32>,
+    /// Features of s′.
+    pub s2: Vec<f32>,
+    /// Label classes of s′.
+    pub class: Vec<u32>,
+}
+
+impl SacBatch {
+    /// The number of transitions.
+    pub fn len(&self) -> usize {
+        self.class.len()
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.class.is_empty()
+    }
+}
+
+/// What a training step reports: each member's losses.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SacLosses {
+    /// The critics' loss of each member, ½ Σ_i mean (Q_i − y)².
+    pub critic: Vec<f32>,
+    /// The actor's loss of each member.
+    pub actor: Vec<f32>,
+    /// The temperature's loss of each member.
+    pub alpha: Vec<f32>,
+}
+
+/// The networks of members `first..first + k` and their scratch.
+#[derive(Clone, Debug)]
+struct Part {
+    first: usize,
+    k: usize,
+    actor: Net,
+    q: [Net; 2],
+    target: [Net; 2],
+    log_alpha: Vec<f32>,
+    alpha_m: Vec<f32>,
+    alpha_v: Vec<f32>,
+    scratch: PartScratch,
+}
+
+#[derive(Clone, Debug, Default)]
+struct PartScratch {
+    actor: Scratch,
+    q: [Scratch; 2],
+    /// `[b][n + d]`: features and action, the critics' input.
+    sa: Vec<f32>,
+    /// `[b][d]` sampled actions, `[b]` their log-probabilities.
+    act: Vec<f32>,
+    logp: Vec<f32>,
+    /// `[b][2d]` d loss / d actor output, `[b][n + d]` d loss / d critic input.
+    dout_actor: Vec<f32>,
+    dx: Vec<f32>,
+    /// `[b]` d loss / d Q, per critic.
+    dq: [Vec<f32>; 2],
+    dq_a: Vec<f32>,
+    y: Vec<f32>,
+    /// This part's soft values, `[k][b]`.
+    values: Vec<f32>,
+    losses: (Vec<f32>, Vec<f32>, Vec<f32>),
+    /// The temperature's gradient of the last member stepped.
+    g_alpha: f32,
+}
+
+/// What every part's step reads.
+struct StepIn<'a> {
+    batch: &'a SacBatch,
+    b: usize,
+    /// All members' soft values at s′, `[K][b]`.
+    values: &'a [f32],
+    /// Noise for the actions at s, `[K][b][d]`.
+    noise: &'a [f32],
+    successors: &'a Successors,
+    gamma: f32,
+    adam: AdamStep,
+    tau: f32,
+    target_entropy: f32,
+    kernel: Kernel,
+}
+
+/// The SAC bank: K members of actor, two critics, two target critics and a
+/// temperature.
+#[derive(Clone, Debug)]
+pub struct SacBank {
+    cfg: SacConfig,
+    k: usize,
+    n: usize,
+    d: usize,
+    parts: Vec<Part>,
+    rng: ChaCha8Rng,
+    step: u64,
+    noise2: Vec<f32>,
+    noise: Vec<f32>,
+    values: Vec<f32>,
+}
+
+/// A standard normal draw (Box–Muller, one of the pair).
+fn normal(rng: &mut ChaCha8Rng) -> f32 {
+    let u: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
+    let v: f64 = rng.random();
+    ((-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()) as f32
+}
+
+/// Fills `out` with standard normal draws.
+pub fn fill_normal(rng: &mut ChaCha8Rng, out: &mut [f32]) {
+    for v in out {
+        *v = normal(rng);
+    }
+}
+
+/// The squashed action and its log-probability from the actor's output
+/// `out = [μ (d), log σ (d)]` and the noise ε: writes tanh(μ + σε) into `a`.
+#[inline]
+fn squash(out: &[f32], eps: &[f32], lo: f32, hi: f32, a: &mut [f32]) -> f32 {
+    let d = a.len();
+    let mut logp = 0.0;
+    for i in 0..d {
+        let log_std = out[d + i].clamp(lo, hi);
+        let u = out[i] + log_std.exp() * eps[i];
+        let t = u.tanh();
+        a[i] = t;
+        logp += -0.5 * eps[i] * eps[i] - log_std - HALF_LOG_TAU - (1.0 - t * t + TANH_EPS).ln();
+    }
+    logp
+}
+
+impl Part {
+    fn new(
+        first: usize,
+        k: usize,
+        n: usize,
+        d: usize,
+        cfg: &SacConfig,
+        rngs: &mut [ChaCha8Rng; 3],
+    ) -> Part {
+        let mut aw = vec![n];
+        aw.extend_from_slice(&cfg.hidden);
+        aw.push(2 * d);
+        let mut qw = vec![n + d];
+        qw.extend_from_slice(&cfg.hidden);
+        qw.push(1);
+        let actor = Net::new(&aw, k, &mut rngs[0], true);
+        let q = [
+            Net::new(&qw, k, &mut rngs[1], true),
+            Net::new(&qw, k, &mut rngs[2], true),
+        ];
+        let target = [q[0].target_copy(), q[1].target_copy()];
+        let b = cfg.batch;
+        let scratch = PartScratch {
+            actor: Scratch::new(&actor, b),
+            q: [Scratch::new(&q[0], b), Scratch::new(&q[1], b)],
+            sa: vec![0.0; b * (n + d)],
+            act: vec![0.0; b * d],
+            logp: vec![0.0; b],
+            dout_actor: vec![0.0; b * 2 * d],
+            dx: vec![0.0; b * (n + d)],
+            dq: [vec![0.0; b], vec![0.0; b]],
+            dq_a: vec![0.0; b * d],
+            y: vec![0.0; b],
+            values: vec![0.0; k * b],
+            losses: (vec![0.0; k], vec![0.0; k], vec![0.0; k]),
+            g_alpha: 0.0,
+        };
+        Part {
+            first,
+            k,
+            actor,
+            q,
+            target,
+            log_alpha: vec![cfg.init_alpha.ln(); k],
+            alpha_m: vec![0.0; k],
+            alpha_v: vec![0.0; k],
+            scratch,
+        }
+    }
+
+    fn d(&self) -> usize {
+        self.actor.n_out() / 2
+    }
+
+    fn n(&self) -> usize {
+        self.actor.n_in()
+    }
+
+    fn reserve(&mut self, b: usize) {
+        let s = &mut self.scratch;
+        if s.y.len() >= b {
+            return;
+        }
+        let (n, d, k) = (self.actor.n_in(), self.actor.n_out() / 2, self.k);
+        s.actor = Scratch::new(&self.actor, b);
+        s.q = [Scratch::new(&self.q[0], b), Scratch::new(&self.q[1], b)];
+        s.sa = vec![0.0; b * (n + d)];
+        s.act = vec![0.0; b * d];
+        s.logp = vec![0.0; b];
+        s.dout_actor = vec![0.0; b * 2 * d];
+        s.dx = vec![0.0; b * (n + d)];
+        s.dq = [vec![0.0; b], vec![0.0; b]];
+        s.dq_a = vec![0.0; b * d];
+        s.y = vec![0.0; b];
+        s.values = vec![0.0; k * b];
+    }
+
+    /// Writes `[x_j, a_j]` rows into `sa`.
+    fn join(sa: &mut [f32], x: &[f32], a: &[f32], n: usize, d: usize, b: usize) {
+        for j in 0..b {
+            let row = &mut sa[j * (n + d)..(j + 1) * (n + d)];
+            row[..n].copy_from_slice(&x[j * n..(j + 1) * n]);
+            row[n..].copy_from_slice(&a[j * d..(j + 1) * d]);
+        }
+    }
+
+    /// Samples member m's actions at `x` with `noise` (`[b][d]`) into
+    /// `scratch.act` and their log-probabilities into `scratch.logp`, leaving the
+    /// actor's activations in its scratch.
+    #[allow(clippy::too_many_arguments)]
+    fn sample(
+        &mut self,
+        kernel: Kernel,
+        m: usize,
+        x: &[f32],
+        b: usize,
+        noise: &[f32],
+        lo: f32,
+        hi: f32,
+    ) {
+        let d = self.d();
+        let s = &mut self.scratch;
+        self.actor.forward(kernel, m, x, b, &mut s.actor);
+        let out = s.actor.out();
+        for j in 0..b {
+            s.logp[j] = squash(
+                &out[j * 2 * d..(j + 1) * 2 * d],
+                &noise[j * d..(j + 1) * d],
+                lo,
+                hi,
+                &mut s.act[j * d..(j + 1) * d],
+            );
+        }
+    }
+
+    /// Every member's soft value at s′ into `scratch.values` (`[k][b]`).
+    fn soft_values(
+        &mut self,
+        kernel: Kernel,
+        s2: &[f32],
+        b: usize,
+        noise2: &[f32],
+        lo: f32,
+        hi: f32,
+    ) {
+        let _ftz = FlushDenormals::new();
+        let (n, d) = (self.n(), self.d());
+        for m in 0..self.k {
+            self.sample(
+                kernel,
+                m,
+                s2,
+                b,
+                &noise2[m * b * d..(m + 1) * b * d],
+                lo,
+                hi,
+            );
+            let s = &mut self.scratch;
+            Part::join(&mut s.sa, s2, &s.act, n, d, b);
+            self.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
+            self.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
+            let alpha = self.log_alpha[m].exp();
+            let (q1, q2) = (s.q[0].out(), s.q[1].out());
+            for j in 0..b {
+                s.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
+            }
+        }
+    }
+
+    /// One training step of every member of this part.
+    fn train(&mut self, inp: &StepIn, lo: f32, hi: f32) {
+        let _ftz = FlushDenormals::new();
+        for lm in 0..self.k {
+            self.member_step(lm, inp, lo, hi, true);
+        }
+    }
+
+    /// Member `lm`'s losses and gradients, and with `apply` its updates. Without
+    /// `apply` (the gradient checks), the gradients are left in the scratch (the
+    /// critics' in `q[i].grad`, the actor's in `actor.grad`, the temperature's in
+    /// `g_alpha`) and the actor's loss reads the critics as they were.
+    fn member_step(&mut self, lm: usize, inp: &StepIn, lo: f32, hi: f32, apply: bool) {
+        let (n, d, b) = (self.n(), self.d(), inp.b);
+        let kernel = inp.kernel;
+        let inv_b = 1.0 / b as f32;
+        {
+            let m = self.first + lm;
+            let noise = &inp.noise[m * b * d..(m + 1) * b * d];
+            // The actor's sample at s (its activations stay for its backward pass).
+            self.sample(kernel, lm, &inp.batch.s, b, noise, lo, hi);
+            let s = &mut self.scratch;
+            let alpha = self.log_alpha[lm].exp();
+            // The temperature's gradient: −mean(log π + d_target) (α's own log).
+            let mean_logp: f32 = s.logp[..b].iter().sum::<f32>() * inv_b;
+            let g_alpha = -(mean_logp + inp.target_entropy);
+            s.losses.2[lm] = -self.log_alpha[lm] * (mean_logp + inp.target_entropy);
+            s.g_alpha = g_alpha;
+            // Targets.
+            for j in 0..b {
+                s.y[j] = match inp.successors.get(m, inp.batch.class[j]) {
+                    Next::True => 1.0,
+                    Next::False => 0.0,
+                    Next::Member(t) => inp.gamma * inp.values[t * b + j],
+                };
+            }
+            // The critics at (s, a): ½ Σ_i mean (Q_i − y)².
+            Part::join(&mut s.sa, &inp.batch.s, &inp.batch.a, n, d, b);
+            let mut closs = 0.0f64;
+            for i in 0..2 {
+                self.q[i].forward(kernel, lm, &s.sa, b, &mut s.q[i]);
+                let q = s.q[i].out();
+                for j in 0..b {
+                    let e = q[j] - s.y[j];
+                    closs += 0.5 * f64::from(e) * f64::from(e) / b as f64;
+                    s.dq[i][j] = e * inv_b;
+                }
+                self.q[i].backward(kernel, lm, &s.sa, b, &s.dq[i], &mut s.q[i], true, None);
+                if apply {
+                    let grad = std::mem::take(&mut s.q[i].grad);
+                    self.q[i].adam(lm, &grad, inp.adam);
+                    s.q[i].grad = grad;
+                }
+            }
+            s.losses.0[lm] = closs as f32;
+            // The actor at s: mean(α log π(ã|s) − min_i Q_i(s, ã)), the critics updated.
+            Part::join(&mut s.sa, &inp.batch.s, &s.act, n, d, b);
+            self.q[0].forward(kernel, lm, &s.sa, b, &mut s.q[0]);
+            self.q[1].forward(kernel, lm, &s.sa, b, &mut s.q[1]);
+            let mut aloss = 0.0f64;
+            {
+                let (q1, q2) = (s.q[0].out(), s.q[1].out());
+                for j in 0..b {
+                    let first = q1[j] <= q2[j];
+                    let minq = if first { q1[j] } else { q2[j] };
+                    aloss += f64::from(alpha * s.logp[j] - minq) / b as f64;
+                    s.dq[0][j] = if first { -inv_b } else { 0.0 };
+                    s.dq[1][j] = if first { 0.0 } else { -inv_b };
+                }
+            }
+            s.losses.1[lm] = aloss as f32;
+            s.dq_a[..b * d].fill(0.0);
+            for i in 0..2 {
+                self.q[i].backward(
+                    kernel,
+                    lm,
+                    &s.sa,
+                    b,
+                    &s.dq[i],
+                    &mut s.q[i],
+                    false,
+                    Some(&mut s.dx),
+                );
+                for j in 0..b {
+                    let row = &s.dx[j * (n + d) + n..(j + 1) * (n + d)];
+                    for (g, &v) in s.dq_a[j * d..(j + 1) * d].iter_mut().zip(row) {
+                        *g += v;
+                    }
+                }
+            }
+            // Through the squashing into the actor's outputs.
+            {
+                let out = s.actor.out();
+                for j in 0..b {
+                    for i in 0..d {
+                        let t = s.act[j * d + i];
+                        let e = noise[j * d + i];
+                        let raw = out[j * 2 * d + d + i];
+                        let one = 1.0 - t * t;
+                        // d/du of α·(−log(1 − t² + ε)) and of −min Q (through t).
+                        let g_u = alpha * inv_b * 2.0 * t * one / (one + TANH_EPS)
+                            + s.dq_a[j * d + i] * one;
+                        s.dout_actor[j * 2 * d + i] = g_u;
+                        let std = raw.clamp(lo, hi).exp();
+                        s.dout_actor[j * 2 * d + d + i] = if (lo..=hi).contains(&raw) {
+                            -alpha * inv_b + g_u * std * e
+                        } else {
+                            0.0
+                        };
+                    }
+                }
+            }
+            let x = &inp.batch.s;
+            self.actor
+                .backward(kernel, lm, x, b, &s.dout_actor, &mut s.actor, true, None);
+            if !apply {
+                return;
+            }
+            let grad = std::mem::take(&mut s.actor.grad);
+            self.actor.adam(lm, &grad, inp.adam);
+            s.actor.grad = grad;
+            // The temperature.
+            let mut la = [self.log_alpha[lm]];
+            let mut mm = [self.alpha_m[lm]];
+            let mut vv = [self.alpha_v[lm]];
+            crate::learn::bank::step::adam_update(&mut la, &[g_alpha], &mut mm, &mut vv, inp.adam);
+            (self.log_alpha[lm], self.alpha_m[lm], self.alpha_v[lm]) = (la[0], mm[0], vv[0]);
+            // The target critics.
+            for i in 0..2 {
+                self.target[i].polyak(lm, &self.q[i], inp.tau);
+            }
+        }
+    }
+}
+
+impl SacBank {
+    /// A bank of `k` members over `n` features and `d` action dimensions,
+    /// initialised from `seed` (the same weights whatever `cfg.threads`).
+    ///
+    /// # Errors
+    /// Settings out of range ([`SacConfig::check`]), or no member, feature or
+    /// action dimension.
+    pub fn new(
+        cfg: &SacConfig,
+        k: usize,
+        n: usize,
+        d: usize,
+        seed: u64,
+    ) -> Result<SacBank, String> {
+        cfg.check()?;
+        if k == 0 || n == 0 || d == 0 {
+            return Err(format!(
+                "a SAC bank needs members, features and action dimensions (got {k}, {n}, {d})"
+            ));
+        }
+        let mut root = ChaCha8Rng::seed_from_u64(seed);
+        let mut rngs = [
+            ChaCha8Rng::seed_from_u64(root.random()),
+            ChaCha8Rng::seed_from_u64(root.random()),
+            ChaCha8Rng::seed_from_u64(root.random()),
+        ];
+        let noise_rng = ChaCha8Rng::seed_from_u64(root.random());
+        let nparts = cfg.threads.clamp(1, 2).min(k);
+        let mut parts = Vec::new();
+        let mut first = 0;
+        for p in 0..nparts {
+            let size = k / nparts + usize::from(p < k % nparts);
+            parts.push(Part::new(first, size, n, d, cfg, &mut rngs));
+            first += size;
+        }
+        let b = cfg.batch;
+        Ok(SacBank {
+            cfg: cfg.clone(),
+            k,
+            n,
+            d,
+            parts,
+            rng: noise_rng,
+            step: 0,
+            noise2: vec![0.0; k * b * d],
+            noise: vec![0.0; k * b * d],
+            values: vec![0.0; k * b],
+        })
+    }
+
+    /// The number of members.
+    pub fn k(&self) -> usize {
+        self.k
+    }
+
+    /// The number of features.
+    pub fn n_features(&self) -> usize {
+        self.n
+    }
+
+    /// The action dimensions.
+    pub fn dim(&self) -> usize {
+        self.d
+    }
+
+    /// Training steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &SacConfig {
+        &self.cfg
+    }
+
+    fn locate(&self, m: usize) -> (usize, usize) {
+        let p = usize::from(self.parts.len() > 1 && m >= self.parts[1].first);
+        (p, m - self.parts[p].first)
+    }
+
+    /// Member m's temperature α.
+    pub fn alpha(&self, m: usize) -> f32 {
+        let (p, lm) = self.locate(m);
+        self.parts[p].log_alpha[lm].exp()
+    }
+
+    /// Member m's action at the features `x` into `out` (in [−1, 1]^d): with
+    /// `noise` (d standard normal draws) a sample, without it tanh(μ).
+    pub fn act(&mut self, m: usize, x: &[f32], noise: Option<&[f32]>, out: &mut [f32]) {
+        let (p, lm) = self.locate(m);
+        let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
+        let part = &mut self.parts[p];
+        let d = self.d;
+        part.actor
+            .forward(Kernel::chosen(), lm, x, 1, &mut part.scratch.actor);
+        let o = part.scratch.actor.out();
+        match noise {
+            Some(e) => {
+                squash(&o[..2 * d], e, lo, hi, out);
+            }
+            None => {
+                for (a, &mu) in out.iter_mut().zip(&o[..d]) {
+                    *a = mu.tanh();
+                }
+            }
+        }
+    }
+
+    /// Every member's soft value `V_j(s′_b)` on the batch, `[K][b]`, with the
+    /// noise `noise2` (`[K][b][d]`).
+    fn compute_values(&mut self, s2: &[f32], b: usize) {
+        let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
+        let kernel = Kernel::chosen();
+        let noise2 = &self.noise2;
+        let (d, first1) = (self.d, self.parts.get(1).map_or(self.k, |p| p.first));
+        match self.parts.as_mut_slice() {
+            [one] => one.soft_values(kernel, s2, b, &noise2[..], lo, hi),
+            [a, c] => std::thread::scope(|sc| {
+                let h =
+                    sc.spawn(|| c.soft_values(kernel, s2, b, &noise2[first1 * b * d..], lo, hi));
+                a.soft_values(kernel, s2, b, &noise2[..], lo, hi);
+                h.join().expect("a SAC step's second thread panicked");
+            }),
+            _ => unreachable!("one or two parts"),
+        }
+        for p in &self.parts {
+            let k = p.k;
+            self.values[p.first * b..(p.first + k) * b].copy_from_slice(&p.scratch.values[..k * b]);
+        }
+    }
+
+    /// One training step of every member on `batch` (features already scaled),
+    /// each against its own successor-table targets with discount `gamma`.
+    pub fn train_step(
+        &mut self,
+        batch: &SacBatch,
+        successors: &Successors,
+        gamma: f32,
+    ) -> SacLosses {
+        let b = batch.len();
+        assert_eq!(successors.members(), self.k, "one successor row per member");
+        assert_eq!(batch.s.len(), b * self.n);
+        assert_eq!(batch.s2.len(), b * self.n);
+        assert_eq!(batch.a.len(), b * self.d);
+        if self.values.len() < self.k * b {
+            self.values = vec![0.0; self.k * b];
+            self.noise = vec![0.0; self.k * b * self.d];
+            self.noise2 = vec![0.0; self.k * b * self.d];
+        }
+        for p in &mut self.parts {
+            p.reserve(b);
+        }
+        let nd = self.k * b * self.d;
+        fill_normal(&mut self.rng, &mut self.noise2[..nd]);
+        fill_normal(&mut self.rng, &mut self.noise[..nd]);
+        self.compute_values(&batch.s2, b);
+        self.step += 1;
+        let t = self.step as i32;
+        let c = &self.cfg;
+        let (beta1, beta2) = (0.9f32, 0.999f32);
+        let lr_t = f64::from(c.lr) * (1.0 - f64::from(beta2).powi(t)).sqrt()
+            / (1.0 - f64::from(beta1).powi(t));
+        let inp = StepIn {
+            batch,
+            b,
+            values: &self.values,
+            noise: &self.noise,
+            successors,
+            gamma,
+            adam: AdamStep {
+                grad_scale: 1.0,
+                lr_t: lr_t as f32,
+                beta1,
+                beta2,
+                eps: 1e-8,
+            },
+            tau: c.tau,
+            target_entropy: -(self.d as f32),
+            kernel: Kernel::chosen(),
+        };
+        let (lo, hi) = (c.log_std_min, c.log_std_max);
+        match self.parts.as_mut_slice() {
+            [one] => one.train(&inp, lo, hi),
+            [a, second] => std::thread::scope(|sc| {
+                let h = sc.spawn(|| second.train(&inp, lo, hi));
+                a.train(&inp, lo, hi);
+                h.join().expect("a SAC step's second thread panicked");
+            }),
+            _ => unreachable!("one or two parts"),
+        }
+        let mut losses = SacLosses::default();
+        for p in &self.parts {
+            losses.critic.extend_from_slice(&p.scratch.losses.0[..p.k]);
+            losses.actor.extend_from_slice(&p.scratch.losses.1[..p.k]);
+            losses.alpha.extend_from_slice(&p.scratch.losses.2[..p.k]);
+        }
+        losses
+    }
+
+    /// Every array of the bank, in the order of a checkpoint: for each, the
+    /// parts' slices (member order).
+    fn arrays(p: &mut Part) -> [&mut Vec<f32>; 14] {
+        let [q0, q1] = &mut p.q;
+        let [t0, t1] = &mut p.target;
+        [
+            &mut p.actor.params,
+            &mut p.actor.adam_m,
+            &mut p.actor.adam_v,
+            &mut q0.params,
+            &mut q0.adam_m,
+            &mut q0.adam_v,
+            &mut q1.params,
+            &mut q1.adam_m,
+            &mut q1.adam_v,
+            &mut t0.params,
+            &mut t1.params,
+            &mut p.log_alpha,
+            &mut p.alpha_m,
+            &mut p.alpha_v,
+        ]
+    }
+
+    /// Writes the whole bank (networks, moments, temperatures, noise stream,
+    /// step count) for a checkpoint: the same bytes whatever the threads.
+    pub fn save(&self, w: &mut dyn Write) -> io::Result<()> {
+        ck::put_u64(w, self.k as u64)?;
+        ck::put_u64(w, self.n as u64)?;
+        ck::put_u64(w, self.d as u64)?;
+        ck::put_u64(w, self.step)?;
+        ck::put_json(w, &self.rng)?;
+        let mut parts = self.parts.clone();
+        for i in 0..14 {
+            let mut all = Vec::new();
+            for p in &mut parts {
+                all.extend_from_slice(Self::arrays(p)[i]);
+            }
+            ck::put_f32s(w, &all)?;
+        }
+        Ok(())
+    }
+
+    /// Restores a bank written by [`SacBank::save`] into one of the same shape.
+    pub fn load(&mut self, r: &mut dyn Read) -> io::Result<()> {
+        let shape = (ck::get_u64(r)?, ck::get_u64(r)?, ck::get_u64(r)?);
+        if shape != (self.k as u64, self.n as u64, self.d as u64) {
+            return Err(invalid(format!(
+                "a SAC bank of {shape:?} (members, features, dimensions), this one is {:?}",
+                (self.k, self.n, self.d)
+            )));
+        }
+        let step = ck::get_u64(r)?;
+        let rng = ck::get_json(r)?;
+        for i in 0..14 {
+            let all = ck::get_f32s(r)?;
+            let want: usize = self
+                .parts
+                .iter_mut()
+                .map(|p| Self::arrays(p)[i].len())
+                .sum();
+            if all.len() != want {
+                return Err(invalid("a SAC bank of another size"));
+            }
+            let mut at = 0;
+            for p in &mut self.parts {
+                let dst = Self::arrays(p);
+                let n = dst[i].len();
+                dst[i].copy_from_slice(&all[at..at + n]);
+                at += n;
+            }
+        }
+        (self.step, self.rng) = (step, rng);
+        Ok(())
+    }
+}

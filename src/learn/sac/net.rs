@@ -1,0 +1,259 @@
+//! K multi-layer perceptrons of one shape, member-major, with a hand-written
+//! backward pass that also gives the gradient of the input (the actor's loss
+//! reads the critics' gradient with respect to the action).
+//!
+//! Member m's parameters are one block of [`Net::stride`] floats (layer by layer,
+//! the weights `[in][out]`, then the bias `[out]`), as in the DQN bank, and its
+//! Adam moments lie at the same offsets of theirs. The products are the bank's
+//! ([`crate::learn::kernels`]), and a member's forward pass, backward pass and
+//! update run one after the other on one [`Scratch`], so what a member touches
+//! stays in cache.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::learn::bank::step::{adam_update, bias_act, col_sum, AdamStep};
+use crate::learn::kernels::{gemm_on, transpose_on, Kernel};
+
+/// K MLPs `widths[0] → … → widths[last]`, ReLU between layers, linear output.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Net {
+    pub(crate) widths: Vec<usize>,
+    pub(crate) k: usize,
+    /// Parameters of one member.
+    pub(crate) stride: usize,
+    w_off: Vec<usize>,
+    b_off: Vec<usize>,
+    pub(crate) params: Vec<f32>,
+    /// Adam's moments (empty for a target copy, which never trains).
+    pub(crate) adam_m: Vec<f32>,
+    pub(crate) adam_v: Vec<f32>,
+}
+
+/// One member's activations, deltas and gradient, for a batch of up to `batch`.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    /// `acts[l]`: the output of layer l, `[b][widths[l + 1]]` (after ReLU for a
+    /// hidden layer).
+    pub(crate) acts: Vec<Vec<f32>>,
+    deltas: Vec<Vec<f32>>,
+    /// One member's gradient, laid out as its parameter block.
+    pub(crate) grad: Vec<f32>,
+    wt: Vec<f32>,
+}
+
+impl Scratch {
+    pub(crate) fn new(net: &Net, batch: usize) -> Scratch {
+        let w = &net.widths;
+        let widest = w.iter().copied().max().unwrap_or(0);
+        Scratch {
+            acts: w[1..].iter().map(|&n| vec![0.0; batch * n]).collect(),
+            deltas: w[1..].iter().map(|&n| vec![0.0; batch * n]).collect(),
+            grad: vec![0.0; net.stride],
+            wt: vec![0.0; widest * widest],
+        }
+    }
+
+    /// The output of the last forward pass, `[b][n_out]`.
+    pub(crate) fn out(&self) -> &[f32] {
+        self.acts.last().expect("one layer at least")
+    }
+}
+
+impl Net {
+    /// `k` networks of `widths`, each weight and bias uniform on ±1/√fan_in
+    /// (PyTorch's default for a linear layer, which SB3's and CleanRL's SAC keep),
+    /// drawn from `rng` member by member.
+    pub(crate) fn new(widths: &[usize], k: usize, rng: &mut ChaCha8Rng, train: bool) -> Net {
+        let (mut w_off, mut b_off) = (Vec::new(), Vec::new());
+        let mut at = 0;
+        for l in 0..widths.len() - 1 {
+            w_off.push(at);
+            at += widths[l] * widths[l + 1];
+            b_off.push(at);
+            at += widths[l + 1];
+        }
+        let stride = at;
+        let mut params = vec![0.0; k * stride];
+        for m in 0..k {
+            let p = &mut params[m * stride..(m + 1) * stride];
+            for l in 0..widths.len() - 1 {
+                let limit = 1.0 / (widths[l] as f32).sqrt();
+                let end = b_off[l] + widths[l + 1];
+                for v in &mut p[w_off[l]..end] {
+                    *v = rng.random_range(-limit..limit);
+                }
+            }
+        }
+        let moments = if train { k * stride } else { 0 };
+        Net {
+            widths: widths.to_vec(),
+            k,
+            stride,
+            w_off,
+            b_off,
+            params,
+            adam_m: vec![0.0; moments],
+            adam_v: vec![0.0; moments],
+        }
+    }
+
+    /// A copy of the parameters only (a target network).
+    pub(crate) fn target_copy(&self) -> Net {
+        Net {
+            adam_m: Vec::new(),
+            adam_v: Vec::new(),
+            ..self.clone()
+        }
+    }
+
+    pub(crate) fn n_in(&self) -> usize {
+        self.widths[0]
+    }
+
+    pub(crate) fn n_out(&self) -> usize {
+        *self.widths.last().expect("one layer at least")
+    }
+
+    /// Member `m`'s parameter block.
+    pub(crate) fn member(&self, m: usize) -> &[f32] {
+        &self.params[m * self.stride..(m + 1) * self.stride]
+    }
+
+    /// Member m's forward pass on `x` (`[b][n_in]`) into `s.acts`.
+    pub(crate) fn forward(&self, kernel: Kernel, m: usize, x: &[f32], b: usize, s: &mut Scratch) {
+        let nl = self.widths.len() - 1;
+        let p = self.member(m);
+        for l in 0..nl {
+            let (inw, outw) = (self.widths[l], self.widths[l + 1]);
+            let (done, rest) = s.acts.split_at_mut(l);
+            let a = if l == 0 {
+                &x[..b * inw]
+            } else {
+                &done[l - 1][..b * inw]
+            };
+            let c = &mut rest[0][..b * outw];
+            let w = &p[self.w_off[l]..][..inw * outw];
+            gemm_on(kernel, b, inw, outw, a, inw, 1, w, outw, 1, c, outw);
+            bias_act(c, b, outw, &p[self.b_off[l]..][..outw], l + 1 < nl);
+        }
+    }
+
+    /// Member m's backward pass after its [`Net::forward`] on `x`: `dout` is
+    /// d loss / d output (`[b][n_out]`). With `grads`, the parameters' gradient
+    /// goes to `s.grad`; with `dx`, the input's (`[b][n_in]`).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn backward(
+        &self,
+        kernel: Kernel,
+        m: usize,
+        x: &[f32],
+        b: usize,
+        dout: &[f32],
+        s: &mut Scratch,
+        grads: bool,
+        mut dx: Option<&mut [f32]>,
+    ) {
+        let nl = self.widths.len() - 1;
+        let p = self.member(m);
+        let last = nl - 1;
+        s.deltas[last][..b * self.n_out()].copy_from_slice(&dout[..b * self.n_out()]);
+        for l in (0..nl).rev() {
+            let (inw, outw) = (self.widths[l], self.widths[l + 1]);
+            let (lower, upper) = s.deltas.split_at_mut(l);
+            let dz = &upper[0][..b * outw];
+            let a_prev = if l == 0 {
+                &x[..b * inw]
+            } else {
+                &s.acts[l - 1][..b * inw]
+            };
+            if grads {
+                let (gw_all, gb_all) = s.grad.split_at_mut(self.b_off[l]);
+                let gw = &mut gw_all[self.w_off[l]..][..inw * outw];
+                // dW = A_prevᵀ · dZ
+                gemm_on(kernel, inw, b, outw, a_prev, 1, inw, dz, outw, 1, gw, outw);
+                col_sum(dz, b, outw, &mut gb_all[..outw]);
+            }
+            let target: &mut [f32] = if l > 0 {
+                &mut lower[l - 1][..b * inw]
+            } else if let Some(d) = dx.as_deref_mut() {
+                &mut d[..b * inw]
+            } else {
+                break;
+            };
+            // dA_prev = dZ · Wᵀ (Wᵀ copied out so that its rows are contiguous).
+            let w = &p[self.w_off[l]..][..inw * outw];
+            let wt = &mut s.wt[..inw * outw];
+            transpose_on(kernel, w, inw, outw, wt);
+            gemm_on(kernel, b, outw, inw, dz, outw, 1, wt, inw, 1, target, inw);
+            if l > 0 {
+                for (dv, hv) in target.iter_mut().zip(a_prev) {
+                    if *hv <= 0.0 {
+                        *dv = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// One Adam update of member m from `grad` (its block's gradient).
+    pub(crate) fn adam(&mut self, m: usize, grad: &[f32], step: AdamStep) {
+        let r = m * self.stride..(m + 1) * self.stride;
+        adam_update(
+            &mut self.params[r.clone()],
+            grad,
+            &mut self.adam_m[r.clone()],
+            &mut self.adam_v[r],
+            step,
+        );
+    }
+
+    /// Polyak averaging of member m of this target copy towards `online`:
+    /// θ̄ ← (1 − τ) θ̄ + τ θ.
+    pub(crate) fn polyak(&mut self, m: usize, online: &Net, tau: f32) {
+        let r = m * self.stride..(m + 1) * self.stride;
+        for (t, &o) in self.params[r.clone()].iter_mut().zip(&online.params[r]) {
+            *t = (1.0 - tau) * *t + tau * o;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn backward_matches_finite_differences_of_a_linear_loss() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (b, widths) = (5, [5, 6, 5, 1]);
+        let mut net = Net::new(&widths, 2, &mut rng, true);
+        let x: Vec<f32> = (0..b * 5).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let c: Vec<f32> = (0..b).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let k = Kernel::chosen();
+        let mut s = Scratch::new(&net, b);
+        let loss = |net: &Net, s: &mut Scratch| -> f64 {
+            net.forward(k, 1, &x, b, s);
+            s.out().iter().zip(&c).map(|(o, c)| f64::from(o * c)).sum()
+        };
+        loss(&net, &mut s);
+        let mut dx = vec![0.0; b * 5];
+        net.backward(k, 1, &x, b, &c, &mut s, true, Some(&mut dx));
+        let g = s.grad.clone();
+        let mut bad = 0;
+        for i in 0..net.stride {
+            let h = 1e-3;
+            net.params[net.stride + i] += h;
+            let up = loss(&net, &mut s);
+            net.params[net.stride + i] -= 2.0 * h;
+            let down = loss(&net, &mut s);
+            net.params[net.stride + i] += h;
+            let fd = (up - down) / (2.0 * f64::from(h));
+            if (fd - f64::from(g[i])).abs() > 1e-3 + 0.02 * fd.abs() {
+                eprintln!("{i}: fd {fd} analytic {}", g[i]);
+                bad += 1;
+            }
+        }
+        assert_eq!(bad, 0);
+    }
+}
