@@ -68,7 +68,7 @@ use thiserror::Error;
 pub use layout::{Layout, LayoutError, Zone, BUILTIN, MAX_ZONES};
 pub use render::draw;
 
-use super::Step;
+use super::{ActionSpace, Env, Step};
 use crate::ltl::{Label, Prop, Vocab};
 
 /// Half the side of the plane: it is `[-HALF, HALF]²`.
@@ -340,6 +340,89 @@ impl ZonesWorld {
     /// The error of the last step taken through [`crate::env::Env`], if it failed.
     pub fn take_error(&mut self) -> Option<ActionError> {
         self.error.take()
+    }
+}
+
+/// The zones world as an environment: each method forwards to the inherent one
+/// of the same name. A bad action ([`ActionError`]) moves nothing; the step then
+/// reports `terminated`, and [`Env::take_error`] hands the error to the training
+/// loop, which stops with it before it learns from the step.
+impl Env for ZonesWorld {
+    type Action = Vec<f32>;
+
+    fn vocab(&self) -> &Vocab {
+        &self.vocab
+    }
+
+    /// A box of 2 dimensions, each `[-1, 1]`.
+    fn action_space(&self) -> ActionSpace {
+        let (low, high) = self.action_bounds();
+        ActionSpace::Box {
+            low: low.to_vec(),
+            high: high.to_vec(),
+        }
+    }
+
+    fn reset(&mut self, seed: u64) -> Label {
+        ZonesWorld::reset(self, seed)
+    }
+
+    #[inline]
+    fn step(&mut self, action: &Vec<f32>) -> Step {
+        match ZonesWorld::step(self, action) {
+            Ok(step) => step,
+            Err(e) => {
+                self.error = Some(e);
+                Step {
+                    label: self.label(),
+                    terminated: true,
+                    truncated: false,
+                }
+            }
+        }
+    }
+
+    fn label(&self) -> Label {
+        ZonesWorld::label(self)
+    }
+
+    fn num_features(&self) -> usize {
+        ZonesWorld::num_features(self)
+    }
+
+    fn features(&self, out: &mut [f32]) {
+        ZonesWorld::features(self, out)
+    }
+
+    /// 1: the world's states are not enumerated (no tabular learner takes it).
+    fn num_states(&self) -> usize {
+        1
+    }
+
+    /// 0 (see [`Env::num_states`]).
+    fn state_index(&self) -> usize {
+        0
+    }
+
+    /// Always false: the robot can always move on.
+    fn is_dead_end(&self) -> bool {
+        false
+    }
+
+    fn fork(&self) -> anyhow::Result<Self> {
+        Ok(ZonesWorld::fork(self))
+    }
+
+    fn take_error(&mut self) -> Option<anyhow::Error> {
+        ZonesWorld::take_error(self).map(anyhow::Error::new)
+    }
+
+    fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        ZonesWorld::save_state(self, w)
+    }
+
+    fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<bool> {
+        ZonesWorld::load_state(self, r)
     }
 }
 

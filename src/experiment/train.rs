@@ -15,7 +15,7 @@ use crate::algo::{self, Resumed, TestPoint};
 use crate::env::Env;
 use crate::ltl::TaskSet;
 use crate::run::{
-    RunConfig, Summary, WorldKind, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE,
+    Learner, RunConfig, Summary, WorldKind, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE,
 };
 
 use super::run_folder::{
@@ -130,7 +130,11 @@ pub fn run_with(
 ) -> Result<Summary> {
     match cfg.world {
         WorldKind::Craft => run_in(&Craft, cfg, out, opts, progress, &mut None),
-        WorldKind::Zones => Err(super::zones::refuse_learner(cfg)),
+        // The zones world's actions are continuous: a discrete learner is refused
+        // before the run folder is touched.
+        WorldKind::Zones => match cfg.learner {
+            Learner::Tabular | Learner::Dqn => Err(super::zones::refuse_learner(cfg)),
+        },
     }
 }
 

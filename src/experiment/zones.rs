@@ -6,16 +6,39 @@
 
 use anyhow::{bail, Context, Result};
 
-use super::world::{load_run_tasks, Setup};
+use super::world::{load_run_tasks, Setup, World};
 use crate::algo::Problem;
 use crate::env::zones::reference::{reference, Reference};
 use crate::env::zones::{vocab, Layout, ZonesWorld};
-use crate::ltl::{Alphabet, Automaton, TaskSet};
+use crate::ltl::{Alphabet, Automaton, Label, TaskSet};
 use crate::run::RunConfig;
 
 /// The zones world: tasks by name (`zones-sequence`, `zones-interleaving`,
 /// `zones-avoidance`) or file, layouts by number, seed or file.
 pub struct Zones;
+
+impl World for Zones {
+    type Env = ZonesWorld;
+
+    fn run_tasks(&self, cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
+        run_tasks(cfg)
+    }
+
+    fn setup(&self, cfg: &RunConfig, tasks: TaskSet, present: usize) -> Result<Setup<ZonesWorld>> {
+        setup_of(cfg, tasks, present)
+    }
+
+    /// Exact without overlapping zones, a superset with them
+    /// ([`ZonesWorld::labels`]).
+    fn labels(&self, env: &ZonesWorld) -> Result<Option<Vec<Label>>> {
+        Ok(Some(env.labels()))
+    }
+
+    /// The same layout: the same dynamics and labels.
+    fn same_env(&self, old: &ZonesWorld, new: &ZonesWorld) -> bool {
+        old.layout() == new.layout()
+    }
+}
 
 /// The craft world's task sets, which a zones run refuses by name.
 const CRAFT_SETS: [&str; 3] = ["sequence", "interleaving", "safety"];
@@ -116,6 +139,23 @@ mod tests {
             let t = t.expect("every sequence task is satisfiable on layout 0");
             assert_eq!(*v, 0.9f64.powi(t as i32 - 1));
         }
+    }
+
+    #[test]
+    fn a_zones_run_reaches_the_agent_factory_which_refuses_discrete_learners() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = cfg("zones-avoidance", "random:4");
+        let err = crate::experiment::train::run_in(
+            &Zones,
+            &c,
+            &dir.path().join("run"),
+            Default::default(),
+            |_| {},
+            &mut None,
+        )
+        .map(drop)
+        .unwrap_err();
+        assert!(err.to_string().contains("a box of 2 dimensions"), "{err:#}");
     }
 
     #[test]

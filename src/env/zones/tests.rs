@@ -352,3 +352,30 @@ fn references_of_the_task_sets_on_the_built_in_layouts() {
         }
     }
 }
+
+#[test]
+fn through_env_a_bad_action_ends_the_episode_with_its_error() {
+    let mut w = ZonesWorld::new(Layout::load("0").unwrap());
+    Env::reset(&mut w, 0);
+    assert_eq!(
+        w.action_space(),
+        ActionSpace::Box {
+            low: vec![-1.0; 2],
+            high: vec![1.0; 2]
+        }
+    );
+    let s = Env::step(&mut w, &vec![1.0, 0.0]);
+    assert!(!s.terminated && Env::take_error(&mut w).is_none());
+    let s = Env::step(&mut w, &vec![f32::NAN, 0.0]);
+    assert!(s.terminated);
+    let e = Env::take_error(&mut w).expect("the error");
+    assert_eq!(
+        e.to_string(),
+        "action component 0 is NaN: a zones action must be finite"
+    );
+    assert!(Env::take_error(&mut w).is_none());
+    // A fork steps on its own.
+    let mut f = Env::fork(&w).unwrap();
+    Env::step(&mut f, &vec![0.0, 1.0]);
+    assert_ne!(f.position(), w.position());
+}
