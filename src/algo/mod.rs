@@ -10,6 +10,7 @@
 pub mod curriculum;
 pub mod flat;
 pub mod hrl;
+pub mod sac;
 
 use std::io::{self, Read, Write};
 use std::time::Instant;

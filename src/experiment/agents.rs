@@ -5,8 +5,10 @@ use anyhow::Result;
 
 use crate::algo::flat::{lpopl_successors, FlatAgent, Product};
 use crate::algo::hrl::HrlAgent;
+use crate::algo::sac::SacAgent;
 use crate::algo::{Agent, Algo, Problem};
 use crate::env::{ActionSpace, Env};
+use crate::learn::sac::SacConfig;
 use crate::learn::{DqnConfig, DqnQ, Members, ProductDqnQ, QFunctions, Successors, TabularQ};
 use crate::ltl::{Alphabet, Automaton, Prop};
 use crate::run::{Learner, RunConfig};
@@ -61,6 +63,9 @@ pub fn written_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -
     let mut written = cfg.clone();
     if cfg.learner == Learner::Dqn {
         written.dqn = resolved_dqn_config(cfg, env, automaton);
+    }
+    if cfg.learner == Learner::Sac {
+        written.sac = resolved_sac_config(cfg, env, automaton);
     }
     written
 }
@@ -124,17 +129,26 @@ pub fn build_agent<W: World>(
             let agent = match cfg.learner {
                 Learner::Tabular => tabular_agent(world, cfg, setup)?,
                 Learner::Dqn => dqn_agent(world, cfg, setup)?,
+                Learner::Sac => anyhow::bail!(
+                    "the environment's actions are {}: the sac learner takes continuous \
+                     actions (a box) only; use --learner dqn or tabular",
+                    space.describe()
+                ),
             };
             agent_of(agent, &space)
         }
-        ActionSpace::Box { .. } => {
+        ActionSpace::Box { ref low, ref high } => {
             space.check()?;
-            anyhow::bail!(
-                "the environment's actions are {}: the {} learner takes discrete actions \
-                 only",
-                space.describe(),
-                cfg.learner.as_str()
-            )
+            if cfg.learner != Learner::Sac {
+                anyhow::bail!(
+                    "the environment's actions are {}: the {} learner takes discrete \
+                     actions only; use --learner sac",
+                    space.describe(),
+                    cfg.learner.as_str()
+                );
+            }
+            let agent = sac_agent(cfg, &setup.problem, (low.clone(), high.clone()))?;
+            agent_of(agent, &space)
         }
     }
 }
@@ -162,6 +176,49 @@ fn agent_of<X: 'static, A: 'static>(
                 std::any::type_name::<X>()
             )
         })
+}
+
+/// The SAC settings of a run, resolved against its problem: γ from the training
+/// loop, the feature divisor (0: the environment's), the threads (0: as for DQN).
+pub fn resolved_sac_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -> SacConfig {
+    let mut sac = cfg.sac.clone();
+    sac.gamma = cfg.train.gamma as f32;
+    if sac.feature_divisor == 0.0 {
+        sac.feature_divisor = env.default_feature_divisor();
+    }
+    if sac.threads == 0 {
+        sac.threads = auto_threads(cfg.algo, automaton.num_subtasks());
+    }
+    sac
+}
+
+/// Builds the agent of `cfg.algo` with the SAC learner, for actions in the box
+/// `bounds`: LPOPL or SAC-L (HRL's options take discrete actions only).
+///
+/// # Errors
+/// HRL, or settings the bank refuses.
+pub fn sac_agent<E: Env>(
+    cfg: &RunConfig,
+    p: &Problem<E>,
+    bounds: (Vec<f32>, Vec<f32>),
+) -> Result<Box<dyn Agent<Vec<f32>>>> {
+    let sac = resolved_sac_config(cfg, &p.env, &p.automaton);
+    let n = Env::num_features(&p.env);
+    anyhow::ensure!(
+        n > 0,
+        "the sac learner needs features, and the environment has none"
+    );
+    let seed = cfg.train.seed;
+    let agent = match cfg.algo {
+        Algo::Lpopl => SacAgent::lpopl(&sac, &p.automaton, n, bounds, seed),
+        Algo::DqnL => SacAgent::sac_l(&sac, &p.automaton, n, bounds, seed),
+        Algo::HrlE | Algo::HrlL => anyhow::bail!(
+            "{} with the sac learner is not built: HRL's options learn with discrete \
+             actions only (use lpopl or dqn-l, which is SAC-L with --learner sac)",
+            cfg.algo.name()
+        ),
+    };
+    Ok(Box::new(agent.map_err(|e| anyhow::anyhow!("sac: {e}"))?))
 }
 
 /// The number of discrete actions of `env`.

@@ -62,6 +62,7 @@ impl FromStr for Learner {
         match s {
             "tabular" => Ok(Learner::Tabular),
             "dqn" => Ok(Learner::Dqn),
+            "sac" => Ok(Learner::Sac),
             _ => Err(GridError::UnknownLearner(s.to_string())),
         }
     }

@@ -17,6 +17,7 @@ use thiserror::Error;
 
 use crate::algo::hrl::HrlConfig;
 use crate::algo::{Algo, Tasks, TrainConfig};
+use crate::learn::sac::SacConfig;
 use crate::learn::{DqnConfig, TabularConfig};
 
 /// The function approximator of a run.
@@ -27,6 +28,9 @@ pub enum Learner {
     Tabular,
     /// Deep Q-networks, as in the paper.
     Dqn,
+    /// Soft actor-critic, for continuous actions (an environment whose actions
+    /// are a box).
+    Sac,
 }
 
 impl Learner {
@@ -35,6 +39,7 @@ impl Learner {
         match self {
             Learner::Tabular => "tabular",
             Learner::Dqn => "dqn",
+            Learner::Sac => "sac",
         }
     }
 }
@@ -70,6 +75,14 @@ pub struct RunConfig {
     pub hrl: HrlConfig,
     /// The DQN learner (used with `learner = "dqn"`).
     pub dqn: DqnConfig,
+    /// The SAC learner (used with `learner = "sac"`; written only when it differs
+    /// from the defaults, so the settings of other runs read as before).
+    #[serde(skip_serializing_if = "is_default_sac")]
+    pub sac: SacConfig,
+}
+
+fn is_default_sac(sac: &SacConfig) -> bool {
+    *sac == SacConfig::default()
 }
 
 impl Default for RunConfig {
@@ -85,6 +98,7 @@ impl Default for RunConfig {
             tabular: TabularConfig::default(),
             hrl: HrlConfig::default(),
             dqn: DqnConfig::default(),
+            sac: SacConfig::default(),
         }
     }
 }
@@ -182,6 +196,9 @@ impl RunConfig {
             if v == 0 {
                 return bad(key, "must be at least 1");
             }
+        }
+        if let Err(why) = self.sac.check() {
+            return bad("sac", &why);
         }
         Ok(())
     }

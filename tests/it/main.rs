@@ -7,6 +7,7 @@ mod cluster;
 mod common;
 mod compose;
 mod config;
+mod continuous;
 mod craft;
 mod grid;
 mod learn;

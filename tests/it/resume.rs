@@ -311,6 +311,7 @@ fn checkpoint_cost() {
         let mut agent = match learner {
             Learner::Dqn => dqn_agent(&Craft, &cfg, &mut su).unwrap(),
             Learner::Tabular => tabular_agent(&Craft, &cfg, &mut su).unwrap(),
+            Learner::Sac => unreachable!("the craft world's actions are discrete"),
         };
         let mut timer = Timer {
             tested: Instant::now(),

@@ -15,7 +15,8 @@
 //! default of Stable-Baselines3's SAC and of CleanRL's: these settings follow
 //! Stable-Baselines3 (log-std clamped to [−20, 2], one update of every network
 //! per training step, τ = 0.005, one learning rate 3·10⁻⁴ for the actor, the
-//! critics and α), whose single-network SAC is the usual reference.
+//! critics and α), whose single-network SAC is the usual reference, but for the
+//! starting α: 0.05 rather than its 1 (see the field for why).
 //!
 //! # The successor bootstrap
 //!
@@ -50,6 +51,7 @@
 //! the caller, from the bank's own ChaCha stream, so results are bit-identical
 //! whatever the number of threads.
 
+mod learner;
 mod net;
 #[cfg(test)]
 mod tests;
@@ -64,6 +66,7 @@ use crate::checkpoint::{self as ck, invalid};
 use crate::learn::bank::step::{AdamStep, FlushDenormals};
 use crate::learn::kernels::Kernel;
 use crate::learn::{Next, Successors};
+pub use learner::SacLearner;
 use net::{Net, Scratch};
 
 /// The tanh correction's ε (Stable-Baselines3's and CleanRL's).
@@ -85,7 +88,10 @@ pub struct SacConfig {
     /// Polyak coefficient of the target critics. [default: 0.005]
     #[serde(with = "crate::learn::short_f32")]
     pub tau: f32,
-    /// The temperature α at the start. [default: 1, Stable-Baselines3's `auto`]
+    /// The temperature α at the start. [default: 0.05; Stable-Baselines3's `auto`
+    /// starts at 1, but here a reward is 1 at most once an episode, and with
+    /// γ = 0.9 an entropy bonus at α = 1 is worth some twenty times it, so the
+    /// agent first learns to keep away from the goals that end its bonus]
     #[serde(with = "crate::learn::short_f32")]
     pub init_alpha: f32,
     /// The actor's log-std is clamped from below here. [default: −20]
@@ -119,7 +125,7 @@ impl Default for SacConfig {
             hidden: vec![64, 64],
             lr: 3e-4,
             tau: 0.005,
-            init_alpha: 1.0,
+            init_alpha: 0.05,
             log_std_min: -20.0,
             log_std_max: 2.0,
             replay: 100_000,
