@@ -134,6 +134,7 @@ pub fn run_with(
         // before the run folder is touched.
         WorldKind::Zones => match cfg.learner {
             Learner::Tabular | Learner::Dqn => Err(super::zones::refuse_learner(cfg)),
+            Learner::Sac => run_in(&super::zones::Zones, cfg, out, opts, progress, &mut None),
         },
     }
 }

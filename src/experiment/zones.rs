@@ -110,8 +110,8 @@ pub fn setup_of(cfg: &RunConfig, mut tasks: TaskSet, present: usize) -> Result<S
 pub fn refuse_learner(cfg: &RunConfig) -> anyhow::Error {
     anyhow::anyhow!(
         "the zones world's actions are continuous (a velocity in [-1, 1]^2): learner = \
-         \"{}\" picks among discrete actions; the zones world needs a continuous-action \
-         learner, which this build does not have",
+         \"{}\" picks among discrete actions; use --learner sac (learner = \"sac\"), which \
+         takes continuous actions",
         cfg.learner.as_str()
     )
 }

@@ -1,5 +1,6 @@
-//! The zones world from the command line: its layouts, its references, and runs
-//! on it refused with a clear error while no learner takes continuous actions.
+//! The zones world from the command line: its layouts, its references, the
+//! discrete learners refused on it with a clear error, and SAC runs that train,
+//! report, plot and resume bit for bit.
 
 use crate::common::lpopl;
 
@@ -94,4 +95,133 @@ fn a_zones_run_refuses_discrete_learners_and_bad_layouts_clearly() {
         err.contains("bad.zones:2: radius -1 is not in (0, 1]"),
         "{err}"
     );
+}
+
+/// Small networks and a short run, so that a zones run takes seconds.
+const SMALL_SAC: &str = "[sac]\nhidden = [16]\nbatch = 16\nlearning_starts = 200\nthreads = 1\n";
+
+#[test]
+fn a_zones_run_with_the_sac_learner_trains_and_reports_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("small.toml");
+    std::fs::write(&cfg, SMALL_SAC).unwrap();
+    let root = dir.path().join("grid");
+    for algo in ["lpopl", "dqn-l"] {
+        let run = root.join(format!("zones-sequence/{algo}/map1/seed0"));
+        let out = lpopl(&[
+            "train",
+            "--world",
+            "zones",
+            "--learner",
+            "sac",
+            "--algo",
+            algo,
+            "--tasks",
+            "zones-sequence",
+            "--layout",
+            "1",
+            "--steps",
+            "600",
+            "--test-every",
+            "300",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let written = std::fs::read_to_string(run.join("config.toml")).unwrap();
+        assert!(
+            written.contains("world = \"zones\"")
+                && written.contains("learner = \"sac\"")
+                && written.contains("[sac]\nhidden = [16]"),
+            "{written}"
+        );
+        let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
+        assert_eq!(curve.lines().count(), 3, "{curve}");
+        assert!(curve.starts_with("step,rg,by,"), "{curve}");
+        assert!(run.join("summary.json").is_file());
+    }
+    let report = stdout(&["report", root.to_str().unwrap()]);
+    assert!(
+        report.contains("lpopl") && report.contains("dqn-l") && report.contains("zones-sequence"),
+        "{report}"
+    );
+    let fig = dir.path().join("zones.svg");
+    stdout(&[
+        "plot",
+        "--output",
+        fig.to_str().unwrap(),
+        root.to_str().unwrap(),
+    ]);
+    let svg = std::fs::read_to_string(&fig).unwrap();
+    assert!(svg.starts_with("<svg") || svg.contains("<svg"), "an SVG");
+}
+
+#[test]
+fn an_interrupted_zones_run_resumes_bit_for_bit() {
+    use lpopl::algo::Algo;
+    use lpopl::experiment::train::{run_in, RunOptions};
+    use lpopl::experiment::zones::Zones;
+    use lpopl::run::{Learner, RunConfig, WorldKind};
+
+    for algo in [Algo::Lpopl, Algo::DqnL] {
+        let mut cfg = RunConfig {
+            algo,
+            learner: Learner::Sac,
+            world: WorldKind::Zones,
+            tasks: "zones-sequence".into(),
+            map: "2".into(),
+            ..RunConfig::default()
+        };
+        cfg.train.steps = 900;
+        cfg.train.test_every = 300;
+        cfg.train.checkpoint_every = 300;
+        cfg.sac.hidden = vec![16];
+        cfg.sac.batch = 16;
+        cfg.sac.learning_starts = 100;
+        cfg.sac.threads = 1;
+        let whole = tempfile::tempdir().unwrap();
+        run_in(
+            &Zones,
+            &cfg,
+            whole.path(),
+            RunOptions::default(),
+            |_| {},
+            &mut None,
+        )
+        .unwrap();
+        let cut = tempfile::tempdir().unwrap();
+        let mut stopped = cfg.clone();
+        stopped.train.stop_after = Some(300);
+        let err = run_in(
+            &Zones,
+            &stopped,
+            cut.path(),
+            RunOptions::default(),
+            |_| {},
+            &mut None,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("stopped after"), "{err}");
+        assert!(cut.path().join("checkpoint.bin").is_file());
+        run_in(
+            &Zones,
+            &cfg,
+            cut.path(),
+            RunOptions::default(),
+            |_| {},
+            &mut None,
+        )
+        .unwrap();
+        assert_eq!(
+            std::fs::read(whole.path().join("curve.csv")).unwrap(),
+            std::fs::read(cut.path().join("curve.csv")).unwrap(),
+            "{algo:?}"
+        );
+    }
 }
