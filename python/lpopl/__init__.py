@@ -12,8 +12,9 @@ Python bindings of the Rust library ``lpopl``:
 - :func:`optimal_steps`, :func:`optimal_values`: exact optimal step counts and
   values of tasks on a map (``lpopl optimal``);
 - :func:`train`: one training run, as ``lpopl train``, with its run folder;
-- :class:`LPOPL`, :class:`DQNL`, :class:`HRLE`, :class:`HRLL`: the learners on
-  any Gymnasium environment with a labelling function (``learn``, ``predict``,
+- :class:`LPOPL`, :class:`DQNL`, :class:`SACL`, :class:`HRLE`, :class:`HRLL`:
+  the learners on any Gymnasium environment with a labelling function (``Box``
+  actions with ``learner="sac"``: LPOPL-SAC and SAC-L) (``learn``, ``predict``,
   ``save``, ``load``); an exception inside the environment raises
   :class:`EnvError`;
 - :func:`load_run`: a run folder written by ``lpopl train`` as Python objects.
@@ -37,7 +38,7 @@ from ._lpopl import (
     task_set,
 )
 from .env import ACTIONS, CraftEnv
-from .model import DQNL, HRLE, HRLL, LPOPL, EnvError
+from .model import DQNL, HRLE, HRLL, LPOPL, SACL, EnvError
 from .run import Run, load_run, train
 from .zones import ZonesEnv
 
@@ -55,6 +56,7 @@ __all__ = [
     "LtlError",
     "MapError",
     "Run",
+    "SACL",
     "__version__",
     "check",
     "load_run",

@@ -18,7 +18,7 @@ from gymnasium import spaces
 
 from ._lpopl import EnvError, Formula, Model
 
-__all__ = ["LPOPL", "DQNL", "HRLE", "HRLL", "EnvError"]
+__all__ = ["LPOPL", "DQNL", "SACL", "HRLE", "HRLL", "EnvError"]
 
 Labels = Callable[[Any, dict], Iterable[str]]
 State = Callable[[Any, dict], int]
@@ -67,11 +67,24 @@ class _Adapter:
         space = template.observation_space
         self._space = space
         self._box = isinstance(space, spaces.Box)
-        self.num_actions = int(template.action_space.n)
+        acts = template.action_space
+        if isinstance(acts, spaces.Box):
+            low = np.asarray(acts.low, dtype=np.float64).reshape(-1)
+            high = np.asarray(acts.high, dtype=np.float64).reshape(-1)
+            self._actions = ("box", int(low.size), low.tolist(), high.tolist())
+            self._action_shape = acts.shape
+            self._action_dtype = acts.dtype
+        else:
+            self._actions = ("discrete", int(acts.n), [], [])
+            self._action_shape = None
+        self.num_actions = self._actions[1]
         self.num_features = int(spaces.flatdim(space)) if features else 0
         self.num_states = int(space.n) if isinstance(space, spaces.Discrete) else 0
 
     # -- called by Rust ---------------------------------------------------------
+
+    def action_space_of(self):
+        return self._actions
 
     def bind(self, names: Sequence[str]) -> None:
         self._names = list(names)
@@ -93,7 +106,9 @@ class _Adapter:
         obs, info = self.env.reset(seed=seed)
         return (*self._observe(obs, info), False, False)
 
-    def step(self, action: int):
+    def step(self, action):
+        if self._action_shape is not None:
+            action = np.asarray(action, dtype=self._action_dtype).reshape(self._action_shape)
         obs, _reward, terminated, truncated, info = self.env.step(action)
         f, s, b = self._observe(obs, info)
         return f, s, b, bool(terminated), bool(truncated)
@@ -178,7 +193,8 @@ class LPOPL:
 
     Arguments:
 
-    - ``env``: a Gymnasium environment with a ``Discrete`` action space. lpopl
+    - ``env``: a Gymnasium environment with a ``Discrete`` action space, or a
+      ``Box`` of finite bounds (with ``learner="sac"``). lpopl
       trains and tests in copies of it (``copy.deepcopy``, else
       ``gymnasium.make(env.spec)``); ``env`` itself is not stepped.
     - ``tasks``: co-safe LTL formulas (strings or :class:`Formula`), over
@@ -188,7 +204,10 @@ class LPOPL:
       ignored, unless ``strict=True``.
     - ``learner``: ``"dqn"`` (features: the observation flattened to float32 with
       ``gymnasium.spaces.flatten``) or ``"tabular"`` (needs a state index: the
-      observation of a ``Discrete`` space, or ``state``) [default: ``"dqn"``].
+      observation of a ``Discrete`` space, or ``state``) for ``Discrete``
+      actions; ``"sac"`` (features as for DQN; one soft actor-critic per
+      sub-task, sharing one replay buffer) for ``Box`` actions [default:
+      ``"sac"`` for a ``Box`` action space, else ``"dqn"``].
     - ``seed``: the run's seed; the same seed gives the same run [default: 0].
     - ``config``: settings in ``config.toml``'s schema, a dict
       (``{"dqn": {"bank": {"hidden": [64, 64, 64]}}}``) or a TOML file. The
@@ -223,7 +242,7 @@ class LPOPL:
         env: gymnasium.Env,
         tasks: Sequence[Union[str, Formula]],
         labels: Optional[Labels] = None,
-        learner: str = "dqn",
+        learner: Optional[str] = None,
         seed: int = 0,
         config: Union[None, dict, str, os.PathLike] = None,
         state: Optional[State] = None,
@@ -232,6 +251,8 @@ class LPOPL:
         propositions: Optional[Sequence[str]] = None,
         semantics: Optional[str] = None,
     ) -> None:
+        if learner is None:
+            learner = _default_learner(env)
         self._adapter = _make_adapter(env, labels, state, learner, strict, self._algo)
         if isinstance(tasks, (str, Formula)):
             tasks = [tasks]
@@ -296,8 +317,9 @@ class LPOPL:
         self.curve = [{"step": s, "scores": r, "mean": float(np.mean(r))} for s, r in points]
         return self
 
-    def predict(self, obs: Any, formula: Union[str, Formula], info: Optional[dict] = None) -> int:
-        """The greedy action for ``formula`` at ``obs`` (``info`` for the labels and
+    def predict(self, obs: Any, formula: Union[str, Formula], info: Optional[dict] = None) -> Any:
+        """The greedy action (an ``int``; for a ``Box`` action space an array of its
+        shape and dtype, the actor's mean) for ``formula`` at ``obs`` (``info`` for the labels and
         the state where those read it). ``formula`` is any task or sub-task the
         model has learned: progress the task as you step
         (``formula = formula.progress(labels)``) and ask again. A formula without
@@ -305,7 +327,10 @@ class LPOPL:
         a = self._adapter
         # Without info, the default labels (info["labels"]) are empty: only HRL reads them.
         bits = a.bits(obs, info) if info is not None or a.custom_labels else 0
-        return self._core.predict(a.features(obs), a.index(obs, info), bits, str(formula))
+        action = self._core.predict(a.features(obs), a.index(obs, info), bits, str(formula))
+        if a._action_shape is not None:
+            return np.asarray(action, dtype=a._action_dtype).reshape(a._action_shape)
+        return action
 
     def save(self, path: Union[str, os.PathLike]) -> None:
         """Writes the model into the folder ``path``: ``config.toml``, ``agent.bin``,
@@ -374,6 +399,20 @@ class DQNL(LPOPL):
     _algo = "dqn-l"
 
 
+class SACL(LPOPL):
+    """SAC-L, the analogue of DQN-L for ``Box`` actions: one soft actor-critic per
+    task over the product with its automaton (a one-hot of the automaton state
+    beside the features), learned from its own task's transitions only. The
+    algorithm ``dqn-l`` with ``learner="sac"``; takes the arguments of
+    :class:`LPOPL`."""
+
+    _algo = "dqn-l"
+
+    def __init__(self, env: gymnasium.Env, tasks: Sequence[Union[str, Formula]], **kwargs: Any) -> None:
+        kwargs.setdefault("learner", "sac")
+        super().__init__(env, tasks, **kwargs)
+
+
 class HRLE(LPOPL):
     """HRL-E: an option per proposition (``F p``, learned off-policy from every
     transition) and a tabular meta-controller over (state, progressed task), which
@@ -397,6 +436,10 @@ def _propositions(env: gymnasium.Env, given: Optional[Sequence[str]]) -> Optiona
     return None if own is None else [str(p) for p in own]
 
 
+def _default_learner(env: gymnasium.Env) -> str:
+    return "sac" if isinstance(getattr(env, "action_space", None), spaces.Box) else "dqn"
+
+
 def _make_adapter(
     env: gymnasium.Env,
     labels: Optional[Labels],
@@ -405,13 +448,34 @@ def _make_adapter(
     strict: bool,
     algo: str,
 ) -> _Adapter:
-    if not isinstance(getattr(env, "action_space", None), spaces.Discrete):
+    acts = getattr(env, "action_space", None)
+    if not isinstance(acts, (spaces.Discrete, spaces.Box)):
         raise TypeError(
-            f"the action space is {getattr(env, 'action_space', None)!r}: lpopl's learners "
-            "take a Discrete action space"
+            f"the action space is {acts!r}: lpopl's learners take a Discrete action "
+            "space (learner 'dqn' or 'tabular') or a Box (learner 'sac'); wrap the "
+            "environment so that its actions are one of those"
         )
-    if learner not in ("dqn", "tabular"):
-        raise ValueError(f"learner {learner!r} is not one of 'dqn', 'tabular'")
+    if learner not in ("dqn", "tabular", "sac"):
+        raise ValueError(f"learner {learner!r} is not one of 'dqn', 'tabular', 'sac'")
+    if isinstance(acts, spaces.Box):
+        if learner != "sac":
+            raise ValueError(
+                f"the action space is {acts!r}: the {learner} learner takes Discrete "
+                "actions; use learner='sac'"
+            )
+        low = np.asarray(acts.low, dtype=np.float64)
+        high = np.asarray(acts.high, dtype=np.float64)
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+            raise ValueError(
+                f"the action space {acts!r} has infinite bounds: the sac learner scales "
+                "its actions into a box of finite bounds; wrap the environment so "
+                "that its action space has them (for example gymnasium's RescaleAction)"
+            )
+    elif learner == "sac":
+        raise ValueError(
+            f"the action space is {acts!r}: the sac learner takes a Box of actions; "
+            "use learner='dqn' or 'tabular'"
+        )
     space = env.observation_space
     discrete = isinstance(space, spaces.Discrete)
     if state is None and not discrete and (learner == "tabular" or algo.startswith("hrl")):
@@ -420,7 +484,7 @@ def _make_adapter(
             f"{who} needs a state index: the observation space is {space!r}, not "
             "Discrete; pass state=callable(obs, info) -> int"
         )
-    features = learner == "dqn"
+    features = learner in ("dqn", "sac")
     if features:
         try:
             spaces.flatdim(space)

@@ -275,7 +275,7 @@ impl CraftCore {
                 "action {a} is not one of 0 (up), 1 (right), 2 (down), 3 (left)"
             )));
         }
-        let step = self.world.step(a as usize);
+        let step = self.world.step(&(a as usize));
         self.steps += 1;
         let before = self.current;
         // Co-safe: progression; LTLf: `true` on the step whose trace satisfies the

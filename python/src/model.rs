@@ -61,57 +61,96 @@ impl std::fmt::Display for EnvFailed {
 
 impl std::error::Error for EnvFailed {}
 
-/// An environment of the Python package (see the module's comment).
-pub struct PyEnv {
+/// The actions a [`PyEnv`] hands to the adapter: an `int` for a `Discrete`
+/// space, a list of floats for a `Box`.
+pub trait PyAction: lpopl::env::Action {
+    /// The space of the adapter's `action_space()` reply.
+    fn space(reply: &ActionReply) -> lpopl::env::ActionSpace;
+    /// The action as the adapter's `step` takes it.
+    fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>>;
+}
+
+/// The adapter's description of the action space: `("discrete", n, [], [])` or
+/// `("box", d, low, high)`.
+pub type ActionReply = (String, usize, Vec<f32>, Vec<f32>);
+
+impl PyAction for usize {
+    fn space(reply: &ActionReply) -> lpopl::env::ActionSpace {
+        lpopl::env::ActionSpace::Discrete(reply.1)
+    }
+    fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok((*self as u64).into_pyobject(py)?.into_any())
+    }
+}
+
+impl PyAction for Vec<f32> {
+    fn space(reply: &ActionReply) -> lpopl::env::ActionSpace {
+        lpopl::env::ActionSpace::Box {
+            low: reply.2.clone(),
+            high: reply.3.clone(),
+        }
+    }
+    fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(numpy::PyArray1::from_slice(py, self).into_any())
+    }
+}
+
+/// An environment of the Python package (see the module's comment), with
+/// actions `A`.
+pub struct PyEnv<A = usize> {
     adapter: Py<PyAny>,
     vocab: Vocab,
-    num_actions: usize,
+    actions: ActionReply,
     num_features: usize,
     num_states: usize,
     label: Label,
     state: usize,
     features: Vec<f32>,
     error: Option<anyhow::Error>,
+    _action: std::marker::PhantomData<A>,
 }
 
 /// What the adapter's `reset` and `step` return: features (or None), dense state,
 /// label bits, terminated, truncated.
 type Reply<'py> = (Option<PyReadonlyArray1<'py, f32>>, usize, u64, bool, bool);
 
-impl PyEnv {
+impl<A: PyAction> PyEnv<A> {
     /// Binds `adapter` to the propositions of `vocab` (bit i is the i-th).
-    fn bind(py: Python<'_>, adapter: &Py<PyAny>, vocab: &Vocab) -> PyResult<PyEnv> {
+    fn bind(py: Python<'_>, adapter: &Py<PyAny>, vocab: &Vocab) -> PyResult<PyEnv<A>> {
         let a = adapter.bind(py);
         let names: Vec<&str> = vocab.props().map(|p| vocab.name(p)).collect();
         a.call_method1("bind", (names,))?;
         Ok(PyEnv {
             adapter: adapter.clone_ref(py),
             vocab: vocab.clone(),
-            num_actions: a.getattr("num_actions")?.extract()?,
+            actions: a.call_method0("action_space_of")?.extract()?,
             num_features: a.getattr("num_features")?.extract()?,
             num_states: a.getattr("num_states")?.extract()?,
             label: Label::EMPTY,
             state: 0,
             features: Vec::new(),
             error: None,
+            _action: std::marker::PhantomData,
         })
     }
 
     /// Calls the adapter's `reset` (`step` false) or `step` with `arg` and keeps
     /// what it returns; an exception is kept for [`Env::take_error`] and ends the
     /// episode.
-    fn exchange(&mut self, step: bool, arg: u64) -> Step {
+    fn exchange(&mut self, step: Option<&A>, seed: u64) -> Step {
         Python::attach(|py| {
             // Interned: this runs on every step of training and testing.
-            let method = if step {
+            let method = if step.is_some() {
                 pyo3::intern!(py, "step")
             } else {
                 pyo3::intern!(py, "reset")
             };
-            let r = self
-                .adapter
-                .bind(py)
-                .call_method1(method, (arg,))
+            let arg = match step {
+                Some(a) => a.to_py(py),
+                None => Ok(seed.into_pyobject(py).unwrap_or_else(|e| match e {}).into_any()),
+            };
+            let r = arg
+                .and_then(|arg| self.adapter.bind(py).call_method1(method, (arg,)))
                 .and_then(|r| r.extract::<Reply<'_>>());
             match r {
                 Ok((f, s, bits, terminated, truncated)) => {
@@ -124,6 +163,20 @@ impl PyEnv {
                     }
                     self.state = s;
                     self.label = Label(bits);
+                    if let Some(i) = self.features.iter().position(|x| !x.is_finite()) {
+                        self.error = Some(anyhow::anyhow!(
+                            "the environment's observation after {} holds {} at feature \
+                             {i} of {}: the learners take finite observations only",
+                            during(if step.is_some() { "step" } else { "reset" }, step, seed),
+                            self.features[i],
+                            self.features.len()
+                        ));
+                        return Step {
+                            label: self.label,
+                            terminated: true,
+                            truncated: false,
+                        };
+                    }
                     Step {
                         label: self.label,
                         terminated,
@@ -132,7 +185,7 @@ impl PyEnv {
                 }
                 Err(err) => {
                     self.error = Some(anyhow::Error::new(EnvFailed {
-                        during: format!("{method}({arg})"),
+                        during: during(if step.is_some() { "step" } else { "reset" }, step, seed),
                         err,
                     }));
                     Step {
@@ -143,6 +196,14 @@ impl PyEnv {
                 }
             }
         })
+    }
+}
+
+/// The call a failure happened in: `reset(seed)` or `step(action)`.
+fn during<A: std::fmt::Debug>(method: &str, step: Option<&A>, seed: u64) -> String {
+    match step {
+        Some(a) => format!("{method}({a:?})"),
+        None => format!("{method}({seed})"),
     }
 }
 
@@ -159,23 +220,23 @@ fn set_adapter_states(py: Python<'_>, adapter: &Py<PyAny>, states: Vec<i64>) -> 
         .map(|_| ())
 }
 
-impl Env for PyEnv {
-    type Action = usize;
+impl<A: PyAction> Env for PyEnv<A> {
+    type Action = A;
 
     fn vocab(&self) -> &Vocab {
         &self.vocab
     }
 
     fn action_space(&self) -> lpopl::env::ActionSpace {
-        lpopl::env::ActionSpace::Discrete(self.num_actions)
+        A::space(&self.actions)
     }
 
     fn reset(&mut self, seed: u64) -> Label {
-        self.exchange(false, seed).label
+        self.exchange(None, seed).label
     }
 
-    fn step(&mut self, &action: &usize) -> Step {
-        self.exchange(true, action as u64)
+    fn step(&mut self, action: &A) -> Step {
+        self.exchange(Some(action), 0)
     }
 
     fn label(&self) -> Label {
@@ -203,7 +264,7 @@ impl Env for PyEnv {
         false
     }
 
-    fn fork(&self) -> anyhow::Result<PyEnv> {
+    fn fork(&self) -> anyhow::Result<PyEnv<A>> {
         Python::attach(|py| {
             let a = self
                 .adapter
@@ -270,16 +331,17 @@ fn load_states(py: Python<'_>, adapter: &Py<PyAny>, dir: &Path) -> anyhow::Resul
 
 /// The world of a Python environment: the tasks are the configuration's formulas
 /// (their propositions are the vocabulary), the labels the adapter's.
-pub struct PyWorld {
+pub struct PyWorld<A = usize> {
     adapter: Py<PyAny>,
     /// The propositions in bit order, when given (else in order of appearance).
     vocab: Option<Vocab>,
     /// The fewest steps of each task, when the user knows them.
     optimal: Option<Vec<Option<u32>>>,
+    _action: std::marker::PhantomData<A>,
 }
 
-impl World for PyWorld {
-    type Env = PyEnv;
+impl<A: PyAction> World for PyWorld<A> {
+    type Env = PyEnv<A>;
 
     fn run_tasks(&self, cfg: &RunConfig) -> anyhow::Result<(TaskSet, Vec<usize>)> {
         let (tasks, present) = load_run_tasks(cfg, self.vocab.as_ref())?;
@@ -299,7 +361,7 @@ impl World for PyWorld {
         cfg: &RunConfig,
         mut tasks: TaskSet,
         present: usize,
-    ) -> anyhow::Result<Setup<PyEnv>> {
+    ) -> anyhow::Result<Setup<PyEnv<A>>> {
         tasks.tasks.truncate(present);
         let formulas = tasks.formulas();
         let automaton = Automaton::build(
@@ -337,17 +399,18 @@ impl World for PyWorld {
 
     /// The same environment and propositions without the optimal step counts,
     /// which are this world's tasks', not a saved run's.
-    fn for_saved(&self) -> Option<PyWorld> {
+    fn for_saved(&self) -> Option<PyWorld<A>> {
         Some(PyWorld {
             adapter: Python::attach(|py| self.adapter.clone_ref(py)),
             vocab: self.vocab.clone(),
             optimal: None,
+            _action: std::marker::PhantomData,
         })
     }
 
     /// Not known in advance: sub-tasks handed over are matched over every label of
     /// their propositions.
-    fn labels(&self, _env: &PyEnv) -> anyhow::Result<Option<Vec<Label>>> {
+    fn labels(&self, _env: &PyEnv<A>) -> anyhow::Result<Option<Vec<Label>>> {
         Ok(None)
     }
 }
@@ -366,16 +429,55 @@ fn py_error(py: Python<'_>, e: &anyhow::Error) -> PyErr {
     PyValueError::new_err(format!("{e:#}"))
 }
 
-/// A learner on a Python environment (see python/lpopl/model.py).
-#[pyclass(module = "lpopl._lpopl", unsendable)]
-pub struct Model {
-    world: PyWorld,
+/// A learner on a Python environment with actions `A` (see python/lpopl/model.py).
+struct Core<A: PyAction> {
+    world: PyWorld<A>,
     cfg: RunConfig,
-    setup: Setup<PyEnv>,
-    agent: Box<dyn Agent>,
+    setup: Setup<PyEnv<A>>,
+    agent: Box<dyn Agent<A>>,
     /// The automaton state and task of the last `predict` (HRL keeps its option
     /// while they stay).
     last: Option<(StateId, usize)>,
+}
+
+/// A learner on a Python environment: discrete actions or a box.
+#[pyclass(module = "lpopl._lpopl", unsendable)]
+pub struct Model {
+    core: Cores,
+}
+
+enum Cores {
+    Discrete(Core<usize>),
+    Box(Core<Vec<f32>>),
+}
+
+/// Runs `$body` with `$c` bound to the model's core, whatever its actions.
+macro_rules! with_core {
+    ($m:expr, $c:ident => $body:expr) => {
+        match $m {
+            Cores::Discrete($c) => $body,
+            Cores::Box($c) => $body,
+        }
+    };
+}
+
+/// Whether the adapter's environment has a box of actions.
+fn is_box(py: Python<'_>, adapter: &Py<PyAny>) -> PyResult<bool> {
+    let (kind, ..): ActionReply = adapter.bind(py).call_method0("action_space_of")?.extract()?;
+    Ok(kind == "box")
+}
+
+fn world_of<A: PyAction>(
+    adapter: Py<PyAny>,
+    vocab: Option<Vocab>,
+    optimal: Option<Vec<Option<u32>>>,
+) -> PyWorld<A> {
+    PyWorld {
+        adapter,
+        vocab,
+        optimal,
+        _action: std::marker::PhantomData,
+    }
 }
 
 fn algo_of(name: &str) -> PyResult<Algo> {
@@ -418,8 +520,9 @@ fn settings(
     s.resolve().map_err(|e| crate::errors::settings_error(&e))
 }
 
-impl Model {
-    fn build(py: Python<'_>, world: PyWorld, cfg: RunConfig) -> PyResult<Model> {
+
+impl<A: PyAction> Core<A> {
+    fn build(py: Python<'_>, world: PyWorld<A>, cfg: RunConfig) -> PyResult<Core<A>> {
         let (tasks, present) = world.run_tasks(&cfg).map_err(|e| py_error(py, &e))?;
         let mut setup = world
             .setup(&cfg, tasks, present[0])
@@ -427,7 +530,20 @@ impl Model {
         let p = &setup.problem;
         let cfg = written_config(&cfg, &p.env, &p.automaton);
         let agent = build_agent(&world, &cfg, &mut setup).map_err(|e| py_error(py, &e))?;
-        Ok(Model {
+        Ok(Core {
+            world,
+            cfg,
+            setup,
+            agent,
+            last: None,
+        })
+    }
+
+    fn load(py: Python<'_>, world: PyWorld<A>, dir: &Path) -> PyResult<Core<A>> {
+        let (cfg, setup, agent) = load_agent_in(&world, dir, |_| {})
+            .and_then(|r| load_states(py, &world.adapter, dir).map(|()| r))
+            .map_err(|e| py_error(py, &e))?;
+        Ok(Core {
             world,
             cfg,
             setup,
@@ -459,58 +575,7 @@ impl Model {
         }
         0
     }
-}
 
-#[pymethods]
-impl Model {
-    #[new]
-    #[pyo3(signature = (adapter, algo, tasks, learner, seed, config=None, optimal=None,
-                        propositions=None, semantics=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn py_new(
-        py: Python<'_>,
-        adapter: Py<PyAny>,
-        algo: &str,
-        tasks: Vec<String>,
-        learner: &str,
-        seed: u64,
-        config: Option<&Bound<'_, PyAny>>,
-        optimal: Option<Vec<Option<u32>>>,
-        propositions: Option<Vec<String>>,
-        semantics: Option<&str>,
-    ) -> PyResult<Model> {
-        use lpopl::run::Override;
-        let algo = algo_of(algo)?;
-        let mut own = vec![
-            Override::new("algo", algo.name(), "algo="),
-            Override::new("learner", learner, "learner="),
-            Override::new("train.seed", seed as i64, "seed="),
-            Override::new(
-                "tasks",
-                toml::Value::Array(tasks.into_iter().map(toml::Value::String).collect()),
-                "tasks=",
-            ),
-            Override::new("map", "python", "env="),
-        ];
-        if let Some(s) = semantics {
-            own.push(Override::new("train.semantics", s, "semantics="));
-        }
-        let cfg = settings(config, own)?;
-        let vocab = vocab_of(propositions)?;
-        Model::build(
-            py,
-            PyWorld {
-                adapter,
-                vocab,
-                optimal,
-            },
-            cfg,
-        )
-    }
-
-    /// Trains; see `LPOPL.learn`. Returns the test points `(step, scores)`.
-    #[pyo3(signature = (total_timesteps, test_every=None, test_steps=None, out=None,
-                        callback=None, progress=true, fresh=false, save=false))]
     #[allow(clippy::too_many_arguments)]
     fn learn(
         &mut self,
@@ -591,16 +656,14 @@ impl Model {
         }
     }
 
-    /// The greedy action for `formula` (its text) at an observation given as
-    /// `features`, dense `state` and label `bits`.
-    #[pyo3(signature = (features, state, bits, formula))]
-    fn predict(
+    fn predict<'py>(
         &mut self,
+        py: Python<'py>,
         features: Option<PyReadonlyArray1<'_, f32>>,
         state: usize,
         bits: u64,
         formula: &str,
-    ) -> PyResult<usize> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let p = &mut self.setup;
         let mut names = Names::Known(&p.tasks.vocab);
         let f = lpopl::ltl::parse_formula(formula, &mut names, &mut p.tasks.store)
@@ -627,6 +690,13 @@ impl Model {
                 p.problem.env.num_features()
             )));
         }
+        if let Some(i) = fs.iter().position(|x| !x.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "the observation holds {} at feature {i}: the model takes finite \
+                 observations only",
+                fs[i]
+            )));
+        }
         let obs = Obs {
             state,
             label: Label(bits),
@@ -641,12 +711,11 @@ impl Model {
             }
         };
         self.last = Some((q, task));
-        let mut action = 0;
+        let mut action = A::default();
         self.agent.act(task, q, &obs, Mode::Test, &mut action);
-        Ok(action)
+        action.to_py(py)
     }
 
-    /// Writes the model into `dir` as `lpopl train --save` does.
     fn save(&self, py: Python<'_>, dir: PathBuf) -> PyResult<()> {
         let r = (|| -> anyhow::Result<()> {
             std::fs::create_dir_all(&dir)
@@ -656,6 +725,105 @@ impl Model {
             save_states(py, &self.world.adapter, &dir)
         })();
         r.map_err(|e| py_error(py, &e))
+    }
+
+    fn subtasks(&self) -> Vec<String> {
+        let a = &self.setup.problem.automaton;
+        a.subtasks().map(|q| a.states()[q].text.clone()).collect()
+    }
+}
+
+#[pymethods]
+impl Model {
+    #[new]
+    #[pyo3(signature = (adapter, algo, tasks, learner, seed, config=None, optimal=None,
+                        propositions=None, semantics=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn py_new(
+        py: Python<'_>,
+        adapter: Py<PyAny>,
+        algo: &str,
+        tasks: Vec<String>,
+        learner: &str,
+        seed: u64,
+        config: Option<&Bound<'_, PyAny>>,
+        optimal: Option<Vec<Option<u32>>>,
+        propositions: Option<Vec<String>>,
+        semantics: Option<&str>,
+    ) -> PyResult<Model> {
+        use lpopl::run::Override;
+        let algo = algo_of(algo)?;
+        let mut own = vec![
+            Override::new("algo", algo.name(), "algo="),
+            Override::new("learner", learner, "learner="),
+            Override::new("train.seed", seed as i64, "seed="),
+            Override::new(
+                "tasks",
+                toml::Value::Array(tasks.into_iter().map(toml::Value::String).collect()),
+                "tasks=",
+            ),
+            Override::new("map", "python", "env="),
+        ];
+        if let Some(s) = semantics {
+            own.push(Override::new("train.semantics", s, "semantics="));
+        }
+        let cfg = settings(config, own)?;
+        let vocab = vocab_of(propositions)?;
+        let core = if is_box(py, &adapter)? {
+            Cores::Box(Core::build(py, world_of(adapter, vocab, optimal), cfg)?)
+        } else {
+            Cores::Discrete(Core::build(py, world_of(adapter, vocab, optimal), cfg)?)
+        };
+        Ok(Model { core })
+    }
+
+    /// Trains; see `LPOPL.learn`. Returns the test points `(step, scores)`.
+    #[pyo3(signature = (total_timesteps, test_every=None, test_steps=None, out=None,
+                        callback=None, progress=true, fresh=false, save=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn learn(
+        &mut self,
+        py: Python<'_>,
+        total_timesteps: u64,
+        test_every: Option<u64>,
+        test_steps: Option<u64>,
+        out: Option<PathBuf>,
+        callback: Option<Py<PyAny>>,
+        progress: bool,
+        fresh: bool,
+        save: bool,
+    ) -> PyResult<Vec<(u64, Vec<f64>)>> {
+        with_core!(&mut self.core, c => c.learn(
+            py,
+            total_timesteps,
+            test_every,
+            test_steps,
+            out,
+            callback,
+            progress,
+            fresh,
+            save
+        ))
+    }
+
+    /// The greedy action (an int, or a float32 array for a box) for `formula`
+    /// (its text) at an observation given as `features`, dense `state` and label
+    /// `bits`.
+    #[pyo3(signature = (features, state, bits, formula))]
+    fn predict<'py>(
+        &mut self,
+        py: Python<'py>,
+        features: Option<PyReadonlyArray1<'_, f32>>,
+        state: usize,
+        bits: u64,
+        formula: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        with_core!(&mut self.core, c => c.predict(py, features, state, bits, formula))
+    }
+
+    /// Writes the model into `dir` as `lpopl train --save` does.
+    fn save(&self, py: Python<'_>, dir: PathBuf) -> PyResult<()> {
+        with_core!(&self.core, c => c.save(py, dir))
     }
 
     /// A model saved in `dir` (by `save`, or `learn(out=..., save=True)`) on the
@@ -669,70 +837,64 @@ impl Model {
         optimal: Option<Vec<Option<u32>>>,
         propositions: Option<Vec<String>>,
     ) -> PyResult<Model> {
-        let world = PyWorld {
-            adapter,
-            vocab: vocab_of(propositions)?,
-            optimal,
+        let vocab = vocab_of(propositions)?;
+        let core = if is_box(py, &adapter)? {
+            Cores::Box(Core::load(py, world_of(adapter, vocab, optimal), &dir)?)
+        } else {
+            Cores::Discrete(Core::load(py, world_of(adapter, vocab, optimal), &dir)?)
         };
-        let (cfg, setup, agent) = load_agent_in(&world, &dir, |_| {})
-            .and_then(|r| load_states(py, &world.adapter, &dir).map(|()| r))
-            .map_err(|e| py_error(py, &e))?;
-        Ok(Model {
-            world,
-            cfg,
-            setup,
-            agent,
-            last: None,
-        })
+        Ok(Model { core })
     }
 
     /// The algorithm's name.
     #[getter]
     fn algo(&self) -> &'static str {
-        self.cfg.algo.name()
+        with_core!(&self.core, c => c.cfg.algo.name())
     }
 
-    /// The learner, `"tabular"` or `"dqn"`.
+    /// The learner, `"tabular"`, `"dqn"` or `"sac"`.
     #[getter]
     fn learner(&self) -> &'static str {
-        self.cfg.learner.as_str()
+        with_core!(&self.core, c => c.cfg.learner.as_str())
     }
 
     /// The resolved configuration, as `config.toml` holds it.
     #[getter]
     fn config_toml(&self) -> String {
-        self.cfg.to_toml()
+        with_core!(&self.core, c => c.cfg.to_toml())
     }
 
     /// The tasks, as written.
     #[getter]
     fn tasks(&self) -> Vec<String> {
-        self.setup
+        with_core!(&self.core, c => c
+            .setup
             .tasks
             .tasks
             .iter()
             .map(|t| t.source.clone())
-            .collect()
+            .collect())
     }
 
     /// The propositions of the tasks (bit i of a label is the i-th).
     #[getter]
     fn propositions(&self) -> Vec<String> {
-        let v = &self.setup.tasks.vocab;
-        v.props().map(|p| v.name(p).to_string()).collect()
+        with_core!(&self.core, c => {
+            let v = &c.setup.tasks.vocab;
+            v.props().map(|p| v.name(p).to_string()).collect()
+        })
     }
 
-    /// The sub-tasks, one Q-function each for LPOPL.
+    /// The sub-tasks, one Q-function (or actor-critic) each for LPOPL.
     #[getter]
     fn subtasks(&self) -> Vec<String> {
-        let a = &self.setup.problem.automaton;
-        a.subtasks().map(|q| a.states()[q].text.clone()).collect()
+        with_core!(&self.core, c => c.subtasks())
     }
 
-    /// Whether the learner reads features (DQN) rather than a state index.
+    /// Whether the learner reads features (DQN, SAC) rather than a state index.
     #[getter]
     fn needs_features(&self) -> bool {
-        self.agent.needs_features()
+        with_core!(&self.core, c => c.agent.needs_features())
     }
 }
 

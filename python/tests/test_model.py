@@ -224,8 +224,10 @@ def test_bad_inputs_raise_named_exceptions(tmp_path):
             super().__init__()
             self.action_space = spaces.Box(-1, 1, (2,))
 
-    with pytest.raises(TypeError, match="Discrete action space"):
-        lpopl.LPOPL(Continuous(), TASKS)
+    with pytest.raises(ValueError, match="takes Discrete actions; use learner='sac'"):
+        lpopl.LPOPL(Continuous(), TASKS, learner="dqn")
+    with pytest.raises(ValueError, match="the sac learner takes a Box"):
+        lpopl.LPOPL(Grid(), TASKS, learner="sac")
 
     class Texty(Grid):
         def __init__(self):
