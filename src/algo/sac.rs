@@ -23,7 +23,7 @@ const FAIL: u32 = 1;
 const ON: u32 = 2;
 
 enum Kind {
-    Lpopl(SacLearner),
+    Lpopl(Box<SacLearner>),
     /// Per task: its learner and each automaton state's one-hot position.
     SacL(Vec<(SacLearner, Vec<Option<usize>>)>),
 }
@@ -60,7 +60,7 @@ impl SacAgent {
     ) -> Result<SacAgent, String> {
         let learner = SacLearner::new(cfg, lpopl_successors(automaton), n, low.len(), seed)?;
         Ok(SacAgent::with(
-            Kind::Lpopl(learner),
+            Kind::Lpopl(Box::new(learner)),
             low,
             high,
             cfg.feature_divisor,

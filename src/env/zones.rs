@@ -222,10 +222,10 @@ impl ZonesWorld {
             cmd[0] /= norm;
             cmd[1] /= norm;
         }
-        for i in 0..2 {
-            self.vel[i] += RESPONSE * (MAX_SPEED * cmd[i] - self.vel[i]);
+        for (i, &c) in cmd.iter().enumerate() {
+            self.vel[i] += RESPONSE * (MAX_SPEED * c - self.vel[i]);
             let p = self.pos[i] + self.vel[i];
-            if p > HALF || p < -HALF {
+            if !(-HALF..=HALF).contains(&p) {
                 self.pos[i] = p.clamp(-HALF, HALF);
                 self.vel[i] = 0.0;
             } else {

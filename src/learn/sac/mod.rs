@@ -166,7 +166,7 @@ impl SacConfig {
                 self.init_alpha
             ));
         }
-        if !(self.log_std_min < self.log_std_max)
+        if self.log_std_min >= self.log_std_max
             || !self.log_std_min.is_finite()
             || !self.log_std_max.is_finite()
         {
@@ -518,8 +518,8 @@ impl Part {
             for i in 0..2 {
                 self.q[i].forward(kernel, lm, &s.sa, b, &mut s.q[i]);
                 let q = s.q[i].out();
-                for j in 0..b {
-                    let e = q[j] - s.y[j];
+                for (j, &qj) in q.iter().enumerate().take(b) {
+                    let e = qj - s.y[j];
                     closs += 0.5 * f64::from(e) * f64::from(e) / b as f64;
                     s.dq[i][j] = e * inv_b;
                 }

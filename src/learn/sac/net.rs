@@ -8,6 +8,9 @@
 //! ([`crate::learn::kernels`]), and a member's forward pass, backward pass and
 //! update run one after the other on one [`Scratch`], so what a member touches
 //! stays in cache.
+// Loops over an index that walks several parallel arrays at once read more
+// plainly than zipped iterators here.
+#![allow(clippy::needless_range_loop)]
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;

@@ -1,5 +1,8 @@
 //! The SAC bank's gradients against finite differences of its losses, the
 //! successor bootstrap on a hand-made two-member case, and determinism.
+// Loops over an index that walks several parallel arrays at once read more
+// plainly than zipped iterators here.
+#![allow(clippy::needless_range_loop)]
 
 use super::*;
 
