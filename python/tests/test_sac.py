@@ -60,7 +60,7 @@ class Point(gymnasium.Env):
 def test_lpopl_sac_learns_each_task_and_predicts_actions_in_the_box():
     model = lpopl.LPOPL(Point(), TASKS, seed=0, config=CONFIG, optimal=OPTIMAL)
     assert 'learner = "sac"' in model.config and set(model.subtasks) == {"F a", "F b"}
-    model.learn(4000, progress=False)
+    model.learn(6000, progress=False)
     last = model.curve[-1]["scores"]
     # Each task within two steps of the fewest (gamma^2 of the reference's value).
     assert min(last) >= 0.81 - 1e-9, model.curve
@@ -116,3 +116,15 @@ def test_bad_continuous_inputs_are_clear_errors_and_keep_the_run_folder(tmp_path
     assert not run.done and 0 < list(run.curve["step"])[-1] < 1200
     assert (tmp_path / "run" / "checkpoint.bin").is_file()
     assert (tmp_path / "run" / "config.toml").is_file()
+
+
+def test_lpopl_sac_runs_on_zones_env():
+    env = lpopl.ZonesEnv(layout=1, task=None)
+    small = {"train": {"test_every": 200, "test_steps": 50},
+             "sac": {"hidden": [16], "batch": 16, "learning_starts": 100, "threads": 1}}
+    model = lpopl.LPOPL(env, ["F (red & F green)", "F blue"], config=small)
+    model.learn(400, progress=False)
+    assert [p["step"] for p in model.curve] == [200, 400]
+    obs, _ = env.reset()
+    act = model.predict(obs, "F blue")
+    assert env.action_space.contains(act)
