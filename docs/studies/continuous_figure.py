@@ -9,7 +9,8 @@ the normalised scores in its curve.csv.
 Usage: python3 docs/studies/continuous_figure.py OUT FIGURE.svg
 
 The table (markdown, on stdout) gives per layout and overall the median, lowest
-and highest final score and the number of runs. No dependencies: the SVG is
+and highest final score, the number of runs and the median share of the tasks
+satisfied at all (a score above 0) at the last test. No dependencies: the SVG is
 written directly.
 """
 import csv
@@ -28,12 +29,17 @@ ML, MT, MB, MR = 46, 30, 38, 12
 
 
 def curve(path):
-    """[(step, mean score)] of a run's curve.csv."""
+    """[(step, mean score, share of the tasks satisfied)] of a run's curve.csv."""
     with open(path, encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
     head = rows[0]
     i = head.index("mean")
-    return [(int(r[0]), float(r[i])) for r in rows[1:] if r]
+    out = []
+    for r in rows[1:]:
+        if r:
+            tasks = [float(x) for x in r[1:i]]
+            out.append((int(r[0]), float(r[i]), sum(x > 0 for x in tasks) / len(tasks)))
+    return out
 
 
 def collect(out):
@@ -78,7 +84,7 @@ def panel(x0, y0, title, groups, xmax):
         p.append(f'<line x1="{x0 + ML}" x2="{x0 + ML + pw}" y1="{sy(v)}" y2="{sy(v)}" stroke="#ddd"{dash}/>')
         p.append(f'<text x="{x0 + ML - 4}" y="{sy(v) + 4}" text-anchor="end" font-size="10">{v:g}</text>')
     for s in (0, xmax / 2, xmax):
-        p.append(f'<text x="{sx(s)}" y="{y0 + MT + ph + 14}" text-anchor="middle" font-size="10">{int(s / 1000)}k</text>')
+        p.append(f'<text x="{sx(s)}" y="{y0 + MT + ph + 14}" text-anchor="middle" font-size="10">{s / 1000:g}k</text>')
     p.append(f'<text x="{x0 + ML + pw / 2}" y="{y0 + H - 6}" text-anchor="middle" font-size="10">training steps</text>')
     for colour, b in groups:
         if not b:
@@ -117,16 +123,17 @@ def main():
     svg.append("</svg>")
     with open(fig, "w", encoding="utf-8") as fh:
         fh.write("\n".join(svg) + "\n")
-    print("| layout | algorithm | runs | steps | final score: median | lowest | highest |")
-    print("|---|---|---|---|---|---|---|")
+    print("| layout | algorithm | runs | steps | final score: median | lowest | highest | tasks satisfied (median) |")
+    print("|---|---|---|---|---|---|---|---|")
     for title, by in panels:
         for s, label, _ in SERIES:
             finals = [c[-1][1] for c in by[s]]
             if not finals:
                 continue
             steps = by[s][0][-1][0]
+            solved = statistics.median(c[-1][2] for c in by[s])
             print(f"| {title} | {label} | {len(finals)} | {steps} | {statistics.median(finals):.3f} "
-                  f"| {min(finals):.3f} | {max(finals):.3f} |")
+                  f"| {min(finals):.3f} | {max(finals):.3f} | {solved:.0%} |")
 
 
 if __name__ == "__main__":
