@@ -7,11 +7,14 @@ Python bindings of the Rust library ``lpopl``:
   (the same results as ``lpopl ltl parse|progress|check|subtasks``);
 - :class:`CraftEnv`: the paper's craft world as a Gymnasium environment, also
   registered as ``lpopl/Craft-v0`` for ``gymnasium.make``;
+- :class:`ZonesEnv`: the continuous zones world (a point robot among coloured
+  zones, ``Box`` actions), registered as ``lpopl/Zones-v0``;
 - :func:`optimal_steps`, :func:`optimal_values`: exact optimal step counts and
   values of tasks on a map (``lpopl optimal``);
 - :func:`train`: one training run, as ``lpopl train``, with its run folder;
-- :class:`LPOPL`, :class:`DQNL`, :class:`HRLE`, :class:`HRLL`: the learners on
-  any Gymnasium environment with a labelling function (``learn``, ``predict``,
+- :class:`LPOPL`, :class:`DQNL`, :class:`SACL`, :class:`HRLE`, :class:`HRLL`:
+  the learners on any Gymnasium environment with a labelling function (``Box``
+  actions with ``learner="sac"``: LPOPL-SAC and SAC-L) (``learn``, ``predict``,
   ``save``, ``load``); an exception inside the environment raises
   :class:`EnvError`;
 - :func:`load_run`: a run folder written by ``lpopl train`` as Python objects.
@@ -35,8 +38,9 @@ from ._lpopl import (
     task_set,
 )
 from .env import ACTIONS, CraftEnv
-from .model import DQNL, HRLE, HRLL, LPOPL, EnvError, Plan, PlanState
+from .model import DQNL, HRLE, HRLL, LPOPL, SACL, EnvError, Plan, PlanState
 from .run import Run, load_run, train
+from .zones import ZonesEnv
 
 __all__ = [
     "ACTIONS",
@@ -54,6 +58,7 @@ __all__ = [
     "Plan",
     "PlanState",
     "Run",
+    "SACL",
     "__version__",
     "check",
     "load_run",
@@ -63,6 +68,7 @@ __all__ = [
     "task_names",
     "task_set",
     "train",
+    "ZonesEnv",
 ]
 
 
@@ -74,6 +80,12 @@ def _register() -> None:
             id="lpopl/Craft-v0",
             entry_point="lpopl.env:CraftEnv",
             # The paper's test episodes: at most n_max = 100 steps.
+            max_episode_steps=100,
+        )
+    if "lpopl/Zones-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="lpopl/Zones-v0",
+            entry_point="lpopl.zones:ZonesEnv",
             max_episode_steps=100,
         )
 

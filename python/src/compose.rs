@@ -137,7 +137,9 @@ impl Greedy for ExactGreedy<'_> {
             label: Label(bits),
             features: &f,
         };
-        let a = self.agent.act(0, member_subtask(member), &obs, Mode::Test);
+        let mut a = 0;
+        self.agent
+            .act(0, member_subtask(member), &obs, Mode::Test, &mut a);
         self.actions.insert((member, s), a);
         a
     }

@@ -48,7 +48,7 @@ use crate::learn::Obs;
 use crate::ltl::{Automaton, StateId};
 
 /// An environment that can be copied in its current state.
-pub trait Snapshot: Env + Sized {
+pub trait Snapshot: Env<Action = usize> + Sized {
     /// A copy in the current state (the episode under way, its label, state index
     /// and features), whose randomness is reseeded from `seed`, so that rollouts
     /// from one state differ in a random world and repeat for the same seeds.
@@ -79,7 +79,7 @@ impl<'a> AgentActs<'a> {
     }
 }
 
-impl<E: Env> EnvGreedy<E> for AgentActs<'_> {
+impl<E: Env<Action = usize>> EnvGreedy<E> for AgentActs<'_> {
     fn action(&mut self, member: usize, env: &E) -> usize {
         let want = self.agent.needs_features();
         if want {
@@ -91,7 +91,10 @@ impl<E: Env> EnvGreedy<E> for AgentActs<'_> {
             label: env.label(),
             features: if want { &self.features } else { &[] },
         };
-        self.agent.act(0, member_subtask(member), &obs, Mode::Test)
+        let mut action = 0;
+        self.agent
+            .act(0, member_subtask(member), &obs, Mode::Test, &mut action);
+        action
     }
 }
 
@@ -347,7 +350,7 @@ impl<E: Snapshot> RolloutPlanner<E> {
                     break (Some(u), false);
                 };
                 let a = greedy.action(m, &env);
-                let step = env.step(a);
+                let step = env.step(&a);
                 if let Some(e) = env.take_error() {
                     return Err(e);
                 }

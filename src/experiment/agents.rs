@@ -5,13 +5,15 @@ use anyhow::Result;
 
 use crate::algo::flat::{lpopl_successors, FlatAgent, Product};
 use crate::algo::hrl::HrlAgent;
+use crate::algo::sac::SacAgent;
 use crate::algo::{Agent, Algo, Problem};
-use crate::env::Env;
+use crate::env::{ActionSpace, Env};
+use crate::learn::sac::SacConfig;
 use crate::learn::{DqnConfig, DqnQ, Members, ProductDqnQ, QFunctions, Successors, TabularQ};
 use crate::ltl::{Alphabet, Automaton, Prop};
 use crate::run::{Learner, RunConfig};
 
-use super::world::{craft_problem, run_tasks, Setup, World};
+use super::world::{craft_problem, run_tasks, BoxedAgent, Setup, World};
 
 /// The DQN settings of a run, resolved against its problem: γ from the training
 /// loop, the feature divisor (0 = the environment's
@@ -61,6 +63,9 @@ pub fn written_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -
     let mut written = cfg.clone();
     if cfg.learner == Learner::Dqn {
         written.dqn = resolved_dqn_config(cfg, env, automaton);
+    }
+    if cfg.learner == Learner::Sac {
+        written.sac = resolved_sac_config(cfg, env, automaton);
     }
     written
 }
@@ -116,11 +121,117 @@ pub fn build_agent<W: World>(
     world: &W,
     cfg: &RunConfig,
     setup: &mut Setup<W::Env>,
-) -> Result<Box<dyn Agent>> {
-    check_actions(Env::num_actions(&setup.problem.env), None)?;
-    match cfg.learner {
-        Learner::Tabular => tabular_agent(world, cfg, setup),
-        Learner::Dqn => dqn_agent(world, cfg, setup),
+) -> Result<BoxedAgent<W::Env>> {
+    let space = setup.problem.env.action_space();
+    match space {
+        ActionSpace::Discrete(n) => {
+            check_actions(n, None)?;
+            let agent = match cfg.learner {
+                Learner::Tabular => tabular_agent(world, cfg, setup)?,
+                Learner::Dqn => dqn_agent(world, cfg, setup)?,
+                Learner::Sac => anyhow::bail!(
+                    "the environment's actions are {}: the sac learner takes continuous \
+                     actions (a box) only; use --learner dqn or tabular",
+                    space.describe()
+                ),
+            };
+            agent_of(agent, &space)
+        }
+        ActionSpace::Box { ref low, ref high } => {
+            space.check()?;
+            if cfg.learner != Learner::Sac {
+                anyhow::bail!(
+                    "the environment's actions are {}: the {} learner takes discrete \
+                     actions only; use --learner sac",
+                    space.describe(),
+                    cfg.learner.as_str()
+                );
+            }
+            let agent = sac_agent(cfg, &setup.problem, (low.clone(), high.clone()))?;
+            agent_of(agent, &space)
+        }
+    }
+}
+
+/// `agent` (over actions `X`) as an agent over the environment's actions `A`:
+/// the factory builds each learner for its own kind of action (`usize` for the
+/// discrete learners), and the environment's [`ActionSpace`] says which is built.
+///
+/// # Errors
+/// An environment whose action type is not the one its action space implies (a
+/// discrete space with actions other than `usize`, a box with other than
+/// `Vec<f32>`).
+fn agent_of<X: 'static, A: 'static>(
+    agent: Box<dyn Agent<X>>,
+    space: &ActionSpace,
+) -> Result<Box<dyn Agent<A>>> {
+    let any: Box<dyn std::any::Any> = Box::new(agent);
+    any.downcast::<Box<dyn Agent<A>>>()
+        .map(|b| *b)
+        .map_err(|_| {
+            anyhow::anyhow!(
+                "the environment's actions are {} but its action type is {} (expected {})",
+                space.describe(),
+                std::any::type_name::<A>(),
+                std::any::type_name::<X>()
+            )
+        })
+}
+
+/// The SAC settings of a run, resolved against its problem: γ from the training
+/// loop, the feature divisor (0: the environment's), the threads (0: as for DQN).
+pub fn resolved_sac_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -> SacConfig {
+    let mut sac = cfg.sac.clone();
+    sac.gamma = cfg.train.gamma as f32;
+    if sac.feature_divisor == 0.0 {
+        sac.feature_divisor = env.default_feature_divisor();
+    }
+    if sac.threads == 0 {
+        sac.threads = auto_threads(cfg.algo, automaton.num_subtasks());
+    }
+    sac
+}
+
+/// Builds the agent of `cfg.algo` with the SAC learner, for actions in the box
+/// `bounds`: LPOPL or SAC-L (HRL's options take discrete actions only).
+///
+/// # Errors
+/// HRL, or settings the bank refuses.
+pub fn sac_agent<E: Env>(
+    cfg: &RunConfig,
+    p: &Problem<E>,
+    bounds: (Vec<f32>, Vec<f32>),
+) -> Result<Box<dyn Agent<Vec<f32>>>> {
+    let sac = resolved_sac_config(cfg, &p.env, &p.automaton);
+    let n = Env::num_features(&p.env);
+    anyhow::ensure!(
+        n > 0,
+        "the sac learner needs features, and the environment has none"
+    );
+    let seed = cfg.train.seed;
+    let agent = match cfg.algo {
+        Algo::Lpopl => SacAgent::lpopl(&sac, &p.automaton, n, bounds, seed),
+        Algo::DqnL => SacAgent::sac_l(&sac, &p.automaton, n, bounds, seed),
+        Algo::HrlE | Algo::HrlL => anyhow::bail!(
+            "{} with the sac learner is not built: HRL's options learn with discrete \
+             actions only (use lpopl or dqn-l, which is SAC-L with --learner sac)",
+            cfg.algo.name()
+        ),
+    };
+    Ok(Box::new(agent.map_err(|e| anyhow::anyhow!("sac: {e}"))?))
+}
+
+/// The number of discrete actions of `env`.
+///
+/// # Errors
+/// A continuous environment.
+fn discrete_actions<E: Env>(env: &E) -> Result<usize> {
+    match env.action_space() {
+        ActionSpace::Discrete(n) => Ok(n),
+        space => anyhow::bail!(
+            "the environment's actions are {}: this learner takes discrete actions only",
+            space.describe()
+        ),
     }
 }
 
@@ -132,7 +243,7 @@ pub fn tabular_agent<W: World>(
 ) -> Result<Box<dyn Agent>> {
     let p = &setup.problem;
     let states = Env::num_states(&p.env);
-    let actions = Env::num_actions(&p.env);
+    let actions = discrete_actions(&p.env)?;
     let gamma = cfg.train.gamma as f32;
     let q = |successors: Successors, learn| -> Result<TabularQ> {
         check_actions(actions, Some((successors.members(), states)))?;
@@ -175,7 +286,7 @@ pub fn dqn_agent<W: World>(
     let p = &setup.problem;
     let dqn = resolved_dqn_config(cfg, &p.env, &p.automaton);
     let n_features = Env::num_features(&p.env);
-    let actions = Env::num_actions(&p.env);
+    let actions = discrete_actions(&p.env)?;
     let seed = cfg.train.seed;
     Ok(match cfg.algo {
         Algo::Lpopl => {

@@ -11,10 +11,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
-use crate::algo::{self, Agent, Resumed, TestPoint};
+use crate::algo::{self, Resumed, TestPoint};
 use crate::env::Env;
 use crate::ltl::TaskSet;
-use crate::run::{RunConfig, Summary, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE};
+use crate::run::{
+    Learner, RunConfig, Summary, WorldKind, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE,
+};
 
 use super::run_folder::{
     curve_prefix, decode_checkpoint, encode_checkpoint, existing_run, lock_run_folder,
@@ -29,7 +31,9 @@ pub use super::agents::{
 };
 pub use super::run_folder::{default_out, other_settings, write_atomic, Clash};
 pub use super::saved::{load_agent, load_agent_in, save_agent, Loaded};
-pub use super::world::{load_run_tasks, run_tasks, setup, setup_of, Craft, Setup, World};
+pub use super::world::{
+    load_run_tasks, run_tasks, setup, setup_of, ActionOf, BoxedAgent, Craft, Setup, World,
+};
 
 /// How [`run_with`] treats the run folder.
 #[derive(Clone, Debug, Default)]
@@ -124,7 +128,15 @@ pub fn run_with(
     opts: RunOptions,
     progress: impl FnMut(&TestPoint),
 ) -> Result<Summary> {
-    run_in(&Craft, cfg, out, opts, progress, &mut None)
+    match cfg.world {
+        WorldKind::Craft => run_in(&Craft, cfg, out, opts, progress, &mut None),
+        // The zones world's actions are continuous: a discrete learner is refused
+        // before the run folder is touched.
+        WorldKind::Zones => match cfg.learner {
+            Learner::Tabular | Learner::Dqn => Err(super::zones::refuse_learner(cfg)),
+            Learner::Sac => run_in(&super::zones::Zones, cfg, out, opts, progress, &mut None),
+        },
+    }
 }
 
 /// The stages of a run: stage j trains up to step `ends[j]` with the first
@@ -153,7 +165,7 @@ impl<W: World> Stages<'_, W> {
 
 /// What a run starts from: a checkpoint's stage, progress, loop state, setup and
 /// agent.
-type Restored<E> = (RunProgress, Resumed, Setup<E>, Box<dyn Agent>);
+type Restored<E> = (RunProgress, Resumed, Setup<E>, BoxedAgent<E>);
 
 /// Reads the checkpoint of `out`, if it is this run's (`config_text`) and whole;
 /// else says why not on stderr and returns None.
@@ -205,7 +217,7 @@ fn restore_checkpoint<W: World>(
 }
 
 /// A stage's problem and its agent.
-type Built<E> = (Setup<E>, Box<dyn Agent>);
+type Built<E> = (Setup<E>, BoxedAgent<E>);
 
 /// The agent of the first stage, fresh or warm-started from `cfg.init_from`.
 fn first_agent<W: World>(
@@ -265,7 +277,7 @@ fn train_stages<W: World, P: FnMut(&TestPoint)>(
     written: &RunConfig,
     first: usize,
     setup: &mut Setup<W::Env>,
-    agent: &mut Box<dyn Agent>,
+    agent: &mut BoxedAgent<W::Env>,
     resumed: &mut Option<Resumed>,
     hooks: &mut RunHooks<P>,
 ) -> Result<algo::TrainStats> {
@@ -316,7 +328,7 @@ pub fn run_in<W: World>(
     out: &Path,
     opts: RunOptions,
     progress: impl FnMut(&TestPoint),
-    trained: &mut Option<Box<dyn Agent>>,
+    trained: &mut Option<BoxedAgent<W::Env>>,
 ) -> Result<Summary> {
     let started = Instant::now();
     cfg.validate()?;

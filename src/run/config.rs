@@ -17,6 +17,7 @@ use thiserror::Error;
 
 use crate::algo::hrl::HrlConfig;
 use crate::algo::{Algo, Tasks, TrainConfig};
+use crate::learn::sac::SacConfig;
 use crate::learn::{DqnConfig, TabularConfig};
 
 /// The function approximator of a run.
@@ -27,6 +28,9 @@ pub enum Learner {
     Tabular,
     /// Deep Q-networks, as in the paper.
     Dqn,
+    /// Soft actor-critic, for continuous actions (an environment whose actions
+    /// are a box).
+    Sac,
 }
 
 impl Learner {
@@ -35,7 +39,30 @@ impl Learner {
         match self {
             Learner::Tabular => "tabular",
             Learner::Dqn => "dqn",
+            Learner::Sac => "sac",
         }
+    }
+}
+
+/// The world a run trains in.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum WorldKind {
+    /// The paper's craft world (`map`: `0`..`9` or a map file).
+    #[default]
+    Craft,
+    /// The continuous zones world (`map`: a layout, `0`..`3`, `random:SEED` or a
+    /// layout file); see `docs/zones.md`.
+    Zones,
+}
+
+impl WorldKind {
+    /// Whether this is the craft world (the default, which `config.toml` leaves
+    /// out).
+    pub fn is_craft(&self) -> bool {
+        *self == WorldKind::Craft
     }
 }
 
@@ -50,7 +77,11 @@ pub struct RunConfig {
     /// The task set: a built-in name (`sequence`, `interleaving`, `safety`), a
     /// file, or a list of formulas. [default: sequence]
     pub tasks: Tasks,
-    /// The map: `0`..`9` (the paper's) or a file. [default: 0]
+    /// The world: `craft` or `zones`. [default: craft, left out of `config.toml`]
+    #[serde(skip_serializing_if = "WorldKind::is_craft")]
+    pub world: WorldKind,
+    /// The map: `0`..`9` (the paper's) or a file; in the zones world the layout,
+    /// `0`..`3`, `random:SEED` or a layout file. [default: 0]
     #[serde(deserialize_with = "string_or_integer")]
     pub map: String,
     /// The probability that another action happens instead. [default: 0.0]
@@ -70,6 +101,14 @@ pub struct RunConfig {
     pub hrl: HrlConfig,
     /// The DQN learner (used with `learner = "dqn"`).
     pub dqn: DqnConfig,
+    /// The SAC learner (used with `learner = "sac"`; written only when it differs
+    /// from the defaults, so the settings of other runs read as before).
+    #[serde(skip_serializing_if = "is_default_sac")]
+    pub sac: SacConfig,
+}
+
+fn is_default_sac(sac: &SacConfig) -> bool {
+    *sac == SacConfig::default()
 }
 
 impl Default for RunConfig {
@@ -78,6 +117,7 @@ impl Default for RunConfig {
             algo: Algo::Lpopl,
             learner: Learner::Dqn,
             tasks: "sequence".into(),
+            world: WorldKind::Craft,
             map: "0".into(),
             slip: 0.0,
             init_from: None,
@@ -85,6 +125,7 @@ impl Default for RunConfig {
             tabular: TabularConfig::default(),
             hrl: HrlConfig::default(),
             dqn: DqnConfig::default(),
+            sac: SacConfig::default(),
         }
     }
 }
@@ -182,6 +223,9 @@ impl RunConfig {
             if v == 0 {
                 return bad(key, "must be at least 1");
             }
+        }
+        if let Err(why) = self.sac.check() {
+            return bad("sac", &why);
         }
         Ok(())
     }
