@@ -9,7 +9,7 @@
 //! and Adam, the actor's loss through the updated critics and Adam, the
 //! temperature and the Polyak average. Hand-timed (the median of `REPEATS`
 //! timings of about `SECONDS` each), by wall time and by this process's CPU time
-//! (all its threads, `/proc/self/task/*/schedstat`), since the machine may be
+//! (all its threads, `/proc/self/stat`, 10 ms ticks), since the machine may be
 //! shared. Prints one line per case and the CPU's name.
 
 use std::time::Instant;
@@ -29,14 +29,19 @@ const B: usize = 64;
 const REPEATS: usize = 5;
 const SECONDS: f64 = 1.5;
 
-/// Nanoseconds all threads of this process have run.
+/// Nanoseconds of CPU time this process has used, its exited threads included
+/// (`/proc/self/stat`'s utime + stime, at 100 ticks a second): a two-thread step
+/// spawns its second thread per step, so summing the live threads would miss it.
 fn cpu_ns() -> u64 {
-    std::fs::read_dir("/proc/self/task")
-        .map(|tasks| {
-            tasks
-                .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
-                .filter_map(|s| s.split_whitespace().next()?.parse::<u64>().ok())
-                .sum()
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // The fields after the command's closing parenthesis; utime and stime
+            // are the 14th and 15th of the line, the 12th and 13th after it.
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+            Some(ticks * 10_000_000)
         })
         .unwrap_or(0)
 }
