@@ -50,19 +50,20 @@ impl Corridor {
 }
 
 impl Env for Corridor {
+    type Action = usize;
     fn vocab(&self) -> &Vocab {
         &self.vocab
     }
-    fn num_actions(&self) -> usize {
-        2
+    fn action_space(&self) -> crate::env::ActionSpace {
+        crate::env::ActionSpace::Discrete(2)
     }
     fn reset(&mut self, seed: u64) -> Label {
         self.pos = LEN / 2;
         self.rng = seed;
         self.label()
     }
-    fn step(&mut self, action: usize) -> Step {
-        let mut a = action;
+    fn step(&mut self, action: &usize) -> Step {
+        let mut a = *action;
         if self.slip > 0.0 && self.uniform() < self.slip {
             a = 1 - a;
         }
