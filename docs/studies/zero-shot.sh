@@ -6,7 +6,7 @@
 #
 #   sh docs/studies/zero-shot.sh must    # tabular, 50 mixed tasks, map 0, seeds 0-2
 #   sh docs/studies/zero-shot.sh grid    # tabular, 10-50 tasks, maps 0 1 5 6, seeds 0-2
-#   sh docs/studies/zero-shot.sh dqn     # DQN, 50 mixed tasks, map 0, seed 0 (STEPS=...)
+#   sh docs/studies/zero-shot.sh dqn     # DQN, 50 mixed tasks, map 0, seed 0 (STEPS, default 120000)
 #   sh docs/studies/zero-shot.sh slip    # tabular, 50 mixed tasks, map 0, seed 0: the safe
 #                                        # rule at TOLERANCES under TOL_SLIPS, and relaxed
 #   python3 docs/studies/zero_shot_summary.py runs-zeroshot
@@ -83,7 +83,7 @@ grid)
 dqn)
     run=$OUT/dqn/mixed50/map0/seed0
     [ -f "$run/agent.bin" ] || nice $L train --tasks "$T/train-mixed-50.ltl" --map 0 --seed 0 \
-        --steps "${STEPS:-60000}" --test-every 5000 --threads 1 --save --quiet --out "$run" >&2
+        --steps "${STEPS:-120000}" --test-every 5000 --threads 1 --save --quiet --out "$run" >&2
     evaluate "$run" "dqn-mixed50-map0-seed0" ;;
 slip)
     run=$(train 50 0 0)
