@@ -184,7 +184,7 @@ type Entry<'a> = (&'a str, Band, usize);
 /// One task set's figure: per panel, per algorithm, a band.
 struct Figure<'a> {
     tasks: &'a str,
-    panels: [(MapGroup, Vec<Entry<'a>>); 2],
+    panels: [(MapGroup, Vec<Entry<'a>>); 3],
     max_step: u64,
 }
 
@@ -214,7 +214,11 @@ impl<'a> Figure<'a> {
             .unwrap_or(0);
         Figure {
             tasks,
-            panels: [panel(MapGroup::Random), panel(MapGroup::Adversarial)],
+            panels: [
+                panel(MapGroup::Random),
+                panel(MapGroup::Adversarial),
+                panel(MapGroup::Layouts),
+            ],
             max_step,
         }
     }

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub use crate::run::CURVE_FILE;
-use crate::run::{Summary, ALGOS, EXPERIMENTS, SUMMARY_FILE};
+use crate::run::{Summary, ALGOS, CONFIG_FILE, EXPERIMENTS, SUMMARY_FILE};
 
 /// The score that counts as "learnt" for the steps-to-threshold column.
 pub const THRESHOLD: f64 = 0.9;
@@ -188,6 +188,8 @@ pub enum MapGroup {
     Adversarial,
     /// Any other map number (not in the paper).
     Other,
+    /// The layouts of the zones world (any number).
+    Layouts,
 }
 
 impl MapGroup {
@@ -206,6 +208,7 @@ impl MapGroup {
             MapGroup::Random => "random (0–4)",
             MapGroup::Adversarial => "adversarial (5–9)",
             MapGroup::Other => "other (10+)",
+            MapGroup::Layouts => "zones layouts",
         }
     }
 }
@@ -225,6 +228,8 @@ pub struct RunRecord {
     pub curve: Curve,
     /// The summary, if the run is done.
     pub summary: Option<Summary>,
+    /// The world (`world` in the run's `config.toml`; `craft` without one).
+    pub world: String,
 }
 
 impl RunRecord {
@@ -241,9 +246,14 @@ impl RunRecord {
             .or_else(|| self.curve.last())
     }
 
-    /// The map group.
+    /// The map group: the craft world's by map number, or the zones world's
+    /// layouts.
     pub fn group(&self) -> MapGroup {
-        MapGroup::of(self.map)
+        if self.world == "zones" {
+            MapGroup::Layouts
+        } else {
+            MapGroup::of(self.map)
+        }
     }
 
     /// Reads the run folder `dir` of the given coordinates.
@@ -284,6 +294,13 @@ impl RunRecord {
         if summary.is_none() && curve.steps.is_empty() {
             return Err(ReadError::NoData(dir.to_path_buf()));
         }
+        // The world only labels the map group: an unreadable config.toml (the
+        // run's own commands report it) reads as the craft world.
+        let world = std::fs::read_to_string(dir.join(CONFIG_FILE))
+            .ok()
+            .and_then(|text| text.parse::<toml::Table>().ok())
+            .and_then(|t| t.get("world").and_then(|w| w.as_str()).map(str::to_string))
+            .unwrap_or_else(|| "craft".to_string());
         Ok(RunRecord {
             tasks: tasks.to_string(),
             algo: algo.to_string(),
@@ -291,6 +308,7 @@ impl RunRecord {
             seed,
             curve,
             summary,
+            world,
         })
     }
 }
@@ -596,6 +614,25 @@ pub fn markdown(rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_zones_run_is_grouped_by_its_world_not_its_map_number() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join(CURVE_FILE), "step,a,mean\n100,0.5,0.5\n").unwrap();
+        let craft = RunRecord::read(dir.path(), "t", "lpopl", 1, 0).unwrap();
+        assert_eq!(
+            (craft.world.as_str(), craft.group()),
+            ("craft", MapGroup::Random)
+        );
+        std::fs::write(
+            dir.path().join(CONFIG_FILE),
+            "world = \"zones\"\nmap = \"1\"\n",
+        )
+        .unwrap();
+        let zones = RunRecord::read(dir.path(), "t", "lpopl", 1, 0).unwrap();
+        assert_eq!(zones.group(), MapGroup::Layouts);
+        assert_eq!(zones.group().label(), "zones layouts");
+    }
 
     #[test]
     fn the_last_window_mean_takes_the_tests_after_the_cut() {
