@@ -9,6 +9,8 @@
 #   sh docs/studies/zero-shot.sh dqn     # DQN, 50 mixed tasks, map 0, seed 0 (STEPS, default 120000)
 #   sh docs/studies/zero-shot.sh slip    # tabular, 50 mixed tasks, map 0, seed 0: the safe
 #                                        # rule at TOLERANCES under TOL_SLIPS, and relaxed
+#   sh docs/studies/zero-shot.sh grid-slip  # the grid's agents under slip 0.2 (GRID_SLIP),
+#                                        # the safe rule at tolerance 0 and 0.2, 10 episodes
 #   python3 docs/studies/zero_shot_summary.py runs-zeroshot
 #
 # Every run and every evaluation is skipped when its result exists, so the script
@@ -33,7 +35,7 @@ evaluate() {
         for shape in $SHAPES; do
             f=$d/off-$shape.json
             [ -s "$f" ] || { $L eval --load "$1" --tasks "$T/heldout-$shape.ltl" --compose off --json > "$f.tmp" && mv "$f.tmp" "$f"; }
-            for rule in safe relaxed; do
+            for rule in ${RULES:-safe relaxed}; do
                 f=$d/$rule-slip$slip-$shape.json
                 [ -s "$f" ] && continue
                 $L eval --load "$1" --tasks "$T/heldout-$shape.ltl" --compose $rule \
@@ -85,10 +87,16 @@ dqn)
     [ -f "$run/agent.bin" ] || nice $L train --tasks "$T/train-mixed-50.ltl" --map 0 --seed 0 \
         --steps "${STEPS:-120000}" --test-every 5000 --threads 1 --save --quiet --out "$run" >&2
     evaluate "$run" "dqn-mixed50-map0-seed0" ;;
+grid-slip)
+    for m in ${MAPS:-0 1 5 6}; do for k in ${SIZES:-10 20 30 40 50}; do for s in ${SEEDS:-0 1 2}; do
+        run=$(train "$k" "$m" "$s")
+        SLIPS=${GRID_SLIP:-0.2} RULES=safe EPISODES=${EPISODES_GRID:-10} evaluate "$run" "tabular-mixed$k-map$m-seed$s"
+        TOL_SLIPS=${GRID_SLIP:-0.2} TOLERANCES=0.2 EPISODES=${EPISODES_GRID:-10} tolerances "$run" "tabular-mixed$k-map$m-seed$s"
+    done; done; done ;;
 slip)
     run=$(train 50 0 0)
     SLIPS="0 ${TOL_SLIPS:-0.2 0.4}" evaluate "$run" tabular-mixed50-map0-seed0
     tolerances "$run" tabular-mixed50-map0-seed0 ;;
 *)
-    echo "usage: sh docs/studies/zero-shot.sh must|grid|dqn|slip" >&2; exit 2 ;;
+    echo "usage: sh docs/studies/zero-shot.sh must|grid|grid-slip|dqn|slip" >&2; exit 2 ;;
 esac

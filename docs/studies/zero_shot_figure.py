@@ -26,13 +26,15 @@ SERIES = [  # (file prefix, label, colour)
     ("safe", "exit models + planning (lpopl)", "#1f5fbf"),
 ]
 # LTL-Transfer, relaxed rule, trained on K mixed tasks, tested on 100 mixed tasks.
+# Drawn where its evaluations exist (the grid-slip target writes them).
+TOLERANT = ("safe-tol0.2", "exit models + planning, tolerance 0.2", "#7b3fbf")
 PEER = {5: 0.74, 10: 0.80, 15: 0.87, 20: 0.89, 30: 0.92, 40: 0.93, 50: 0.93}
 
 W, H = 190, 150  # one panel
 ML, MT, MB, MR = 52, 34, 40, 10
 
 
-def collect(out, slip):
+def collect(out, slip, series):
     """{(series, shape, metric): {K: [values over maps and seeds]}}"""
     data = defaultdict(lambda: defaultdict(list))
     root = os.path.join(out, "eval")
@@ -42,7 +44,7 @@ def collect(out, slip):
             continue
         k = int(m.group(1))
         for shape in SHAPES:
-            for prefix, _, _ in SERIES:
+            for prefix, _, _ in series:
                 name = f"off-{shape}.json" if prefix == "off" else f"{prefix}-slip{slip}-{shape}.json"
                 p = os.path.join(root, d, name)
                 if not os.path.exists(p):
@@ -65,7 +67,9 @@ def main(argv):
         return 2
     out, fig = argv[0], argv[1]
     slip = argv[2] if len(argv) > 2 else "0"
-    data = collect(out, slip)
+    series_all = SERIES + [TOLERANT]
+    data = collect(out, slip, series_all)
+    shown = [x for x in series_all if x in SERIES or any(key[0] == x[0] for key in data)]
     if not data:
         print(f"error: no evaluations under {out}/eval", file=sys.stderr)
         return 1
@@ -98,7 +102,7 @@ def main(argv):
             if col == 0:
                 label = "success" if metric == "success" else "score of the satisfied"
                 parts.append(f'<text transform="translate({x0 - 34},{y0 + ph / 2}) rotate(-90)" text-anchor="middle">{label}</text>')
-            lines = [(p, c, data.get((p, shape, metric), {})) for p, _, c in SERIES
+            lines = [(p, c, data.get((p, shape, metric), {})) for p, _, c in shown
                      if not (p == "off" and metric == "score")]  # covered tasks score 1
             if metric == "success" and shape == "mixed":
                 lines.append(("peer", "#2a9d4a", {k: [v] for k, v in PEER.items()}))
@@ -116,7 +120,7 @@ def main(argv):
                 if pts:
                     parts.append(f'<polyline points="{" ".join(pts)}" fill="none" stroke="{colour}" stroke-width="1.4"{dash}/>')
     legend = [(label, colour, ' stroke-dasharray="1.5,2"' if p == "relaxed" else "")
-              for p, label, colour in SERIES]
+              for p, label, colour in shown]
     legend.append(("LTL-Transfer, relaxed, as its published results give it (DQN, map 0)", "#2a9d4a", ' stroke-dasharray="4,2"'))
     ly = 2 * H + 8
     for i, (label, colour, dash) in enumerate(legend):
@@ -124,7 +128,7 @@ def main(argv):
         y = ly + (i // 2) * 16
         parts.append(f'<line x1="{x}" x2="{x + 22}" y1="{y}" y2="{y}" stroke="{colour}" stroke-width="2"{dash}/>')
         parts.append(f'<text x="{x + 28}" y="{y + 4}">{label}</text>')
-    total_w, total_h = 5 * W, 2 * H + 44
+    total_w, total_h = 5 * W, 2 * H + 12 + 16 * ((len(legend) + 1) // 2)
     svg = (f'<svg xmlns="http://www.w3.org/2000/svg" width="{total_w}" height="{total_h}" '
            f'viewBox="0 0 {total_w} {total_h}" font-family="sans-serif" font-size="10">'
            f'<rect width="100%" height="100%" fill="#fff"/>' + "".join(parts) + "</svg>\n")
