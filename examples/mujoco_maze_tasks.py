@@ -2,7 +2,7 @@
 PointMaze, with regions of the maze as propositions.
 
     pip install ./python mujoco gymnasium-robotics
-    python examples/mujoco_maze_tasks.py [--steps 20000] [--seed 0] [--out runs-mujoco]
+    python examples/mujoco_maze_tasks.py [--steps 50000] [--seed 0] [--out runs-mujoco]
 
 The maze is Gymnasium-Robotics' ``PointMaze`` (a ball pushed by a 2-D force,
 simulated by MuJoCo on the CPU) on a map of the U-maze's size, 5 x 5 cells with
@@ -16,10 +16,11 @@ discs of radius 0.45, each wide enough to close the corridor it sits in:
 - ``b`` at (0, 1), the middle of the top corridor;
 - ``c`` at (-1, 0), the middle of the left corridor.
 
-The wrapper :class:`Regions` repeats each action for 5 MuJoCo steps (0.05 s; at
-its top speed the ball moves some 0.26 a step, so a disc is never jumped over)
-and puts into ``info["labels"]`` the regions the ball's centre was in at any of
-those 5 steps. The observation is the maze's ``observation`` entry (position
+The wrapper :class:`Regions` repeats each action for 5 MuJoCo steps (0.05 s;
+the maze clips the ball's speed to 5 in x and in y, so a step moves it at most
+0.26 along each axis) and puts into ``info["labels"]`` the regions the ball's
+centre was in at any of those 5 steps (at most 0.05 apart along each axis, so
+no disc is passed unseen). The observation is the maze's ``observation`` entry (position
 and velocity, 4 numbers; its goal entries are dropped: the maze's own goal and
 reward are not used), flattened by Gymnasium's wrappers. Episodes are cut at
 100 steps.
@@ -139,7 +140,7 @@ def main() -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="\n".join(__doc__.split("\n")[5:]),
     )
-    p.add_argument("--steps", type=int, default=20_000, help="training steps [default: 20000]")
+    p.add_argument("--steps", type=int, default=50_000, help="training steps [default: 50000]")
     p.add_argument("--seed", type=int, default=0, help="the run's seed [default: 0]")
     p.add_argument("--tests", type=int, default=10,
                    help="test episodes per task after training [default: 10]")
