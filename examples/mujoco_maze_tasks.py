@@ -17,13 +17,13 @@ discs of radius 0.45, each wide enough to close the corridor it sits in:
 - ``c`` at (-1, 0), the middle of the left corridor.
 
 The wrapper :class:`Regions` repeats each action for 5 MuJoCo steps (0.05 s;
-the maze clips the ball's speed to 5 in x and in y, so a step moves it at most
-0.26 along each axis) and puts into ``info["labels"]`` the regions the ball's
-centre was in at any of those 5 steps (at most 0.05 apart along each axis, so
-no disc is passed unseen). The observation is the maze's ``observation`` entry (position
-and velocity, 4 numbers; its goal entries are dropped: the maze's own goal and
-reward are not used), flattened by Gymnasium's wrappers. Episodes are cut at
-100 steps.
+the maze clips the ball's speed to 5 in x and in y, so a step moves it about
+0.26 at most along each axis) and puts into ``info["labels"]`` the regions the
+ball's centre was in at any of those 5 steps (about 0.05 apart along each axis,
+so no disc is passed unseen). The observation is the maze's ``observation``
+entry (position and velocity, 4 numbers; its goal entries are dropped: the
+maze's own goal and reward are not used), flattened by Gymnasium's wrappers.
+Episodes are cut at 100 steps.
 
 Four tasks: a reach, two sequences and an avoidance (``a`` without passing
 ``b``, so by the left route, then back to ``c``). The fewest steps of a task are
