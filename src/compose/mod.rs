@@ -136,6 +136,28 @@ pub struct ExitModel {
 }
 
 impl ExitModel {
+    /// The end at (next, state), added with zero mass where it is new; `index`
+    /// maps (next, state) to its position in `exits`.
+    pub(crate) fn end(
+        &mut self,
+        index: &mut HashMap<(StateId, usize), usize>,
+        next: StateId,
+        state: usize,
+    ) -> &mut Exit {
+        let exits = &mut self.exits;
+        let i = *index.entry((next, state)).or_insert_with(|| {
+            exits.push(Exit {
+                next,
+                state,
+                prob: 0.0,
+                discount: 0.0,
+                steps: 0.0,
+            });
+            exits.len() - 1
+        });
+        &mut exits[i]
+    }
+
     /// The expected steps of the run, cut-off runs counted at the limit `limit`.
     pub fn mean_steps(&self, limit: u32) -> f64 {
         self.exits.iter().map(|e| e.steps).sum::<f64>() + self.timeout * f64::from(limit)
@@ -171,17 +193,7 @@ pub fn exit_model<W: Model + ?Sized>(
     let mut index: HashMap<(StateId, usize), usize> = HashMap::new();
     let mut add = |model: &mut ExitModel, next: StateId, state: usize, p: f64, k: u32| {
         let d = p * gamma.powi(k as i32);
-        let i = *index.entry((next, state)).or_insert_with(|| {
-            model.exits.push(Exit {
-                next,
-                state,
-                prob: 0.0,
-                discount: 0.0,
-                steps: 0.0,
-            });
-            model.exits.len() - 1
-        });
-        let e = &mut model.exits[i];
+        let e = model.end(&mut index, next, state);
         e.prob += p;
         e.discount += d;
         e.steps += p * f64::from(k);

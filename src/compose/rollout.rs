@@ -40,7 +40,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 
-use super::{candidate_options, task_edges, ComposeConfig, Exit, ExitModel, NO_CLASS};
+use super::{candidate_options, task_edges, ComposeConfig, ExitModel, NO_CLASS};
 use crate::algo::flat::member_subtask;
 use crate::algo::{Agent, Mode};
 use crate::env::Env;
@@ -381,17 +381,7 @@ impl<E: Snapshot> RolloutPlanner<E> {
                 let ended = ended || env.is_dead_end();
                 self.keep(key, env, ended)
             };
-            let i = *index.entry((next, state)).or_insert_with(|| {
-                model.exits.push(Exit {
-                    next,
-                    state,
-                    prob: 0.0,
-                    discount: 0.0,
-                    steps: 0.0,
-                });
-                model.exits.len() - 1
-            });
-            let e = &mut model.exits[i];
+            let e = model.end(&mut index, next, state);
             e.prob += w;
             e.discount += g.powi(k as i32);
             e.steps += f64::from(k);

@@ -1,5 +1,5 @@
 use super::*;
-use crate::compose::{exit_model, Greedy};
+use crate::compose::{exit_model, Exit, Greedy};
 use crate::env::{Model, Step};
 use crate::experiment::transfer::{match_subtasks_in, reparse_in};
 use crate::ltl::{Label, Store, Vocab};
