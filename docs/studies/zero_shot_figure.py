@@ -11,6 +11,9 @@ DQN agents on map 0, read from the result figures published with its code; not r
 
 Usage: python3 docs/studies/zero_shot_figure.py OUT FIGURE.svg [SLIP]
 
+It also prints the figure's numbers as a table (success, violations and mean
+score of the satisfied per training-set size, rule and shape).
+
 No dependencies: the SVG is written directly.
 """
 import json
@@ -57,7 +60,8 @@ def collect(out, slip, series):
                     data[(prefix, shape, "score")][k].append(1.0)
                 else:
                     data[(prefix, shape, "success")][k].append(r["success"])
-                    data[(prefix, shape, "score")][k].append(r["mean_score_satisfied"])
+                    data[(prefix, shape, "violation")][k].append(r["violation"])
+                    data[(prefix, shape, "score")][k].append(r["mean_score_satisfied"] or 0.0)
     return data
 
 
@@ -135,6 +139,27 @@ def main(argv):
     with open(fig, "w", encoding="utf-8") as fh:
         fh.write(svg)
     print(f"wrote {fig}")
+    # The table: per training-set size, per series, the means over maps and seeds.
+    print(f"\nslip {slip}; success / violations (episodes) / mean score of the satisfied; "
+          "mean over maps and seeds (their number in brackets)\n")
+    print("| training tasks | rule | " + " | ".join(SHAPES) + " |")
+    print("|---|---|" + "---|" * len(SHAPES))
+    mean = lambda v: sum(v) / len(v)
+    for k in sorted({k for series in data.values() for k in series}):
+        for p, label, _ in shown:
+            if p == "off":
+                continue
+            cells = []
+            for shape in SHAPES:
+                suc = data.get((p, shape, "success"), {}).get(k)
+                if not suc:
+                    cells.append("—")
+                    continue
+                vio = data[(p, shape, "violation")][k]
+                sco = data[(p, shape, "score")][k]
+                cells.append(f"{mean(suc):.3f} / {mean(vio):.3f} / {mean(sco):.2f} ({len(suc)})")
+            if any(c != "—" for c in cells):
+                print(f"| {k} | {label} | " + " | ".join(cells) + " |")
     return 0
 
 
