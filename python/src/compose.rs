@@ -19,7 +19,7 @@ use pyo3::types::{PyDict, PyFrozenSet, PyList};
 
 use lpopl::algo::flat::member_subtask;
 use lpopl::algo::{Agent, Mode};
-use lpopl::compose::rollout::{AgentActs, RolloutConfig, RolloutPlanner};
+use lpopl::compose::rollout::{AgentActs, RolloutConfig, RolloutPlanner, Snapshot};
 use lpopl::compose::{ComposeConfig, Composer, Greedy, Rule};
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::Env;
@@ -27,14 +27,13 @@ use lpopl::experiment::transfer::Matching;
 use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, Label, StateId};
 
-use crate::model::PyEnv;
-
-/// Where a composition's exit models come from.
-pub(crate) enum Source {
+/// Where a composition's exit models come from (`E`: the environment copied for
+/// rollouts, the model's `PyEnv`).
+pub(crate) enum Source<E: Snapshot> {
     /// Exact, on the craft world.
     Exact(Box<Exact>),
     /// Estimated from rollouts.
-    Rollout(Box<RolloutPlanner<PyEnv>>),
+    Rollout(Box<RolloutPlanner<E>>),
 }
 
 /// The exact source: the craft world, and what is cached between decisions.
@@ -60,9 +59,9 @@ impl Exact {
 }
 
 /// One composition: the matching of the model's sub-tasks with a formula.
-pub(crate) struct Composition {
+pub(crate) struct Composition<E: Snapshot> {
     pub(crate) matching: Matching,
-    pub(crate) source: Source,
+    pub(crate) source: Source<E>,
 }
 
 /// The option under way in `predict`.
@@ -152,7 +151,6 @@ pub(crate) fn compose_config(gamma: f64, test_steps: u64) -> ComposeConfig {
         option_steps: test_steps.min(u64::from(u32::MAX)) as u32,
         tolerance: 0.0,
         rule: Rule::Safe,
-        ..ComposeConfig::default()
     }
 }
 
@@ -218,8 +216,8 @@ pub(crate) fn exact_choice(
 }
 
 /// The option the plan runs at (u, s), from rollouts; `s` a sampled state.
-pub(crate) fn rollout_choice(
-    planner: &mut RolloutPlanner<PyEnv>,
+pub(crate) fn rollout_choice<E: Snapshot>(
+    planner: &mut RolloutPlanner<E>,
     agent: &mut dyn Agent,
     u: StateId,
     s: usize,
@@ -334,8 +332,8 @@ pub(crate) fn exact_plan(
     Ok(view.0)
 }
 
-pub(crate) fn rollout_plan(
-    planner: &mut RolloutPlanner<PyEnv>,
+pub(crate) fn rollout_plan<E: Snapshot>(
+    planner: &mut RolloutPlanner<E>,
     agent: &mut dyn Agent,
     u0: StateId,
     s0: usize,

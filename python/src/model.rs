@@ -495,7 +495,7 @@ struct Core<A: PyAction> {
     /// while they stay).
     last: Option<(StateId, usize)>,
     /// The compositions built so far, one per formula (see `compose.rs`).
-    comps: Vec<Composition>,
+    comps: Vec<Composition<PyEnv>>,
     /// The option under way in a composed `predict`.
     running: Option<Running>,
 }
