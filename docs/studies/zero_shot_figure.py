@@ -7,7 +7,8 @@ exit models and planning (safe) and the relaxed rule, at slip 0. Each point is t
 mean over the maps and seeds found under OUT/eval/ (folders named
 tabular-mixedK-mapM-seedS); the bars span the lowest and highest of them. The
 mixed panel also shows the curve LTL-Transfer reports for its relaxed rule (its
-DQN agents on map 0, read from the result figures published with its code; not rerun here).
+DQN agents on map 0, read from the result figures published with its code; not rerun here;
+without slip, so drawn only at slip 0).
 
 Usage: python3 docs/studies/zero_shot_figure.py OUT FIGURE.svg [SLIP]
 
@@ -108,7 +109,7 @@ def main(argv):
                 parts.append(f'<text transform="translate({x0 - 34},{y0 + ph / 2}) rotate(-90)" text-anchor="middle">{label}</text>')
             lines = [(p, c, data.get((p, shape, metric), {})) for p, _, c in shown
                      if not (p == "off" and metric == "score")]  # covered tasks score 1
-            if metric == "success" and shape == "mixed":
+            if metric == "success" and shape == "mixed" and float(slip) == 0:
                 lines.append(("peer", "#2a9d4a", {k: [v] for k, v in PEER.items()}))
             for prefix, colour, series in lines:
                 pts = []
@@ -125,7 +126,8 @@ def main(argv):
                     parts.append(f'<polyline points="{" ".join(pts)}" fill="none" stroke="{colour}" stroke-width="1.4"{dash}/>')
     legend = [(label, colour, ' stroke-dasharray="1.5,2"' if p == "relaxed" else "")
               for p, label, colour in shown]
-    legend.append(("LTL-Transfer, relaxed, as its published results give it (DQN, map 0)", "#2a9d4a", ' stroke-dasharray="4,2"'))
+    if float(slip) == 0:  # the peer's curve is without slip
+        legend.append(("LTL-Transfer, relaxed, as its published results give it (DQN, map 0)", "#2a9d4a", ' stroke-dasharray="4,2"'))
     ly = 2 * H + 8
     for i, (label, colour, dash) in enumerate(legend):
         x = ML + (i % 2) * 2.5 * W
