@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Union
+from typing import Optional, Sequence, Union
 
-import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from ._taskenv import TaskEnv
 from ._lpopl import CraftCore, Formula
 
 #: The actions, in the project's order: ``0`` up, ``1`` right, ``2`` down, ``3`` left.
@@ -35,7 +35,7 @@ COLOURS = {
 AGENT_COLOUR = (200, 30, 30)
 
 
-class CraftEnv(gymnasium.Env):
+class CraftEnv(TaskEnv):
     """The paper's Minecraft-like craft world with one co-safe LTL task.
 
     ## Description
@@ -134,23 +134,6 @@ class CraftEnv(gymnasium.Env):
         )
         self.action_space = spaces.Discrete(4)
 
-    def reset(
-        self, *, seed: Optional[int] = None, options: Optional[dict] = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Starts an episode; returns ``(obs, info)``.
-
-        ``options={"task": t}`` switches the task first (an index into ``tasks``, a
-        formula string or a :class:`Formula`).
-        """
-        super().reset(seed=seed)
-        task = None if options is None else options.get("task")
-        episode_seed = int(self.np_random.integers(0, 2**63))
-        return self._core.reset(episode_seed, task)
-
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Takes ``action``; returns ``(obs, reward, terminated, truncated, info)``."""
-        return self._core.step(action)
-
     def render(self) -> Union[str, np.ndarray, None]:
         """With ``render_mode="ansi"``: the map as ``lpopl map show`` draws it, with
         the agent ``A`` where it is now, then the legend. With ``"rgb_array"``: a
@@ -183,26 +166,6 @@ class CraftEnv(gymnasium.Env):
         return frame
 
     @property
-    def task(self) -> Formula:
-        """The episode's task, before progression."""
-        return self._core.task
-
-    @property
-    def tasks(self) -> list[Formula]:
-        """The task set."""
-        return self._core.tasks
-
-    @property
-    def formula(self) -> Formula:
-        """The task progressed through the episode so far."""
-        return self._core.formula
-
-    @property
-    def labels(self) -> frozenset[str]:
-        """The propositions true in the current state."""
-        return self._core.labels
-
-    @property
     def position(self) -> tuple[int, int]:
         """The agent's ``(row, col)``."""
         return self._core.position
@@ -221,23 +184,6 @@ class CraftEnv(gymnasium.Env):
     def slip(self) -> float:
         """The slip probability."""
         return self._core.slip
-
-    @property
-    def max_episode_steps(self) -> Optional[int]:
-        """The step limit of an episode (None: no limit)."""
-        return self._core.max_episode_steps
-
-    @property
-    def elapsed_steps(self) -> int:
-        """The steps taken in the current episode."""
-        return self._core.steps
-
-    @property
-    def propositions(self) -> list[str]:
-        """The world's propositions in the Rust library's order (the order
-        :class:`lpopl.LPOPL` numbers them in, so that a run through Python matches
-        ``lpopl train``)."""
-        return self._core.propositions
 
     @property
     def objects(self) -> list[tuple[int, int, str]]:

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Union
+from typing import Optional, Sequence, Union
 
-import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from ._taskenv import TaskEnv
 from ._lpopl import Formula, ZonesCore
 
 #: The colours of the zones, in proposition order.
 COLOURS = ("red", "green", "blue", "yellow")
 
 
-class ZonesEnv(gymnasium.Env):
+class ZonesEnv(TaskEnv):
     """A point robot on a bounded plane among coloured circular zones, with one
     co-safe LTL task over the colours (the Rust library's ``lpopl::env::zones``).
 
@@ -100,25 +100,6 @@ class ZonesEnv(gymnasium.Env):
         )
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
 
-    def reset(
-        self, *, seed: Optional[int] = None, options: Optional[dict] = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Starts an episode; returns ``(obs, info)``.
-
-        ``options={"task": t}`` switches the task first (an index into ``tasks``, a
-        formula string or a :class:`Formula`).
-        """
-        super().reset(seed=seed)
-        task = None if options is None else options.get("task")
-        episode_seed = int(self.np_random.integers(0, 2**63))
-        return self._core.reset(episode_seed, task)
-
-    def step(
-        self, action: Any
-    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Takes ``action``; returns ``(obs, reward, terminated, truncated, info)``."""
-        return self._core.step(action)
-
     def render(self) -> Optional[str]:
         """With ``render_mode="ansi"``: the layout as text, ``y`` up, each character
         the colour letter of the point at its centre (``.`` outside the zones, ``+``
@@ -126,26 +107,6 @@ class ZonesEnv(gymnasium.Env):
         if self.render_mode == "ansi":
             return self._core.render()
         return None
-
-    @property
-    def task(self) -> Formula:
-        """The episode's task, before progression."""
-        return self._core.task
-
-    @property
-    def tasks(self) -> list[Formula]:
-        """The task set."""
-        return self._core.tasks
-
-    @property
-    def formula(self) -> Formula:
-        """The task progressed through the episode so far."""
-        return self._core.formula
-
-    @property
-    def labels(self) -> frozenset[str]:
-        """The colours the robot is in."""
-        return self._core.labels
 
     @property
     def position(self) -> tuple[float, float]:
@@ -167,21 +128,6 @@ class ZonesEnv(gymnasium.Env):
         """The zones ``(colour, x, y, radius)``, in the order of the offset
         features."""
         return self._core.zones
-
-    @property
-    def max_episode_steps(self) -> Optional[int]:
-        """The step limit of an episode (None: no limit)."""
-        return self._core.max_episode_steps
-
-    @property
-    def elapsed_steps(self) -> int:
-        """The steps taken in the current episode."""
-        return self._core.steps
-
-    @property
-    def propositions(self) -> list[str]:
-        """The world's propositions in the Rust library's order."""
-        return self._core.propositions
 
     @property
     def layout_text(self) -> str:

@@ -1,11 +1,10 @@
 //! The craft world's core for the Gymnasium environment `lpopl.CraftEnv` (the
 //! Python class adds the Gymnasium base class, the spaces and the seeding).
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 
 use numpy::PyArray1;
-use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFrozenSet, PyInt, PyString};
 
@@ -13,10 +12,11 @@ use lpopl::env::craft::{
     draw, hours_to_sunset, vocab, Cell, CraftConfig, CraftMap, CraftWorld, IS_NIGHT,
 };
 use lpopl::env::Env;
-use lpopl::ltl::{parse_formula, FormulaId, Names, Store, TaskSet, SAT_BUDGET};
+use lpopl::ltl::TaskSet;
 
+use crate::episode::Episode;
 use crate::errors;
-use crate::ltl::{lock, Formula, Lineage, Shared};
+use crate::ltl::{lock, Formula};
 
 /// Reads a map argument: `0`–`9` (an int or a one-digit string) for the paper's
 /// maps, else a path (a string or an `os.PathLike`).
@@ -86,49 +86,16 @@ pub fn load_tasks_over(
 #[pyclass(module = "lpopl._lpopl")]
 pub struct CraftCore {
     world: CraftWorld,
-    lineage: Shared,
-    tasks: Vec<FormulaId>,
-    task: FormulaId,
-    /// No task of its own (`task=None`): never terminates, reward 0.
-    free: bool,
-    current: FormulaId,
-    steps: u64,
-    max_steps: Option<u64>,
+    ep: Episode,
     features: Vec<f32>,
     low: Vec<f32>,
     high: Vec<f32>,
-    formulas: HashMap<FormulaId, Py<Formula>>,
-    labels: HashMap<u64, Py<PyFrozenSet>>,
 }
 
 impl CraftCore {
     /// The world (for exact composition on it).
     pub(crate) fn world(&self) -> &CraftWorld {
         &self.world
-    }
-
-    fn formula_obj(&mut self, py: Python<'_>, id: FormulaId) -> PyResult<Py<Formula>> {
-        if let Some(f) = self.formulas.get(&id) {
-            return Ok(f.clone_ref(py));
-        }
-        let f = {
-            let mut l = lock(&self.lineage);
-            Formula::make(&self.lineage, &mut l, id)
-        };
-        let f = Py::new(py, f)?;
-        self.formulas.insert(id, f.clone_ref(py));
-        Ok(f)
-    }
-
-    fn label_obj(&mut self, py: Python<'_>, bits: u64) -> PyResult<Py<PyFrozenSet>> {
-        if let Some(s) = self.labels.get(&bits) {
-            return Ok(s.clone_ref(py));
-        }
-        let v = self.world.vocab();
-        let names: Vec<&str> = lpopl::ltl::Label(bits).props().map(|p| v.name(p)).collect();
-        let s = PyFrozenSet::new(py, names)?.unbind();
-        self.labels.insert(bits, s.clone_ref(py));
-        Ok(s)
     }
 
     fn observe<'py>(
@@ -139,43 +106,9 @@ impl CraftCore {
         let obs = PyArray1::from_slice(py, &self.features);
         let info = PyDict::new(py);
         let label = self.world.label().0;
-        info.set_item(pyo3::intern!(py, "labels"), self.label_obj(py, label)?)?;
-        info.set_item(
-            pyo3::intern!(py, "formula"),
-            self.formula_obj(py, self.current)?,
-        )?;
+        self.ep.fill_info(py, &info, self.world.vocab(), label)?;
         info.set_item(pyo3::intern!(py, "state"), self.world.state_index())?;
         Ok((obs, info))
-    }
-
-    /// Resolves a task argument: an index into the set, or a formula.
-    fn resolve_task(&self, py: Python<'_>, task: &Bound<'_, PyAny>) -> PyResult<FormulaId> {
-        if let Ok(i) = task.cast::<PyInt>() {
-            let i: i64 = i.extract()?;
-            return usize::try_from(i)
-                .ok()
-                .and_then(|i| self.tasks.get(i).copied())
-                .ok_or_else(|| {
-                    PyIndexError::new_err(format!(
-                        "task index {i} is out of range: the set has {} tasks",
-                        self.tasks.len()
-                    ))
-                });
-        }
-        let text = if let Ok(f) = task.cast::<Formula>() {
-            f.get().text().to_string()
-        } else if let Ok(s) = task.cast::<PyString>() {
-            s.to_cow()?.into_owned()
-        } else {
-            return Err(PyTypeError::new_err(format!(
-                "a task is an index into the tasks, a Formula or a formula string, not {}",
-                task.get_type().name()?
-            )));
-        };
-        let mut l = lock(&self.lineage);
-        let l = &mut *l;
-        parse_formula(&text, &mut Names::Known(&l.vocab), &mut l.store)
-            .map_err(|e| errors::ltl_error(py, &e, None))
     }
 }
 
@@ -196,43 +129,21 @@ impl CraftCore {
     ) -> PyResult<CraftCore> {
         let map = load_map(map)?;
         let set = load_tasks(py, tasks, semantics)?;
-        let ids = set.formulas();
-        let probe = CraftWorld::new(map.clone(), CraftConfig::default())
-            .map_err(|e| errors::config_error(&e))?;
-        let mut core = CraftCore {
-            lineage: Lineage::new(set.store, set.vocab, true),
-            tasks: ids,
-            task: Store::TRUE,
-            free: task.is_none(),
-            current: Store::TRUE,
-            steps: 0,
-            max_steps: max_episode_steps,
-            features: Vec::new(),
-            low: Vec::new(),
-            high: Vec::new(),
-            formulas: HashMap::new(),
-            labels: HashMap::new(),
-            world: probe,
-        };
-        if max_episode_steps == Some(0) {
-            return Err(PyValueError::new_err(
-                "max_episode_steps must be positive (or None for no limit)",
-            ));
-        }
-        if let Some(task) = task {
-            core.task = core.resolve_task(py, task)?;
-        }
-        let mask = lock(&core.lineage).store.props(core.task);
+        let ep = Episode::new(py, set, task, max_episode_steps)?;
+        let mask = lock(&ep.lineage).store.props(ep.task);
         let config = CraftConfig {
             clock: clock.unwrap_or(mask.contains(IS_NIGHT)),
             slip,
         };
-        core.world = CraftWorld::new(map, config).map_err(|e| errors::config_error(&e))?;
-        let (low, high) = bounds(&core.world);
-        core.features = vec![0.0; core.world.num_features()];
-        core.low = low;
-        core.high = high;
-        core.current = core.task;
+        let world = CraftWorld::new(map, config).map_err(|e| errors::config_error(&e))?;
+        let (low, high) = bounds(&world);
+        let core = CraftCore {
+            ep,
+            features: vec![0.0; world.num_features()],
+            low,
+            high,
+            world,
+        };
         Ok(core)
     }
 
@@ -247,14 +158,9 @@ impl CraftCore {
         seed: u64,
         task: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        if let Some(t) = task {
-            self.task = self.resolve_task(py, t)?;
-        }
+        self.ep.switch(py, task)?;
         let label = self.world.reset(seed);
-        self.steps = 0;
-        self.current = lock(&self.lineage)
-            .store
-            .advance(self.task, label, SAT_BUDGET);
+        self.ep.start(label);
         self.observe(py)
     }
 
@@ -281,20 +187,7 @@ impl CraftCore {
             )));
         }
         let step = self.world.step(&(a as usize));
-        self.steps += 1;
-        let before = self.current;
-        // Co-safe: progression; LTLf: `true` on the step whose trace satisfies the
-        // task, `false` once nothing can.
-        self.current = lock(&self.lineage)
-            .store
-            .advance(before, step.label, SAT_BUDGET);
-        let done = !self.free && (self.current == Store::TRUE || self.current == Store::FALSE);
-        let reward = if !self.free && self.current == Store::TRUE && before != Store::TRUE {
-            1.0
-        } else {
-            0.0
-        };
-        let truncated = !done && self.max_steps.is_some_and(|m| self.steps >= m);
+        let (reward, done, truncated) = self.ep.advance(step.label);
         let (obs, info) = self.observe(py)?;
         Ok((obs, reward, done, truncated, info))
     }
@@ -303,26 +196,10 @@ impl CraftCore {
     fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> CraftCore {
         CraftCore {
             world: self.world.clone(),
-            lineage: self.lineage.clone(),
-            tasks: self.tasks.clone(),
-            task: self.task,
-            free: self.free,
-            current: self.current,
-            steps: self.steps,
-            max_steps: self.max_steps,
+            ep: self.ep.copy(py),
             features: self.features.clone(),
             low: self.low.clone(),
             high: self.high.clone(),
-            formulas: self
-                .formulas
-                .iter()
-                .map(|(k, v)| (*k, v.clone_ref(py)))
-                .collect(),
-            labels: self
-                .labels
-                .iter()
-                .map(|(k, v)| (*k, v.clone_ref(py)))
-                .collect(),
         }
     }
 
@@ -346,20 +223,19 @@ impl CraftCore {
     /// The episode's task, before progression.
     #[getter]
     fn task(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.formula_obj(py, self.task)
+        self.ep.formula_obj(py, self.ep.task)
     }
 
     /// The task set.
     #[getter]
     fn tasks(&mut self, py: Python<'_>) -> PyResult<Vec<Py<Formula>>> {
-        let ids = self.tasks.clone();
-        ids.into_iter().map(|f| self.formula_obj(py, f)).collect()
+        self.ep.tasks_obj(py)
     }
 
     /// The task progressed through the episode so far.
     #[getter]
     fn formula(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.formula_obj(py, self.current)
+        self.ep.current_obj(py)
     }
 
     /// The agent's `(row, col)`.
@@ -389,19 +265,20 @@ impl CraftCore {
     /// The steps taken in the current episode.
     #[getter]
     fn steps(&self) -> u64 {
-        self.steps
+        self.ep.steps
     }
 
     /// The step limit of an episode (None: no limit).
     #[getter]
     fn max_episode_steps(&self) -> Option<u64> {
-        self.max_steps
+        self.ep.max_steps
     }
 
     /// The propositions true in the current state.
     #[getter]
     fn labels<'py>(&mut self, py: Python<'py>) -> PyResult<Py<PyFrozenSet>> {
-        self.label_obj(py, self.world.label().0)
+        self.ep
+            .label_obj(py, self.world.vocab(), self.world.label().0)
     }
 
     /// The object cells, row-major, as `(row, col, letter)`: what each distance

@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 
 mod compose;
 mod craft;
+mod episode;
 mod errors;
 mod ltl;
 mod model;

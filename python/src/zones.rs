@@ -1,20 +1,19 @@
 //! The zones world's core for the Gymnasium environment `lpopl.ZonesEnv` (the
 //! Python class adds the Gymnasium base class, the spaces and the seeding).
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 
 use numpy::{PyArray1, PyReadonlyArray1};
-use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyFrozenSet, PyInt, PyString};
+use pyo3::types::{PyDict, PyFrozenSet, PyInt};
 
 use lpopl::env::zones::{draw, vocab, Layout, LayoutError, ZonesWorld, ACTION_DIM};
-use lpopl::ltl::{parse_formula, FormulaId, Names, Store, SAT_BUDGET};
 
 use crate::craft::load_tasks_over;
+use crate::episode::Episode;
 use crate::errors;
-use crate::ltl::{lock, Formula, Lineage, Shared};
+use crate::ltl::Formula;
 
 /// Reads a layout argument: `0`–`3` (an int or a digit string), `"random:SEED"`,
 /// or a path (a string or an `os.PathLike`). A missing file is a
@@ -41,44 +40,11 @@ fn load_layout(layout: &Bound<'_, PyAny>) -> PyResult<Layout> {
 #[pyclass(module = "lpopl._lpopl")]
 pub struct ZonesCore {
     world: ZonesWorld,
-    lineage: Shared,
-    tasks: Vec<FormulaId>,
-    task: FormulaId,
-    /// No task of its own (`task=None`): never terminates, reward 0.
-    free: bool,
-    current: FormulaId,
-    steps: u64,
-    max_steps: Option<u64>,
+    ep: Episode,
     features: Vec<f32>,
-    formulas: HashMap<FormulaId, Py<Formula>>,
-    labels: HashMap<u64, Py<PyFrozenSet>>,
 }
 
 impl ZonesCore {
-    fn formula_obj(&mut self, py: Python<'_>, id: FormulaId) -> PyResult<Py<Formula>> {
-        if let Some(f) = self.formulas.get(&id) {
-            return Ok(f.clone_ref(py));
-        }
-        let f = {
-            let mut l = lock(&self.lineage);
-            Formula::make(&self.lineage, &mut l, id)
-        };
-        let f = Py::new(py, f)?;
-        self.formulas.insert(id, f.clone_ref(py));
-        Ok(f)
-    }
-
-    fn label_obj(&mut self, py: Python<'_>, bits: u64) -> PyResult<Py<PyFrozenSet>> {
-        if let Some(s) = self.labels.get(&bits) {
-            return Ok(s.clone_ref(py));
-        }
-        let v = self.world.vocab();
-        let names: Vec<&str> = lpopl::ltl::Label(bits).props().map(|p| v.name(p)).collect();
-        let s = PyFrozenSet::new(py, names)?.unbind();
-        self.labels.insert(bits, s.clone_ref(py));
-        Ok(s)
-    }
-
     fn observe<'py>(
         &mut self,
         py: Python<'py>,
@@ -87,42 +53,8 @@ impl ZonesCore {
         let obs = PyArray1::from_slice(py, &self.features);
         let info = PyDict::new(py);
         let label = self.world.label().0;
-        info.set_item(pyo3::intern!(py, "labels"), self.label_obj(py, label)?)?;
-        info.set_item(
-            pyo3::intern!(py, "formula"),
-            self.formula_obj(py, self.current)?,
-        )?;
+        self.ep.fill_info(py, &info, self.world.vocab(), label)?;
         Ok((obs, info))
-    }
-
-    /// Resolves a task argument: an index into the set, or a formula.
-    fn resolve_task(&self, py: Python<'_>, task: &Bound<'_, PyAny>) -> PyResult<FormulaId> {
-        if let Ok(i) = task.cast::<PyInt>() {
-            let i: i64 = i.extract()?;
-            return usize::try_from(i)
-                .ok()
-                .and_then(|i| self.tasks.get(i).copied())
-                .ok_or_else(|| {
-                    PyIndexError::new_err(format!(
-                        "task index {i} is out of range: the set has {} tasks",
-                        self.tasks.len()
-                    ))
-                });
-        }
-        let text = if let Ok(f) = task.cast::<Formula>() {
-            f.get().text().to_string()
-        } else if let Ok(s) = task.cast::<PyString>() {
-            s.to_cow()?.into_owned()
-        } else {
-            return Err(PyTypeError::new_err(format!(
-                "a task is an index into the tasks, a Formula or a formula string, not {}",
-                task.get_type().name()?
-            )));
-        };
-        let mut l = lock(&self.lineage);
-        let l = &mut *l;
-        parse_formula(&text, &mut Names::Known(&l.vocab), &mut l.store)
-            .map_err(|e| errors::ltl_error(py, &e, None))
     }
 }
 
@@ -165,30 +97,13 @@ impl ZonesCore {
     ) -> PyResult<ZonesCore> {
         let layout = load_layout(layout)?;
         let set = load_tasks_over(py, tasks, semantics, &vocab())?;
-        if max_episode_steps == Some(0) {
-            return Err(PyValueError::new_err(
-                "max_episode_steps must be positive (or None for no limit)",
-            ));
-        }
+        let ep = Episode::new(py, set, task, max_episode_steps)?;
         let world = ZonesWorld::new(layout);
-        let ids = set.formulas();
-        let mut core = ZonesCore {
-            lineage: Lineage::new(set.store, set.vocab, true),
-            tasks: ids,
-            task: Store::TRUE,
-            free: task.is_none(),
-            current: Store::TRUE,
-            steps: 0,
-            max_steps: max_episode_steps,
+        let core = ZonesCore {
+            ep,
             features: vec![0.0; world.num_features()],
-            formulas: HashMap::new(),
-            labels: HashMap::new(),
             world,
         };
-        if let Some(task) = task {
-            core.task = core.resolve_task(py, task)?;
-        }
-        core.current = core.task;
         Ok(core)
     }
 
@@ -202,14 +117,9 @@ impl ZonesCore {
         seed: u64,
         task: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        if let Some(t) = task {
-            self.task = self.resolve_task(py, t)?;
-        }
+        self.ep.switch(py, task)?;
         let label = self.world.reset(seed);
-        self.steps = 0;
-        self.current = lock(&self.lineage)
-            .store
-            .advance(self.task, label, SAT_BUDGET);
+        self.ep.start(label);
         self.observe(py)
     }
 
@@ -232,18 +142,7 @@ impl ZonesCore {
             .world
             .step(&a)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        self.steps += 1;
-        let before = self.current;
-        self.current = lock(&self.lineage)
-            .store
-            .advance(before, step.label, SAT_BUDGET);
-        let done = !self.free && (self.current == Store::TRUE || self.current == Store::FALSE);
-        let reward = if !self.free && self.current == Store::TRUE && before != Store::TRUE {
-            1.0
-        } else {
-            0.0
-        };
-        let truncated = !done && self.max_steps.is_some_and(|m| self.steps >= m);
+        let (reward, done, truncated) = self.ep.advance(step.label);
         let (obs, info) = self.observe(py)?;
         Ok((obs, reward, done, truncated, info))
     }
@@ -252,24 +151,8 @@ impl ZonesCore {
     fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> ZonesCore {
         ZonesCore {
             world: self.world.clone(),
-            lineage: self.lineage.clone(),
-            tasks: self.tasks.clone(),
-            task: self.task,
-            free: self.free,
-            current: self.current,
-            steps: self.steps,
-            max_steps: self.max_steps,
+            ep: self.ep.copy(py),
             features: self.features.clone(),
-            formulas: self
-                .formulas
-                .iter()
-                .map(|(k, v)| (*k, v.clone_ref(py)))
-                .collect(),
-            labels: self
-                .labels
-                .iter()
-                .map(|(k, v)| (*k, v.clone_ref(py)))
-                .collect(),
         }
     }
 
@@ -293,20 +176,19 @@ impl ZonesCore {
     /// The episode's task, before progression.
     #[getter]
     fn task(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.formula_obj(py, self.task)
+        self.ep.formula_obj(py, self.ep.task)
     }
 
     /// The task set.
     #[getter]
     fn tasks(&mut self, py: Python<'_>) -> PyResult<Vec<Py<Formula>>> {
-        let ids = self.tasks.clone();
-        ids.into_iter().map(|f| self.formula_obj(py, f)).collect()
+        self.ep.tasks_obj(py)
     }
 
     /// The task progressed through the episode so far.
     #[getter]
     fn formula(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.formula_obj(py, self.current)
+        self.ep.current_obj(py)
     }
 
     /// The robot's `(x, y)`.
@@ -324,19 +206,20 @@ impl ZonesCore {
     /// The steps taken in the current episode.
     #[getter]
     fn steps(&self) -> u64 {
-        self.steps
+        self.ep.steps
     }
 
     /// The step limit of an episode (None: no limit).
     #[getter]
     fn max_episode_steps(&self) -> Option<u64> {
-        self.max_steps
+        self.ep.max_steps
     }
 
     /// The propositions true in the current state.
     #[getter]
     fn labels<'py>(&mut self, py: Python<'py>) -> PyResult<Py<PyFrozenSet>> {
-        self.label_obj(py, self.world.label().0)
+        self.ep
+            .label_obj(py, self.world.vocab(), self.world.label().0)
     }
 
     /// The zones, in the layout's order (the order of the offset features), as
