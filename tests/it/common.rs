@@ -7,7 +7,10 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use lpopl::algo::Algo;
+use lpopl::experiment::train::{run_in, RunOptions};
+use lpopl::experiment::world::World;
 use lpopl::run::{Learner, RunConfig};
+use tempfile::TempDir;
 
 /// A 3×5 room with a tree and a toolshed.
 pub const SMALL_MAP: &str = "\
@@ -45,4 +48,53 @@ pub fn lpopl<S: AsRef<OsStr>>(args: &[S]) -> Output {
         .args(args)
         .output()
         .expect("run lpopl")
+}
+
+/// Runs `cfg` of `world` whole into one folder, and into another stopped after
+/// `stop` steps (asserting that it says so), `between` called on that folder,
+/// then resumed. Returns both folders and the first step the resumed run
+/// reported.
+pub fn whole_and_resumed<W: World>(
+    world: &W,
+    cfg: &RunConfig,
+    stop: u64,
+    between: impl FnOnce(&Path),
+) -> (TempDir, TempDir, Option<u64>) {
+    let whole = tempfile::tempdir().unwrap();
+    run_in(
+        world,
+        cfg,
+        whole.path(),
+        RunOptions::default(),
+        |_| {},
+        &mut None,
+    )
+    .unwrap();
+    let cut = tempfile::tempdir().unwrap();
+    let mut stopped = cfg.clone();
+    stopped.train.stop_after = Some(stop);
+    let err = run_in(
+        world,
+        &stopped,
+        cut.path(),
+        RunOptions::default(),
+        |_| {},
+        &mut None,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("stopped after"), "{err}");
+    between(cut.path());
+    let mut first = None;
+    run_in(
+        world,
+        cfg,
+        cut.path(),
+        RunOptions::default(),
+        |p| {
+            first.get_or_insert(p.step);
+        },
+        &mut None,
+    )
+    .unwrap();
+    (whole, cut, first)
 }

@@ -13,6 +13,8 @@ use lpopl::experiment::world::{Setup, World};
 use lpopl::ltl::{Alphabet, Automaton, Label, TaskSet, Vocab};
 use lpopl::run::{Learner, RunConfig};
 
+use crate::common::whole_and_resumed;
+
 /// The region `a` is a disc on the left, `b` one on the right; the point starts
 /// between them and moves by at most 0.1 per axis a step.
 #[derive(Clone)]
@@ -224,41 +226,7 @@ fn an_interrupted_sac_run_resumes_bit_for_bit_and_sac_l_runs_too() {
         let mut cfg = config(algo);
         cfg.train.steps = 2_500;
         let world = Points(Point::new());
-        let whole = tempfile::tempdir().unwrap();
-        run_in(
-            &world,
-            &cfg,
-            whole.path(),
-            RunOptions::default(),
-            |_| {},
-            &mut None,
-        )
-        .unwrap();
-        let cut = tempfile::tempdir().unwrap();
-        let mut stopped = cfg.clone();
-        stopped.train.stop_after = Some(1_000);
-        let err = run_in(
-            &world,
-            &stopped,
-            cut.path(),
-            RunOptions::default(),
-            |_| {},
-            &mut None,
-        )
-        .unwrap_err();
-        assert!(err.to_string().contains("stopped after"), "{err}");
-        let mut first = None;
-        run_in(
-            &world,
-            &cfg,
-            cut.path(),
-            RunOptions::default(),
-            |p| {
-                first.get_or_insert(p.step);
-            },
-            &mut None,
-        )
-        .unwrap();
+        let (whole, cut, first) = whole_and_resumed(&world, &cfg, 1_000, |_| {});
         assert_eq!(first, Some(1_500), "{algo:?} resumed after step 1 000");
         assert_eq!(
             fs::read(whole.path().join("curve.csv")).unwrap(),

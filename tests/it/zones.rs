@@ -164,8 +164,8 @@ fn a_zones_run_with_the_sac_learner_trains_and_reports_and_plots() {
 
 #[test]
 fn an_interrupted_zones_run_resumes_bit_for_bit() {
+    use crate::common::whole_and_resumed;
     use lpopl::algo::Algo;
-    use lpopl::experiment::train::{run_in, RunOptions};
     use lpopl::experiment::zones::Zones;
     use lpopl::run::{Learner, RunConfig, WorldKind};
 
@@ -185,39 +185,9 @@ fn an_interrupted_zones_run_resumes_bit_for_bit() {
         cfg.sac.batch = 16;
         cfg.sac.learning_starts = 100;
         cfg.sac.threads = 1;
-        let whole = tempfile::tempdir().unwrap();
-        run_in(
-            &Zones,
-            &cfg,
-            whole.path(),
-            RunOptions::default(),
-            |_| {},
-            &mut None,
-        )
-        .unwrap();
-        let cut = tempfile::tempdir().unwrap();
-        let mut stopped = cfg.clone();
-        stopped.train.stop_after = Some(300);
-        let err = run_in(
-            &Zones,
-            &stopped,
-            cut.path(),
-            RunOptions::default(),
-            |_| {},
-            &mut None,
-        )
-        .unwrap_err();
-        assert!(err.to_string().contains("stopped after"), "{err}");
-        assert!(cut.path().join("checkpoint.bin").is_file());
-        run_in(
-            &Zones,
-            &cfg,
-            cut.path(),
-            RunOptions::default(),
-            |_| {},
-            &mut None,
-        )
-        .unwrap();
+        let (whole, cut, _) = whole_and_resumed(&Zones, &cfg, 300, |cut| {
+            assert!(cut.join("checkpoint.bin").is_file());
+        });
         assert_eq!(
             std::fs::read(whole.path().join("curve.csv")).unwrap(),
             std::fs::read(cut.path().join("curve.csv")).unwrap(),
