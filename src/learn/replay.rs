@@ -10,6 +10,8 @@
 use std::io::{Read, Write};
 
 use rand::Rng;
+
+use crate::learn::pages::Floats;
 use thiserror::Error;
 
 /// Default capacity. [paper §5: 25 000]
@@ -44,8 +46,8 @@ pub struct Replay {
     /// Next slot to write.
     head: usize,
     len: usize,
-    s: Vec<f32>,
-    s2: Vec<f32>,
+    s: Floats,
+    s2: Floats,
     action: Vec<u32>,
     class: Vec<u32>,
 }
@@ -98,8 +100,8 @@ impl Replay {
             capacity,
             head: 0,
             len: 0,
-            s: vec![0.0; capacity * n_features],
-            s2: vec![0.0; capacity * n_features],
+            s: Floats::zeros(capacity * n_features),
+            s2: Floats::zeros(capacity * n_features),
             action: vec![0; capacity],
             class: vec![0; capacity],
         }

@@ -12,6 +12,7 @@
 //! part holds one, not one per member.
 
 use crate::learn::kernels::Kernel;
+use crate::learn::pages::Floats;
 
 /// Which per-parameter array to read or write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,13 +37,13 @@ pub(super) struct Part {
     pub(super) b_off: Vec<usize>,
     /// Floats per member: its block's length.
     pub(super) stride: usize,
-    pub(super) params: Vec<f32>,
+    pub(super) params: Floats,
     /// The gradient of the member being trained, one block (`stride` floats), and
     /// the Adam moments, as long as `params`: empty until the part first trains (a
     /// target bank never does).
     pub(super) grad: Vec<f32>,
-    pub(super) adam_m: Vec<f32>,
-    pub(super) adam_v: Vec<f32>,
+    pub(super) adam_m: Floats,
+    pub(super) adam_v: Floats,
     /// Batch size the scratch holds.
     pub(super) cap: usize,
     /// Activations after layer l: `[batch][w_{l+1}]` of the member being worked
@@ -85,10 +86,10 @@ impl Part {
             w_off,
             b_off,
             stride: n,
-            params: vec![0.0; k * n],
+            params: Floats::zeros(k * n),
             grad: Vec::new(),
-            adam_m: Vec::new(),
-            adam_v: Vec::new(),
+            adam_m: Floats::default(),
+            adam_v: Floats::default(),
             cap: 0,
             acts: vec![Vec::new(); nl],
             deltas: vec![Vec::new(); nl - 1],
@@ -128,18 +129,18 @@ impl Part {
         if self.grad.is_empty() {
             let n = self.params.len();
             self.grad = vec![0.0; self.stride];
-            self.adam_m = vec![0.0; n];
-            self.adam_v = vec![0.0; n];
+            self.adam_m = Floats::zeros(n);
+            self.adam_v = Floats::zeros(n);
         }
     }
 
     /// Floats held in this part's buffers.
     pub(super) fn floats(&self) -> usize {
         let per = |v: &[Vec<f32>]| v.iter().map(Vec::capacity).sum::<usize>();
-        self.params.capacity()
+        self.params.len()
             + self.grad.capacity()
-            + self.adam_m.capacity()
-            + self.adam_v.capacity()
+            + self.adam_m.len()
+            + self.adam_v.len()
             + per(&self.acts)
             + per(&self.deltas)
             + self.one_a.capacity()
