@@ -32,7 +32,7 @@ load
 say ""
 say "## Build"
 cargo build --release --quiet
-cargo bench --no-run --quiet --bench fma_peak --bench kernels --bench dqn 2>/dev/null
+cargo bench --no-run --quiet --bench fma_peak --bench kernels --bench dqn --bench sac 2>/dev/null
 bin=target/release/lpopl
 
 say ""
@@ -62,6 +62,14 @@ if "$torch_python" -c 'import torch' 2>/dev/null; then
     2>&1 | tee -a "$log"
 else
   say "skipped: $torch_python cannot import torch (set TORCH_PYTHON)"
+fi
+load
+
+say ""
+say "## The SAC bank's step, K = 27, 1 and 2 threads (cargo bench --bench sac), PyTorch beside it"
+cargo bench --quiet --bench sac 2>&1 | grep -v '^$' | tee -a "$log"
+if "$torch_python" -c 'import torch' 2>/dev/null; then
+  "$torch_python" benches/torch_sac.py --k 27 --threads 1 2 2>&1 | tee -a "$log"
 fi
 load
 
