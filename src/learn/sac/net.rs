@@ -190,10 +190,9 @@ impl Net {
             transpose_on(kernel, w, inw, outw, wt);
             gemm_on(kernel, b, outw, inw, dz, outw, 1, wt, inw, 1, target, inw);
             if l > 0 {
+                // A select, not a conditional store, so that it vectorises.
                 for (dv, hv) in target.iter_mut().zip(a_prev) {
-                    if *hv <= 0.0 {
-                        *dv = 0.0;
-                    }
+                    *dv = if *hv <= 0.0 { 0.0 } else { *dv };
                 }
             }
         }
