@@ -9,7 +9,10 @@
 #
 # A run whose summary.json exists is skipped, and an interrupted one resumes from
 # its checkpoint, so the script can be stopped and started again. STEPS, LAYOUTS,
-# SEEDS, ALGOS and OUT may be set; the runs are niced (the machine is shared).
+# SEEDS, ALGOS and OUT may be set, and EXTRA adds flags to every run (the
+# learning-rate variant of docs/continuous.md: OUT=runs-continuous-lr STEPS=20000
+# EXTRA="--set sac.lr=0.001 --threads 1"); the runs are niced (the machine is
+# shared).
 set -e
 L=${LPOPL:-target/release/lpopl}
 OUT=${OUT:-runs-continuous}
@@ -24,7 +27,7 @@ for seed in ${SEEDS:-0 1 2}; do
             nice -n 10 $L train --world zones --learner sac --algo "$algo" \
                 --tasks zones-sequence --layout "$layout" --seed "$seed" \
                 --steps "$STEPS" --test-every "$TEST_EVERY" --checkpoint-every 5000 \
-                --quiet --out "$run"
+                --quiet --out "$run" ${EXTRA:-}
         done
     done
 done

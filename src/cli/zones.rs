@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use serde_json::json;
 
-use lpopl::env::zones::reference::reference;
+use lpopl::env::zones::reference::{pursuit, reference};
 use lpopl::env::zones::{draw, vocab, Layout};
 use lpopl::ltl::{Alphabet, Automaton, TaskSet};
 
@@ -15,7 +15,9 @@ pub enum ZonesCommand {
     /// print it in the layout file format.
     Show(ShowArgs),
     /// The reference of every task of a set on a layout: the zones in the order
-    /// visited, the path's length, its steps T and γ^(T−1).
+    /// visited, the path's length, its steps T and γ^(T−1); and the steps and
+    /// value of the best of a few simple controllers driving that path on the
+    /// world's dynamics, which the optimum cannot be worse than.
     Reference(ReferenceArgs),
 }
 
@@ -41,6 +43,9 @@ pub struct ReferenceArgs {
     json: bool,
 }
 
+/// The most steps a pursuing controller is given (a test episode's limit).
+const PURSUIT_STEPS: u32 = 100;
+
 fn load(spec: &str) -> Result<Layout> {
     Layout::load(spec).with_context(|| format!("cannot load zones layout `{spec}`"))
 }
@@ -65,6 +70,13 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                 .iter()
                 .map(|&t| reference(&l, &automaton, t))
                 .collect();
+            let pursuits: Vec<Option<u32>> = automaton
+                .tasks()
+                .iter()
+                .map(|&t| pursuit(&l, &automaton, t, PURSUIT_STEPS))
+                .collect();
+            let pursuit_value =
+                |p: Option<u32>| p.map_or(0.0, |s| a.gamma.powi(s.saturating_sub(1) as i32));
             let order = |o: &[usize]| -> Vec<&str> {
                 o.iter().map(|&i| l.zones[i].colour.name()).collect()
             };
@@ -72,8 +84,8 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                 let tasks: Vec<_> = set
                     .tasks
                     .iter()
-                    .zip(&refs)
-                    .map(|(t, r)| {
+                    .zip(refs.iter().zip(&pursuits))
+                    .map(|(t, (r, &p))| {
                         json!({
                             "formula": t.source,
                             "order": r.order,
@@ -83,13 +95,26 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                             "value": r.value(a.gamma),
                             "checked": r.checked,
                             "detour": r.detour,
+                            "pursuit_steps": p,
+                            "pursuit_value": pursuit_value(p),
                         })
                     })
                     .collect();
                 outln!("{}", json!({ "gamma": a.gamma, "tasks": tasks }));
             } else {
-                for (i, r) in refs.iter().enumerate() {
+                outln!(
+                    "{:>2}  {:<10} {:>4}  {:<8}  {:<6}  {:>7}  {:<8}  zones",
+                    "#",
+                    "task",
+                    "T",
+                    "γ^(T−1)",
+                    "length",
+                    "pursuit",
+                    "its value"
+                );
+                for (i, (r, &p)) in refs.iter().zip(&pursuits).enumerate() {
                     let steps = r.steps.map_or_else(|| "-".to_string(), |s| s.to_string());
+                    let ps = p.map_or_else(|| "-".to_string(), |s| s.to_string());
                     let mut notes = Vec::new();
                     if r.detour {
                         notes.push("detour");
@@ -98,10 +123,11 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                         notes.push("unchecked");
                     }
                     outln!(
-                        "{i:>2}  {:<10} {steps:>4}  {:.6}  {:.4}  {} {}",
+                        "{i:>2}  {:<10} {steps:>4}  {:.6}  {:.4}  {ps:>7}  {:.6}  {} {}",
                         set.task_name(i),
                         r.value(a.gamma),
                         r.length,
+                        pursuit_value(p),
                         order(&r.order).join(" "),
                         notes.join(" "),
                     );

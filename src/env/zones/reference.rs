@@ -38,10 +38,13 @@
 //! visited the discs in one of those orders along a path at least as long as the
 //! shortest chain. With avoidance the detour of step 3 may be longer than the best
 //! path, so a score above 1 is possible there.
+//!
+//! [`pursuit`] bounds the optimum from the other side: the fewest steps of a few
+//! simple controllers that drive the reference's path on the world's dynamics.
 
 use std::f64::consts::TAU;
 
-use super::{label_at, Layout, MAX_SPEED};
+use super::{label_at, Layout, ZonesWorld, MAX_SPEED, RESPONSE};
 use crate::ltl::{Automaton, Label, StateId};
 
 /// The reference of one task on one layout.
@@ -167,6 +170,154 @@ pub fn reference(layout: &Layout, automaton: &Automaton, task: StateId) -> Refer
         checked,
         detour,
     }
+}
+
+/// The fewest steps in which one of a few simple controllers satisfies the task
+/// on the world's own dynamics (start at rest, velocity response
+/// [`RESPONSE`]), following the reference's path: a bound from the other side.
+///
+/// Each controller heads for the next point of the reference path at full
+/// command: the path's entry points pulled `depth` into their zones (0.005, 0.02
+/// or 0.05), the arcs of its detours sampled a step apart and pushed 0.02 out of
+/// the forbidden disc; the next point is taken when the robot is in that zone or
+/// within a step of that point. It commands either the direction itself or the
+/// command that brings the velocity closest to full speed in that direction
+/// (which cancels the velocity across it). Every candidate is a trajectory the
+/// world really produces, so the optimum takes at most the steps returned and at
+/// least [`Reference::steps`] (without forbidden zones). None when the task is
+/// unsatisfiable or no controller satisfies it within `max_steps` (for instance
+/// a goal enclosed by a forbidden zone).
+pub fn pursuit(
+    layout: &Layout,
+    automaton: &Automaton,
+    task: StateId,
+    max_steps: u32,
+) -> Option<u32> {
+    let r = reference(layout, automaton, task);
+    match r.steps {
+        None => return None,
+        Some(0) => return Some(0),
+        Some(_) => {}
+    }
+    let (sx, sy) = layout.start;
+    let q0 = automaton
+        .step(task, label_at(layout, sx, sy))
+        .unwrap_or(Automaton::FALSE);
+    let points = chain(layout, &r.order);
+    let path = match avoiding_path(layout, automaton, q0, &r.order, &points) {
+        Some((path, _)) if r.checked => path,
+        _ => points.iter().map(|&p| Piece::Entry(p)).collect(),
+    };
+    let mut best: Option<u32> = None;
+    for depth in [0.005, 0.02, 0.05] {
+        let targets = targets(layout, &r.order, &path, depth);
+        for matching in [false, true] {
+            if let Some(t) = drive(layout, automaton, q0, &targets, matching, max_steps) {
+                best = Some(best.map_or(t, |b| b.min(t)));
+            }
+        }
+    }
+    best
+}
+
+/// A point a pursuing controller heads for.
+#[derive(Clone, Copy)]
+enum Target {
+    /// Taken when the robot is within a step of it.
+    Pass([f64; 2]),
+    /// Taken when the robot is in the zone (an index into the layout's zones).
+    Enter([f64; 2], usize),
+}
+
+/// The targets along `path` (the pieces of [`avoiding_path`] for `order`).
+fn targets(layout: &Layout, order: &[usize], path: &[Piece], depth: f64) -> Vec<Target> {
+    let mut out = Vec::new();
+    let mut zones = order.iter();
+    for piece in path {
+        match *piece {
+            // A line ends where an arc or an entry begins, which are targets.
+            Piece::Line(..) => {}
+            Piece::Arc(c, r, from, turn) => {
+                let n = (r * turn.abs() / MAX_SPEED).ceil().max(1.0) as usize;
+                let rr = r + 0.02;
+                for k in 0..=n {
+                    let th = from + turn * k as f64 / n as f64;
+                    out.push(Target::Pass([c[0] + rr * th.cos(), c[1] + rr * th.sin()]));
+                }
+            }
+            Piece::Entry(p) => {
+                let zi = *zones.next().expect("one entry per zone of the order");
+                let z = &layout.zones[zi];
+                let d = dist(p, [z.x, z.y]);
+                let k = if d > 1e-12 {
+                    (d - depth.min(d)) / d
+                } else {
+                    0.0
+                };
+                out.push(Target::Enter(
+                    [z.x + (p[0] - z.x) * k, z.y + (p[1] - z.y) * k],
+                    zi,
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// The steps in which the controller satisfies the task, if it does.
+fn drive(
+    layout: &Layout,
+    automaton: &Automaton,
+    q0: StateId,
+    targets: &[Target],
+    matching: bool,
+    max_steps: u32,
+) -> Option<u32> {
+    let mut world = ZonesWorld::new(layout.clone());
+    let mut q = q0;
+    let mut i = 0;
+    for t in 1..=max_steps {
+        let (x, y) = world.position();
+        let (vx, vy) = world.velocity();
+        let aim = match targets[i.min(targets.len() - 1)] {
+            Target::Pass(p) | Target::Enter(p, _) => p,
+        };
+        let (dx, dy) = (aim[0] - x, aim[1] - y);
+        let d = dx.hypot(dy).max(1e-12);
+        let (ux, uy) = (dx / d, dy / d);
+        let mut a = if matching {
+            // The command whose response is closest to full speed along (ux, uy).
+            [
+                (vx + (MAX_SPEED * ux - vx) / RESPONSE) / MAX_SPEED,
+                (vy + (MAX_SPEED * uy - vy) / RESPONSE) / MAX_SPEED,
+            ]
+        } else {
+            [ux, uy]
+        };
+        let n = a[0].hypot(a[1]);
+        if n > 1.0 {
+            a = [a[0] / n, a[1] / n];
+        }
+        let s = world.step(&[a[0] as f32, a[1] as f32]).ok()?;
+        q = automaton.step(q, s.label).unwrap_or(Automaton::FALSE);
+        match q {
+            Automaton::TRUE => return Some(t),
+            Automaton::FALSE => return None,
+            _ => {}
+        }
+        let (x, y) = world.position();
+        while let Some(target) = targets.get(i) {
+            let taken = match *target {
+                Target::Pass(p) => dist(p, [x, y]) < MAX_SPEED,
+                Target::Enter(_, zi) => layout.zones[zi].contains(x, y),
+            };
+            if !taken {
+                break;
+            }
+            i += 1;
+        }
+    }
+    None
 }
 
 /// The steps to cover `length` at [`MAX_SPEED`], rounded up (within 1e-9 steps).

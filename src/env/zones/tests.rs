@@ -1,4 +1,4 @@
-use super::reference::{reference, steps_of};
+use super::reference::{pursuit, reference, steps_of};
 use super::*;
 use crate::ltl::{parse_formula, Alphabet, Automaton, Names, Store};
 
@@ -297,6 +297,48 @@ fn reference_goes_around_a_forbidden_zone() {
     let r = reference(&l, &a, t);
     assert!(!r.checked, "{r:?}");
     assert!((r.length - 1.2).abs() < 1e-9);
+}
+
+#[test]
+fn pursuit_brackets_the_optimum_from_the_other_side() {
+    // One zone straight ahead, 0.35 away: from rest at full command the robot is
+    // at 0.075, 0.169, 0.267, 0.367, inside at step 4, the reference's steps.
+    let l = layout("start 0 0\nzone red 0.55 0 0.2\n");
+    let (a, t) = automaton("F red");
+    assert_eq!(pursuit(&l, &a, t, 100), Some(4));
+    assert_eq!(pursuit(&l, &a, t, 3), None, "not within 3 steps");
+    let (a, t) = automaton("F green");
+    assert_eq!(pursuit(&l, &a, t, 100), None, "unsatisfiable");
+    // Around a forbidden zone: satisfied without touching blue, a little slower
+    // than the reference's detour; a goal enclosed by blue: never.
+    let l = layout("start -0.8 0\nzone blue 0 0 0.2\nzone red 0.8 0 0.1\n");
+    let (a, t) = automaton("!blue U red");
+    let p = pursuit(&l, &a, t, 100).expect("a way around");
+    assert!((16..=22).contains(&p), "{p}");
+    let l = layout("start -0.8 0\nzone blue 0.5 0 0.5\nzone red 0.5 0 0.1\n");
+    assert_eq!(pursuit(&l, &a, t, 100), None);
+    // Every task of the three sets on the built-in layouts: satisfied, and never
+    // faster than the reference where it is a bound (no detour).
+    for set in ["zones-sequence", "zones-interleaving", "zones-avoidance"] {
+        let v = vocab();
+        let mut tasks = crate::ltl::TaskSet::load(set, Some(&v)).unwrap();
+        let fs = tasks.formulas();
+        let a = Automaton::build(&mut tasks.store, &v, &fs, &Alphabet::AllLabels).unwrap();
+        for spec in ["0", "1", "2", "3"] {
+            let l = Layout::load(spec).unwrap();
+            for &t in a.tasks() {
+                let r = reference(&l, &a, t);
+                let p = pursuit(&l, &a, t, 100);
+                let (Some(p), Some(steps)) = (p, r.steps) else {
+                    panic!("{set} on {spec}: {p:?} {r:?}");
+                };
+                if !r.detour {
+                    assert!(p >= steps, "{set} on {spec}: {p} < {steps}");
+                }
+                assert!(p <= steps + 12, "{set} on {spec}: {p} vs {steps}");
+            }
+        }
+    }
 }
 
 #[test]
