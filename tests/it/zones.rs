@@ -58,7 +58,10 @@ fn zones_reference_agrees_with_the_library() {
         assert_eq!(value, 0.9f64.powi(steps as i32 - 1));
         // The pursuit controller satisfies each task, with its value γ^(P−1).
         let p = t["pursuit_steps"].as_u64().unwrap();
-        assert_eq!(t["pursuit_value"].as_f64().unwrap(), 0.9f64.powi(p as i32 - 1));
+        assert_eq!(
+            t["pursuit_value"].as_f64().unwrap(),
+            0.9f64.powi(p as i32 - 1)
+        );
         assert!(p + 2 >= steps && p <= steps + 12, "{t}");
     }
 }
