@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use serde_json::json;
 
-use lpopl::env::zones::reference::{pursuit, reference};
+use lpopl::env::zones::reference::{pursuit, reference, value_of};
 use lpopl::env::zones::{draw, vocab, Layout};
 use lpopl::ltl::{Alphabet, Automaton, TaskSet};
 
@@ -73,10 +73,9 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
             let pursuits: Vec<Option<u32>> = automaton
                 .tasks()
                 .iter()
-                .map(|&t| pursuit(&l, &automaton, t, PURSUIT_STEPS))
+                .zip(&refs)
+                .map(|(&t, r)| pursuit(&l, &automaton, t, r, PURSUIT_STEPS))
                 .collect();
-            let pursuit_value =
-                |p: Option<u32>| p.map_or(0.0, |s| a.gamma.powi(s.saturating_sub(1) as i32));
             let order = |o: &[usize]| -> Vec<&str> {
                 o.iter().map(|&i| l.zones[i].colour.name()).collect()
             };
@@ -96,7 +95,7 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                             "checked": r.checked,
                             "detour": r.detour,
                             "pursuit_steps": p,
-                            "pursuit_value": pursuit_value(p),
+                            "pursuit_value": value_of(p, a.gamma),
                         })
                     })
                     .collect();
@@ -127,7 +126,7 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                         set.task_name(i),
                         r.value(a.gamma),
                         r.length,
-                        pursuit_value(p),
+                        value_of(p, a.gamma),
                         order(&r.order).join(" "),
                         notes.join(" "),
                     );

@@ -66,10 +66,16 @@ pub struct Reference {
 impl Reference {
     /// The reference value `γ^(T−1)` (1 for `T = 0`; 0 when unsatisfiable).
     pub fn value(&self, gamma: f64) -> f64 {
-        match self.steps {
-            Some(t) => gamma.powi(t.saturating_sub(1) as i32),
-            None => 0.0,
-        }
+        value_of(self.steps, gamma)
+    }
+}
+
+/// The discounted reward of satisfying a task in `steps` steps, `γ^(steps−1)`
+/// (1 for 0 steps; 0 for None, never).
+pub fn value_of(steps: Option<u32>, gamma: f64) -> f64 {
+    match steps {
+        Some(t) => gamma.powi(t.saturating_sub(1) as i32),
+        None => 0.0,
     }
 }
 
@@ -186,14 +192,14 @@ pub fn reference(layout: &Layout, automaton: &Automaton, task: StateId) -> Refer
 /// world really produces, so the optimum takes at most the steps returned and at
 /// least [`Reference::steps`] (without forbidden zones). None when the task is
 /// unsatisfiable or no controller satisfies it within `max_steps` (for instance
-/// a goal enclosed by a forbidden zone).
+/// a goal enclosed by a forbidden zone). `r` is the task's [`reference`].
 pub fn pursuit(
     layout: &Layout,
     automaton: &Automaton,
     task: StateId,
+    r: &Reference,
     max_steps: u32,
 ) -> Option<u32> {
-    let r = reference(layout, automaton, task);
     match r.steps {
         None => return None,
         Some(0) => return Some(0),

@@ -305,20 +305,44 @@ fn pursuit_brackets_the_optimum_from_the_other_side() {
     // at 0.075, 0.169, 0.267, 0.367, inside at step 4, the reference's steps.
     let l = layout("start 0 0\nzone red 0.55 0 0.2\n");
     let (a, t) = automaton("F red");
-    assert_eq!(pursuit(&l, &a, t, 100), Some(4));
-    assert_eq!(pursuit(&l, &a, t, 3), None, "not within 3 steps");
+    assert_eq!(pursuit(&l, &a, t, &reference(&l, &a, t), 100), Some(4));
+    assert_eq!(
+        pursuit(&l, &a, t, &reference(&l, &a, t), 3),
+        None,
+        "not within 3 steps"
+    );
     let (a, t) = automaton("F green");
-    assert_eq!(pursuit(&l, &a, t, 100), None, "unsatisfiable");
+    assert_eq!(
+        pursuit(&l, &a, t, &reference(&l, &a, t), 100),
+        None,
+        "unsatisfiable"
+    );
     // Around a forbidden zone: satisfied without touching blue, a little slower
     // than the reference's detour; a goal enclosed by blue: never.
     let l = layout("start -0.8 0\nzone blue 0 0 0.2\nzone red 0.8 0 0.1\n");
     let (a, t) = automaton("!blue U red");
-    let p = pursuit(&l, &a, t, 100).expect("a way around");
+    let p = pursuit(&l, &a, t, &reference(&l, &a, t), 100).expect("a way around");
     assert!((16..=22).contains(&p), "{p}");
     let l = layout("start -0.8 0\nzone blue 0.5 0 0.5\nzone red 0.5 0 0.1\n");
-    assert_eq!(pursuit(&l, &a, t, 100), None);
+    assert_eq!(pursuit(&l, &a, t, &reference(&l, &a, t), 100), None);
     // Every task of the three sets on the built-in layouts: satisfied, and never
     // faster than the reference where it is a bound (no detour).
+    every_builtin_task(|set, spec, l, a, t| {
+        let r = reference(l, a, t);
+        let p = pursuit(l, a, t, &r, 100);
+        let (Some(p), Some(steps)) = (p, r.steps) else {
+            panic!("{set} on {spec}: {p:?} {r:?}");
+        };
+        if !r.detour {
+            assert!(p >= steps, "{set} on {spec}: {p} < {steps}");
+        }
+        assert!(p <= steps + 12, "{set} on {spec}: {p} vs {steps}");
+    });
+}
+
+/// `f(set, layout spec, layout, automaton, task)` for every task of the three
+/// built-in task sets on every built-in layout.
+fn every_builtin_task(mut f: impl FnMut(&str, &str, &Layout, &Automaton, usize)) {
     for set in ["zones-sequence", "zones-interleaving", "zones-avoidance"] {
         let v = vocab();
         let mut tasks = crate::ltl::TaskSet::load(set, Some(&v)).unwrap();
@@ -327,15 +351,7 @@ fn pursuit_brackets_the_optimum_from_the_other_side() {
         for spec in ["0", "1", "2", "3"] {
             let l = Layout::load(spec).unwrap();
             for &t in a.tasks() {
-                let r = reference(&l, &a, t);
-                let p = pursuit(&l, &a, t, 100);
-                let (Some(p), Some(steps)) = (p, r.steps) else {
-                    panic!("{set} on {spec}: {p:?} {r:?}");
-                };
-                if !r.detour {
-                    assert!(p >= steps, "{set} on {spec}: {p} < {steps}");
-                }
-                assert!(p <= steps + 12, "{set} on {spec}: {p} vs {steps}");
+                f(set, spec, &l, &a, t);
             }
         }
     }
@@ -376,23 +392,14 @@ fn no_straight_driver_beats_the_reference() {
 
 #[test]
 fn references_of_the_task_sets_on_the_built_in_layouts() {
-    for set in ["zones-sequence", "zones-interleaving", "zones-avoidance"] {
-        let v = vocab();
-        let mut tasks = crate::ltl::TaskSet::load(set, Some(&v)).unwrap();
-        let fs = tasks.formulas();
-        let a = Automaton::build(&mut tasks.store, &v, &fs, &Alphabet::AllLabels).unwrap();
-        for spec in ["0", "1", "2", "3"] {
-            let l = Layout::load(spec).unwrap();
-            for &t in a.tasks() {
-                let r = reference(&l, &a, t);
-                assert!(r.checked, "{set} on {spec}: {r:?}");
-                assert!(
-                    r.steps.is_some_and(|s| s > 0 && s < 100),
-                    "{set} {spec} {r:?}"
-                );
-            }
-        }
-    }
+    every_builtin_task(|set, spec, l, a, t| {
+        let r = reference(l, a, t);
+        assert!(r.checked, "{set} on {spec}: {r:?}");
+        assert!(
+            r.steps.is_some_and(|s| s > 0 && s < 100),
+            "{set} {spec} {r:?}"
+        );
+    });
 }
 
 #[test]
