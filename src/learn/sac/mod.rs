@@ -94,6 +94,10 @@ pub struct SacConfig {
     /// agent first learns to keep away from the goals that end its bonus]
     #[serde(with = "crate::learn::short_f32")]
     pub init_alpha: f32,
+    /// The temperature is tuned to the target entropy `entropy_per_dim · dim(A)`.
+    /// [default: −1, the target −dim(A) of Stable-Baselines3 and CleanRL]
+    #[serde(with = "crate::learn::short_f32")]
+    pub entropy_per_dim: f32,
     /// The actor's log-std is clamped from below here. [default: −20]
     #[serde(with = "crate::learn::short_f32")]
     pub log_std_min: f32,
@@ -126,6 +130,7 @@ impl Default for SacConfig {
             lr: 3e-4,
             tau: 0.005,
             init_alpha: 0.05,
+            entropy_per_dim: -1.0,
             log_std_min: -20.0,
             log_std_max: 2.0,
             replay: 100_000,
@@ -164,6 +169,12 @@ impl SacConfig {
             return Err(format!(
                 "sac.init_alpha must be positive (got {})",
                 self.init_alpha
+            ));
+        }
+        if !self.entropy_per_dim.is_finite() {
+            return Err(format!(
+                "sac.entropy_per_dim must be a finite number (got {})",
+                self.entropy_per_dim
             ));
         }
         if self.log_std_min >= self.log_std_max
@@ -788,7 +799,7 @@ impl SacBank {
                 eps: 1e-8,
             },
             tau: c.tau,
-            target_entropy: -(self.d as f32),
+            target_entropy: c.entropy_per_dim * self.d as f32,
             kernel: Kernel::chosen(),
         };
         let (lo, hi) = (c.log_std_min, c.log_std_max);
