@@ -5,6 +5,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use serde_json::json;
 
+use lpopl::env::zones::optimum::optimum;
 use lpopl::env::zones::reference::{pursuit, reference, value_of};
 use lpopl::env::zones::{draw, vocab, Layout};
 use lpopl::ltl::{Alphabet, Automaton, TaskSet};
@@ -76,6 +77,12 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                 .zip(&refs)
                 .map(|(&t, r)| pursuit(&l, &automaton, t, r, PURSUIT_STEPS))
                 .collect();
+            let optima: Vec<_> = automaton
+                .tasks()
+                .iter()
+                .zip(&pursuits)
+                .map(|(&t, &p)| optimum(&l, &automaton, t, p, PURSUIT_STEPS))
+                .collect();
             let order = |o: &[usize]| -> Vec<&str> {
                 o.iter().map(|&i| l.zones[i].colour.name()).collect()
             };
@@ -83,8 +90,8 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                 let tasks: Vec<_> = set
                     .tasks
                     .iter()
-                    .zip(refs.iter().zip(&pursuits))
-                    .map(|(t, (r, &p))| {
+                    .zip(refs.iter().zip(&pursuits).zip(&optima))
+                    .map(|(t, ((r, &p), o))| {
                         json!({
                             "formula": t.source,
                             "order": r.order,
@@ -96,22 +103,29 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                             "detour": r.detour,
                             "pursuit_steps": p,
                             "pursuit_value": value_of(p, a.gamma),
+                            "optimum_lower": o.lower,
+                            "optimum_upper": o.upper,
+                            "optimum_steps": o.exact(),
+                            "optimum_value": o.exact().map(|s| value_of(Some(s), a.gamma)),
+                            "optimum_walls_excluded": o.walls_excluded,
                         })
                     })
                     .collect();
                 outln!("{}", json!({ "gamma": a.gamma, "tasks": tasks }));
             } else {
                 outln!(
-                    "{:>2}  {:<10} {:>4}  {:<8}  {:<6}  {:>7}  {:<8}  zones",
+                    "{:>2}  {:<10} {:>4}  {:<8}  {:<6}  {:>7}  {:<8}  {:>7}  {:<8}  zones",
                     "#",
                     "task",
                     "T",
                     "γ^(T−1)",
                     "length",
                     "pursuit",
+                    "its value",
+                    "optimum",
                     "its value"
                 );
-                for (i, (r, &p)) in refs.iter().zip(&pursuits).enumerate() {
+                for (i, ((r, &p), o)) in refs.iter().zip(&pursuits).zip(&optima).enumerate() {
                     let steps = r.steps.map_or_else(|| "-".to_string(), |s| s.to_string());
                     let ps = p.map_or_else(|| "-".to_string(), |s| s.to_string());
                     let mut notes = Vec::new();
@@ -121,8 +135,21 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                     if !r.checked && r.steps.is_some_and(|s| s > 0) {
                         notes.push("unchecked");
                     }
+                    let (os, ov) = match (o.exact(), o.upper) {
+                        (Some(s), _) => {
+                            (s.to_string(), format!("{:.6}", value_of(Some(s), a.gamma)))
+                        }
+                        (None, Some(u)) if o.certified => {
+                            (format!("{}-{u}", o.lower), "-".to_string())
+                        }
+                        (None, Some(u)) => (format!("≤{u}"), "-".to_string()),
+                        (None, None) => ("-".to_string(), "-".to_string()),
+                    };
+                    if !o.walls_excluded {
+                        notes.push("walls-not-excluded");
+                    }
                     outln!(
-                        "{i:>2}  {:<10} {steps:>4}  {:.6}  {:.4}  {ps:>7}  {:.6}  {} {}",
+                        "{i:>2}  {:<10} {steps:>4}  {:.6}  {:.4}  {ps:>7}  {:.6}  {os:>7}  {ov:<8}  {} {}",
                         set.task_name(i),
                         r.value(a.gamma),
                         r.length,

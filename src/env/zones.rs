@@ -60,6 +60,7 @@
 //! ```
 
 mod layout;
+pub mod optimum;
 pub mod reference;
 mod render;
 

@@ -1,4 +1,4 @@
-//! The zones world from the command line: its layouts, its references, the
+//! The zones world from the command line: its layouts, its references and optima, the
 //! discrete learners refused on it with a clear error, and SAC runs that train,
 //! report, plot and resume bit for bit.
 
@@ -63,6 +63,22 @@ fn zones_reference_agrees_with_the_library() {
             0.9f64.powi(p as i32 - 1)
         );
         assert!(p + 2 >= steps && p <= steps + 12, "{t}");
+        // The optimum's bounds lie between; where they meet, its value is printed.
+        let (lo, up) = (
+            t["optimum_lower"].as_u64().unwrap(),
+            t["optimum_upper"].as_u64().unwrap(),
+        );
+        assert!(lo <= up && up <= p, "{t}");
+        match t["optimum_steps"].as_u64() {
+            Some(s) => {
+                assert_eq!((s, lo), (up, up), "{t}");
+                assert_eq!(
+                    t["optimum_value"].as_f64().unwrap(),
+                    0.9f64.powi(s as i32 - 1)
+                );
+            }
+            None => assert!(t["optimum_value"].is_null() && lo < up, "{t}"),
+        }
     }
 }
 

@@ -80,10 +80,10 @@ pub fn value_of(steps: Option<u32>, gamma: f64) -> f64 {
 }
 
 /// The most zones one order visits.
-const MAX_ORDER: usize = 12;
+pub(super) const MAX_ORDER: usize = 12;
 /// The most orders examined (the search stops there; orders are found shortest
 /// sequence first within each depth).
-const MAX_ORDERS: usize = 100_000;
+pub(super) const MAX_ORDERS: usize = 100_000;
 
 /// The reference of the automaton's `task` (a state) on `layout`.
 pub fn reference(layout: &Layout, automaton: &Automaton, task: StateId) -> Reference {
@@ -108,36 +108,7 @@ pub fn reference(layout: &Layout, automaton: &Automaton, task: StateId) -> Refer
         _ => {}
     }
     // 1. The orders.
-    let mut orders: Vec<Vec<usize>> = Vec::new();
-    let mut stack: Vec<(Vec<usize>, Vec<StateId>)> = vec![(Vec::new(), vec![q0])];
-    while let Some((seq, qs)) = stack.pop() {
-        if orders.len() >= MAX_ORDERS {
-            break;
-        }
-        let q = *qs.last().expect("a state");
-        let out = step(q, Label::EMPTY);
-        if out == Automaton::FALSE || seq.len() >= MAX_ORDER {
-            continue;
-        }
-        for (j, z) in layout.zones.iter().enumerate() {
-            if seq.last() == Some(&j) {
-                continue;
-            }
-            let inside = step(out, Label::single(z.colour.prop()));
-            if inside == Automaton::FALSE {
-                continue;
-            }
-            let mut next = seq.clone();
-            next.push(j);
-            if inside == Automaton::TRUE {
-                orders.push(next);
-            } else if !qs.contains(&inside) {
-                let mut nqs = qs.clone();
-                nqs.push(inside);
-                stack.push((next, nqs));
-            }
-        }
-    }
+    let orders = orders(layout, automaton, q0);
     if orders.is_empty() {
         return none;
     }
@@ -176,6 +147,45 @@ pub fn reference(layout: &Layout, automaton: &Automaton, task: StateId) -> Refer
         checked,
         detour,
     }
+}
+
+/// The orders of step 1 of the module's doc: every sequence of zones (indices
+/// into the layout's zones) whose entries, each from empty ground, take the
+/// automaton from `q0` to `true` without passing `false`, skipping entries that
+/// change nothing and states met twice on one sequence.
+pub(super) fn orders(layout: &Layout, automaton: &Automaton, q0: StateId) -> Vec<Vec<usize>> {
+    let step = |q: StateId, l: Label| automaton.step(q, l).unwrap_or(Automaton::FALSE);
+    let mut orders: Vec<Vec<usize>> = Vec::new();
+    let mut stack: Vec<(Vec<usize>, Vec<StateId>)> = vec![(Vec::new(), vec![q0])];
+    while let Some((seq, qs)) = stack.pop() {
+        if orders.len() >= MAX_ORDERS {
+            break;
+        }
+        let q = *qs.last().expect("a state");
+        let out = step(q, Label::EMPTY);
+        if out == Automaton::FALSE || seq.len() >= MAX_ORDER {
+            continue;
+        }
+        for (j, z) in layout.zones.iter().enumerate() {
+            if seq.last() == Some(&j) {
+                continue;
+            }
+            let inside = step(out, Label::single(z.colour.prop()));
+            if inside == Automaton::FALSE {
+                continue;
+            }
+            let mut next = seq.clone();
+            next.push(j);
+            if inside == Automaton::TRUE {
+                orders.push(next);
+            } else if !qs.contains(&inside) {
+                let mut nqs = qs.clone();
+                nqs.push(inside);
+                stack.push((next, nqs));
+            }
+        }
+    }
+    orders
 }
 
 /// The fewest steps in which one of a few simple controllers satisfies the task

@@ -1,3 +1,4 @@
+use super::optimum::{optimum, reach, replay};
 use super::reference::{pursuit, reference, steps_of};
 use super::*;
 use crate::ltl::{parse_formula, Alphabet, Automaton, Names, Store};
@@ -337,6 +338,82 @@ fn pursuit_brackets_the_optimum_from_the_other_side() {
             assert!(p >= steps, "{set} on {spec}: {p} < {steps}");
         }
         assert!(p <= steps + 12, "{set} on {spec}: {p} vs {steps}");
+    });
+}
+
+#[test]
+fn optimum_of_one_zone_straight_ahead_is_exact() {
+    // From rest at full command the robot is at 0.075, 0.16875, 0.2671875 and
+    // 0.366796875: the disc's edge, 0.35 away, is first passed at step 4, and no
+    // run does better (the certificates prove steps 1–3 impossible).
+    for (t, x) in [(1, 0.075), (2, 0.16875), (3, 0.2671875), (4, 0.366796875)] {
+        assert!((reach(t) - x).abs() < 1e-12, "{t}: {}", reach(t));
+    }
+    let l = layout("start 0 0\nzone red 0.55 0 0.2\n");
+    let (a, t) = automaton("F red");
+    let o = optimum(&l, &a, t, None, 100);
+    assert_eq!(o.exact(), Some(4), "{o:?}");
+    assert!(o.certified && o.walls_excluded);
+    assert_eq!(replay(&l, &a, t, &o.actions), Some(4));
+    // A run already known in 4 steps: nothing fewer to find, and the bounds meet.
+    let o = optimum(&l, &a, t, Some(4), 100);
+    assert_eq!((o.exact(), o.actions.len()), (Some(4), 0));
+    // Within 3 steps there is no witness, and the lower bound says why.
+    let o = optimum(&l, &a, t, None, 3);
+    assert_eq!((o.lower, o.upper), (4, None));
+    // A colour the layout lacks: no run.
+    let (a, t) = automaton("F green");
+    let o = optimum(&l, &a, t, None, 100);
+    assert_eq!((o.lower, o.upper, o.exact()), (u32::MAX, None, None));
+}
+
+#[test]
+fn optimum_pays_for_turning_back() {
+    // Out to red and back past the start to green: 0.4 + 0.6 of path, 10 steps
+    // for the reference; reversing the velocity costs steps it does not count.
+    let l = layout("start 0 0\nzone red 0.5 0 0.1\nzone green -0.3 0 0.1\n");
+    let (a, t) = automaton("F (red & F green)");
+    let r = reference(&l, &a, t);
+    assert_eq!(r.steps, Some(10));
+    let p = pursuit(&l, &a, t, &r, 100);
+    let o = optimum(&l, &a, t, None, 100);
+    let best = o.exact().expect("the bounds meet");
+    assert!(best > 10 && Some(best) <= p, "{o:?} {p:?}");
+    assert_eq!(replay(&l, &a, t, &o.actions), Some(best));
+    // Overlapping zones: no lower bound is claimed, a run is still found.
+    let l = layout("start 0 0\nzone red 0.5 0 0.2\nzone green 0.7 0 0.2\n");
+    let o = optimum(&l, &a, t, None, 100);
+    assert!(!o.certified && o.lower == 0 && o.upper.is_some(), "{o:?}");
+    assert_eq!(o.exact(), None);
+}
+
+#[test]
+fn optima_of_the_task_sets_on_the_built_in_layouts() {
+    // Between the reference (a bound where there is no detour) and the pursuit
+    // controller; exact on every sequence and interleaving task; a witness of the
+    // descent replays on the world in its steps; on layout 0 the sequences are
+    // proven without the walls' help too.
+    every_builtin_task(|set, spec, l, a, t| {
+        let r = reference(l, a, t);
+        let p = pursuit(l, a, t, &r, 100);
+        let o = optimum(l, a, t, p, 100);
+        let upper = o.upper.expect("a run within 100 steps");
+        assert!(
+            o.lower <= upper && Some(upper) <= p,
+            "{set} on {spec}: {o:?} {p:?}"
+        );
+        if !r.detour {
+            assert!(o.lower >= r.steps.unwrap(), "{set} on {spec}: {o:?} {r:?}");
+        }
+        if set != "zones-avoidance" {
+            assert_eq!(o.exact(), Some(upper), "{set} on {spec}");
+        }
+        if !o.actions.is_empty() {
+            assert_eq!(replay(l, a, t, &o.actions), Some(upper), "{set} on {spec}");
+        }
+        if set == "zones-sequence" && spec == "0" {
+            assert!(o.walls_excluded, "{o:?}");
+        }
     });
 }
 
