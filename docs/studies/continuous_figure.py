@@ -4,21 +4,24 @@ test score of the zones sequence tasks against the training steps, one panel per
 layout and one for all of them, LPOPL-SAC against SAC-L. Each curve is the median
 over the seeds (over layouts and seeds in the last panel); the band spans the
 lowest and highest of them. A run's score at a test is the mean over its tasks of
-the normalised scores in its curve.csv.
+its curve.csv's scores, each measured against the task's optimum (as
+continuous_scores.py does, whichever value the run was scored against).
 
-Usage: python3 docs/studies/continuous_figure.py OUT FIGURE.svg
+Usage: python3 docs/studies/continuous_figure.py OUT FIGURE.svg [LPOPL]
 
 The table (markdown, on stdout) gives per layout and overall the median, lowest
 and highest final score, the number of runs and the median share of the tasks
 satisfied at all (a score above 0) at the last test. No dependencies: the SVG is
 written directly.
 """
-import csv
 import os
 import re
 import statistics
 import sys
 from collections import defaultdict
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from continuous_scores import references, rescaled  # noqa: E402
 
 SERIES = [  # (folder, label, colour)
     ("lpopl", "LPOPL-SAC", "#1f5fbf"),
@@ -28,21 +31,14 @@ W, H = 210, 160  # one panel
 ML, MT, MB, MR = 46, 30, 38, 12
 
 
-def curve(path):
-    """[(step, mean score, share of the tasks satisfied)] of a run's curve.csv."""
-    with open(path, encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    head = rows[0]
-    i = head.index("mean")
-    out = []
-    for r in rows[1:]:
-        if r:
-            tasks = [float(x) for x in r[1:i]]
-            out.append((int(r[0]), float(r[i]), sum(x > 0 for x in tasks) / len(tasks)))
-    return out
+def curve(run, ref):
+    """[(step, mean score, share of the tasks satisfied)] of a finished run,
+    against the optimum."""
+    return [(step, statistics.mean(tasks), sum(x > 0 for x in tasks) / len(tasks))
+            for step, tasks in rescaled(run, ref)]
 
 
-def collect(out):
+def collect(out, lpopl):
     """{(series, layout): [curve of each seed]}, finished runs only (folders
     OUT/zones-sequence/ALGO/mapM/seedS, as `lpopl report` reads them)."""
     data = defaultdict(list)
@@ -58,7 +54,8 @@ def collect(out):
             for seed in sorted(os.listdir(os.path.join(d, lay))):
                 run = os.path.join(d, lay, seed)
                 if os.path.exists(os.path.join(run, "summary.json")):
-                    data[(series, int(m.group(1)))].append(curve(os.path.join(run, "curve.csv")))
+                    ref = references(lpopl, "zones-sequence", int(m.group(1)))
+                    data[(series, int(m.group(1)))].append(curve(run, ref))
     return data
 
 
@@ -98,10 +95,10 @@ def panel(x0, y0, title, groups, xmax):
 
 
 def main():
-    if len(sys.argv) != 3:
+    if len(sys.argv) not in (3, 4):
         sys.exit(__doc__)
     out, fig = sys.argv[1], sys.argv[2]
-    data = collect(out)
+    data = collect(out, sys.argv[3] if len(sys.argv) == 4 else "target/release/lpopl")
     layouts = sorted({lay for _, lay in data})
     if not layouts:
         sys.exit(f"no finished runs under {out}/zones-sequence")
@@ -123,7 +120,7 @@ def main():
     svg.append("</svg>")
     with open(fig, "w", encoding="utf-8") as fh:
         fh.write("\n".join(svg) + "\n")
-    print("| layout | algorithm | runs | steps | final score: median | lowest | highest | tasks satisfied (median) |")
+    print("| layout | algorithm | runs | steps | final score against the optimum: median | lowest | highest | tasks satisfied (median) |")
     print("|---|---|---|---|---|---|---|---|")
     for title, by in panels:
         for s, label, _ in SERIES:

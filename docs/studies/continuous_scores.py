@@ -1,18 +1,21 @@
 #!/usr/bin/env python3
-"""The continuous study's final scores measured twice: against the reference the
-runs were normalised by (an unreachable bound: full speed from the first step,
-straight along the shortest chain of zones) and against the pursuit controller
-of `lpopl zones reference` (a trajectory the world really produces, so a bound
-from the other side: the optimum is at least as good).
+"""The continuous studies' final scores, measured against the optimum and against
+the reference, whichever of them a run was normalised by.
 
-Usage: python3 docs/studies/continuous_pursuit.py OUT [LPOPL]
+Usage: python3 docs/studies/continuous_scores.py OUT [LPOPL]
 
-OUT is the study's folder (as for continuous_figure.py: OUT/SET/ALGO/mapM/seedS,
-every task set found there), LPOPL the binary (default target/release/lpopl). A run's final test gives each task's score s
-against the reference value R; against the pursuit value P the same test scores
-s * R / P. Prints, per layout and overall, the median over runs of the mean final
-score both ways, and per task how many steps the run's test took beyond the
-pursuit's (a satisfied task's steps come back from its score: s = γ^(t−T)).
+OUT is a study's folder (OUT/SET/ALGO/mapM/seedS, every task set found there),
+LPOPL the binary (default target/release/lpopl). For each task and layout,
+`lpopl zones reference --json` gives the reference (full speed from the first step
+along the shortest chain of zones: a bound no run reaches) and the optimum (the
+fewest steps of any run, proven by `lpopl::env::zones::optimum`; where its bounds
+do not meet, the best run found). A run's summary.json names the steps its scores
+were divided by (`optimal_steps`): runs of lpopl before the optimum was built
+were scored against the reference, later ones against the optimum. A test's
+discounted reward is its score times γ^(that − 1), and is divided here by each
+value in turn. Prints, per task set and layout and overall, the median over runs
+of the mean final score both ways, its range against the optimum, and how many
+steps after the optimum each satisfied task of the last test was reached.
 """
 import csv
 import json
@@ -23,12 +26,47 @@ import statistics
 import subprocess
 import sys
 
+NAMES = {"lpopl": "LPOPL-SAC", "dqn-l": "SAC-L"}
 
-def main():
-    out = sys.argv[1]
-    lpopl = sys.argv[2] if len(sys.argv) > 2 else "target/release/lpopl"
-    refs = {}
-    rows = []
+
+def references(lpopl, tasks, layout, cache={}):
+    """`lpopl zones reference --json` of a task set on a layout (cached)."""
+    if (tasks, layout) not in cache:
+        got = subprocess.run(
+            [lpopl, "zones", "reference", "--tasks", tasks, "--layout", str(layout), "--json"],
+            check=True, capture_output=True, text=True).stdout
+        cache[tasks, layout] = json.loads(got)
+    return cache[tasks, layout]
+
+
+def best_steps(t):
+    """The steps of a task's optimum (the best run known where not exact)."""
+    return t["optimum_steps"] if t["optimum_steps"] is not None else t["optimum_upper"]
+
+
+def rescaled(run, ref, against="optimum"):
+    """[(step, [score of each task])] of a finished run's curve.csv, each score
+    against `against` ("optimum" or "reference"); None for an unfinished run."""
+    path = os.path.join(run, "summary.json")
+    if not os.path.exists(path):
+        return None
+    with open(path, encoding="utf-8") as fh:
+        used = json.load(fh)["optimal_steps"]
+    gamma = ref["gamma"]
+    value = lambda steps: 0.0 if steps is None else gamma ** max(steps - 1, 0)  # noqa: E731
+    scale = []
+    for u, t in zip(used, ref["tasks"]):
+        target = value(best_steps(t) if against == "optimum" else t["steps"])
+        scale.append(value(u) / target if target > 0 else 0.0)
+    with open(os.path.join(run, "curve.csv"), encoding="utf-8") as fh:
+        rows = [r for r in csv.reader(fh) if r]
+    head = rows[0]
+    n = head.index("mean") - 1
+    return [(int(r[0]), [float(x) * k for x, k in zip(r[1:1 + n], scale)]) for r in rows[1:]]
+
+
+def runs(out):
+    """(tasks, algo, layout, run folder) of every run under OUT."""
     for tasks in sorted(os.listdir(out)):
         root = os.path.join(out, tasks)
         if not os.path.isdir(root):
@@ -36,25 +74,31 @@ def main():
         for algo in sorted(os.listdir(root)):
             for lay in sorted(os.listdir(os.path.join(root, algo))):
                 m = re.fullmatch(r"map(\d+)", lay)
-                if not m:
-                    continue
-                layout = m.group(1)
-                if (tasks, layout) not in refs:
-                    got = subprocess.run(
-                        [lpopl, "zones", "reference", "--tasks", tasks,
-                         "--layout", layout, "--json"],
-                        check=True, capture_output=True, text=True).stdout
-                    refs[tasks, layout] = json.loads(got)
-                ref = refs[tasks, layout]
-                for seed in sorted(os.listdir(os.path.join(root, algo, lay))):
-                    run = os.path.join(root, algo, lay, seed)
-                    if os.path.exists(os.path.join(run, "summary.json")):
-                        rows.append((tasks, algo, layout, *final(run, ref)))
-    print("| tasks | layout | algorithm | runs | final score against the reference: median "
-          "| against the pursuit controller: median | lowest | highest "
-          "| steps beyond the pursuit's, satisfied tasks: median (range) |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    names = {"lpopl": "LPOPL-SAC", "dqn-l": "SAC-L"}
+                if m:
+                    for seed in sorted(os.listdir(os.path.join(root, algo, lay))):
+                        yield tasks, algo, int(m.group(1)), os.path.join(root, algo, lay, seed)
+
+
+def main():
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    out = sys.argv[1]
+    lpopl = sys.argv[2] if len(sys.argv) > 2 else "target/release/lpopl"
+    rows = []
+    for tasks, algo, layout, run in runs(out):
+        ref = references(lpopl, tasks, layout)
+        opt, rf = rescaled(run, ref, "optimum"), rescaled(run, ref, "reference")
+        if opt is None:
+            continue
+        last = opt[-1][1]
+        gamma = ref["gamma"]
+        behind = [round(math.log(s) / math.log(gamma)) for s in last if s > 0]
+        rows.append((tasks, algo, layout, statistics.mean(rf[-1][1]), statistics.mean(last),
+                     behind, opt[-1][0]))
+    print("| tasks | layout | algorithm | runs | steps | final score against the optimum: median "
+          "| lowest | highest | against the reference: median "
+          "| steps after the optimum, satisfied tasks: median (range) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for tasks in sorted({r[0] for r in rows}):
         layouts = sorted({r[2] for r in rows if r[0] == tasks})
         for layout in layouts + (["all"] if len(layouts) > 1 else []):
@@ -63,33 +107,15 @@ def main():
                        if r[0] == tasks and r[1] == algo and layout in (r[2], "all")]
                 if not sel:
                     continue
-                pur = [r[4] for r in sel]
+                opt = [r[4] for r in sel]
                 beh = [b for r in sel for b in r[5]]
                 spread = (f"{statistics.median(beh):g} ({min(beh)} to {max(beh)})"
                           if beh else "-")
                 where = f"layout {layout}" if layout != "all" else "all layouts"
-                print(f"| {tasks} | {where} | {names.get(algo, algo)} | {len(sel)} "
-                      f"| {statistics.median(r[3] for r in sel):.3f} "
-                      f"| {statistics.median(pur):.3f} | {min(pur):.3f} | {max(pur):.3f} "
-                      f"| {spread} |")
-
-
-def final(run, ref):
-    """The run's last test: its mean score against the reference, against the
-    pursuit, and each satisfied task's steps beyond the pursuit's."""
-    gamma = ref["gamma"]
-    with open(os.path.join(run, "curve.csv"), encoding="utf-8") as fh:
-        table = [r for r in csv.reader(fh) if r]
-    last = [float(x) for x in table[-1][1:-1]]
-    against_ref, against_pursuit, behind = [], [], []
-    for s, t in zip(last, ref["tasks"]):
-        r, p = t["value"], t["pursuit_value"]
-        against_ref.append(s)
-        against_pursuit.append(s * r / p if p > 0 else 0.0)
-        if s > 0 and t["pursuit_steps"] is not None and t["steps"] is not None:
-            steps = t["steps"] + round(math.log(s) / math.log(gamma))
-            behind.append(steps - t["pursuit_steps"])
-    return statistics.mean(against_ref), statistics.mean(against_pursuit), behind
+                steps = "/".join(sorted({str(r[6]) for r in sel}))
+                print(f"| {tasks} | {where} | {NAMES.get(algo, algo)} | {len(sel)} | {steps} "
+                      f"| {statistics.median(opt):.3f} | {min(opt):.3f} | {max(opt):.3f} "
+                      f"| {statistics.median(r[3] for r in sel):.3f} | {spread} |")
 
 
 if __name__ == "__main__":

@@ -1,14 +1,15 @@
 //! The zones world as a source of problems: its tasks (over the colours), its
 //! layout (the run's `map` key: `0`..`3`, `random:SEED` or a layout file), and the
-//! reference of each task that test scores are divided by
-//! ([`crate::env::zones::reference`]), in the place of the craft world's exact
-//! optimum.
+//! value each task's test scores are divided by: the best run known of it
+//! ([`crate::env::zones::optimum`]), the exact optimum wherever the bounds meet,
+//! as the craft world's scores are divided by its exact optimum.
 
 use anyhow::{bail, Context, Result};
 
 use super::world::{load_run_tasks, Setup, World};
 use crate::algo::Problem;
-use crate::env::zones::reference::{reference, Reference};
+use crate::env::zones::optimum::{optimum, Optimum};
+use crate::env::zones::reference::{pursuit, reference, value_of, Reference};
 use crate::env::zones::{vocab, Layout, ZonesWorld};
 use crate::ltl::{Alphabet, Automaton, Label, TaskSet};
 use crate::run::RunConfig;
@@ -64,12 +65,13 @@ pub fn layout(cfg: &RunConfig) -> Result<Layout> {
 }
 
 /// The zones world, the automaton of the first `present` tasks of `tasks` (which
-/// keeps only those) and each task's reference.
+/// keeps only those), each task's reference, and its optimum's bounds within a
+/// test episode's steps.
 pub fn zones_problem(
     cfg: &RunConfig,
     tasks: &mut TaskSet,
     present: usize,
-) -> Result<(ZonesWorld, Automaton, Vec<Reference>)> {
+) -> Result<(ZonesWorld, Automaton, Vec<Reference>, Vec<Optimum>)> {
     let world = ZonesWorld::new(layout(cfg)?);
     tasks.tasks.truncate(present);
     let formulas = tasks.formulas();
@@ -79,22 +81,44 @@ pub fn zones_problem(
         &formulas,
         &Alphabet::AllLabels,
     )?;
-    let refs = automaton
+    let layout = world.layout();
+    let max_steps = u32::try_from(cfg.train.test_steps).unwrap_or(u32::MAX);
+    let refs: Vec<Reference> = automaton
         .tasks()
         .iter()
-        .map(|&t| reference(world.layout(), &automaton, t))
+        .map(|&t| reference(layout, &automaton, t))
         .collect();
-    Ok((world, automaton, refs))
+    let optima = automaton
+        .tasks()
+        .iter()
+        .zip(&refs)
+        .map(|(&t, r)| {
+            let known = pursuit(layout, &automaton, t, r, max_steps);
+            optimum(layout, &automaton, t, known, max_steps)
+        })
+        .collect();
+    Ok((world, automaton, refs, optima))
 }
 
-/// The problem of the first `present` tasks of `tasks`, scored against the
-/// references: `optimal` holds each reference's `γ^(T−1)`, `optimal_steps` its
-/// `T` (None: no order of zones satisfies the task).
+/// The steps a task's test scores are measured against: the best run known
+/// (the optimum where [`Optimum::exact`]), else the reference's steps (no run
+/// found within a test episode).
+pub fn scoring_steps(r: &Reference, o: &Optimum) -> Option<u32> {
+    o.upper.or(r.steps)
+}
+
+/// The problem of the first `present` tasks of `tasks`, scored against the best
+/// run known of each: `optimal` holds `γ^(T−1)` of its steps T, `optimal_steps`
+/// T ([`scoring_steps`]; None: no order of zones satisfies the task).
 pub fn setup_of(cfg: &RunConfig, mut tasks: TaskSet, present: usize) -> Result<Setup<ZonesWorld>> {
-    let (world, automaton, refs) = zones_problem(cfg, &mut tasks, present)?;
+    let (world, automaton, refs, optima) = zones_problem(cfg, &mut tasks, present)?;
     let gamma = cfg.train.gamma;
-    let optimal = refs.iter().map(|r| r.value(gamma)).collect();
-    let steps = refs.iter().map(|r| r.steps).collect();
+    let steps: Vec<Option<u32>> = refs
+        .iter()
+        .zip(&optima)
+        .map(|(r, o)| scoring_steps(r, o))
+        .collect();
+    let optimal = steps.iter().map(|&t| value_of(t, gamma)).collect();
     let p_succ = cfg.train.curriculum.p_succ.unwrap_or(0.9);
     Ok(Setup {
         problem: Problem::new(world, automaton, optimal),
@@ -129,15 +153,26 @@ mod tests {
     }
 
     #[test]
-    fn a_zones_setup_scores_against_the_references() {
+    fn a_zones_setup_scores_against_the_exact_optima() {
         let c = cfg("zones-sequence", "0");
         let (tasks, present) = run_tasks(&c).unwrap();
         assert_eq!(present, vec![10]);
         let s = setup_of(&c, tasks, 10).unwrap();
         assert_eq!(s.problem.optimal.len(), 10);
-        for (v, t) in s.problem.optimal.iter().zip(&s.optimal_steps) {
+        let mut tasks = run_tasks(&c).unwrap().0;
+        let (_, _, refs, optima) = zones_problem(&c, &mut tasks, 10).unwrap();
+        for ((v, t), (r, o)) in s
+            .problem
+            .optimal
+            .iter()
+            .zip(&s.optimal_steps)
+            .zip(refs.iter().zip(&optima))
+        {
             let t = t.expect("every sequence task is satisfiable on layout 0");
             assert_eq!(*v, 0.9f64.powi(t as i32 - 1));
+            // The exact optimum, never faster than the reference's bound.
+            assert_eq!(Some(t), o.exact());
+            assert!(t >= r.steps.unwrap());
         }
     }
 
