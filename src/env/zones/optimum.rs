@@ -49,7 +49,7 @@
 //! The search's cost grows with the slack between the path-length bound and the
 //! optimum; the built-in tasks take well under a second each.
 
-use super::reference::{orders, steps_of, MAX_ORDER, MAX_ORDERS};
+use super::reference::{dist, orders, steps_of, MAX_ORDER, MAX_ORDERS};
 use super::{label_at, Layout, ZonesWorld, HALF, MAX_SPEED, RESPONSE};
 use crate::ltl::{Automaton, Label, StateId};
 
@@ -550,10 +550,6 @@ pub fn replay(
         }
     }
     None
-}
-
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 fn unit(v: [f64; 2]) -> [f64; 2] {

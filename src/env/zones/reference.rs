@@ -379,7 +379,7 @@ fn chain(layout: &Layout, order: &[usize]) -> Vec<[f64; 2]> {
     pts
 }
 
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+pub(super) fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
