@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use serde_json::json;
 
-use lpopl::env::zones::optimum::optimum;
-use lpopl::env::zones::reference::{pursuit, reference, value_of};
+use lpopl::env::zones::optimum::bounds;
+use lpopl::env::zones::reference::value_of;
 use lpopl::env::zones::{draw, vocab, Layout};
 use lpopl::ltl::{Alphabet, Automaton, TaskSet};
 
@@ -44,8 +44,8 @@ pub struct ReferenceArgs {
     json: bool,
 }
 
-/// The most steps a pursuing controller is given (a test episode's limit).
-const PURSUIT_STEPS: u32 = 100;
+/// The most steps of the runs the bounds consider (a test episode's limit).
+const MAX_STEPS: u32 = 100;
 
 fn load(spec: &str) -> Result<Layout> {
     Layout::load(spec).with_context(|| format!("cannot load zones layout `{spec}`"))
@@ -66,23 +66,7 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                 .with_context(|| format!("cannot load tasks `{}`", a.tasks))?;
             let fs = set.formulas();
             let automaton = Automaton::build(&mut set.store, &v, &fs, &Alphabet::AllLabels)?;
-            let refs: Vec<_> = automaton
-                .tasks()
-                .iter()
-                .map(|&t| reference(&l, &automaton, t))
-                .collect();
-            let pursuits: Vec<Option<u32>> = automaton
-                .tasks()
-                .iter()
-                .zip(&refs)
-                .map(|(&t, r)| pursuit(&l, &automaton, t, r, PURSUIT_STEPS))
-                .collect();
-            let optima: Vec<_> = automaton
-                .tasks()
-                .iter()
-                .zip(&pursuits)
-                .map(|(&t, &p)| optimum(&l, &automaton, t, p, PURSUIT_STEPS))
-                .collect();
+            let bounds = bounds(&l, &automaton, MAX_STEPS);
             let order = |o: &[usize]| -> Vec<&str> {
                 o.iter().map(|&i| l.zones[i].colour.name()).collect()
             };
@@ -90,8 +74,9 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                 let tasks: Vec<_> = set
                     .tasks
                     .iter()
-                    .zip(refs.iter().zip(&pursuits).zip(&optima))
-                    .map(|(t, ((r, &p), o))| {
+                    .zip(&bounds)
+                    .map(|(t, b)| {
+                        let (r, p, o) = (&b.reference, b.pursuit, &b.optimum);
                         json!({
                             "formula": t.source,
                             "order": r.order,
@@ -125,7 +110,8 @@ pub fn run(cmd: ZonesCommand) -> Result<()> {
                     "optimum",
                     "its value"
                 );
-                for (i, ((r, &p), o)) in refs.iter().zip(&pursuits).zip(&optima).enumerate() {
+                for (i, b) in bounds.iter().enumerate() {
+                    let (r, p, o) = (&b.reference, b.pursuit, &b.optimum);
                     let steps = r.steps.map_or_else(|| "-".to_string(), |s| s.to_string());
                     let ps = p.map_or_else(|| "-".to_string(), |s| s.to_string());
                     let mut notes = Vec::new();

@@ -8,8 +8,8 @@ use anyhow::{bail, Context, Result};
 
 use super::world::{load_run_tasks, Setup, World};
 use crate::algo::Problem;
-use crate::env::zones::optimum::{optimum, Optimum};
-use crate::env::zones::reference::{pursuit, reference, value_of, Reference};
+use crate::env::zones::optimum::{bounds, Bounds};
+use crate::env::zones::reference::value_of;
 use crate::env::zones::{vocab, Layout, ZonesWorld};
 use crate::ltl::{Alphabet, Automaton, Label, TaskSet};
 use crate::run::RunConfig;
@@ -65,13 +65,12 @@ pub fn layout(cfg: &RunConfig) -> Result<Layout> {
 }
 
 /// The zones world, the automaton of the first `present` tasks of `tasks` (which
-/// keeps only those), each task's reference, and its optimum's bounds within a
-/// test episode's steps.
+/// keeps only those), and each task's bounds within a test episode's steps.
 pub fn zones_problem(
     cfg: &RunConfig,
     tasks: &mut TaskSet,
     present: usize,
-) -> Result<(ZonesWorld, Automaton, Vec<Reference>, Vec<Optimum>)> {
+) -> Result<(ZonesWorld, Automaton, Vec<Bounds>)> {
     let world = ZonesWorld::new(layout(cfg)?);
     tasks.tasks.truncate(present);
     let formulas = tasks.formulas();
@@ -81,43 +80,18 @@ pub fn zones_problem(
         &formulas,
         &Alphabet::AllLabels,
     )?;
-    let layout = world.layout();
     let max_steps = u32::try_from(cfg.train.test_steps).unwrap_or(u32::MAX);
-    let refs: Vec<Reference> = automaton
-        .tasks()
-        .iter()
-        .map(|&t| reference(layout, &automaton, t))
-        .collect();
-    let optima = automaton
-        .tasks()
-        .iter()
-        .zip(&refs)
-        .map(|(&t, r)| {
-            let known = pursuit(layout, &automaton, t, r, max_steps);
-            optimum(layout, &automaton, t, known, max_steps)
-        })
-        .collect();
-    Ok((world, automaton, refs, optima))
-}
-
-/// The steps a task's test scores are measured against: the best run known
-/// (the optimum where [`Optimum::exact`]), else the reference's steps (no run
-/// found within a test episode).
-pub fn scoring_steps(r: &Reference, o: &Optimum) -> Option<u32> {
-    o.upper.or(r.steps)
+    let b = bounds(world.layout(), &automaton, max_steps);
+    Ok((world, automaton, b))
 }
 
 /// The problem of the first `present` tasks of `tasks`, scored against the best
 /// run known of each: `optimal` holds `γ^(T−1)` of its steps T, `optimal_steps`
-/// T ([`scoring_steps`]; None: no order of zones satisfies the task).
+/// T ([`Bounds::scoring_steps`]; None: no order of zones satisfies the task).
 pub fn setup_of(cfg: &RunConfig, mut tasks: TaskSet, present: usize) -> Result<Setup<ZonesWorld>> {
-    let (world, automaton, refs, optima) = zones_problem(cfg, &mut tasks, present)?;
+    let (world, automaton, bounds) = zones_problem(cfg, &mut tasks, present)?;
     let gamma = cfg.train.gamma;
-    let steps: Vec<Option<u32>> = refs
-        .iter()
-        .zip(&optima)
-        .map(|(r, o)| scoring_steps(r, o))
-        .collect();
+    let steps: Vec<Option<u32>> = bounds.iter().map(Bounds::scoring_steps).collect();
     let optimal = steps.iter().map(|&t| value_of(t, gamma)).collect();
     let p_succ = cfg.train.curriculum.p_succ.unwrap_or(0.9);
     Ok(Setup {
@@ -160,19 +134,13 @@ mod tests {
         let s = setup_of(&c, tasks, 10).unwrap();
         assert_eq!(s.problem.optimal.len(), 10);
         let mut tasks = run_tasks(&c).unwrap().0;
-        let (_, _, refs, optima) = zones_problem(&c, &mut tasks, 10).unwrap();
-        for ((v, t), (r, o)) in s
-            .problem
-            .optimal
-            .iter()
-            .zip(&s.optimal_steps)
-            .zip(refs.iter().zip(&optima))
-        {
+        let (_, _, bounds) = zones_problem(&c, &mut tasks, 10).unwrap();
+        for ((v, t), b) in s.problem.optimal.iter().zip(&s.optimal_steps).zip(&bounds) {
             let t = t.expect("every sequence task is satisfiable on layout 0");
             assert_eq!(*v, 0.9f64.powi(t as i32 - 1));
             // The exact optimum, never faster than the reference's bound.
-            assert_eq!(Some(t), o.exact());
-            assert!(t >= r.steps.unwrap());
+            assert_eq!(Some(t), b.optimum.exact());
+            assert!(t >= b.reference.steps.unwrap());
         }
     }
 

@@ -49,7 +49,9 @@
 //! The search's cost grows with the slack between the path-length bound and the
 //! optimum; the built-in tasks take well under a second each.
 
-use super::reference::{dist, orders, steps_of, MAX_ORDER, MAX_ORDERS};
+use super::reference::{
+    dist, orders, pursuit, reference, steps_of, Reference, MAX_ORDER, MAX_ORDERS,
+};
 use super::{label_at, Layout, ZonesWorld, HALF, MAX_SPEED, RESPONSE};
 use crate::ltl::{Automaton, Label, StateId};
 
@@ -76,6 +78,45 @@ impl Optimum {
     pub fn exact(&self) -> Option<u32> {
         (self.certified && self.upper == Some(self.lower)).then_some(self.lower)
     }
+}
+
+/// A task's three measures on a layout: the reference (a path-length bound), the
+/// pursuit controller's steps (a real run), and the optimum's bounds between.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bounds {
+    /// See [`reference`](super::reference::reference).
+    pub reference: Reference,
+    /// See [`pursuit`](super::reference::pursuit).
+    pub pursuit: Option<u32>,
+    /// See [`optimum`].
+    pub optimum: Optimum,
+}
+
+impl Bounds {
+    /// The steps a test is scored against: the best run known (the optimum where
+    /// [`Optimum::exact`]), else the reference's (no run within the steps given).
+    pub fn scoring_steps(&self) -> Option<u32> {
+        self.optimum.upper.or(self.reference.steps)
+    }
+}
+
+/// The [`Bounds`] of every task of `automaton` on `layout`, runs of at most
+/// `max_steps` steps.
+pub fn bounds(layout: &Layout, automaton: &Automaton, max_steps: u32) -> Vec<Bounds> {
+    automaton
+        .tasks()
+        .iter()
+        .map(|&t| {
+            let reference = reference(layout, automaton, t);
+            let pursuit = pursuit(layout, automaton, t, &reference, max_steps);
+            let optimum = optimum(layout, automaton, t, pursuit, max_steps);
+            Bounds {
+                reference,
+                pursuit,
+                optimum,
+            }
+        })
+        .collect()
 }
 
 /// The most iterations of the descent on one problem.
