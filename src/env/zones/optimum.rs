@@ -50,9 +50,9 @@
 //! optimum; the built-in tasks take well under a second each.
 
 use super::reference::{
-    dist, orders, pursuit, reference, steps_of, Reference, MAX_ORDER, MAX_ORDERS,
+    dist, orders, pursuit, reference, start_state, steps_of, Reference, MAX_ORDER, MAX_ORDERS,
 };
-use super::{label_at, Layout, ZonesWorld, HALF, MAX_SPEED, RESPONSE};
+use super::{Layout, ZonesWorld, HALF, MAX_SPEED, RESPONSE};
 use crate::ltl::{Automaton, Label, StateId};
 
 /// The optimum's bounds for one task on one layout.
@@ -142,9 +142,8 @@ pub fn optimum(
     known: Option<u32>,
     max_steps: u32,
 ) -> Optimum {
-    let step = |q: StateId, l: Label| automaton.step(q, l).unwrap_or(Automaton::FALSE);
     let start = [layout.start.0, layout.start.1];
-    let q0 = step(task, label_at(layout, start[0], start[1]));
+    let q0 = start_state(layout, automaton, task);
     let mut out = Optimum {
         lower: 0,
         upper: known,
@@ -171,20 +170,21 @@ pub fn optimum(
         return out;
     }
     // The orders are all there (the search was not cut short) and cover every run.
-    out.certified = orders.len() < MAX_ORDERS
-        && !layout.overlaps()
-        && orders_cover_runs(layout, automaton, q0, &orders);
-    let discs = |order: &[usize]| -> Vec<([f64; 2], f64)> {
-        order
-            .iter()
-            .map(|&i| ([layout.zones[i].x, layout.zones[i].y], layout.zones[i].r))
-            .collect()
-    };
-    // The gaps between consecutive discs: lower bounds on the path between visits.
-    let gaps: Vec<Vec<f64>> = orders
+    out.certified =
+        orders.len() < MAX_ORDERS && !layout.overlaps() && orders_cover_runs(layout, automaton, q0);
+    // Each order's discs, once.
+    let discs: Vec<Vec<([f64; 2], f64)>> = orders
         .iter()
         .map(|o| {
-            let d = discs(o);
+            o.iter()
+                .map(|&i| ([layout.zones[i].x, layout.zones[i].y], layout.zones[i].r))
+                .collect()
+        })
+        .collect();
+    // The gaps between consecutive discs: lower bounds on the path between visits.
+    let gaps: Vec<Vec<f64>> = discs
+        .iter()
+        .map(|d| {
             let mut prev = (start, 0.0);
             d.iter()
                 .map(|&(c, r)| {
@@ -207,8 +207,7 @@ pub fn optimum(
     let last = max_steps.min(known.map_or(u32::MAX, |k| k.saturating_sub(1)));
     'search: for t in first..=last {
         let mut all_infeasible = true;
-        for (order, gap) in orders.iter().zip(&gaps) {
-            let d = discs(order);
+        for (d, gap) in discs.iter().zip(&gaps) {
             let mut settled = true;
             let found = for_each_times(gap, t, &mut |times| {
                 problems += 1;
@@ -216,7 +215,7 @@ pub fn optimum(
                     settled = false;
                     return Some(None);
                 }
-                match solve(start, &d, times) {
+                match solve(start, d, times) {
                     Verdict::Infeasible => None,
                     Verdict::Unknown => {
                         settled = false;
@@ -245,9 +244,7 @@ pub fn optimum(
                 None => all_infeasible &= settled,
             }
         }
-        if !all_infeasible {
-            lower_frozen = true;
-        }
+        lower_frozen |= !all_infeasible;
         if !lower_frozen {
             lower = t + 1;
         }
@@ -256,22 +253,17 @@ pub fn optimum(
         lower = lower.min(u);
     }
     out.lower = if out.certified { lower } else { 0 };
-    out.walls_excluded = orders
+    out.walls_excluded = discs
         .iter()
         .zip(&gaps)
-        .all(|(o, g)| fewest_steps(wall_path(layout, &discs(o), g)) >= out.lower);
+        .all(|(d, g)| fewest_steps(wall_path(layout, d, g)) >= out.lower);
     out
 }
 
 /// Whether every run that satisfies the task meets the zones of one of the
 /// `orders` at distinct steps where the automaton's state changes: in every state
 /// they pass, empty ground keeps the state, and so does staying in a zone.
-fn orders_cover_runs(
-    layout: &Layout,
-    automaton: &Automaton,
-    q0: StateId,
-    orders: &[Vec<usize>],
-) -> bool {
+fn orders_cover_runs(layout: &Layout, automaton: &Automaton, q0: StateId) -> bool {
     let step = |q: StateId, l: Label| automaton.step(q, l).unwrap_or(Automaton::FALSE);
     let idempotent = |q: StateId| {
         step(q, Label::EMPTY) == q
@@ -300,7 +292,7 @@ fn orders_cover_runs(
         }
     }
     // An order passes each state once: no order was cut at MAX_ORDER zones.
-    !orders.is_empty() && seen.len() <= MAX_ORDER + 2
+    seen.len() <= MAX_ORDER + 2
 }
 
 /// The farthest the robot goes in `t` steps from rest: `MAX_SPEED · Σ_{s=1}^{t}
@@ -578,9 +570,7 @@ pub fn replay(
     actions: &[[f32; 2]],
 ) -> Option<u32> {
     let mut world = ZonesWorld::new(layout.clone());
-    let mut q = automaton
-        .step(task, label_at(layout, layout.start.0, layout.start.1))
-        .unwrap_or(Automaton::FALSE);
+    let mut q = start_state(layout, automaton, task);
     for (t, a) in actions.iter().enumerate() {
         let s = world.step(a).ok()?;
         q = automaton.step(q, s.label).unwrap_or(Automaton::FALSE);

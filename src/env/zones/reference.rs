@@ -87,9 +87,7 @@ pub(super) const MAX_ORDERS: usize = 100_000;
 
 /// The reference of the automaton's `task` (a state) on `layout`.
 pub fn reference(layout: &Layout, automaton: &Automaton, task: StateId) -> Reference {
-    let step = |q: StateId, l: Label| automaton.step(q, l).unwrap_or(Automaton::FALSE);
-    let (sx, sy) = layout.start;
-    let q0 = step(task, label_at(layout, sx, sy));
+    let q0 = start_state(layout, automaton, task);
     let none = Reference {
         steps: None,
         length: 0.0,
@@ -147,6 +145,15 @@ pub fn reference(layout: &Layout, automaton: &Automaton, task: StateId) -> Refer
         checked,
         detour,
     }
+}
+
+/// The automaton's state once the robot stands at the layout's start: `task`
+/// progressed through the start's label (`false` where it has no transition).
+pub(super) fn start_state(layout: &Layout, automaton: &Automaton, task: StateId) -> StateId {
+    let (sx, sy) = layout.start;
+    automaton
+        .step(task, label_at(layout, sx, sy))
+        .unwrap_or(Automaton::FALSE)
 }
 
 /// The orders of step 1 of the module's doc: every sequence of zones (indices
@@ -215,10 +222,7 @@ pub fn pursuit(
         Some(0) => return Some(0),
         Some(_) => {}
     }
-    let (sx, sy) = layout.start;
-    let q0 = automaton
-        .step(task, label_at(layout, sx, sy))
-        .unwrap_or(Automaton::FALSE);
+    let q0 = start_state(layout, automaton, task);
     let points = chain(layout, &r.order);
     let path = match avoiding_path(layout, automaton, q0, &r.order, &points) {
         Some((path, _)) if r.checked => path,
