@@ -1,19 +1,21 @@
 #!/usr/bin/env python3
 """Draws the continuous study's figure and prints its table: the mean normalised
-test score of the zones sequence tasks against the training steps, one panel per
+test score of one zones task set (the sequence tasks unless --tasks names
+another) against the training steps, one panel per
 layout and one for all of them, LPOPL-SAC against SAC-L. Each curve is the median
 over the seeds (over layouts and seeds in the last panel); the band spans the
 lowest and highest of them. A run's score at a test is the mean over its tasks of
 its curve.csv's scores, each measured against the task's optimum (as
 continuous_scores.py does, whichever value the run was scored against).
 
-Usage: python3 docs/studies/continuous_figure.py OUT FIGURE.svg [LPOPL]
+Usage: python3 docs/studies/continuous_figure.py OUT FIGURE.svg [LPOPL] [--tasks SET]
 
 The table (markdown, on stdout) gives per layout and overall the median, lowest
 and highest final score, the number of runs and the median share of the tasks
 satisfied at all (a score above 0) at the last test. No dependencies: the SVG is
 written directly.
 """
+import argparse
 import os
 import re
 import statistics
@@ -38,11 +40,11 @@ def curve(run, ref):
             for step, tasks in rescaled(run, ref)]
 
 
-def collect(out, lpopl):
+def collect(out, lpopl, tasks):
     """{(series, layout): [curve of each seed]}, finished runs only (folders
-    OUT/zones-sequence/ALGO/mapM/seedS, as `lpopl report` reads them)."""
+    OUT/TASKS/ALGO/mapM/seedS, as `lpopl report` reads them)."""
     data = defaultdict(list)
-    root = os.path.join(out, "zones-sequence")
+    root = os.path.join(out, tasks)
     for series, _, _ in SERIES:
         d = os.path.join(root, series)
         if not os.path.isdir(d):
@@ -54,7 +56,7 @@ def collect(out, lpopl):
             for seed in sorted(os.listdir(os.path.join(d, lay))):
                 run = os.path.join(d, lay, seed)
                 if os.path.exists(os.path.join(run, "summary.json")):
-                    ref = references(lpopl, "zones-sequence", int(m.group(1)))
+                    ref = references(lpopl, tasks, int(m.group(1)))
                     data[(series, int(m.group(1)))].append(curve(run, ref))
     return data
 
@@ -95,13 +97,17 @@ def panel(x0, y0, title, groups, xmax):
 
 
 def main():
-    if len(sys.argv) not in (3, 4):
-        sys.exit(__doc__)
-    out, fig = sys.argv[1], sys.argv[2]
-    data = collect(out, sys.argv[3] if len(sys.argv) == 4 else "target/release/lpopl")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", help="the study's folder")
+    ap.add_argument("figure", help="the SVG to write")
+    ap.add_argument("lpopl", nargs="?", default="target/release/lpopl", help="the lpopl binary")
+    ap.add_argument("--tasks", default="zones-sequence", help="the task set (a folder of OUT)")
+    args = ap.parse_args()
+    out, fig = args.out, args.figure
+    data = collect(out, args.lpopl, args.tasks)
     layouts = sorted({lay for _, lay in data})
     if not layouts:
-        sys.exit(f"no finished runs under {out}/zones-sequence")
+        sys.exit(f"no finished runs under {out}/{args.tasks}")
     xmax = max(c[-1][0] for cs in data.values() for c in cs)
     panels = [(f"layout {lay}", {s: data.get((s, lay), []) for s, _, _ in SERIES}) for lay in layouts]
     panels.append(("all layouts", {s: [c for lay in layouts for c in data.get((s, lay), [])] for s, _, _ in SERIES}))
