@@ -2,15 +2,18 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 
 use lpopl::algo::{normalise, run_episode};
 use lpopl::compose::run::{compose_eval, ComposeReport, EvalOptions};
 use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
-use lpopl::experiment::train::load_agent;
+use lpopl::env::zones::{draw_path, ZonesWorld};
+use lpopl::experiment::train::{load_agent, load_agent_in};
 use lpopl::experiment::transfer::zero_shot;
+use lpopl::experiment::zones::Zones;
+use lpopl::run::WorldKind;
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -52,7 +55,8 @@ pub struct EvalArgs {
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
-    /// cells, `+` shelter cells, `@` the last position).
+    /// cells, `+` shelter cells, `@` the last position; on a zones run, `*` the
+    /// ground the robot crossed and `A` where it ended).
     #[arg(long, value_name = "text")]
     render: Option<String>,
 }
@@ -74,9 +78,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
             bail!("--render takes `text` (got `{r}`)");
         }
     }
+    let path = a.load.join(lpopl::run::CONFIG_FILE);
+    let run = lpopl::run::Settings::from_file(&path)
+        .resolve()
+        .with_context(|| format!("{} is not a run configuration", a.load.display()))?;
     if let Some(want) = a.semantics {
-        let path = a.load.join(lpopl::run::CONFIG_FILE);
-        let run = lpopl::run::Settings::from_file(&path).resolve()?;
         if run.train.semantics != want {
             bail!(
                 "{} was trained under --semantics {}, not {want}: an agent's sub-tasks \
@@ -90,7 +96,17 @@ pub fn run(a: EvalArgs) -> Result<()> {
         if a.render.is_some() {
             bail!("--render is not available with --tasks");
         }
+        if run.world == WorldKind::Zones {
+            bail!(
+                "--tasks (new tasks, composed zero-shot) is for craft-world runs; {} is a \
+                 zones run",
+                a.load.display()
+            );
+        }
         return new_tasks(&a, tasks);
+    }
+    if run.world == WorldKind::Zones {
+        return zones(&a);
     }
     let (cfg, setup, mut agent) = load_agent(&a.load, a.map.as_deref())?;
     let p = &setup.problem;
@@ -136,6 +152,55 @@ pub fn run(a: EvalArgs) -> Result<()> {
             }
             for row in grid {
                 outln!("  {}", row.into_iter().collect::<String>());
+            }
+        }
+    }
+    outln!(
+        "mean normalised reward {:.3}",
+        scores.iter().sum::<f64>() / scores.len().max(1) as f64
+    );
+    Ok(())
+}
+
+/// `eval` of a zones run: each task's test run (the actor's mean), its steps
+/// against the optimum, and with `--render text` the layout with the path.
+fn zones(a: &EvalArgs) -> Result<()> {
+    let (cfg, setup, mut agent) = load_agent_in(&Zones, &a.load, |cfg| {
+        if let Some(m) = &a.map {
+            cfg.map = m.clone();
+        }
+    })?;
+    let p = &setup.problem;
+    let mut env = p.env.clone();
+    let mut features = Vec::new();
+    let mut scores = Vec::new();
+    for task in 0..p.num_tasks() {
+        let mut path = vec![env.layout().start];
+        let reward = run_episode(
+            p,
+            agent.as_mut(),
+            &cfg.train,
+            &mut env,
+            &mut features,
+            task,
+            cfg.train.seed,
+            |e: &ZonesWorld| path.push(e.position()),
+        )?;
+        let score = normalise(reward, p.optimal[task]);
+        scores.push(score);
+        let optimal = setup.optimal_steps[task].map_or("—".into(), |s| s.to_string());
+        let steps = if reward > 0.0 {
+            (path.len() - 1).to_string()
+        } else {
+            format!("not satisfied in {}", path.len() - 1)
+        };
+        outln!(
+            "{:<10} steps {steps:>3} (optimal {optimal:>3})  normalised reward {score:.3}",
+            setup.tasks.task_name(task),
+        );
+        if a.render.is_some() {
+            for row in draw_path(env.layout(), &path).lines() {
+                outln!("  {row}");
             }
         }
     }

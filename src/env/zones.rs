@@ -67,7 +67,7 @@ mod render;
 use thiserror::Error;
 
 pub use layout::{Layout, LayoutError, Zone, BUILTIN, MAX_ZONES};
-pub use render::draw;
+pub use render::{draw, draw_path};
 
 use super::{ActionSpace, Env, Step};
 use crate::ltl::{Label, Prop, Vocab};

@@ -186,6 +186,67 @@ fn a_zones_run_with_the_sac_learner_trains_and_reports_and_plots() {
 }
 
 #[test]
+fn a_saved_zones_agent_is_evaluated_as_its_last_test_scored_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("small.toml");
+    std::fs::write(&cfg, SMALL_SAC).unwrap();
+    let run = dir.path().join("run");
+    let run_s = run.to_str().unwrap();
+    stdout(&[
+        "train",
+        "--world",
+        "zones",
+        "--learner",
+        "sac",
+        "--tasks",
+        "zones-sequence",
+        "--layout",
+        "1",
+        "--steps",
+        "600",
+        "--test-every",
+        "300",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--save",
+        "--quiet",
+        "--out",
+        run_s,
+    ]);
+    // The last test's scores, task by task, as curve.csv has them.
+    let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
+    let last: Vec<f64> = curve
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let scores = &last[1..last.len() - 1];
+    let out = stdout(&["eval", "--load", run_s]);
+    let lines: Vec<&str> = out.lines().filter(|l| l.contains("(optimal")).collect();
+    assert_eq!(lines.len(), scores.len(), "{out}");
+    for (line, &want) in lines.iter().zip(scores) {
+        let got: f64 = line.rsplit(' ').next().unwrap().parse().unwrap();
+        assert!((got - want).abs() < 5e-4, "{line} against {want}\n{out}");
+    }
+    assert!(out.contains("mean normalised reward"), "{out}");
+    // --render text draws the layout with the robot where each test ended.
+    let drawn = stdout(&["eval", "--load", run_s, "--render", "text"]);
+    let robots = drawn
+        .lines()
+        .filter(|l| l.contains('A') && l.contains('|'))
+        .count();
+    assert_eq!(robots, scores.len(), "{drawn}");
+    // New tasks (zero-shot) are for craft-world runs: said, not misread.
+    let err = stderr_of_failure(&["eval", "--load", run_s, "--tasks", "zones-sequence"]);
+    assert!(
+        err.contains("craft-world runs") && err.contains("zones run"),
+        "{err}"
+    );
+}
+
+#[test]
 fn an_interrupted_zones_run_resumes_bit_for_bit() {
     use crate::common::whole_and_resumed;
     use lpopl::algo::Algo;
