@@ -10,10 +10,12 @@ use lpopl::compose::run::{compose_eval, ComposeReport, EvalOptions};
 use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::zones::{draw_path, ZonesWorld};
+use lpopl::env::Env;
 use lpopl::experiment::train::{load_agent, load_agent_in};
 use lpopl::experiment::transfer::zero_shot;
+use lpopl::experiment::world::{BoxedAgent, Setup};
 use lpopl::experiment::zones::Zones;
-use lpopl::run::WorldKind;
+use lpopl::run::{RunConfig, WorldKind};
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -105,37 +107,24 @@ pub fn run(a: EvalArgs) -> Result<()> {
         }
         return new_tasks(&a, tasks);
     }
+    let render = a.render.is_some();
     if run.world == WorldKind::Zones {
-        return zones(&a);
+        let (cfg, setup, agent) = load_agent_in(&Zones, &a.load, |cfg| {
+            if let Some(m) = &a.map {
+                cfg.map = m.clone();
+            }
+        })?;
+        return each_task(&cfg, &setup, agent, ZonesWorld::position, |env, path| {
+            render.then(|| {
+                let mut all = vec![env.layout().start];
+                all.extend_from_slice(path);
+                draw_path(env.layout(), &all)
+            })
+        });
     }
-    let (cfg, setup, mut agent) = load_agent(&a.load, a.map.as_deref())?;
-    let p = &setup.problem;
-    let mut env = p.env.clone();
-    let mut features = Vec::new();
-    let mut scores = Vec::new();
-    for task in 0..p.num_tasks() {
-        let mut path = vec![];
-        let reward = run_episode(
-            p,
-            agent.as_mut(),
-            &cfg.train,
-            &mut env,
-            &mut features,
-            task,
-            cfg.train.seed,
-            |e: &CraftWorld| path.push(e.position()),
-        )?;
-        let score = normalise(reward, p.optimal[task]);
-        scores.push(score);
-        let optimal = setup.optimal_steps[task].map_or("—".into(), |s| s.to_string());
-        outln!(
-            "{:<10} steps {:>3} (optimal {:>3})  normalised reward {:.3}",
-            setup.tasks.task_name(task),
-            path.len(),
-            optimal,
-            score
-        );
-        if a.render.is_some() {
+    let (cfg, setup, agent) = load_agent(&a.load, a.map.as_deref())?;
+    each_task(&cfg, &setup, agent, CraftWorld::position, |env, path| {
+        render.then(|| {
             let map = env.map().to_string();
             let mut grid: Vec<Vec<char>> = map.lines().map(|l| l.chars().collect()).collect();
             for (i, &(r, c)) in path.iter().enumerate() {
@@ -150,32 +139,29 @@ pub fn run(a: EvalArgs) -> Result<()> {
                     };
                 }
             }
-            for row in grid {
-                outln!("  {}", row.into_iter().collect::<String>());
-            }
-        }
-    }
-    outln!(
-        "mean normalised reward {:.3}",
-        scores.iter().sum::<f64>() / scores.len().max(1) as f64
-    );
-    Ok(())
+            grid.into_iter()
+                .map(|row| row.into_iter().collect::<String>() + "\n")
+                .collect()
+        })
+    })
 }
 
-/// `eval` of a zones run: each task's test run (the actor's mean), its steps
-/// against the optimum, and with `--render text` the layout with the path.
-fn zones(a: &EvalArgs) -> Result<()> {
-    let (cfg, setup, mut agent) = load_agent_in(&Zones, &a.load, |cfg| {
-        if let Some(m) = &a.map {
-            cfg.map = m.clone();
-        }
-    })?;
+/// Each task's test run by the saved agent (greedy, or the actor's mean): a line
+/// with its steps, the optimum and the score, then what `draw` makes of the
+/// world and the positions after each step (`at`), if anything; last the mean.
+fn each_task<E: Env + Clone, P>(
+    cfg: &RunConfig,
+    setup: &Setup<E>,
+    mut agent: BoxedAgent<E>,
+    at: impl Fn(&E) -> P,
+    draw: impl Fn(&E, &[P]) -> Option<String>,
+) -> Result<()> {
     let p = &setup.problem;
     let mut env = p.env.clone();
     let mut features = Vec::new();
     let mut scores = Vec::new();
     for task in 0..p.num_tasks() {
-        let mut path = vec![env.layout().start];
+        let mut path = vec![];
         let reward = run_episode(
             p,
             agent.as_mut(),
@@ -184,22 +170,20 @@ fn zones(a: &EvalArgs) -> Result<()> {
             &mut features,
             task,
             cfg.train.seed,
-            |e: &ZonesWorld| path.push(e.position()),
+            |e: &E| path.push(at(e)),
         )?;
         let score = normalise(reward, p.optimal[task]);
         scores.push(score);
         let optimal = setup.optimal_steps[task].map_or("—".into(), |s| s.to_string());
-        let steps = if reward > 0.0 {
-            (path.len() - 1).to_string()
-        } else {
-            format!("not satisfied in {}", path.len() - 1)
-        };
         outln!(
-            "{:<10} steps {steps:>3} (optimal {optimal:>3})  normalised reward {score:.3}",
+            "{:<10} steps {:>3} (optimal {:>3})  normalised reward {:.3}",
             setup.tasks.task_name(task),
+            path.len(),
+            optimal,
+            score
         );
-        if a.render.is_some() {
-            for row in draw_path(env.layout(), &path).lines() {
+        if let Some(picture) = draw(&env, &path) {
+            for row in picture.lines() {
                 outln!("  {row}");
             }
         }
