@@ -17,13 +17,12 @@ written directly.
 """
 import argparse
 import os
-import re
 import statistics
 import sys
 from collections import defaultdict
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from continuous_scores import references, rescaled  # noqa: E402
+from continuous_scores import references, rescaled, runs  # noqa: E402
 
 SERIES = [  # (folder, label, colour)
     ("lpopl", "LPOPL-SAC", "#1f5fbf"),
@@ -44,20 +43,10 @@ def collect(out, lpopl, tasks):
     """{(series, layout): [curve of each seed]}, finished runs only (folders
     OUT/TASKS/ALGO/mapM/seedS, as `lpopl report` reads them)."""
     data = defaultdict(list)
-    root = os.path.join(out, tasks)
-    for series, _, _ in SERIES:
-        d = os.path.join(root, series)
-        if not os.path.isdir(d):
-            continue
-        for lay in sorted(os.listdir(d)):
-            m = re.fullmatch(r"map(\d+)", lay)
-            if not m:
-                continue
-            for seed in sorted(os.listdir(os.path.join(d, lay))):
-                run = os.path.join(d, lay, seed)
-                if os.path.exists(os.path.join(run, "summary.json")):
-                    ref = references(lpopl, tasks, int(m.group(1)))
-                    data[(series, int(m.group(1)))].append(curve(run, ref))
+    names = {series for series, _, _ in SERIES}
+    for got, series, layout, run in runs(out):
+        if got == tasks and series in names and os.path.exists(os.path.join(run, "summary.json")):
+            data[(series, layout)].append(curve(run, references(lpopl, tasks, layout)))
     return data
 
 

@@ -123,40 +123,41 @@ fn a_zones_run_refuses_discrete_learners_and_bad_layouts_clearly() {
 /// Small networks and a short run, so that a zones run takes seconds.
 const SMALL_SAC: &str = "[sac]\nhidden = [16]\nbatch = 16\nlearning_starts = 200\nthreads = 1\n";
 
+/// A SAC run of 600 steps (a test every 300) on layout 1's sequence tasks with
+/// [`SMALL_SAC`] (written into `dir`), into `run`, with `extra` flags; its stdout.
+fn train_small(dir: &std::path::Path, run: &std::path::Path, extra: &[&str]) -> String {
+    let cfg = dir.join("small.toml");
+    std::fs::write(&cfg, SMALL_SAC).unwrap();
+    let mut args = vec![
+        "train",
+        "--world",
+        "zones",
+        "--learner",
+        "sac",
+        "--tasks",
+        "zones-sequence",
+        "--layout",
+        "1",
+        "--steps",
+        "600",
+        "--test-every",
+        "300",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    stdout(&args)
+}
+
 #[test]
 fn a_zones_run_with_the_sac_learner_trains_and_reports_and_plots() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("small.toml");
-    std::fs::write(&cfg, SMALL_SAC).unwrap();
     let root = dir.path().join("grid");
     for algo in ["lpopl", "dqn-l"] {
         let run = root.join(format!("zones-sequence/{algo}/map1/seed0"));
-        let out = lpopl(&[
-            "train",
-            "--world",
-            "zones",
-            "--learner",
-            "sac",
-            "--algo",
-            algo,
-            "--tasks",
-            "zones-sequence",
-            "--layout",
-            "1",
-            "--steps",
-            "600",
-            "--test-every",
-            "300",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        train_small(dir.path(), &run, &["--algo", algo]);
         let written = std::fs::read_to_string(run.join("config.toml")).unwrap();
         assert!(
             written.contains("world = \"zones\"")
@@ -188,31 +189,9 @@ fn a_zones_run_with_the_sac_learner_trains_and_reports_and_plots() {
 #[test]
 fn a_saved_zones_agent_is_evaluated_as_its_last_test_scored_it() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("small.toml");
-    std::fs::write(&cfg, SMALL_SAC).unwrap();
     let run = dir.path().join("run");
     let run_s = run.to_str().unwrap();
-    stdout(&[
-        "train",
-        "--world",
-        "zones",
-        "--learner",
-        "sac",
-        "--tasks",
-        "zones-sequence",
-        "--layout",
-        "1",
-        "--steps",
-        "600",
-        "--test-every",
-        "300",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--save",
-        "--quiet",
-        "--out",
-        run_s,
-    ]);
+    train_small(dir.path(), &run, &["--save", "--quiet"]);
     // The last test's scores, task by task, as curve.csv has them.
     let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
     let last: Vec<f64> = curve
