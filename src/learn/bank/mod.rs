@@ -9,9 +9,10 @@
 //! # Layout
 //!
 //! The members are split into contiguous *parts*, one per thread. A part owns its
-//! members' parameters, Adam moments and scratch (activations and one member's
-//! gradient). The arrays are member-major: member m's parameters are one block
-//! (layer by layer, the weights `[in][out]`, then the bias `[out]`), and its
+//! members' parameters and Adam moments; each thread has its own scratch
+//! (activations and one member's gradient). The arrays are member-major: member
+//! m's parameters are one block (layer by layer, the weights `[in][out]`, then
+//! the bias `[out]`), and its
 //! moments lie at the same offsets of theirs. A step runs each member's forward pass,
 //! backward pass and Adam update before it starts the next, so what a step
 //! touches at any time (one member's four blocks, 150 KB for 80 → 64 → 64 → 4,
@@ -22,10 +23,13 @@
 //! caches between the passes, and a member cost 1.3–1.9× what it cost in a bank
 //! of 27.)
 //!
-//! With `threads = 2` the second part lives on one persistent worker thread during
-//! a step (it is moved there and back through a channel, so no memory is shared and
-//! no `unsafe` is needed for it). Each member goes through exactly the same float
-//! operations whatever the number of threads, so results are bit-identical.
+//! With `threads = n > 1`, n − 1 persistent worker threads join the caller in each
+//! step. Thread i takes the members of part i one at a time from the front and,
+//! once its own part is done, takes what is left of the others from the back
+//! (see [`step::Work`]): a thread that a busy core slows down does less of the
+//! step rather than keeping the others waiting. Each member goes through exactly
+//! the same float operations whatever the number of threads and whichever thread
+//! takes it, so results are bit-identical.
 //!
 //! # Loss
 //!
@@ -59,14 +63,17 @@ mod part;
 pub(crate) mod step;
 mod worker;
 
+use std::sync::Arc;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::learn::kernels::Kernel;
 pub use config::{BankConfig, Init, Loss};
 pub use error::BankError;
-use part::{Buf, Part};
-use step::{AdamStep, StepArgs, Task};
-use worker::{Job, Worker};
+use part::{Buf, Layout, Part};
+use step::{run, AdamStep, Scratch, StepArgs, Task, Work};
+use worker::Worker;
 
 /// K MLPs with the same shape, trained together on shared minibatches.
 #[derive(Debug)]
@@ -75,15 +82,20 @@ pub struct Bank {
     k: usize,
     n_in: usize,
     n_out: usize,
-    /// `parts[0]` runs on the caller, `parts[i]` on `workers[i - 1]`; a slot is
-    /// empty only while its part is on a worker.
-    parts: Vec<Option<Box<Part>>>,
+    /// `parts[0]` is the caller's own, `parts[i]` that of `workers[i - 1]`.
+    parts: Vec<Part>,
     workers: Vec<Worker>,
+    /// The caller's scratch (each worker holds its own).
+    scratch: Scratch,
+    /// The description of the step in flight, shared with the workers.
+    work: Arc<Work>,
+    /// The path the step runs on ([`Kernel::chosen`] unless a test sets another).
+    kernel: Kernel,
     /// Adam steps taken.
     step: u64,
     /// Batch size of the last training step.
     last_batch: usize,
-    /// Outputs of all members when there is more than one part, `[k][b][a]`.
+    /// Outputs of all members in the last step, `[k][b][a]`.
     out: Vec<f32>,
 }
 
@@ -126,22 +138,31 @@ impl Bank {
         let mut widths = vec![n_in];
         widths.extend_from_slice(&cfg.hidden);
         widths.push(n_out);
+        let lay = Layout::new(&widths);
         let nparts = cfg.threads.min(k);
         let mut parts = Vec::with_capacity(nparts);
         let mut first = 0;
         for p in 0..nparts {
-            // The caller's part gets the remainder: it starts work first.
+            // The caller's part gets the remainder. (Who takes which member is
+            // decided during each step; the parts decide where each thread
+            // starts, and group the sum of the members' losses.)
             let size = k / nparts + usize::from(p < k % nparts);
-            parts.push(Some(Box::new(Part::new(first, size, &widths, cfg.batch))));
+            parts.push(Part::new(first, size, &lay));
             first += size;
         }
-        let workers = (1..nparts).map(|_| Worker::spawn()).collect();
+        let workers = (1..nparts)
+            .map(|me| Worker::spawn(me, &lay, cfg.batch))
+            .collect();
+        let kernel = Kernel::chosen();
         let mut bank = Bank {
             k,
             n_in,
             n_out,
             parts,
             workers,
+            scratch: Scratch::new(&lay, cfg.batch),
+            work: Arc::new(Work::new(n_out, kernel)),
+            kernel,
             step: 0,
             last_batch: 0,
             out: vec![0.0; k * cfg.batch * n_out],
@@ -181,21 +202,20 @@ impl Bank {
 
     /// `[n_in, hidden…, n_out]`.
     fn widths(&self) -> Vec<usize> {
-        self.part(0).widths.clone()
+        self.part(0).lay.widths.clone()
     }
 
     fn part(&self, p: usize) -> &Part {
-        self.parts[p].as_deref().expect("bank part is on loan")
+        &self.parts[p]
     }
 
     fn part_mut(&mut self, p: usize) -> &mut Part {
-        self.parts[p].as_deref_mut().expect("bank part is on loan")
+        &mut self.parts[p]
     }
 
     /// Part index and local index of a member.
     fn locate(&self, member: usize) -> (usize, usize) {
         for (p, part) in self.parts.iter().enumerate() {
-            let part = part.as_deref().expect("bank part is on loan");
             if member < part.first + part.k {
                 return (p, member - part.first);
             }
@@ -268,20 +288,20 @@ impl Bank {
             .sum()
     }
 
-    /// Bytes of the float buffers this bank holds: parameters, both Adam moments
-    /// and the scratch (with one member's gradient) of every part, and the output buffer (a target
-    /// bank holds as much again).
+    /// Bytes of the float buffers this bank holds: parameters and both Adam
+    /// moments of every part, every thread's scratch (with one member's
+    /// gradient; the workers' are the size of the caller's), and the output
+    /// buffer (a target bank holds as much again).
     pub fn memory_bytes(&self) -> usize {
-        let parts: usize = (0..self.parts.len()).map(|p| self.part(p).floats()).sum();
-        (parts + self.out.capacity()) * std::mem::size_of::<f32>()
+        let parts: usize = self.parts.iter().map(Part::floats).sum();
+        let scratch = self.scratch.floats() * self.parts.len();
+        (parts + scratch + self.out.capacity()) * std::mem::size_of::<f32>()
     }
 
     /// Sizes the scratch for batches of up to `batch` rows, so that later steps of
     /// that size allocate nothing.
     pub fn reserve(&mut self, batch: usize) {
-        for p in 0..self.parts.len() {
-            self.part_mut(p).reserve(batch);
-        }
+        self.scratch.reserve(batch);
         if self.out.len() < self.k * batch * self.n_out {
             self.out.resize(self.k * batch * self.n_out, 0.0);
         }
@@ -295,7 +315,10 @@ impl Bank {
         assert_eq!(x.len(), self.n_in, "forward_one: input width");
         assert_eq!(out.len(), self.n_out, "forward_one: output width");
         let (p, m) = self.locate(member);
-        self.part_mut(p).forward_one(m, x, out);
+        let part = &self.parts[p];
+        let n = part.lay.stride;
+        self.scratch
+            .forward_one(&part.params[m * n..(m + 1) * n], x, out);
     }
 
     /// The outputs of all members on a batch `x` (`[batch][n_in]`), laid out
@@ -306,17 +329,7 @@ impl Bank {
     pub fn forward_batch(&mut self, x: &[f32], batch: usize) -> &[f32] {
         assert_eq!(x.len(), batch * self.n_in, "forward_batch: input size");
         self.dispatch(Task::Forward, x, &[], &[], batch);
-        let n = batch * self.n_out;
-        let last = self.widths().len() - 2;
-        if self.parts.len() == 1 {
-            return &self.part(0).acts[last][..self.k * n];
-        }
-        for p in 0..self.parts.len() {
-            let part = self.parts[p].as_deref().expect("bank part is on loan");
-            self.out[part.first * n..(part.first + part.k) * n]
-                .copy_from_slice(&part.acts[last][..part.k * n]);
-        }
-        &self.out[..self.k * n]
+        &self.out[..self.k * batch * self.n_out]
     }
 
     /// One Adam step of every member on the batch `x` (`[batch][n_in]`) with taken
@@ -352,8 +365,8 @@ impl Bank {
             .collect()
     }
 
-    /// Runs `task` on every part, the first on the caller and the others on the
-    /// workers, and waits for all of them.
+    /// Runs `task` over every member on the caller and the workers, and waits
+    /// for all of them.
     fn dispatch(&mut self, task: Task, x: &[f32], actions: &[u32], targets: &[f32], batch: usize) {
         let t = self.step.max(1) as i32;
         let c = &self.cfg;
@@ -369,56 +382,35 @@ impl Bank {
             beta2: c.beta2,
             eps: c.eps,
         };
-        for (i, worker) in self.workers.iter_mut().enumerate() {
-            let mut part = self.parts[i + 1].take().expect("bank part is on loan");
-            let mut inputs = worker.inputs.take().expect("worker inputs on loan");
-            inputs.x.clear();
-            inputs.x.extend_from_slice(x);
-            inputs.actions.clear();
-            inputs.actions.extend_from_slice(actions);
-            inputs.targets.clear();
-            if task == Task::Train {
-                inputs
-                    .targets
-                    .extend_from_slice(&targets[part.first * batch..(part.first + part.k) * batch]);
+        self.reserve(batch);
+        let work = Arc::get_mut(&mut self.work).expect("bank step already in flight");
+        work.kernel = self.kernel;
+        let args = StepArgs {
+            task,
+            x,
+            actions,
+            targets,
+            batch,
+            adam,
+        };
+        work.set(&args, &mut self.parts, &mut self.out);
+        for worker in &self.workers {
+            worker.start(Arc::clone(&self.work));
+        }
+        // Waits for the workers even if this thread's share panics, so that no
+        // worker is left writing to the bank while it unwinds.
+        struct Join<'a>(&'a [Worker]);
+        impl Drop for Join<'_> {
+            fn drop(&mut self) {
+                let died = self.0.iter().filter(|w| !w.wait()).count();
+                if died > 0 && !std::thread::panicking() {
+                    panic!("bank worker thread died");
+                }
             }
-            part.reserve(batch);
-            let job = Job {
-                task,
-                batch,
-                adam,
-                part,
-                inputs,
-            };
-            worker
-                .tx
-                .as_ref()
-                .expect("worker channel open")
-                .send(job)
-                .expect("bank worker thread died");
         }
-        {
-            let part = self.parts[0].as_deref_mut().expect("bank part is on loan");
-            let k0 = part.k;
-            let t0 = if task == Task::Train {
-                &targets[..k0 * batch]
-            } else {
-                &[]
-            };
-            part.run(&StepArgs {
-                task,
-                x,
-                actions,
-                targets: t0,
-                batch,
-                adam,
-            });
-        }
-        for (i, worker) in self.workers.iter_mut().enumerate() {
-            let job = worker.rx.recv().expect("bank worker thread died");
-            self.parts[i + 1] = Some(job.part);
-            worker.inputs = Some(job.inputs);
-        }
+        let join = Join(&self.workers);
+        run(&self.work, 0, &mut self.scratch);
+        drop(join);
     }
 
     fn same_shape(&self, other: &Bank) -> bool {

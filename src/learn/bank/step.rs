@@ -1,8 +1,11 @@
-//! One step of a part: the forward pass, the hand-written backward pass with Adam
-//! fused into it, and the greedy forward pass of one member; the element-wise
-//! helpers they use and the flush-to-zero guard around a step.
+//! One step of the bank: the members handed out to the threads, each member's
+//! forward pass and hand-written backward pass with Adam fused into it, the
+//! greedy forward pass of one member; the element-wise helpers they use and the
+//! flush-to-zero guard around a step.
 
-use super::part::Part;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use super::part::{Layout, Part};
 use crate::learn::kernels::{gemm_on, transpose_on, Kernel};
 
 /// Adds the bias to every row and applies ReLU if asked.
@@ -106,8 +109,222 @@ impl Drop for FlushDenormals {
     }
 }
 
-/// What a part's step reads: the task, the batch `x` (`[batch][n_in]`), and for
-/// training the taken actions and this part's targets (`[k][batch]`).
+/// What one thread works in during a step: one member's activations, deltas and
+/// gradient, and the small buffers of the greedy forward pass. Each thread has
+/// its own, so the members a thread takes can come from any part.
+#[derive(Clone, Debug)]
+pub(super) struct Scratch {
+    lay: Layout,
+    /// Batch size the buffers hold.
+    cap: usize,
+    /// Activations after hidden layer l, `[batch][w_{l+1}]`, of the member being
+    /// worked on (the output layer writes into the bank's outputs).
+    acts: Vec<Vec<f32>>,
+    /// d loss / d z of hidden layer l, `[batch][w_{l+1}]`, of one member.
+    deltas: Vec<Vec<f32>>,
+    /// The gradient of the member being trained, one block (`stride` floats):
+    /// empty until the thread first trains (a target bank never does).
+    grad: Vec<f32>,
+    one_a: Vec<f32>,
+    one_b: Vec<f32>,
+    /// One layer's weights of one member, transposed (`[out][in]`), for the
+    /// backward pass of the output layer and of the hidden layers above the first;
+    /// sized for the largest of them.
+    wt: Vec<f32>,
+    /// Its gradient, transposed likewise.
+    gwt: Vec<f32>,
+}
+
+impl Scratch {
+    pub(super) fn new(lay: &Layout, cap: usize) -> Scratch {
+        let w = &lay.widths;
+        let nl = w.len() - 1;
+        let widest = w.iter().copied().max().unwrap_or(0);
+        let mut s = Scratch {
+            lay: lay.clone(),
+            cap: 0,
+            acts: vec![Vec::new(); nl - 1],
+            deltas: vec![Vec::new(); nl - 1],
+            grad: Vec::new(),
+            one_a: vec![0.0; widest],
+            one_b: vec![0.0; widest],
+            wt: vec![0.0; (1..nl).map(|l| w[l] * w[l + 1]).max().unwrap_or(0)],
+            gwt: vec![0.0; w[nl - 1] * w[nl]],
+        };
+        s.reserve(cap);
+        s
+    }
+
+    /// Sizes the buffers for batches of up to `batch` rows.
+    pub(super) fn reserve(&mut self, batch: usize) {
+        if batch <= self.cap {
+            return;
+        }
+        for l in 0..self.acts.len() {
+            self.acts[l] = vec![0.0; batch * self.lay.widths[l + 1]];
+            self.deltas[l] = vec![0.0; batch * self.lay.widths[l + 1]];
+        }
+        self.cap = batch;
+    }
+
+    /// Floats held in the buffers.
+    pub(super) fn floats(&self) -> usize {
+        let per = |v: &[Vec<f32>]| v.iter().map(Vec::capacity).sum::<usize>();
+        per(&self.acts)
+            + per(&self.deltas)
+            + self.grad.capacity()
+            + self.one_a.capacity()
+            + self.one_b.capacity()
+            + self.wt.capacity()
+            + self.gwt.capacity()
+    }
+
+    /// Readies the buffers for a step of `work`.
+    fn prepare(&mut self, work: &Work) {
+        self.reserve(work.batch);
+        if work.task == Task::Train && self.grad.is_empty() {
+            self.grad = vec![0.0; self.lay.stride];
+        }
+    }
+}
+
+/// One part's arrays as the step's threads address them.
+#[derive(Clone, Copy, Debug)]
+struct PartPtrs {
+    first: usize,
+    params: *mut f32,
+    adam_m: *mut f32,
+    adam_v: *mut f32,
+    loss: *mut f64,
+}
+
+/// One step as every thread sees it: the task and its inputs, where each part's
+/// arrays and the bank's outputs are, and which members are still to take.
+///
+/// Each thread takes the members of its own part from the front, one at a time,
+/// and when its part is done takes the remaining members of the others from the
+/// back, so a thread slowed by something else on its core does less of the step
+/// instead of holding the others up. A member is taken by exactly one thread
+/// (a compare-and-swap on its part's counters), and goes through the same float
+/// operations whichever thread takes it, so the results do not depend on who
+/// did what.
+#[derive(Debug)]
+pub(super) struct Work {
+    pub(super) task: Task,
+    pub(super) batch: usize,
+    pub(super) adam: AdamStep,
+    pub(super) kernel: Kernel,
+    n_out: usize,
+    x: (*const f32, usize),
+    actions: (*const u32, usize),
+    targets: (*const f32, usize),
+    out: *mut f32,
+    parts: Vec<PartPtrs>,
+    /// Per part: the members not yet taken, `lo..hi` as `lo | hi << 32`.
+    left: Vec<AtomicU64>,
+}
+
+// SAFETY: `Work` is a description of one step; the pointers in it address the
+// bank's arrays and the caller's inputs, which outlive the step (the bank waits
+// for every thread before `dispatch` returns or unwinds), the inputs are only
+// read, and each member's blocks, loss and outputs are written by the one thread
+// that took the member.
+unsafe impl Send for Work {}
+// SAFETY: as above; the counters are atomics.
+unsafe impl Sync for Work {}
+
+impl Work {
+    pub(super) fn new(n_out: usize, kernel: Kernel) -> Work {
+        Work {
+            task: Task::Forward,
+            batch: 0,
+            adam: AdamStep {
+                grad_scale: 0.0,
+                lr_t: 0.0,
+                beta1: 0.0,
+                beta2: 0.0,
+                eps: 0.0,
+            },
+            kernel,
+            n_out,
+            x: (std::ptr::null(), 0),
+            actions: (std::ptr::null(), 0),
+            targets: (std::ptr::null(), 0),
+            out: std::ptr::null_mut(),
+            parts: Vec::new(),
+            left: Vec::new(),
+        }
+    }
+
+    /// Describes a step of `task` over `parts`, writing the outputs to `out`
+    /// (`[k][batch][n_out]`); every member is left to take.
+    pub(super) fn set(&mut self, args: &StepArgs, parts: &mut [Part], out: &mut [f32]) {
+        self.task = args.task;
+        self.batch = args.batch;
+        self.adam = args.adam;
+        self.x = (args.x.as_ptr(), args.x.len());
+        self.actions = (args.actions.as_ptr(), args.actions.len());
+        self.targets = (args.targets.as_ptr(), args.targets.len());
+        let k: usize = parts.iter().map(|p| p.k).sum();
+        assert!(
+            out.len() >= k * args.batch * self.n_out,
+            "bank outputs too short"
+        );
+        self.out = out.as_mut_ptr();
+        self.parts.clear();
+        self.left.clear();
+        for p in parts {
+            if args.task == Task::Train {
+                p.ensure_train_buffers();
+            }
+            self.parts.push(PartPtrs {
+                first: p.first,
+                params: p.params.as_mut_ptr(),
+                adam_m: p.adam_m.as_mut_ptr(),
+                adam_v: p.adam_v.as_mut_ptr(),
+                loss: p.loss.as_mut_ptr(),
+            });
+            self.left.push(AtomicU64::new((p.k as u64) << 32));
+        }
+    }
+
+    /// The next member for thread `me`: `(part, local index)`.
+    #[inline(always)]
+    fn take(&self, me: usize) -> Option<(usize, usize)> {
+        let n = self.left.len();
+        if let Some(i) = take_end(&self.left[me], true) {
+            return Some((me, i));
+        }
+        (1..n).find_map(|d| {
+            let p = (me + d) % n;
+            take_end(&self.left[p], false).map(|i| (p, i))
+        })
+    }
+}
+
+/// Takes the first (or last) member left in `lo..hi`.
+#[inline(always)]
+fn take_end(left: &AtomicU64, front: bool) -> Option<usize> {
+    let mut cur = left.load(Ordering::Acquire);
+    loop {
+        let (lo, hi) = (cur & 0xffff_ffff, cur >> 32);
+        if lo >= hi {
+            return None;
+        }
+        let (next, got) = if front {
+            (cur + 1, lo)
+        } else {
+            (lo | (hi - 1) << 32, hi - 1)
+        };
+        match left.compare_exchange_weak(cur, next, Ordering::AcqRel, Ordering::Acquire) {
+            Ok(_) => return Some(got as usize),
+            Err(seen) => cur = seen,
+        }
+    }
+}
+
+/// What a step reads: the task, the batch `x` (`[batch][n_in]`), and for
+/// training the taken actions and every member's targets (`[k][batch]`).
 pub(super) struct StepArgs<'a> {
     pub(super) task: Task,
     pub(super) x: &'a [f32],
@@ -117,7 +334,7 @@ pub(super) struct StepArgs<'a> {
     pub(super) adam: AdamStep,
 }
 
-/// One training step's constants, the same for every part.
+/// One training step's constants, the same for every member.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct AdamStep {
     /// d loss / d (Q − t) per unit of error: 2/B for the mean, 1 for half the sum.
@@ -134,130 +351,157 @@ pub(super) enum Task {
     Train,
 }
 
-impl Part {
-    /// Runs one task on this part, on the path `self.kernel`.
-    pub(super) fn run(&mut self, s: &StepArgs) {
-        let _ftz = FlushDenormals::new();
-        self.reserve(s.batch);
-        if s.task == Task::Train {
-            self.ensure_train_buffers();
-        }
-        #[cfg(target_arch = "x86_64")]
-        match self.kernel {
-            Kernel::Avx512 if Kernel::Avx512.available() => {
-                // SAFETY: the CPU has AVX-512F (checked just above).
-                unsafe { self.run_avx512(s) };
-                return;
-            }
-            Kernel::Avx2 if Kernel::Avx2.available() => {
-                // SAFETY: the CPU has AVX2 and FMA (checked just above).
-                unsafe { self.run_avx2(s) };
-                return;
-            }
-            _ => {}
-        }
-        self.step(s);
-    }
-
-    /// [`Part::step`] compiled for AVX-512, so that its element-wise loops (Adam,
-    /// biases, masks, the output layer) are vectorised 16 lanes wide. The same
-    /// float operations run in the same order as in the portable copy (the
-    /// compiler does not fuse a multiply and an add that the source writes apart).
-    ///
-    /// # Safety
-    /// The CPU has AVX-512F.
+/// Thread `me`'s share of the step `work`: members until none is left, on the
+/// path `work.kernel`.
+pub(super) fn run(work: &Work, me: usize, scr: &mut Scratch) {
+    let _ftz = FlushDenormals::new();
+    scr.prepare(work);
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn run_avx512(&mut self, s: &StepArgs) {
-        self.step(s);
+    match work.kernel {
+        Kernel::Avx512 if Kernel::Avx512.available() => {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            unsafe { run_avx512(work, me, scr) };
+            return;
+        }
+        Kernel::Avx2 if Kernel::Avx2.available() => {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            unsafe { run_avx2(work, me, scr) };
+            return;
+        }
+        _ => {}
     }
+    members(work, me, scr);
+}
 
-    /// [`Part::step`] compiled for AVX2 and FMA: its element-wise loops 8 lanes
-    /// wide, the same float operations in the same order as in the portable copy.
-    ///
-    /// # Safety
-    /// The CPU has AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn run_avx2(&mut self, s: &StepArgs) {
-        self.step(s);
-    }
+/// [`members`] compiled for AVX-512, so that its element-wise loops (Adam,
+/// biases, masks, the output layer) are vectorised 16 lanes wide. The same
+/// float operations run in the same order as in the portable copy (the
+/// compiler does not fuse a multiply and an add that the source writes apart).
+///
+/// # Safety
+/// The CPU has AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn run_avx512(work: &Work, me: usize, scr: &mut Scratch) {
+    members(work, me, scr);
+}
 
-    /// The members one after the other: each one's forward pass, and for training
-    /// its backward pass and Adam update, before the next member starts, so that
-    /// one member's parameters, moments and activations are in cache throughout.
-    /// Every member's floats go through the same operations in the same order as
-    /// when the layers ran over all members in turn.
-    #[inline(always)]
-    fn step(&mut self, s: &StepArgs) {
-        for m in 0..self.k {
-            self.forward(m, s.x, s.batch);
-            if s.task == Task::Train {
-                let t = &s.targets[m * s.batch..(m + 1) * s.batch];
-                self.backward(m, s.x, s.actions, t, s.batch, s.adam);
-            }
+/// [`members`] compiled for AVX2 and FMA: its element-wise loops 8 lanes wide,
+/// the same float operations in the same order as in the portable copy.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run_avx2(work: &Work, me: usize, scr: &mut Scratch) {
+    members(work, me, scr);
+}
+
+/// The members one after the other: each one's forward pass, and for training
+/// its backward pass and Adam update, before the next member starts, so that
+/// one member's parameters, moments and activations are in cache throughout.
+#[inline(always)]
+fn members(work: &Work, me: usize, scr: &mut Scratch) {
+    let (b, n) = (work.batch, scr.lay.stride);
+    let no = b * work.n_out;
+    // SAFETY: the caller's inputs outlive the step and are only read in it.
+    let (x, actions, targets) = unsafe {
+        (
+            std::slice::from_raw_parts(work.x.0, work.x.1),
+            std::slice::from_raw_parts(work.actions.0, work.actions.1),
+            std::slice::from_raw_parts(work.targets.0, work.targets.1),
+        )
+    };
+    while let Some((p, i)) = work.take(me) {
+        let part = work.parts[p];
+        let g = part.first + i;
+        // SAFETY: member g was taken by this thread alone (`Work::take`), so its
+        // block of parameters, its outputs and its loss are written by no one
+        // else during the step; the arrays are that long (`Work::set`).
+        let (params, out) = unsafe {
+            (
+                std::slice::from_raw_parts_mut(part.params.add(i * n), n),
+                std::slice::from_raw_parts_mut(work.out.add(g * no), no),
+            )
+        };
+        scr.forward(work.kernel, params, x, b, out);
+        if work.task == Task::Train {
+            // SAFETY: as above; a training step's parts have their moments.
+            let (m, v, loss) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(part.adam_m.add(i * n), n),
+                    std::slice::from_raw_parts_mut(part.adam_v.add(i * n), n),
+                    &mut *part.loss.add(i),
+                )
+            };
+            let t = &targets[g * b..(g + 1) * b];
+            *loss = scr.backward(work.kernel, params, m, v, out, x, actions, t, b, work.adam);
         }
     }
+}
 
-    /// Member m's forward pass on the batch `x`: its hidden activations into the
-    /// per-member scratch, its outputs into `acts[last][m]`.
+impl Scratch {
+    /// One member's forward pass on the batch `x`: its hidden activations into
+    /// the scratch, its outputs into `out` (`[batch][n_out]`).
     #[inline(always)]
-    fn forward(&mut self, m: usize, x: &[f32], b: usize) {
-        let nl = self.widths.len() - 1;
-        let base = m * self.stride;
-        let kernel = self.kernel;
+    fn forward(&mut self, kernel: Kernel, params: &[f32], x: &[f32], b: usize, out: &mut [f32]) {
+        let lay = &self.lay;
+        let nl = lay.widths.len() - 1;
         for l in 0..nl {
-            let (inw, outw) = (self.widths[l], self.widths[l + 1]);
+            let (inw, outw) = (lay.widths[l], lay.widths[l + 1]);
             let relu = l + 1 < nl;
             let (done, rest) = self.acts.split_at_mut(l);
             let a = if l == 0 { x } else { &done[l - 1][..b * inw] };
             let c = if l + 1 == nl {
-                &mut rest[0][m * b * outw..(m + 1) * b * outw]
+                &mut out[..b * outw]
             } else {
                 &mut rest[0][..b * outw]
             };
-            let w = &self.params[base + self.w_off[l]..][..inw * outw];
+            let w = &params[lay.w_off[l]..][..inw * outw];
             gemm_on(kernel, b, inw, outw, a, inw, 1, w, outw, 1, c, outw);
-            let bias = &self.params[base + self.b_off[l]..][..outw];
+            let bias = &params[lay.b_off[l]..][..outw];
             bias_act(c, b, outw, bias, relu);
         }
     }
 
-    /// Member m's gradients (after its [`Part::forward`]), then one Adam update of
-    /// its whole block of parameters.
+    /// One member's gradients (after its [`Scratch::forward`], whose outputs are
+    /// `q`), then one Adam update of its whole block of parameters; returns the
+    /// sum over the batch of its squared errors.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn backward(
         &mut self,
-        m: usize,
+        kernel: Kernel,
+        params: &mut [f32],
+        adam_m: &mut [f32],
+        adam_v: &mut [f32],
+        q: &[f32],
         x: &[f32],
         actions: &[u32],
         targets: &[f32],
         b: usize,
         adam: AdamStep,
-    ) {
-        let nl = self.widths.len() - 1;
+    ) -> f64 {
+        let lay = &self.lay;
+        let nl = lay.widths.len() - 1;
         let last = nl - 1;
-        let n_in = self.widths[0];
-        let base = m * self.stride;
+        let n_in = lay.widths[0];
         let scale = adam.grad_scale;
-        let kernel = self.kernel;
-        // Parameter offsets in the bank (`base + …`); the gradient holds one
-        // member's block, so its offsets are the layer's own.
+        // The gradient holds one member's block, so its offsets are the layer's own.
 
         // Output layer: one nonzero error per row (the taken action).
+        let mut loss = 0.0f64;
         {
-            let (hw, aw) = (self.widths[last], self.widths[last + 1]);
-            let (w_off, b_off) = (self.w_off[last], self.b_off[last]);
-            let q = &self.acts[last][m * b * aw..(m + 1) * b * aw];
+            let (hw, aw) = (lay.widths[last], lay.widths[last + 1]);
+            let (w_off, b_off) = (lay.w_off[last], lay.b_off[last]);
             let hprev = &self.acts[last - 1];
             let dprev = &mut self.deltas[last - 1];
             // Work on Wᵀ so that the taken action's column is contiguous.
-            let w = &self.params[base + w_off..][..hw * aw];
+            let w = &params[w_off..][..hw * aw];
             transpose_on(kernel, w, hw, aw, &mut self.wt);
             self.gwt.fill(0.0);
             let gb = &mut self.grad[b_off..][..aw];
             gb.fill(0.0);
-            let mut loss = 0.0f64;
             for j in 0..b {
                 let a = actions[j] as usize;
                 let diff = q[j * aw + a] - targets[j];
@@ -275,17 +519,16 @@ impl Part {
             }
             let gw = &mut self.grad[w_off..][..hw * aw];
             transpose_on(kernel, &self.gwt, aw, hw, gw);
-            self.loss[m] = loss;
         }
 
         // Hidden layers above the first: deltas[l] (already masked) → gradient, deltas[l-1].
         for l in (1..last).rev() {
-            let (inw, outw) = (self.widths[l], self.widths[l + 1]);
+            let (inw, outw) = (lay.widths[l], lay.widths[l + 1]);
             let (lower, upper) = self.deltas.split_at_mut(l);
             let dz = &upper[0][..b * outw];
             let dprev = &mut lower[l - 1];
             let hprev = &self.acts[l - 1];
-            let (w_off, b_off) = (self.w_off[l], self.b_off[l]);
+            let (w_off, b_off) = (lay.w_off[l], lay.b_off[l]);
             let (gw_all, gb_all) = self.grad.split_at_mut(b_off);
             let gw = &mut gw_all[w_off..][..inw * outw];
             // dW = Hprevᵀ · dZ
@@ -293,7 +536,7 @@ impl Part {
             col_sum(dz, b, outw, &mut gb_all[..outw]);
             // dHprev = dZ · Wᵀ (Wᵀ copied out so that its rows are contiguous),
             // then the ReLU mask.
-            let w = &self.params[base + w_off..][..inw * outw];
+            let w = &params[w_off..][..inw * outw];
             let wt = &mut self.wt[..inw * outw];
             transpose_on(kernel, w, inw, outw, wt);
             let d = &mut dprev[..b * inw];
@@ -305,9 +548,9 @@ impl Part {
 
         // First layer: dW₀ = Xᵀ · dZ₀.
         {
-            let h0 = self.widths[1];
+            let h0 = lay.widths[1];
             let dz0 = &self.deltas[0][..b * h0];
-            let (w_off, b_off) = (self.w_off[0], self.b_off[0]);
+            let (w_off, b_off) = (lay.w_off[0], lay.b_off[0]);
             let (gw, gb) = self.grad.split_at_mut(b_off);
             gemm_on(
                 kernel,
@@ -326,37 +569,104 @@ impl Part {
             col_sum(dz0, b, h0, &mut gb[..h0]);
         }
 
-        let r = base..base + self.stride;
-        adam_update(
-            &mut self.params[r.clone()],
-            &self.grad,
-            &mut self.adam_m[r.clone()],
-            &mut self.adam_v[r],
-            adam,
-        );
+        adam_update(params, &self.grad, adam_m, adam_v, adam);
+        loss
     }
 
-    pub(super) fn forward_one(&mut self, m: usize, x: &[f32], out: &mut [f32]) {
-        let nl = self.widths.len() - 1;
-        let h0 = self.widths[1];
-        let base = m * self.stride;
-        let mut a = std::mem::take(&mut self.one_a);
-        let mut bb = std::mem::take(&mut self.one_b);
-        let w0 = &self.params[base + self.w_off[0]..][..self.widths[0] * h0];
-        let b0 = &self.params[base + self.b_off[0]..][..h0];
+    /// The action values of the member whose block is `params` for one input.
+    pub(super) fn forward_one(&mut self, params: &[f32], x: &[f32], out: &mut [f32]) {
+        let lay = &self.lay;
+        let nl = lay.widths.len() - 1;
+        let h0 = lay.widths[1];
+        let (a, bb) = (&mut self.one_a, &mut self.one_b);
+        let w0 = &params[lay.w_off[0]..][..lay.widths[0] * h0];
+        let b0 = &params[lay.b_off[0]..][..h0];
         matvec(x, w0, h0, b0, &mut a[..h0], true);
         for l in 1..nl {
-            let (inw, outw) = (self.widths[l], self.widths[l + 1]);
-            let w = &self.params[base + self.w_off[l]..][..inw * outw];
-            let bias = &self.params[base + self.b_off[l]..][..outw];
+            let (inw, outw) = (lay.widths[l], lay.widths[l + 1]);
+            let w = &params[lay.w_off[l]..][..inw * outw];
+            let bias = &params[lay.b_off[l]..][..outw];
             if l + 1 == nl {
                 matvec(&a[..inw], w, outw, bias, out, false);
             } else {
                 matvec(&a[..inw], w, outw, bias, &mut bb[..outw], true);
-                std::mem::swap(&mut a, &mut bb);
+                std::mem::swap(a, bb);
             }
         }
-        self.one_a = a;
-        self.one_b = bb;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A forward step's description over parts of `sizes` members.
+    fn work_over(sizes: &[usize]) -> Work {
+        let lay = Layout::new(&[2, 3, 2]);
+        let mut first = 0;
+        let mut parts = Vec::new();
+        for &k in sizes {
+            parts.push(Part::new(first, k, &lay));
+            first += k;
+        }
+        let mut out = vec![0.0; first * 2];
+        let mut work = Work::new(2, Kernel::Portable);
+        let adam = AdamStep {
+            grad_scale: 1.0,
+            lr_t: 0.0,
+            beta1: 0.0,
+            beta2: 0.0,
+            eps: 0.0,
+        };
+        let args = StepArgs {
+            task: Task::Forward,
+            x: &[],
+            actions: &[],
+            targets: &[],
+            batch: 1,
+            adam,
+        };
+        work.set(&args, &mut parts, &mut out);
+        work
+    }
+
+    #[test]
+    fn a_thread_takes_its_own_part_from_the_front_then_the_others_from_the_back() {
+        let work = work_over(&[3, 2, 4]);
+        let order: Vec<_> = std::iter::from_fn(|| work.take(1)).collect();
+        let want = [
+            (1, 0),
+            (1, 1),
+            (2, 3),
+            (2, 2),
+            (2, 1),
+            (2, 0),
+            (0, 2),
+            (0, 1),
+            (0, 0),
+        ];
+        assert_eq!(order, want);
+        assert_eq!(work.take(0), None);
+    }
+
+    #[test]
+    fn threads_taking_at_once_take_every_member_exactly_once() {
+        let work = work_over(&[250, 1, 249, 300]);
+        let taken: Vec<Vec<(usize, usize)>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..4)
+                .map(|me| {
+                    let work = &work;
+                    s.spawn(move || std::iter::from_fn(|| work.take(me)).collect())
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let mut all: Vec<_> = taken.concat();
+        all.sort_unstable();
+        let mut want = Vec::new();
+        for (p, k) in [250, 1, 249, 300].into_iter().enumerate() {
+            want.extend((0..k).map(|i| (p, i)));
+        }
+        assert_eq!(all, want);
     }
 }

@@ -206,10 +206,15 @@ fn same_seed_same_weights() {
 }
 
 #[test]
-fn one_and_two_threads_are_bit_identical() {
-    for (hidden, k, f) in [(vec![64, 64], 5, 80), (vec![7, 5, 3], 3, 9)] {
+fn one_and_more_threads_are_bit_identical() {
+    for (hidden, k, f, threads) in [
+        (vec![64, 64], 5, 80, 2),
+        (vec![7, 5, 3], 3, 9, 2),
+        (vec![16, 16], 11, 12, 3),
+        (vec![16, 16], 7, 12, 4),
+    ] {
         let mut one = Bank::new(cfg(&hidden, 1), k, f, 4, 3).unwrap();
-        let mut two = Bank::new(cfg(&hidden, 2), k, f, 4, 3).unwrap();
+        let mut two = Bank::new(cfg(&hidden, threads), k, f, 4, 3).unwrap();
         assert_eq!(all_layers(&one), all_layers(&two));
         let l1 = train(&mut one, 5, 40);
         let l2 = train(&mut two, 5, 40);
@@ -235,9 +240,7 @@ fn every_kernel_path_trains_as_the_portable_one() {
     let has_fma = false;
     let on = |kernel: Kernel, hidden: &[usize], k: usize, f: usize, threads: usize| {
         let mut bank = Bank::new(cfg(hidden, threads), k, f, 4, 3).unwrap();
-        for part in bank.parts.iter_mut().flatten() {
-            part.kernel = kernel;
-        }
+        bank.kernel = kernel;
         let losses = train(&mut bank, 6, 40);
         let (x, _, _) = data(k, f, 4, 32, 77);
         let out = bank.forward_batch(&x, 32).to_vec();

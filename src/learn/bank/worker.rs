@@ -1,55 +1,35 @@
-//! The persistent worker thread that runs one part per job: the part and a copy
-//! of the step's inputs are moved to it through a channel and back.
+//! The persistent worker thread that takes its share of each step: it holds its
+//! own scratch, and receives the step's description through a channel.
 
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use super::part::Part;
-use super::step::{AdamStep, StepArgs, Task};
+use super::part::Layout;
+use super::step::{run, Scratch, Work};
 
-/// What a worker thread needs besides its part: a copy of the step's inputs.
-#[derive(Debug, Default)]
-pub(super) struct Inputs {
-    pub(super) x: Vec<f32>,
-    pub(super) actions: Vec<u32>,
-    pub(super) targets: Vec<f32>,
-}
-
-pub(super) struct Job {
-    pub(super) task: Task,
-    pub(super) batch: usize,
-    pub(super) adam: AdamStep,
-    pub(super) part: Box<Part>,
-    pub(super) inputs: Box<Inputs>,
-}
-
-/// A persistent thread that runs one part per job.
+/// A persistent thread that runs thread `me`'s share of one step per message.
 pub(super) struct Worker {
-    pub(super) tx: Option<SyncSender<Job>>,
-    pub(super) rx: Receiver<Job>,
-    pub(super) handle: Option<JoinHandle<()>>,
-    /// The input buffer while it is not on loan to the thread.
-    pub(super) inputs: Option<Box<Inputs>>,
+    tx: Option<SyncSender<Arc<Work>>>,
+    rx: Receiver<()>,
+    handle: Option<JoinHandle<()>>,
 }
 
 impl Worker {
-    pub(super) fn spawn() -> Worker {
-        let (tx, job_rx) = sync_channel::<Job>(1);
-        let (done_tx, rx) = sync_channel::<Job>(1);
+    /// A worker that is thread `me` of every step, its scratch shaped by `lay`.
+    pub(super) fn spawn(me: usize, lay: &Layout, cap: usize) -> Worker {
+        let (tx, job_rx) = sync_channel::<Arc<Work>>(1);
+        let (done_tx, rx) = sync_channel::<()>(1);
+        let mut scratch = Scratch::new(lay, cap);
         let handle = std::thread::Builder::new()
             .name("lpopl-bank".into())
             .spawn(move || {
-                while let Ok(mut job) = job_rx.recv() {
-                    let inp = &job.inputs;
-                    job.part.run(&StepArgs {
-                        task: job.task,
-                        x: &inp.x,
-                        actions: &inp.actions,
-                        targets: &inp.targets,
-                        batch: job.batch,
-                        adam: job.adam,
-                    });
-                    if done_tx.send(job).is_err() {
+                while let Ok(work) = job_rx.recv() {
+                    run(&work, me, &mut scratch);
+                    // The step's description is let go before the caller hears
+                    // that this share is done, so that it can reuse it.
+                    drop(work);
+                    if done_tx.send(()).is_err() {
                         break;
                     }
                 }
@@ -59,8 +39,21 @@ impl Worker {
             tx: Some(tx),
             rx,
             handle: Some(handle),
-            inputs: Some(Box::default()),
         }
+    }
+
+    /// Starts this worker's share of `work`.
+    pub(super) fn start(&self, work: Arc<Work>) {
+        self.tx
+            .as_ref()
+            .expect("worker channel open")
+            .send(work)
+            .expect("bank worker thread died");
+    }
+
+    /// Waits for the share started last; false if the thread died instead.
+    pub(super) fn wait(&self) -> bool {
+        self.rx.recv().is_ok()
     }
 }
 
