@@ -265,7 +265,8 @@ fn another_configuration_is_refused_and_fresh_ignores_the_checkpoint() {
 }
 
 /// The size and cost of one checkpoint of a DQN sequence run (K = 27) and a
-/// tabular safety run on map 0 (`cargo test --test resume -- --ignored --nocapture`).
+/// tabular safety run on map 0 (`cargo test --release --test it checkpoint_cost --
+/// --ignored --nocapture`).
 #[test]
 #[ignore]
 fn checkpoint_cost() {
