@@ -87,10 +87,10 @@ pub struct Bank {
     workers: Vec<Worker>,
     /// The caller's scratch (each worker holds its own).
     scratch: Scratch,
-    /// The description of the step in flight, shared with the workers.
+    /// The description of the step in flight, shared with the workers; it also
+    /// holds the path the step runs on ([`Kernel::chosen`] unless a test sets
+    /// another).
     work: Arc<Work>,
-    /// The path the step runs on ([`Kernel::chosen`] unless a test sets another).
-    kernel: Kernel,
     /// Adam steps taken.
     step: u64,
     /// Batch size of the last training step.
@@ -153,7 +153,6 @@ impl Bank {
         let workers = (1..nparts)
             .map(|me| Worker::spawn(me, &lay, cfg.batch))
             .collect();
-        let kernel = Kernel::chosen();
         let mut bank = Bank {
             k,
             n_in,
@@ -161,8 +160,7 @@ impl Bank {
             parts,
             workers,
             scratch: Scratch::new(&lay, cfg.batch),
-            work: Arc::new(Work::new(n_out, kernel)),
-            kernel,
+            work: Arc::new(Work::new(n_out, Kernel::chosen())),
             step: 0,
             last_batch: 0,
             out: vec![0.0; k * cfg.batch * n_out],
@@ -383,8 +381,10 @@ impl Bank {
             eps: c.eps,
         };
         self.reserve(batch);
+        if task == Task::Train {
+            self.parts.iter_mut().for_each(Part::ensure_train_buffers);
+        }
         let work = Arc::get_mut(&mut self.work).expect("bank step already in flight");
-        work.kernel = self.kernel;
         let args = StepArgs {
             task,
             x,

@@ -188,14 +188,16 @@ impl Scratch {
     }
 }
 
-/// One part's arrays as the step's threads address them.
-#[derive(Clone, Copy, Debug)]
+/// One part's arrays as the step's threads address them, and its members not
+/// yet taken, `lo..hi` as `lo | hi << 32`.
+#[derive(Debug)]
 struct PartPtrs {
     first: usize,
     params: *mut f32,
     adam_m: *mut f32,
     adam_v: *mut f32,
     loss: *mut f64,
+    left: AtomicU64,
 }
 
 /// One step as every thread sees it: the task and its inputs, where each part's
@@ -220,8 +222,6 @@ pub(super) struct Work {
     targets: (*const f32, usize),
     out: *mut f32,
     parts: Vec<PartPtrs>,
-    /// Per part: the members not yet taken, `lo..hi` as `lo | hi << 32`.
-    left: Vec<AtomicU64>,
 }
 
 // SAFETY: `Work` is a description of one step; the pointers in it address the
@@ -252,12 +252,12 @@ impl Work {
             targets: (std::ptr::null(), 0),
             out: std::ptr::null_mut(),
             parts: Vec::new(),
-            left: Vec::new(),
         }
     }
 
     /// Describes a step of `task` over `parts`, writing the outputs to `out`
-    /// (`[k][batch][n_out]`); every member is left to take.
+    /// (`[k][batch][n_out]`); every member is left to take. A training step's
+    /// parts have their moments.
     pub(super) fn set(&mut self, args: &StepArgs, parts: &mut [Part], out: &mut [f32]) {
         self.task = args.task;
         self.batch = args.batch;
@@ -272,32 +272,28 @@ impl Work {
         );
         self.out = out.as_mut_ptr();
         self.parts.clear();
-        self.left.clear();
         for p in parts {
-            if args.task == Task::Train {
-                p.ensure_train_buffers();
-            }
             self.parts.push(PartPtrs {
                 first: p.first,
                 params: p.params.as_mut_ptr(),
                 adam_m: p.adam_m.as_mut_ptr(),
                 adam_v: p.adam_v.as_mut_ptr(),
                 loss: p.loss.as_mut_ptr(),
+                left: AtomicU64::new((p.k as u64) << 32),
             });
-            self.left.push(AtomicU64::new((p.k as u64) << 32));
         }
     }
 
     /// The next member for thread `me`: `(part, local index)`.
     #[inline(always)]
     fn take(&self, me: usize) -> Option<(usize, usize)> {
-        let n = self.left.len();
-        if let Some(i) = take_end(&self.left[me], true) {
+        let n = self.parts.len();
+        if let Some(i) = take_end(&self.parts[me].left, true) {
             return Some((me, i));
         }
         (1..n).find_map(|d| {
             let p = (me + d) % n;
-            take_end(&self.left[p], false).map(|i| (p, i))
+            take_end(&self.parts[p].left, false).map(|i| (p, i))
         })
     }
 }
@@ -413,7 +409,7 @@ fn members(work: &Work, me: usize, scr: &mut Scratch) {
         )
     };
     while let Some((p, i)) = work.take(me) {
-        let part = work.parts[p];
+        let part = &work.parts[p];
         let g = part.first + i;
         // SAFETY: member g was taken by this thread alone (`Work::take`), so its
         // block of parameters, its outputs and its loss are written by no one
