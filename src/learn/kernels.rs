@@ -295,7 +295,8 @@ mod avx2 {
         __m256, __m256i, _mm256_cmpgt_epi32, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_maskload_ps,
         _mm256_maskstore_ps, _mm256_permute2f128_ps, _mm256_set1_epi32, _mm256_set1_ps,
         _mm256_setr_epi32, _mm256_setzero_ps, _mm256_shuffle_ps, _mm256_storeu_ps,
-        _mm256_unpackhi_ps, _mm256_unpacklo_ps,
+        _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm_fmadd_ps, _mm_loadu_ps, _mm_set1_ps,
+        _mm_setzero_ps, _mm_storeu_ps,
     };
 
     /// [`super::transpose_on`] for `rows` and `cols` multiples of 8.
@@ -373,6 +374,10 @@ mod avx2 {
             rows::<1>(m, k, v.at(0, j), full);
             j += 8;
         }
+        if j + 4 <= n {
+            rows4(m, k, v.at(0, j));
+            j += 4;
+        }
         if j < n {
             rows::<1>(m, k, v.at(0, j), lanes_below(n - j));
         }
@@ -399,6 +404,57 @@ mod avx2 {
             1 => block::<1, NV>(k, v, last),
             2 => block::<2, NV>(k, v, last),
             _ => block::<3, NV>(k, v, last),
+        }
+    }
+
+    /// One column strip of 4 columns, all rows, in 128-bit vectors: twelve rows
+    /// at a time (twelve independent sums, as many as it takes to keep two FMA
+    /// units busy through their latency), then four, then the rest. The output
+    /// layer's product (4 actions) is this strip; in 8 lanes, half of them
+    /// masked off, it ran at a fifth of the kernel's speed on the wider strips.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn rows4(m: usize, k: usize, v: Views) {
+        let mut i = 0;
+        while m - i >= 12 {
+            block4::<12>(k, v.at(i, 0));
+            i += 12;
+        }
+        while m - i >= 4 {
+            block4::<4>(k, v.at(i, 0));
+            i += 4;
+        }
+        let v = v.at(i, 0);
+        match m - i {
+            0 => {}
+            1 => block4::<1>(k, v),
+            2 => block4::<2>(k, v),
+            _ => block4::<3>(k, v),
+        }
+    }
+
+    /// `R` rows by 4 columns of C, accumulated in registers over all of k.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn block4<const R: usize>(k: usize, v: Views) {
+        let Views {
+            a,
+            rsa,
+            csa,
+            b,
+            rsb,
+            c,
+            rsc,
+        } = v;
+        let mut acc = [_mm_setzero_ps(); R];
+        for p in 0..k {
+            let bv = _mm_loadu_ps(b.add(p * rsb));
+            let ap = a.add(p * csa);
+            for (r, slot) in acc.iter_mut().enumerate() {
+                *slot = _mm_fmadd_ps(_mm_set1_ps(*ap.add(r * rsa)), bv, *slot);
+            }
+        }
+        for (r, val) in acc.iter().enumerate() {
+            _mm_storeu_ps(c.add(r * rsc), *val);
         }
     }
 
@@ -701,7 +757,7 @@ mod tests {
         c
     }
 
-    const SHAPES: [(usize, usize, usize); 12] = [
+    const SHAPES: [(usize, usize, usize); 14] = [
         (1, 1, 1),
         (9, 5, 3),
         (32, 80, 64),
@@ -714,6 +770,8 @@ mod tests {
         (3, 7, 20),
         (5, 9, 130),
         (6, 3, 41),
+        (14, 6, 12),
+        (26, 5, 6),
     ];
 
     /// Every remainder of rows and columns, both layouts of A and B, on every
