@@ -1,7 +1,8 @@
 #!/bin/sh
 # Alternating pairs of two criterion bench runs, for a machine whose speed moves
-# from minute to minute: A, B, A, B, … and then each side's minimum and median
-# and the median and range of the pairwise ratios A ÷ B.
+# from minute to minute: A B, B A, A B, … (the order swapped every other pair, so
+# that a bias for the first or second run of a pair cancels) and then each side's
+# minimum and median and the median and range of the pairwise ratios A ÷ B.
 #
 #   benches/pairs.sh N 'BIN_A FILTER_A' 'BIN_B FILTER_B'
 #
@@ -12,7 +13,7 @@
 #   benches/pairs.sh 8 "$B train_step/threads1/300\$" "$B train_step/threads2/300\$"
 # WARM and MEASURE (seconds, default 0.3 and 1.2) set each run's criterion times.
 set -eu
-[ $# -eq 3 ] || { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
+[ $# -eq 3 ] || { sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
 n=$1
 warm=${WARM:-0.3}
 measure=${MEASURE:-1.2}
@@ -27,8 +28,13 @@ one() { # SIDE 'BIN FILTER'
 }
 i=0
 while [ $i -lt "$n" ]; do
-    one A "$2"
-    one B "$3"
+    if [ $((i % 2)) -eq 0 ]; then
+        one A "$2"
+        one B "$3"
+    else
+        one B "$3"
+        one A "$2"
+    fi
     i=$((i + 1))
 done
 python3 - "$out" <<'PY'
