@@ -12,10 +12,11 @@
 //! element of the shared dimension, in order, with a fused multiply-add: the
 //! AVX-512 one 4×64 while 64 columns remain (the bank's hidden widths), then 8×32
 //! and 8×16, in sixteen 16-lane registers; the AVX2 one 6×16 (then 4×16, and
-//! 6×8 for a last strip of 8 columns), in twelve 8-lane registers, leaving two
+//! 6×8 for a strip of 8 columns), in twelve 8-lane registers, leaving two
 //! for B and one for A (a 4×24 block, sixteen registers, spilled one
-//! accumulator and ran at half the speed). A column
-//! remainder narrower than a vector uses masked loads and stores. Each element of
+//! accumulator and ran at half the speed), and 12×4 in 4-lane registers for a
+//! strip of 4 columns (the output layer's 4 actions). A column
+//! remainder narrower than that uses masked loads and stores. Each element of
 //! C is therefore `fma(a_{k−1}, b_{k−1}, … fma(a_0, b_0, 0))`, which is also what
 //! `matrixmultiply` computes on a CPU with FMA (its kernels accumulate over the
 //! shared dimension in order, for k up to its 256-deep blocks), so on such a
@@ -103,6 +104,55 @@ impl Kernel {
             }
         })
     }
+}
+
+/// Work whose element-wise loops (Adam, biases, masks, …) [`vectorized`] compiles
+/// for a path's vectors. `run` must be `#[inline(always)]`, and so must what it
+/// calls that should be vectorised with it: what is not inlined into the copy
+/// stays compiled for the baseline. (A closure would not do: it cannot be marked
+/// `#[inline(always)]`, and the compiler leaves a large one out of line.)
+pub(crate) trait Vectorized {
+    type Out;
+    fn run(self) -> Self::Out;
+}
+
+/// `work.run()` in a copy compiled for `kernel`'s vectors: AVX-512F (16 lanes)
+/// or AVX2 and FMA (8 lanes); on the portable path, or a CPU without the path's
+/// features, for the build's baseline (4 lanes on x86-64). The compiler does not
+/// fuse a multiply and an add that the source writes apart, so the work computes
+/// the same floats on every path.
+#[inline(always)]
+pub(crate) fn vectorized<W: Vectorized>(kernel: Kernel, work: W) -> W::Out {
+    #[cfg(target_arch = "x86_64")]
+    match kernel {
+        // SAFETY: the CPU has AVX-512F (checked just here).
+        Kernel::Avx512 if Kernel::Avx512.available() => return unsafe { on_avx512(work) },
+        // SAFETY: the CPU has AVX2 and FMA (checked just here).
+        Kernel::Avx2 if Kernel::Avx2.available() => return unsafe { on_avx2(work) },
+        _ => {}
+    }
+    let _ = kernel;
+    work.run()
+}
+
+/// `work.run()` compiled for AVX-512F.
+///
+/// # Safety
+/// The CPU has AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn on_avx512<W: Vectorized>(work: W) -> W::Out {
+    work.run()
+}
+
+/// `work.run()` compiled for AVX2 and FMA.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn on_avx2<W: Vectorized>(work: W) -> W::Out {
+    work.run()
 }
 
 /// `C ← A·B` on the path [`Kernel::chosen`]; see [`gemm_on`].

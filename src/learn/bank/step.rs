@@ -6,7 +6,7 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::part::{Layout, Part};
-use crate::learn::kernels::{gemm_on, transpose_on, Kernel};
+use crate::learn::kernels::{gemm_on, transpose_on, vectorized, Kernel, Vectorized};
 
 /// Adds the bias to every row and applies ReLU if asked.
 #[inline(always)]
@@ -348,49 +348,26 @@ pub(super) enum Task {
 }
 
 /// Thread `me`'s share of the step `work`: members until none is left, on the
-/// path `work.kernel`.
+/// path `work.kernel`, the element-wise loops in its vectors.
 pub(super) fn run(work: &Work, me: usize, scr: &mut Scratch) {
     let _ftz = FlushDenormals::new();
     scr.prepare(work);
-    #[cfg(target_arch = "x86_64")]
-    match work.kernel {
-        Kernel::Avx512 if Kernel::Avx512.available() => {
-            // SAFETY: the CPU has AVX-512F (checked just above).
-            unsafe { run_avx512(work, me, scr) };
-            return;
-        }
-        Kernel::Avx2 if Kernel::Avx2.available() => {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            unsafe { run_avx2(work, me, scr) };
-            return;
-        }
-        _ => {}
+    vectorized(work.kernel, Members { work, me, scr });
+}
+
+/// [`members`] as work for [`vectorized`].
+struct Members<'a> {
+    work: &'a Work,
+    me: usize,
+    scr: &'a mut Scratch,
+}
+
+impl Vectorized for Members<'_> {
+    type Out = ();
+    #[inline(always)]
+    fn run(self) {
+        members(self.work, self.me, self.scr);
     }
-    members(work, me, scr);
-}
-
-/// [`members`] compiled for AVX-512, so that its element-wise loops (Adam,
-/// biases, masks, the output layer) are vectorised 16 lanes wide. The same
-/// float operations run in the same order as in the portable copy (the
-/// compiler does not fuse a multiply and an add that the source writes apart).
-///
-/// # Safety
-/// The CPU has AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn run_avx512(work: &Work, me: usize, scr: &mut Scratch) {
-    members(work, me, scr);
-}
-
-/// [`members`] compiled for AVX2 and FMA: its element-wise loops 8 lanes wide,
-/// the same float operations in the same order as in the portable copy.
-///
-/// # Safety
-/// The CPU has AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn run_avx2(work: &Work, me: usize, scr: &mut Scratch) {
-    members(work, me, scr);
 }
 
 /// The members one after the other: each one's forward pass, and for training

@@ -46,7 +46,9 @@
 //!
 //! Members are batched as in the DQN bank: member-major parameter blocks, one
 //! member's passes and update before the next's, the bank's products and Adam,
-//! flush-to-zero during a step, and with `threads = 2` the members split in two
+//! the element-wise loops compiled for the kernel path's vectors
+//! ([`crate::learn::kernels::vectorized`]), flush-to-zero during a step, and
+//! with `threads = 2` the members split in two
 //! parts, the second on a scoped thread. All noise of a step is drawn first, on
 //! the caller, from the bank's own ChaCha stream, so results are bit-identical
 //! whatever the number of threads.
@@ -64,7 +66,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self as ck, invalid};
 use crate::learn::bank::step::{AdamStep, FlushDenormals};
-use crate::learn::kernels::Kernel;
+use crate::learn::kernels::{vectorized, Kernel, Vectorized};
 use crate::learn::{Next, Successors};
 pub use learner::SacLearner;
 use net::{Net, Scratch};
@@ -324,7 +326,7 @@ pub fn fill_normal(rng: &mut ChaCha8Rng, out: &mut [f32]) {
 
 /// The squashed action and its log-probability from the actor's output
 /// `out = [μ (d), log σ (d)]` and the noise ε: writes tanh(μ + σε) into `a`.
-#[inline]
+#[inline(always)]
 fn squash(out: &[f32], eps: &[f32], lo: f32, hi: f32, a: &mut [f32]) -> f32 {
     let d = a.len();
     let mut logp = 0.0;
@@ -416,6 +418,7 @@ impl Part {
     }
 
     /// Writes `[x_j, a_j]` rows into `sa`.
+    #[inline(always)]
     fn join(sa: &mut [f32], x: &[f32], a: &[f32], n: usize, d: usize, b: usize) {
         for j in 0..b {
             let row = &mut sa[j * (n + d)..(j + 1) * (n + d)];
@@ -428,6 +431,7 @@ impl Part {
     /// `scratch.act` and their log-probabilities into `scratch.logp`, leaving the
     /// actor's activations in its scratch.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn sample(
         &mut self,
         kernel: Kernel,
@@ -464,6 +468,30 @@ impl Part {
         hi: f32,
     ) {
         let _ftz = FlushDenormals::new();
+        let work = SoftValues {
+            part: self,
+            kernel,
+            s2,
+            b,
+            noise2,
+            lo,
+            hi,
+        };
+        vectorized(kernel, work);
+    }
+
+    /// The loop of [`Part::soft_values`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn soft_values_of_members(
+        &mut self,
+        kernel: Kernel,
+        s2: &[f32],
+        b: usize,
+        noise2: &[f32],
+        lo: f32,
+        hi: f32,
+    ) {
         let (n, d) = (self.n(), self.d());
         for m in 0..self.k {
             self.sample(
@@ -490,15 +518,22 @@ impl Part {
     /// One training step of every member of this part.
     fn train(&mut self, inp: &StepIn, lo: f32, hi: f32) {
         let _ftz = FlushDenormals::new();
-        for lm in 0..self.k {
-            self.member_step(lm, inp, lo, hi, true);
-        }
+        vectorized(
+            inp.kernel,
+            Train {
+                part: self,
+                inp,
+                lo,
+                hi,
+            },
+        );
     }
 
     /// Member `lm`'s losses and gradients, and with `apply` its updates. Without
     /// `apply` (the gradient checks), the gradients are left in the scratch (the
     /// critics' in `q[i].grad`, the actor's in `actor.grad`, the temperature's in
     /// `g_alpha`) and the actor's loss reads the critics as they were.
+    #[inline(always)]
     fn member_step(&mut self, lm: usize, inp: &StepIn, lo: f32, hi: f32, apply: bool) {
         let (n, d, b) = (self.n(), self.d(), inp.b);
         let kernel = inp.kernel;
@@ -618,6 +653,52 @@ impl Part {
             for i in 0..2 {
                 self.target[i].polyak(lm, &self.q[i], inp.tau);
             }
+        }
+    }
+}
+
+/// [`Part::soft_values`]'s loop as work for [`vectorized`].
+struct SoftValues<'a> {
+    part: &'a mut Part,
+    kernel: Kernel,
+    s2: &'a [f32],
+    b: usize,
+    noise2: &'a [f32],
+    lo: f32,
+    hi: f32,
+}
+
+impl Vectorized for SoftValues<'_> {
+    type Out = ();
+    #[inline(always)]
+    fn run(self) {
+        let SoftValues {
+            part,
+            kernel,
+            s2,
+            b,
+            noise2,
+            lo,
+            hi,
+        } = self;
+        part.soft_values_of_members(kernel, s2, b, noise2, lo, hi);
+    }
+}
+
+/// [`Part::train`]'s loop (every member's step) as work for [`vectorized`].
+struct Train<'a> {
+    part: &'a mut Part,
+    inp: &'a StepIn<'a>,
+    lo: f32,
+    hi: f32,
+}
+
+impl Vectorized for Train<'_> {
+    type Out = ();
+    #[inline(always)]
+    fn run(self) {
+        for lm in 0..self.part.k {
+            self.part.member_step(lm, self.inp, self.lo, self.hi, true);
         }
     }
 }

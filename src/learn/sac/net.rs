@@ -119,11 +119,13 @@ impl Net {
     }
 
     /// Member `m`'s parameter block.
+    #[inline(always)]
     pub(crate) fn member(&self, m: usize) -> &[f32] {
         &self.params[m * self.stride..(m + 1) * self.stride]
     }
 
     /// Member m's forward pass on `x` (`[b][n_in]`) into `s.acts`.
+    #[inline(always)]
     pub(crate) fn forward(&self, kernel: Kernel, m: usize, x: &[f32], b: usize, s: &mut Scratch) {
         let nl = self.widths.len() - 1;
         let p = self.member(m);
@@ -146,6 +148,7 @@ impl Net {
     /// d loss / d output (`[b][n_out]`). With `grads`, the parameters' gradient
     /// goes to `s.grad`; with `dx`, the input's (`[b][n_in]`).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub(crate) fn backward(
         &self,
         kernel: Kernel,
@@ -199,6 +202,7 @@ impl Net {
     }
 
     /// One Adam update of member m from `grad` (its block's gradient).
+    #[inline(always)]
     pub(crate) fn adam(&mut self, m: usize, grad: &[f32], step: AdamStep) {
         let r = m * self.stride..(m + 1) * self.stride;
         adam_update(
@@ -212,6 +216,7 @@ impl Net {
 
     /// Polyak averaging of member m of this target copy towards `online`:
     /// θ̄ ← (1 − τ) θ̄ + τ θ.
+    #[inline(always)]
     pub(crate) fn polyak(&mut self, m: usize, online: &Net, tau: f32) {
         let r = m * self.stride..(m + 1) * self.stride;
         for (t, &o) in self.params[r.clone()].iter_mut().zip(&online.params[r]) {
