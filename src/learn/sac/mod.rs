@@ -308,6 +308,8 @@ pub struct SacBank {
     noise2: Vec<f32>,
     noise: Vec<f32>,
     values: Vec<f32>,
+    /// The path of the products and element-wise loops ([`Kernel::chosen`]).
+    kernel: Kernel,
 }
 
 /// A standard normal draw (Box–Muller, one of the pair).
@@ -750,6 +752,7 @@ impl SacBank {
             noise2: vec![0.0; k * b * d],
             noise: vec![0.0; k * b * d],
             values: vec![0.0; k * b],
+            kernel: Kernel::chosen(),
         })
     }
 
@@ -797,7 +800,7 @@ impl SacBank {
         let part = &mut self.parts[p];
         let d = self.d;
         part.actor
-            .forward(Kernel::chosen(), lm, x, 1, &mut part.scratch.actor);
+            .forward(self.kernel, lm, x, 1, &mut part.scratch.actor);
         let o = part.scratch.actor.out();
         match noise {
             Some(e) => {
@@ -815,7 +818,7 @@ impl SacBank {
     /// noise `noise2` (`[K][b][d]`).
     fn compute_values(&mut self, s2: &[f32], b: usize) {
         let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
-        let kernel = Kernel::chosen();
+        let kernel = self.kernel;
         let noise2 = &self.noise2;
         let (d, first1) = (self.d, self.parts.get(1).map_or(self.k, |p| p.first));
         match self.parts.as_mut_slice() {
@@ -881,7 +884,7 @@ impl SacBank {
             },
             tau: c.tau,
             target_entropy: c.entropy_per_dim * self.d as f32,
-            kernel: Kernel::chosen(),
+            kernel: self.kernel,
         };
         let (lo, hi) = (c.log_std_min, c.log_std_max);
         match self.parts.as_mut_slice() {

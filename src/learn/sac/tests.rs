@@ -356,6 +356,54 @@ fn one_and_two_threads_train_alike_and_a_saved_bank_resumes_bit_for_bit() {
     assert!(other.load(&mut &bytes[..]).is_err());
 }
 
+/// Every path this CPU can run trains as the portable one: the same losses and
+/// the same saved bytes, bit for bit on a CPU with FMA (the products and the
+/// element-wise loops compute the same floats on every path), on 1 and 2 threads.
+#[test]
+fn every_kernel_path_trains_as_the_portable_one() {
+    #[cfg(target_arch = "x86_64")]
+    let has_fma = std::arch::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    let has_fma = false;
+    let succ = Successors::from_fn(3, 2, |m, c| match (m, c) {
+        (2, 0) => Next::True,
+        (m, 0) => Next::Member(m + 1),
+        _ => Next::False,
+    });
+    let b = batch(4, &[0, 1, 0, 0, 1]);
+    let run = |kernel: Kernel, threads: usize| {
+        let mut bank = SacBank::new(&cfg(threads), 3, N, D, 5).unwrap();
+        bank.kernel = kernel;
+        let mut losses = Vec::new();
+        for _ in 0..12 {
+            losses.push(bank.train_step(&b, &succ, 0.9));
+        }
+        let mut bytes = Vec::new();
+        bank.save(&mut bytes).unwrap();
+        (losses, bytes)
+    };
+    let paths: Vec<Kernel> = Kernel::ALL.into_iter().filter(|k| k.available()).collect();
+    eprintln!("SAC step paths tested on this CPU: {paths:?}");
+    for threads in [1, 2] {
+        let want = run(Kernel::Portable, threads);
+        for &kernel in &paths {
+            let got = run(kernel, threads);
+            if has_fma {
+                assert_eq!(got, want, "{kernel:?} threads={threads}");
+            } else {
+                for (g, w) in got.0.iter().zip(&want.0) {
+                    for (x, y) in g.critic.iter().zip(&w.critic) {
+                        assert!(
+                            (x - y).abs() < 1e-4 * (1.0 + y.abs()),
+                            "{kernel:?}: {x} vs {y}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn bad_settings_are_refused_with_their_name() {
     let bad = [
