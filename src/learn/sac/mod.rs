@@ -482,41 +482,6 @@ impl Part {
         vectorized(kernel, work);
     }
 
-    /// The loop of [`Part::soft_values`].
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn soft_values_of_members(
-        &mut self,
-        kernel: Kernel,
-        s2: &[f32],
-        b: usize,
-        noise2: &[f32],
-        lo: f32,
-        hi: f32,
-    ) {
-        let (n, d) = (self.n(), self.d());
-        for m in 0..self.k {
-            self.sample(
-                kernel,
-                m,
-                s2,
-                b,
-                &noise2[m * b * d..(m + 1) * b * d],
-                lo,
-                hi,
-            );
-            let s = &mut self.scratch;
-            Part::join(&mut s.sa, s2, &s.act, n, d, b);
-            self.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
-            self.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
-            let alpha = self.log_alpha[m].exp();
-            let (q1, q2) = (s.q[0].out(), s.q[1].out());
-            for j in 0..b {
-                s.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
-            }
-        }
-    }
-
     /// One training step of every member of this part.
     fn train(&mut self, inp: &StepIn, lo: f32, hi: f32) {
         let _ftz = FlushDenormals::new();
@@ -683,7 +648,27 @@ impl Vectorized for SoftValues<'_> {
             lo,
             hi,
         } = self;
-        part.soft_values_of_members(kernel, s2, b, noise2, lo, hi);
+        let (n, d) = (part.n(), part.d());
+        for m in 0..part.k {
+            part.sample(
+                kernel,
+                m,
+                s2,
+                b,
+                &noise2[m * b * d..(m + 1) * b * d],
+                lo,
+                hi,
+            );
+            let s = &mut part.scratch;
+            Part::join(&mut s.sa, s2, &s.act, n, d, b);
+            part.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
+            part.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
+            let alpha = part.log_alpha[m].exp();
+            let (q1, q2) = (s.q[0].out(), s.q[1].out());
+            for j in 0..b {
+                s.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
+            }
+        }
     }
 }
 
