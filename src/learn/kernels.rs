@@ -726,6 +726,16 @@ mod avx512 {
     }
 }
 
+/// Whether the CPU fuses multiply-adds: where it does, every path gives the same
+/// floats bit for bit, and the tests of every path assert it.
+#[cfg(test)]
+pub(crate) fn cpu_has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -834,10 +844,7 @@ mod tests {
             seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (seed >> 8) as f32 / (1 << 24) as f32 - 0.5
         };
-        #[cfg(target_arch = "x86_64")]
-        let has_fma = std::arch::is_x86_feature_detected!("fma");
-        #[cfg(not(target_arch = "x86_64"))]
-        let has_fma = false;
+        let has_fma = cpu_has_fma();
         for kernel in paths() {
             for &(m, k, n) in &SHAPES {
                 for a_t in [false, true] {

@@ -234,10 +234,7 @@ fn one_and_more_threads_are_bit_identical() {
 #[test]
 fn every_kernel_path_trains_as_the_portable_one() {
     use crate::learn::kernels::Kernel;
-    #[cfg(target_arch = "x86_64")]
-    let has_fma = std::arch::is_x86_feature_detected!("fma");
-    #[cfg(not(target_arch = "x86_64"))]
-    let has_fma = false;
+    let has_fma = crate::learn::kernels::cpu_has_fma();
     let on = |kernel: Kernel, hidden: &[usize], k: usize, f: usize, threads: usize| {
         let mut bank = Bank::new(cfg(hidden, threads), k, f, 4, 3).unwrap();
         Arc::get_mut(&mut bank.work).unwrap().kernel = kernel;

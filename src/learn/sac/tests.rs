@@ -312,13 +312,19 @@ fn a_member_satisfied_on_every_transition_learns_the_value_1() {
     }
 }
 
-#[test]
-fn one_and_two_threads_train_alike_and_a_saved_bank_resumes_bit_for_bit() {
-    let succ = Successors::from_fn(3, 2, |m, c| match (m, c) {
+/// Three members in a chain: on class 0, member m goes on to member m + 1 and
+/// the last one is satisfied; on class 1 every member fails.
+fn chain_of_three() -> Successors {
+    Successors::from_fn(3, 2, |m, c| match (m, c) {
         (2, 0) => Next::True,
         (m, 0) => Next::Member(m + 1),
         _ => Next::False,
-    });
+    })
+}
+
+#[test]
+fn one_and_two_threads_train_alike_and_a_saved_bank_resumes_bit_for_bit() {
+    let succ = chain_of_three();
     let b = batch(9, &[0, 1, 1, 0, 0]);
     let run = |threads: usize, steps: usize| {
         let mut bank = SacBank::new(&cfg(threads), 3, N, D, 11).unwrap();
@@ -361,15 +367,8 @@ fn one_and_two_threads_train_alike_and_a_saved_bank_resumes_bit_for_bit() {
 /// element-wise loops compute the same floats on every path), on 1 and 2 threads.
 #[test]
 fn every_kernel_path_trains_as_the_portable_one() {
-    #[cfg(target_arch = "x86_64")]
-    let has_fma = std::arch::is_x86_feature_detected!("fma");
-    #[cfg(not(target_arch = "x86_64"))]
-    let has_fma = false;
-    let succ = Successors::from_fn(3, 2, |m, c| match (m, c) {
-        (2, 0) => Next::True,
-        (m, 0) => Next::Member(m + 1),
-        _ => Next::False,
-    });
+    let has_fma = crate::learn::kernels::cpu_has_fma();
+    let succ = chain_of_three();
     let b = batch(4, &[0, 1, 0, 0, 1]);
     let run = |kernel: Kernel, threads: usize| {
         let mut bank = SacBank::new(&cfg(threads), 3, N, D, 5).unwrap();
