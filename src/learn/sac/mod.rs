@@ -44,14 +44,16 @@
 //!
 //! # Speed and determinism
 //!
-//! Members are batched as in the DQN bank: member-major parameter blocks, one
-//! member's passes and update before the next's, the bank's products and Adam,
-//! the element-wise loops compiled for the kernel path's vectors
-//! ([`crate::learn::kernels::vectorized`]), flush-to-zero during a step, and
-//! with `threads = 2` the members split in two
-//! parts, the second on a scoped thread. All noise of a step is drawn first, on
-//! the caller, from the bank's own ChaCha stream, so results are bit-identical
-//! whatever the number of threads.
+//! Members are stepped as in the DQN bank: one member's passes and update
+//! before the next's, the bank's products and Adam, the element-wise loops
+//! compiled for the kernel path's vectors ([`crate::learn::kernels::vectorized`]),
+//! flush-to-zero during a step. Each member's networks are a part of their own;
+//! with `threads = 2` a second scoped thread joins the caller's, and each thread
+//! takes the next part not yet stepped when it has finished the last, so the one
+//! the machine runs faster does more. All noise of a step is drawn first, on the
+//! caller, from the bank's own ChaCha stream, and a member goes through the same
+//! operations whichever thread takes it, so results are bit-identical whatever
+//! the number of threads.
 
 mod learner;
 mod net;
@@ -59,6 +61,7 @@ mod net;
 mod tests;
 
 use std::io::{self, Read, Write};
+use std::sync::{Mutex, PoisonError};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -241,7 +244,7 @@ pub struct SacLosses {
     pub alpha: Vec<f32>,
 }
 
-/// The networks of members `first..first + k` and their scratch.
+/// The networks of members `first..first + k`, and what a step leaves for them.
 #[derive(Clone, Debug)]
 struct Part {
     first: usize,
@@ -252,9 +255,14 @@ struct Part {
     log_alpha: Vec<f32>,
     alpha_m: Vec<f32>,
     alpha_v: Vec<f32>,
-    scratch: PartScratch,
+    /// This part's soft values at s′, `[k][b]`.
+    values: Vec<f32>,
+    /// Its members' critic, actor and temperature losses.
+    losses: (Vec<f32>, Vec<f32>, Vec<f32>),
 }
 
+/// What one thread works in while it steps a member (any member: the parts
+/// share one shape).
 #[derive(Clone, Debug, Default)]
 struct PartScratch {
     actor: Scratch,
@@ -271,11 +279,28 @@ struct PartScratch {
     dq: [Vec<f32>; 2],
     dq_a: Vec<f32>,
     y: Vec<f32>,
-    /// This part's soft values, `[k][b]`.
-    values: Vec<f32>,
-    losses: (Vec<f32>, Vec<f32>, Vec<f32>),
     /// The temperature's gradient of the last member stepped.
     g_alpha: f32,
+}
+
+impl PartScratch {
+    /// Room for a batch of `b` on the shape of `part`'s networks.
+    fn new(part: &Part, b: usize) -> PartScratch {
+        let (n, d) = (part.n(), part.d());
+        PartScratch {
+            actor: Scratch::new(&part.actor, b),
+            q: [Scratch::new(&part.q[0], b), Scratch::new(&part.q[1], b)],
+            sa: vec![0.0; b * (n + d)],
+            act: vec![0.0; b * d],
+            logp: vec![0.0; b],
+            dout_actor: vec![0.0; b * 2 * d],
+            dx: vec![0.0; b * (n + d)],
+            dq: [vec![0.0; b], vec![0.0; b]],
+            dq_a: vec![0.0; b * d],
+            y: vec![0.0; b],
+            g_alpha: 0.0,
+        }
+    }
 }
 
 /// What every part's step reads.
@@ -302,7 +327,10 @@ pub struct SacBank {
     k: usize,
     n: usize,
     d: usize,
+    /// One part per member, handed out to the threads one at a time.
     parts: Vec<Part>,
+    /// One per thread.
+    scratch: Vec<PartScratch>,
     rng: ChaCha8Rng,
     step: u64,
     noise2: Vec<f32>,
@@ -363,22 +391,6 @@ impl Part {
             Net::new(&qw, k, &mut rngs[2], true),
         ];
         let target = [q[0].target_copy(), q[1].target_copy()];
-        let b = cfg.batch;
-        let scratch = PartScratch {
-            actor: Scratch::new(&actor, b),
-            q: [Scratch::new(&q[0], b), Scratch::new(&q[1], b)],
-            sa: vec![0.0; b * (n + d)],
-            act: vec![0.0; b * d],
-            logp: vec![0.0; b],
-            dout_actor: vec![0.0; b * 2 * d],
-            dx: vec![0.0; b * (n + d)],
-            dq: [vec![0.0; b], vec![0.0; b]],
-            dq_a: vec![0.0; b * d],
-            y: vec![0.0; b],
-            values: vec![0.0; k * b],
-            losses: (vec![0.0; k], vec![0.0; k], vec![0.0; k]),
-            g_alpha: 0.0,
-        };
         Part {
             first,
             k,
@@ -388,7 +400,8 @@ impl Part {
             log_alpha: vec![cfg.init_alpha.ln(); k],
             alpha_m: vec![0.0; k],
             alpha_v: vec![0.0; k],
-            scratch,
+            values: vec![0.0; k * cfg.batch],
+            losses: (vec![0.0; k], vec![0.0; k], vec![0.0; k]),
         }
     }
 
@@ -400,23 +413,11 @@ impl Part {
         self.actor.n_in()
     }
 
+    /// Room for the soft values of a batch of `b`.
     fn reserve(&mut self, b: usize) {
-        let s = &mut self.scratch;
-        if s.y.len() >= b {
-            return;
+        if self.values.len() < self.k * b {
+            self.values = vec![0.0; self.k * b];
         }
-        let (n, d, k) = (self.actor.n_in(), self.actor.n_out() / 2, self.k);
-        s.actor = Scratch::new(&self.actor, b);
-        s.q = [Scratch::new(&self.q[0], b), Scratch::new(&self.q[1], b)];
-        s.sa = vec![0.0; b * (n + d)];
-        s.act = vec![0.0; b * d];
-        s.logp = vec![0.0; b];
-        s.dout_actor = vec![0.0; b * 2 * d];
-        s.dx = vec![0.0; b * (n + d)];
-        s.dq = [vec![0.0; b], vec![0.0; b]];
-        s.dq_a = vec![0.0; b * d];
-        s.y = vec![0.0; b];
-        s.values = vec![0.0; k * b];
     }
 
     /// Writes `[x_j, a_j]` rows into `sa`.
@@ -429,13 +430,14 @@ impl Part {
         }
     }
 
-    /// Samples member m's actions at `x` with `noise` (`[b][d]`) into
-    /// `scratch.act` and their log-probabilities into `scratch.logp`, leaving the
-    /// actor's activations in its scratch.
+    /// Samples member m's actions at `x` with `noise` (`[b][d]`) into `s.act`
+    /// and their log-probabilities into `s.logp`, leaving the actor's
+    /// activations in `s.actor`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn sample(
-        &mut self,
+        &self,
+        s: &mut PartScratch,
         kernel: Kernel,
         m: usize,
         x: &[f32],
@@ -445,7 +447,6 @@ impl Part {
         hi: f32,
     ) {
         let d = self.d();
-        let s = &mut self.scratch;
         self.actor.forward(kernel, m, x, b, &mut s.actor);
         let out = s.actor.out();
         for j in 0..b {
@@ -459,9 +460,13 @@ impl Part {
         }
     }
 
-    /// Every member's soft value at s′ into `scratch.values` (`[k][b]`).
+    /// Every member's soft value at s′ into `values` (`[k][b]`), with the
+    /// bank's noise `noise2` (`[K][b][d]`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn soft_values(
         &mut self,
+        s: &mut PartScratch,
         kernel: Kernel,
         s2: &[f32],
         b: usize,
@@ -469,39 +474,44 @@ impl Part {
         lo: f32,
         hi: f32,
     ) {
-        let _ftz = FlushDenormals::new();
-        let work = SoftValues {
-            part: self,
-            kernel,
-            s2,
-            b,
-            noise2,
-            lo,
-            hi,
-        };
-        vectorized(kernel, work);
-    }
-
-    /// One training step of every member of this part.
-    fn train(&mut self, inp: &StepIn, lo: f32, hi: f32) {
-        let _ftz = FlushDenormals::new();
-        vectorized(
-            inp.kernel,
-            Train {
-                part: self,
-                inp,
+        let (n, d) = (self.n(), self.d());
+        for m in 0..self.k {
+            let g = self.first + m;
+            self.sample(
+                s,
+                kernel,
+                m,
+                s2,
+                b,
+                &noise2[g * b * d..(g + 1) * b * d],
                 lo,
                 hi,
-            },
-        );
+            );
+            Part::join(&mut s.sa, s2, &s.act, n, d, b);
+            self.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
+            self.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
+            let alpha = self.log_alpha[m].exp();
+            let (q1, q2) = (s.q[0].out(), s.q[1].out());
+            for j in 0..b {
+                self.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
+            }
+        }
     }
 
     /// Member `lm`'s losses and gradients, and with `apply` its updates. Without
-    /// `apply` (the gradient checks), the gradients are left in the scratch (the
+    /// `apply` (the gradient checks), the gradients are left in `s` (the
     /// critics' in `q[i].grad`, the actor's in `actor.grad`, the temperature's in
     /// `g_alpha`) and the actor's loss reads the critics as they were.
     #[inline(always)]
-    fn member_step(&mut self, lm: usize, inp: &StepIn, lo: f32, hi: f32, apply: bool) {
+    fn member_step(
+        &mut self,
+        s: &mut PartScratch,
+        lm: usize,
+        inp: &StepIn,
+        lo: f32,
+        hi: f32,
+        apply: bool,
+    ) {
         let (n, d, b) = (self.n(), self.d(), inp.b);
         let kernel = inp.kernel;
         let inv_b = 1.0 / b as f32;
@@ -509,13 +519,12 @@ impl Part {
             let m = self.first + lm;
             let noise = &inp.noise[m * b * d..(m + 1) * b * d];
             // The actor's sample at s (its activations stay for its backward pass).
-            self.sample(kernel, lm, &inp.batch.s, b, noise, lo, hi);
-            let s = &mut self.scratch;
+            self.sample(s, kernel, lm, &inp.batch.s, b, noise, lo, hi);
             let alpha = self.log_alpha[lm].exp();
             // The temperature's gradient: −mean(log π + d_target) (α's own log).
             let mean_logp: f32 = s.logp[..b].iter().sum::<f32>() * inv_b;
             let g_alpha = -(mean_logp + inp.target_entropy);
-            s.losses.2[lm] = -self.log_alpha[lm] * (mean_logp + inp.target_entropy);
+            self.losses.2[lm] = -self.log_alpha[lm] * (mean_logp + inp.target_entropy);
             s.g_alpha = g_alpha;
             // Targets.
             for j in 0..b {
@@ -543,7 +552,7 @@ impl Part {
                     s.q[i].grad = grad;
                 }
             }
-            s.losses.0[lm] = closs as f32;
+            self.losses.0[lm] = closs as f32;
             // The actor at s: mean(α log π(ã|s) − min_i Q_i(s, ã)), the critics updated.
             Part::join(&mut s.sa, &inp.batch.s, &s.act, n, d, b);
             self.q[0].forward(kernel, lm, &s.sa, b, &mut s.q[0]);
@@ -559,7 +568,7 @@ impl Part {
                     s.dq[1][j] = if first { 0.0 } else { -inv_b };
                 }
             }
-            s.losses.1[lm] = aloss as f32;
+            self.losses.1[lm] = aloss as f32;
             s.dq_a[..b * d].fill(0.0);
             for i in 0..2 {
                 self.q[i].backward(
@@ -624,9 +633,20 @@ impl Part {
     }
 }
 
-/// [`Part::soft_values`]'s loop as work for [`vectorized`].
-struct SoftValues<'a> {
-    part: &'a mut Part,
+/// The parts not yet taken in a phase of a step: each thread takes the next
+/// one when it has finished the last, so a thread the host slows does less.
+type Parts<'a> = Mutex<std::slice::IterMut<'a, Part>>;
+
+/// The next part for a thread (a thread that panicked leaves the iterator as
+/// it was, and the step's join reports the panic).
+fn take<'a>(parts: &Parts<'a>) -> Option<&'a mut Part> {
+    parts.lock().unwrap_or_else(PoisonError::into_inner).next()
+}
+
+/// One thread's share of the soft values: parts until none is left.
+struct SoftValues<'a, 'p> {
+    parts: &'a Parts<'p>,
+    scratch: &'a mut PartScratch,
     kernel: Kernel,
     s2: &'a [f32],
     b: usize,
@@ -635,59 +655,62 @@ struct SoftValues<'a> {
     hi: f32,
 }
 
-impl Vectorized for SoftValues<'_> {
+impl Vectorized for SoftValues<'_, '_> {
     type Out = ();
     #[inline(always)]
     fn run(self) {
-        let SoftValues {
-            part,
-            kernel,
-            s2,
-            b,
-            noise2,
-            lo,
-            hi,
-        } = self;
-        let (n, d) = (part.n(), part.d());
-        for m in 0..part.k {
-            part.sample(
-                kernel,
-                m,
-                s2,
-                b,
-                &noise2[m * b * d..(m + 1) * b * d],
-                lo,
-                hi,
+        while let Some(part) = take(self.parts) {
+            let s = &mut *self.scratch;
+            part.soft_values(
+                s,
+                self.kernel,
+                self.s2,
+                self.b,
+                self.noise2,
+                self.lo,
+                self.hi,
             );
-            let s = &mut part.scratch;
-            Part::join(&mut s.sa, s2, &s.act, n, d, b);
-            part.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
-            part.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
-            let alpha = part.log_alpha[m].exp();
-            let (q1, q2) = (s.q[0].out(), s.q[1].out());
-            for j in 0..b {
-                s.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
-            }
         }
     }
 }
 
-/// [`Part::train`]'s loop (every member's step) as work for [`vectorized`].
-struct Train<'a> {
-    part: &'a mut Part,
+/// One thread's share of the training step: parts until none is left.
+struct Train<'a, 'p> {
+    parts: &'a Parts<'p>,
+    scratch: &'a mut PartScratch,
     inp: &'a StepIn<'a>,
     lo: f32,
     hi: f32,
 }
 
-impl Vectorized for Train<'_> {
+impl Vectorized for Train<'_, '_> {
     type Out = ();
     #[inline(always)]
     fn run(self) {
-        for lm in 0..self.part.k {
-            self.part.member_step(lm, self.inp, self.lo, self.hi, true);
+        while let Some(part) = take(self.parts) {
+            for lm in 0..part.k {
+                part.member_step(self.scratch, lm, self.inp, self.lo, self.hi, true);
+            }
         }
     }
+}
+
+/// Runs each of `works` on a thread of its own (the first on the caller's),
+/// in `kernel`'s vectors, with flush-to-zero on.
+fn on_threads<W: Vectorized<Out = ()> + Send>(kernel: Kernel, works: Vec<W>) {
+    let run = move |w: W| {
+        let _ftz = FlushDenormals::new();
+        vectorized(kernel, w);
+    };
+    let mut works = works.into_iter();
+    let Some(first) = works.next() else { return };
+    std::thread::scope(|sc| {
+        let others: Vec<_> = works.map(|w| sc.spawn(move || run(w))).collect();
+        run(first);
+        for h in others {
+            h.join().expect("a SAC step's thread panicked");
+        }
+    });
 }
 
 impl SacBank {
@@ -717,21 +740,21 @@ impl SacBank {
             ChaCha8Rng::seed_from_u64(root.random()),
         ];
         let noise_rng = ChaCha8Rng::seed_from_u64(root.random());
-        let nparts = cfg.threads.clamp(1, 2).min(k);
-        let mut parts = Vec::new();
-        let mut first = 0;
-        for p in 0..nparts {
-            let size = k / nparts + usize::from(p < k % nparts);
-            parts.push(Part::new(first, size, n, d, cfg, &mut rngs));
-            first += size;
-        }
+        // Member by member from the same streams, so the weights do not depend
+        // on how the members are grouped.
+        let parts: Vec<Part> = (0..k)
+            .map(|m| Part::new(m, 1, n, d, cfg, &mut rngs))
+            .collect();
         let b = cfg.batch;
+        let threads = cfg.threads.clamp(1, 2).min(k);
+        let scratch = vec![PartScratch::new(&parts[0], b); threads];
         Ok(SacBank {
             cfg: cfg.clone(),
             k,
             n,
             d,
             parts,
+            scratch,
             rng: noise_rng,
             step: 0,
             noise2: vec![0.0; k * b * d],
@@ -767,7 +790,7 @@ impl SacBank {
     }
 
     fn locate(&self, m: usize) -> (usize, usize) {
-        let p = usize::from(self.parts.len() > 1 && m >= self.parts[1].first);
+        let p = self.parts.partition_point(|p| p.first + p.k <= m);
         (p, m - self.parts[p].first)
     }
 
@@ -782,11 +805,10 @@ impl SacBank {
     pub fn act(&mut self, m: usize, x: &[f32], noise: Option<&[f32]>, out: &mut [f32]) {
         let (p, lm) = self.locate(m);
         let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
-        let part = &mut self.parts[p];
+        let s = &mut self.scratch[0].actor;
         let d = self.d;
-        part.actor
-            .forward(self.kernel, lm, x, 1, &mut part.scratch.actor);
-        let o = part.scratch.actor.out();
+        self.parts[p].actor.forward(self.kernel, lm, x, 1, s);
+        let o = s.out();
         match noise {
             Some(e) => {
                 squash(&o[..2 * d], e, lo, hi, out);
@@ -803,22 +825,26 @@ impl SacBank {
     /// noise `noise2` (`[K][b][d]`).
     fn compute_values(&mut self, s2: &[f32], b: usize) {
         let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
-        let kernel = self.kernel;
-        let noise2 = &self.noise2;
-        let (d, first1) = (self.d, self.parts.get(1).map_or(self.k, |p| p.first));
-        match self.parts.as_mut_slice() {
-            [one] => one.soft_values(kernel, s2, b, &noise2[..], lo, hi),
-            [a, c] => std::thread::scope(|sc| {
-                let h =
-                    sc.spawn(|| c.soft_values(kernel, s2, b, &noise2[first1 * b * d..], lo, hi));
-                a.soft_values(kernel, s2, b, &noise2[..], lo, hi);
-                h.join().expect("a SAC step's second thread panicked");
-            }),
-            _ => unreachable!("one or two parts"),
-        }
+        let (kernel, noise2) = (self.kernel, &self.noise2[..]);
+        let parts = Mutex::new(self.parts.iter_mut());
+        let works = self
+            .scratch
+            .iter_mut()
+            .map(|scratch| SoftValues {
+                parts: &parts,
+                scratch,
+                kernel,
+                s2,
+                b,
+                noise2,
+                lo,
+                hi,
+            })
+            .collect();
+        on_threads(kernel, works);
         for p in &self.parts {
             let k = p.k;
-            self.values[p.first * b..(p.first + k) * b].copy_from_slice(&p.scratch.values[..k * b]);
+            self.values[p.first * b..(p.first + k) * b].copy_from_slice(&p.values[..k * b]);
         }
     }
 
@@ -842,6 +868,11 @@ impl SacBank {
         }
         for p in &mut self.parts {
             p.reserve(b);
+        }
+        if self.scratch[0].y.len() < b {
+            for s in &mut self.scratch {
+                *s = PartScratch::new(&self.parts[0], b);
+            }
         }
         let nd = self.k * b * self.d;
         fill_normal(&mut self.rng, &mut self.noise2[..nd]);
@@ -872,20 +903,24 @@ impl SacBank {
             kernel: self.kernel,
         };
         let (lo, hi) = (c.log_std_min, c.log_std_max);
-        match self.parts.as_mut_slice() {
-            [one] => one.train(&inp, lo, hi),
-            [a, second] => std::thread::scope(|sc| {
-                let h = sc.spawn(|| second.train(&inp, lo, hi));
-                a.train(&inp, lo, hi);
-                h.join().expect("a SAC step's second thread panicked");
-            }),
-            _ => unreachable!("one or two parts"),
-        }
+        let parts = Mutex::new(self.parts.iter_mut());
+        let works = self
+            .scratch
+            .iter_mut()
+            .map(|scratch| Train {
+                parts: &parts,
+                scratch,
+                inp: &inp,
+                lo,
+                hi,
+            })
+            .collect();
+        on_threads(self.kernel, works);
         let mut losses = SacLosses::default();
         for p in &self.parts {
-            losses.critic.extend_from_slice(&p.scratch.losses.0[..p.k]);
-            losses.actor.extend_from_slice(&p.scratch.losses.1[..p.k]);
-            losses.alpha.extend_from_slice(&p.scratch.losses.2[..p.k]);
+            losses.critic.extend_from_slice(&p.losses.0[..p.k]);
+            losses.actor.extend_from_slice(&p.losses.1[..p.k]);
+            losses.alpha.extend_from_slice(&p.losses.2[..p.k]);
         }
         losses
     }

@@ -75,12 +75,12 @@ fn step_in<'a>(bank: &'a SacBank, batch: &'a SacBatch, succ: &'a Successors) -> 
 
 /// Member 0's three losses, recomputed from the forward passes alone (in f64
 /// over the f32 outputs), with the targets' values as given.
-fn losses(part: &mut Part, inp: &StepIn) -> (f64, f64, f64) {
+fn losses(part: &Part, inp: &StepIn) -> (f64, f64, f64) {
     let (lo, hi) = (-20.0, 2.0);
     let kernel = inp.kernel;
     let noise = &inp.noise[..B * D];
-    part.sample(kernel, 0, &inp.batch.s, B, noise, lo, hi);
-    let s = &mut part.scratch;
+    let s = &mut PartScratch::new(part, B);
+    part.sample(s, kernel, 0, &inp.batch.s, B, noise, lo, hi);
     let logp: Vec<f64> = s.logp[..B].iter().map(|&v| f64::from(v)).collect();
     let act = s.act[..B * D].to_vec();
     let alpha = f64::from(part.log_alpha[0]).exp();
@@ -104,7 +104,7 @@ fn losses(part: &mut Part, inp: &StepIn) -> (f64, f64, f64) {
     }
     Part::join(&mut s.sa, &inp.batch.s, &act, N, D, B);
     let mut l_actor = 0.0;
-    let mut qs = [vec![0.0; B], vec![0.0; B]];
+    let mut qs = [vec![0.0f32; B], vec![0.0; B]];
     for i in 0..2 {
         part.q[i].forward(kernel, 0, &s.sa, B, &mut s.q[i]);
         qs[i] = s.q[i].out()[..B].to_vec();
@@ -156,7 +156,8 @@ fn check(
 fn bank_and_batch() -> (SacBank, SacBatch, Successors) {
     let mut bank = SacBank::new(&cfg(1), 2, N, D, 7).unwrap();
     // A temperature other than 1 so that α's terms are not hidden.
-    bank.parts[0].log_alpha = vec![-0.7, 0.3];
+    bank.parts[0].log_alpha = vec![-0.7];
+    bank.parts[1].log_alpha = vec![0.3];
     let b = batch(3, &[0, 1, 0, 1, 0]);
     (bank, b, two())
 }
@@ -165,11 +166,11 @@ fn bank_and_batch() -> (SacBank, SacBatch, Successors) {
 fn the_critic_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let mut part = bank.parts[0].clone();
+    let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
     let inp = step_in(&bank, &b, &succ);
-    part.member_step(0, &inp, -20.0, 2.0, false);
+    part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
     for i in 0..2 {
-        let analytic = part.scratch.q[i].grad.clone();
+        let analytic = s.q[i].grad.clone();
         let n = part.q[i].stride;
         let cell = std::cell::RefCell::new(part.clone());
         check(
@@ -177,7 +178,7 @@ fn the_critic_gradient_matches_finite_differences() {
             &analytic,
             n,
             |k, h| cell.borrow_mut().q[i].params[k] += h,
-            || losses(&mut cell.borrow_mut(), &inp).0,
+            || losses(&cell.borrow(), &inp).0,
         );
     }
 }
@@ -186,10 +187,10 @@ fn the_critic_gradient_matches_finite_differences() {
 fn the_actor_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let mut part = bank.parts[0].clone();
+    let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
     let inp = step_in(&bank, &b, &succ);
-    part.member_step(0, &inp, -20.0, 2.0, false);
-    let analytic = part.scratch.actor.grad.clone();
+    part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
+    let analytic = s.actor.grad.clone();
     assert!(analytic.iter().any(|&g| g != 0.0));
     let n = part.actor.stride;
     let cell = std::cell::RefCell::new(part);
@@ -198,7 +199,7 @@ fn the_actor_gradient_matches_finite_differences() {
         &analytic,
         n,
         |k, h| cell.borrow_mut().actor.params[k] += h,
-        || losses(&mut cell.borrow_mut(), &inp).1,
+        || losses(&cell.borrow(), &inp).1,
     );
 }
 
@@ -206,17 +207,17 @@ fn the_actor_gradient_matches_finite_differences() {
 fn the_temperature_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let mut part = bank.parts[0].clone();
+    let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
     let inp = step_in(&bank, &b, &succ);
-    part.member_step(0, &inp, -20.0, 2.0, false);
-    let analytic = [part.scratch.g_alpha];
+    part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
+    let analytic = [s.g_alpha];
     let cell = std::cell::RefCell::new(part);
     check(
         "alpha",
         &analytic,
         1,
         |_, h| cell.borrow_mut().log_alpha[0] += h,
-        || losses(&mut cell.borrow_mut(), &inp).2,
+        || losses(&cell.borrow(), &inp).2,
     );
 }
 
@@ -225,16 +226,15 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
     let inp = step_in(&bank, &b, &succ);
-    let mut part = bank.parts[0].clone();
     // Member 1's soft value at s′, recomputed by hand from its own actor, its
     // target critics and its α, with the same noise.
+    let (one, s) = (&bank.parts[1], &mut bank.scratch[0].clone());
     let noise2 = &bank.noise2[B * D..2 * B * D];
-    part.sample(inp.kernel, 1, &b.s2, B, noise2, -20.0, 2.0);
-    let s = &mut part.scratch;
+    one.sample(s, inp.kernel, 0, &b.s2, B, noise2, -20.0, 2.0);
     let (logp, act) = (s.logp.clone(), s.act.clone());
     Part::join(&mut s.sa, &b.s2, &act, N, D, B);
-    part.target[0].forward(inp.kernel, 1, &s.sa, B, &mut s.q[0]);
-    part.target[1].forward(inp.kernel, 1, &s.sa, B, &mut s.q[1]);
+    one.target[0].forward(inp.kernel, 0, &s.sa, B, &mut s.q[0]);
+    one.target[1].forward(inp.kernel, 0, &s.sa, B, &mut s.q[1]);
     let alpha1 = 0.3f32.exp();
     for j in 0..B {
         let v = s.q[0].out()[j].min(s.q[1].out()[j]) - alpha1 * logp[j];
@@ -268,8 +268,10 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
             ],
         ),
     ] {
-        part.member_step(m, &inp, -20.0, 2.0, false);
-        assert_eq!(&part.scratch.y[..B], &expect, "member {m}");
+        bank.parts[m]
+            .clone()
+            .member_step(s, 0, &inp, -20.0, 2.0, false);
+        assert_eq!(&s.y[..B], &expect, "member {m}");
     }
     // And the critic of member 0 trained alone on class-0 transitions moves
     // towards γ·V_1.
@@ -278,10 +280,10 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
     let v = |bank: &mut SacBank| {
         prepare(bank, &b0);
         let inp = step_in(bank, &b0, &succ);
-        let mut part = bank.parts[0].clone();
-        part.member_step(0, &inp, -20.0, 2.0, false);
-        let q = part.scratch.q[0].out()[..B].to_vec();
-        let y = part.scratch.y[..B].to_vec();
+        let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
+        part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
+        let q = s.q[0].out()[..B].to_vec();
+        let y = s.y[..B].to_vec();
         q.iter()
             .zip(&y)
             .map(|(q, y)| f64::from((q - y).abs()))
@@ -303,10 +305,9 @@ fn a_member_satisfied_on_every_transition_learns_the_value_1() {
     for _ in 0..300 {
         bank.train_step(&b, &succ, 0.9);
     }
-    let mut part = bank.parts[0].clone();
-    let (k, s) = (Kernel::chosen(), &mut part.scratch);
+    let (k, s) = (Kernel::chosen(), &mut bank.scratch[0].clone());
     Part::join(&mut s.sa, &b.s, &b.a, N, D, B);
-    part.q[0].forward(k, 1, &s.sa, B, &mut s.q[0]);
+    bank.parts[1].q[0].forward(k, 0, &s.sa, B, &mut s.q[0]);
     for &q in &s.q[0].out()[..B] {
         assert!((q - 1.0).abs() < 0.05, "member 1's Q {q}, its target 1");
     }
