@@ -244,7 +244,8 @@ pub struct SacLosses {
     pub alpha: Vec<f32>,
 }
 
-/// The networks of members `first..first + k`, and what a step leaves for them.
+/// The networks of members `first..first + k`, and what a step leaves for them
+/// (the bank makes one part per member, so that the threads can share them out).
 #[derive(Clone, Debug)]
 struct Part {
     first: usize,
