@@ -461,44 +461,6 @@ impl Part {
         }
     }
 
-    /// Every member's soft value at s′ into `values` (`[k][b]`), with the
-    /// bank's noise `noise2` (`[K][b][d]`).
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn soft_values(
-        &mut self,
-        s: &mut PartScratch,
-        kernel: Kernel,
-        s2: &[f32],
-        b: usize,
-        noise2: &[f32],
-        lo: f32,
-        hi: f32,
-    ) {
-        let (n, d) = (self.n(), self.d());
-        for m in 0..self.k {
-            let g = self.first + m;
-            self.sample(
-                s,
-                kernel,
-                m,
-                s2,
-                b,
-                &noise2[g * b * d..(g + 1) * b * d],
-                lo,
-                hi,
-            );
-            Part::join(&mut s.sa, s2, &s.act, n, d, b);
-            self.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
-            self.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
-            let alpha = self.log_alpha[m].exp();
-            let (q1, q2) = (s.q[0].out(), s.q[1].out());
-            for j in 0..b {
-                self.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
-            }
-        }
-    }
-
     /// Member `lm`'s losses and gradients, and with `apply` its updates. Without
     /// `apply` (the gradient checks), the gradients are left in `s` (the
     /// critics' in `q[i].grad`, the actor's in `actor.grad`, the temperature's in
@@ -644,7 +606,9 @@ fn take<'a>(parts: &Parts<'a>) -> Option<&'a mut Part> {
     parts.lock().unwrap_or_else(PoisonError::into_inner).next()
 }
 
-/// One thread's share of the soft values: parts until none is left.
+/// One thread's share of the soft values at s′ (each member's into its part's
+/// `values`, `[k][b]`, with the bank's noise `noise2`, `[K][b][d]`): parts
+/// until none is left.
 struct SoftValues<'a, 'p> {
     parts: &'a Parts<'p>,
     scratch: &'a mut PartScratch,
@@ -660,17 +624,31 @@ impl Vectorized for SoftValues<'_, '_> {
     type Out = ();
     #[inline(always)]
     fn run(self) {
-        while let Some(part) = take(self.parts) {
-            let s = &mut *self.scratch;
-            part.soft_values(
-                s,
-                self.kernel,
-                self.s2,
-                self.b,
-                self.noise2,
-                self.lo,
-                self.hi,
-            );
+        let SoftValues {
+            parts,
+            scratch: s,
+            kernel,
+            s2,
+            b,
+            noise2,
+            lo,
+            hi,
+        } = self;
+        while let Some(part) = take(parts) {
+            let (n, d) = (part.n(), part.d());
+            for m in 0..part.k {
+                let g = part.first + m;
+                let noise = &noise2[g * b * d..(g + 1) * b * d];
+                part.sample(s, kernel, m, s2, b, noise, lo, hi);
+                Part::join(&mut s.sa, s2, &s.act, n, d, b);
+                part.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
+                part.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
+                let alpha = part.log_alpha[m].exp();
+                let (q1, q2) = (s.q[0].out(), s.q[1].out());
+                for j in 0..b {
+                    part.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
+                }
+            }
         }
     }
 }
