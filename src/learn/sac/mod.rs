@@ -47,10 +47,9 @@
 //! Members are stepped as in the DQN bank: one member's passes and update
 //! before the next's, the bank's products and Adam, the element-wise loops
 //! compiled for the kernel path's vectors ([`crate::learn::kernels::vectorized`]),
-//! flush-to-zero during a step. Each member's networks are a part of their own;
-//! with `threads = 2` a second scoped thread joins the caller's, and each thread
-//! takes the next part not yet stepped when it has finished the last, so the one
-//! the machine runs faster does more. All noise of a step is drawn first, on the
+//! flush-to-zero during a step. With `threads = 2` a second scoped thread joins
+//! the caller's, and each thread takes the next member not yet stepped when it
+//! has finished the last, so the one the machine runs faster does more. All noise of a step is drawn first, on the
 //! caller, from the bank's own ChaCha stream, and a member goes through the same
 //! operations whichever thread takes it, so results are bit-identical whatever
 //! the number of threads.
@@ -244,28 +243,23 @@ pub struct SacLosses {
     pub alpha: Vec<f32>,
 }
 
-/// The networks of members `first..first + k`, and what a step leaves for them
-/// (the bank makes one part per member, so that the threads can share them out).
+/// One member's networks and temperature, and the losses of its last step.
 #[derive(Clone, Debug)]
-struct Part {
-    first: usize,
-    k: usize,
+struct Member {
     actor: Net,
     q: [Net; 2],
     target: [Net; 2],
-    log_alpha: Vec<f32>,
-    alpha_m: Vec<f32>,
-    alpha_v: Vec<f32>,
-    /// This part's soft values at s′, `[k][b]`.
-    values: Vec<f32>,
-    /// Its members' critic, actor and temperature losses.
-    losses: (Vec<f32>, Vec<f32>, Vec<f32>),
+    log_alpha: f32,
+    alpha_m: f32,
+    alpha_v: f32,
+    /// Critic, actor and temperature.
+    losses: [f32; 3],
 }
 
-/// What one thread works in while it steps a member (any member: the parts
-/// share one shape).
+/// What one thread works in while it steps a member (any member: they share
+/// one shape).
 #[derive(Clone, Debug, Default)]
-struct PartScratch {
+struct Scratchpad {
     actor: Scratch,
     q: [Scratch; 2],
     /// `[b][n + d]`: features and action, the critics' input.
@@ -284,13 +278,13 @@ struct PartScratch {
     g_alpha: f32,
 }
 
-impl PartScratch {
-    /// Room for a batch of `b` on the shape of `part`'s networks.
-    fn new(part: &Part, b: usize) -> PartScratch {
-        let (n, d) = (part.n(), part.d());
-        PartScratch {
-            actor: Scratch::new(&part.actor, b),
-            q: [Scratch::new(&part.q[0], b), Scratch::new(&part.q[1], b)],
+impl Scratchpad {
+    /// Room for a batch of `b` on the shape of `member`'s networks.
+    fn new(member: &Member, b: usize) -> Scratchpad {
+        let (n, d) = (member.n(), member.d());
+        Scratchpad {
+            actor: Scratch::new(&member.actor, b),
+            q: [Scratch::new(&member.q[0], b), Scratch::new(&member.q[1], b)],
             sa: vec![0.0; b * (n + d)],
             act: vec![0.0; b * d],
             logp: vec![0.0; b],
@@ -304,7 +298,7 @@ impl PartScratch {
     }
 }
 
-/// What every part's step reads.
+/// What every member's step reads.
 struct StepIn<'a> {
     batch: &'a SacBatch,
     b: usize,
@@ -328,10 +322,10 @@ pub struct SacBank {
     k: usize,
     n: usize,
     d: usize,
-    /// One part per member, handed out to the threads one at a time.
-    parts: Vec<Part>,
+    /// Handed out to the threads one at a time.
+    members: Vec<Member>,
     /// One per thread.
-    scratch: Vec<PartScratch>,
+    scratch: Vec<Scratchpad>,
     rng: ChaCha8Rng,
     step: u64,
     noise2: Vec<f32>,
@@ -371,38 +365,28 @@ fn squash(out: &[f32], eps: &[f32], lo: f32, hi: f32, a: &mut [f32]) -> f32 {
     logp
 }
 
-impl Part {
-    fn new(
-        first: usize,
-        k: usize,
-        n: usize,
-        d: usize,
-        cfg: &SacConfig,
-        rngs: &mut [ChaCha8Rng; 3],
-    ) -> Part {
+impl Member {
+    fn new(n: usize, d: usize, cfg: &SacConfig, rngs: &mut [ChaCha8Rng; 3]) -> Member {
         let mut aw = vec![n];
         aw.extend_from_slice(&cfg.hidden);
         aw.push(2 * d);
         let mut qw = vec![n + d];
         qw.extend_from_slice(&cfg.hidden);
         qw.push(1);
-        let actor = Net::new(&aw, k, &mut rngs[0], true);
+        let actor = Net::new(&aw, &mut rngs[0], true);
         let q = [
-            Net::new(&qw, k, &mut rngs[1], true),
-            Net::new(&qw, k, &mut rngs[2], true),
+            Net::new(&qw, &mut rngs[1], true),
+            Net::new(&qw, &mut rngs[2], true),
         ];
         let target = [q[0].target_copy(), q[1].target_copy()];
-        Part {
-            first,
-            k,
+        Member {
             actor,
             q,
             target,
-            log_alpha: vec![cfg.init_alpha.ln(); k],
-            alpha_m: vec![0.0; k],
-            alpha_v: vec![0.0; k],
-            values: vec![0.0; k * cfg.batch],
-            losses: (vec![0.0; k], vec![0.0; k], vec![0.0; k]),
+            log_alpha: cfg.init_alpha.ln(),
+            alpha_m: 0.0,
+            alpha_v: 0.0,
+            losses: [0.0; 3],
         }
     }
 
@@ -412,13 +396,6 @@ impl Part {
 
     fn n(&self) -> usize {
         self.actor.n_in()
-    }
-
-    /// Room for the soft values of a batch of `b`.
-    fn reserve(&mut self, b: usize) {
-        if self.values.len() < self.k * b {
-            self.values = vec![0.0; self.k * b];
-        }
     }
 
     /// Writes `[x_j, a_j]` rows into `sa`.
@@ -431,16 +408,15 @@ impl Part {
         }
     }
 
-    /// Samples member m's actions at `x` with `noise` (`[b][d]`) into `s.act`
+    /// Samples the member's actions at `x` with `noise` (`[b][d]`) into `s.act`
     /// and their log-probabilities into `s.logp`, leaving the actor's
     /// activations in `s.actor`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn sample(
         &self,
-        s: &mut PartScratch,
+        s: &mut Scratchpad,
         kernel: Kernel,
-        m: usize,
         x: &[f32],
         b: usize,
         noise: &[f32],
@@ -448,7 +424,7 @@ impl Part {
         hi: f32,
     ) {
         let d = self.d();
-        self.actor.forward(kernel, m, x, b, &mut s.actor);
+        self.actor.forward(kernel, x, b, &mut s.actor);
         let out = s.actor.out();
         for j in 0..b {
             s.logp[j] = squash(
@@ -461,33 +437,25 @@ impl Part {
         }
     }
 
-    /// Member `lm`'s losses and gradients, and with `apply` its updates. Without
+    /// The losses and gradients of this member, member `m` of the bank, and with
+    /// `apply` its updates. Without
     /// `apply` (the gradient checks), the gradients are left in `s` (the
     /// critics' in `q[i].grad`, the actor's in `actor.grad`, the temperature's in
     /// `g_alpha`) and the actor's loss reads the critics as they were.
     #[inline(always)]
-    fn member_step(
-        &mut self,
-        s: &mut PartScratch,
-        lm: usize,
-        inp: &StepIn,
-        lo: f32,
-        hi: f32,
-        apply: bool,
-    ) {
+    fn step(&mut self, s: &mut Scratchpad, m: usize, inp: &StepIn, lo: f32, hi: f32, apply: bool) {
         let (n, d, b) = (self.n(), self.d(), inp.b);
         let kernel = inp.kernel;
         let inv_b = 1.0 / b as f32;
         {
-            let m = self.first + lm;
             let noise = &inp.noise[m * b * d..(m + 1) * b * d];
             // The actor's sample at s (its activations stay for its backward pass).
-            self.sample(s, kernel, lm, &inp.batch.s, b, noise, lo, hi);
-            let alpha = self.log_alpha[lm].exp();
+            self.sample(s, kernel, &inp.batch.s, b, noise, lo, hi);
+            let alpha = self.log_alpha.exp();
             // The temperature's gradient: −mean(log π + d_target) (α's own log).
             let mean_logp: f32 = s.logp[..b].iter().sum::<f32>() * inv_b;
             let g_alpha = -(mean_logp + inp.target_entropy);
-            self.losses.2[lm] = -self.log_alpha[lm] * (mean_logp + inp.target_entropy);
+            self.losses[2] = -self.log_alpha * (mean_logp + inp.target_entropy);
             s.g_alpha = g_alpha;
             // Targets.
             for j in 0..b {
@@ -498,28 +466,28 @@ impl Part {
                 };
             }
             // The critics at (s, a): ½ Σ_i mean (Q_i − y)².
-            Part::join(&mut s.sa, &inp.batch.s, &inp.batch.a, n, d, b);
+            Member::join(&mut s.sa, &inp.batch.s, &inp.batch.a, n, d, b);
             let mut closs = 0.0f64;
             for i in 0..2 {
-                self.q[i].forward(kernel, lm, &s.sa, b, &mut s.q[i]);
+                self.q[i].forward(kernel, &s.sa, b, &mut s.q[i]);
                 let q = s.q[i].out();
                 for (j, &qj) in q.iter().enumerate().take(b) {
                     let e = qj - s.y[j];
                     closs += 0.5 * f64::from(e) * f64::from(e) / b as f64;
                     s.dq[i][j] = e * inv_b;
                 }
-                self.q[i].backward(kernel, lm, &s.sa, b, &s.dq[i], &mut s.q[i], true, None);
+                self.q[i].backward(kernel, &s.sa, b, &s.dq[i], &mut s.q[i], true, None);
                 if apply {
                     let grad = std::mem::take(&mut s.q[i].grad);
-                    self.q[i].adam(lm, &grad, inp.adam);
+                    self.q[i].adam(&grad, inp.adam);
                     s.q[i].grad = grad;
                 }
             }
-            self.losses.0[lm] = closs as f32;
+            self.losses[0] = closs as f32;
             // The actor at s: mean(α log π(ã|s) − min_i Q_i(s, ã)), the critics updated.
-            Part::join(&mut s.sa, &inp.batch.s, &s.act, n, d, b);
-            self.q[0].forward(kernel, lm, &s.sa, b, &mut s.q[0]);
-            self.q[1].forward(kernel, lm, &s.sa, b, &mut s.q[1]);
+            Member::join(&mut s.sa, &inp.batch.s, &s.act, n, d, b);
+            self.q[0].forward(kernel, &s.sa, b, &mut s.q[0]);
+            self.q[1].forward(kernel, &s.sa, b, &mut s.q[1]);
             let mut aloss = 0.0f64;
             {
                 let (q1, q2) = (s.q[0].out(), s.q[1].out());
@@ -531,12 +499,11 @@ impl Part {
                     s.dq[1][j] = if first { 0.0 } else { -inv_b };
                 }
             }
-            self.losses.1[lm] = aloss as f32;
+            self.losses[1] = aloss as f32;
             s.dq_a[..b * d].fill(0.0);
             for i in 0..2 {
                 self.q[i].backward(
                     kernel,
-                    lm,
                     &s.sa,
                     b,
                     &s.dq[i],
@@ -575,43 +542,95 @@ impl Part {
             }
             let x = &inp.batch.s;
             self.actor
-                .backward(kernel, lm, x, b, &s.dout_actor, &mut s.actor, true, None);
+                .backward(kernel, x, b, &s.dout_actor, &mut s.actor, true, None);
             if !apply {
                 return;
             }
             let grad = std::mem::take(&mut s.actor.grad);
-            self.actor.adam(lm, &grad, inp.adam);
+            self.actor.adam(&grad, inp.adam);
             s.actor.grad = grad;
             // The temperature.
-            let mut la = [self.log_alpha[lm]];
-            let mut mm = [self.alpha_m[lm]];
-            let mut vv = [self.alpha_v[lm]];
-            crate::learn::bank::step::adam_update(&mut la, &[g_alpha], &mut mm, &mut vv, inp.adam);
-            (self.log_alpha[lm], self.alpha_m[lm], self.alpha_v[lm]) = (la[0], mm[0], vv[0]);
+            crate::learn::bank::step::adam_update(
+                std::slice::from_mut(&mut self.log_alpha),
+                &[g_alpha],
+                std::slice::from_mut(&mut self.alpha_m),
+                std::slice::from_mut(&mut self.alpha_v),
+                inp.adam,
+            );
             // The target critics.
             for i in 0..2 {
-                self.target[i].polyak(lm, &self.q[i], inp.tau);
+                self.target[i].polyak(&self.q[i], inp.tau);
             }
         }
     }
 }
 
-/// The parts not yet taken in a phase of a step: each thread takes the next
-/// one when it has finished the last, so a thread the host slows does less.
-type Parts<'a> = Mutex<std::slice::IterMut<'a, Part>>;
-
-/// The next part for a thread (a thread that panicked leaves the iterator as
-/// it was, and the step's join reports the panic).
-fn take<'a>(parts: &Parts<'a>) -> Option<&'a mut Part> {
-    parts.lock().unwrap_or_else(PoisonError::into_inner).next()
+/// What each thread does with each item of a phase of a step.
+trait EachItem<T>: Sync {
+    /// Must be `#[inline(always)]`, to be compiled into [`Shared`]'s copies
+    /// for the path's vectors.
+    fn each(&self, item: T, s: &mut Scratchpad);
 }
 
-/// One thread's share of the soft values at s′ (each member's into its part's
-/// `values`, `[k][b]`, with the bank's noise `noise2`, `[K][b][d]`): parts
-/// until none is left.
-struct SoftValues<'a, 'p> {
-    parts: &'a Parts<'p>,
-    scratch: &'a mut PartScratch,
+/// One thread's share of a phase: it takes the next item not yet taken when
+/// it has finished the last, so a thread the host slows does less.
+struct Shared<'a, I, E> {
+    items: &'a Mutex<I>,
+    scratch: &'a mut Scratchpad,
+    each: &'a E,
+}
+
+impl<I: Iterator, E: EachItem<I::Item>> Vectorized for Shared<'_, I, E> {
+    type Out = ();
+    #[inline(always)]
+    fn run(self) {
+        // A thread that panicked leaves the iterator as it was, and the
+        // phase's join reports the panic.
+        let next = || {
+            self.items
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .next()
+        };
+        while let Some(item) = next() {
+            self.each.each(item, self.scratch);
+        }
+    }
+}
+
+/// `each` on every item of `items`, shared out between one thread per
+/// scratchpad (the first is the caller's), each in `kernel`'s vectors with
+/// flush-to-zero on.
+fn on_threads<I, E>(kernel: Kernel, items: I, scratch: &mut [Scratchpad], each: &E)
+where
+    I: Iterator + Send,
+    E: EachItem<I::Item>,
+{
+    let items = Mutex::new(items);
+    let run = |scratch| {
+        let _ftz = FlushDenormals::new();
+        vectorized(
+            kernel,
+            Shared {
+                items: &items,
+                scratch,
+                each,
+            },
+        );
+    };
+    let (first, others) = scratch.split_first_mut().expect("one thread at least");
+    std::thread::scope(|sc| {
+        let others: Vec<_> = others.iter_mut().map(|s| sc.spawn(|| run(s))).collect();
+        run(first);
+        for h in others {
+            h.join().expect("a SAC step's thread panicked");
+        }
+    });
+}
+
+/// The soft values at s′: member m's into its `[b]` row of the bank's values,
+/// with its rows of the noise `noise2` (`[K][b][d]`).
+struct SoftValues<'a> {
     kernel: Kernel,
     s2: &'a [f32],
     b: usize,
@@ -620,76 +639,43 @@ struct SoftValues<'a, 'p> {
     hi: f32,
 }
 
-impl Vectorized for SoftValues<'_, '_> {
-    type Out = ();
+impl EachItem<((usize, &mut Member), &mut [f32])> for SoftValues<'_> {
     #[inline(always)]
-    fn run(self) {
+    fn each(&self, ((m, member), values): ((usize, &mut Member), &mut [f32]), s: &mut Scratchpad) {
         let SoftValues {
-            parts,
-            scratch: s,
             kernel,
             s2,
             b,
             noise2,
             lo,
             hi,
-        } = self;
-        while let Some(part) = take(parts) {
-            let (n, d) = (part.n(), part.d());
-            for m in 0..part.k {
-                let g = part.first + m;
-                let noise = &noise2[g * b * d..(g + 1) * b * d];
-                part.sample(s, kernel, m, s2, b, noise, lo, hi);
-                Part::join(&mut s.sa, s2, &s.act, n, d, b);
-                part.target[0].forward(kernel, m, &s.sa, b, &mut s.q[0]);
-                part.target[1].forward(kernel, m, &s.sa, b, &mut s.q[1]);
-                let alpha = part.log_alpha[m].exp();
-                let (q1, q2) = (s.q[0].out(), s.q[1].out());
-                for j in 0..b {
-                    part.values[m * b + j] = q1[j].min(q2[j]) - alpha * s.logp[j];
-                }
-            }
+        } = *self;
+        let (n, d) = (member.n(), member.d());
+        let noise = &noise2[m * b * d..(m + 1) * b * d];
+        member.sample(s, kernel, s2, b, noise, lo, hi);
+        Member::join(&mut s.sa, s2, &s.act, n, d, b);
+        member.target[0].forward(kernel, &s.sa, b, &mut s.q[0]);
+        member.target[1].forward(kernel, &s.sa, b, &mut s.q[1]);
+        let alpha = member.log_alpha.exp();
+        let (q1, q2) = (s.q[0].out(), s.q[1].out());
+        for j in 0..b {
+            values[j] = q1[j].min(q2[j]) - alpha * s.logp[j];
         }
     }
 }
 
-/// One thread's share of the training step: parts until none is left.
-struct Train<'a, 'p> {
-    parts: &'a Parts<'p>,
-    scratch: &'a mut PartScratch,
+/// The training step of member m.
+struct Train<'a> {
     inp: &'a StepIn<'a>,
     lo: f32,
     hi: f32,
 }
 
-impl Vectorized for Train<'_, '_> {
-    type Out = ();
+impl EachItem<(usize, &mut Member)> for Train<'_> {
     #[inline(always)]
-    fn run(self) {
-        while let Some(part) = take(self.parts) {
-            for lm in 0..part.k {
-                part.member_step(self.scratch, lm, self.inp, self.lo, self.hi, true);
-            }
-        }
+    fn each(&self, (m, member): (usize, &mut Member), s: &mut Scratchpad) {
+        member.step(s, m, self.inp, self.lo, self.hi, true);
     }
-}
-
-/// Runs each of `works` on a thread of its own (the first on the caller's),
-/// in `kernel`'s vectors, with flush-to-zero on.
-fn on_threads<W: Vectorized<Out = ()> + Send>(kernel: Kernel, works: Vec<W>) {
-    let run = move |w: W| {
-        let _ftz = FlushDenormals::new();
-        vectorized(kernel, w);
-    };
-    let mut works = works.into_iter();
-    let Some(first) = works.next() else { return };
-    std::thread::scope(|sc| {
-        let others: Vec<_> = works.map(|w| sc.spawn(move || run(w))).collect();
-        run(first);
-        for h in others {
-            h.join().expect("a SAC step's thread panicked");
-        }
-    });
 }
 
 impl SacBank {
@@ -719,20 +705,17 @@ impl SacBank {
             ChaCha8Rng::seed_from_u64(root.random()),
         ];
         let noise_rng = ChaCha8Rng::seed_from_u64(root.random());
-        // Member by member from the same streams, so the weights do not depend
-        // on how the members are grouped.
-        let parts: Vec<Part> = (0..k)
-            .map(|m| Part::new(m, 1, n, d, cfg, &mut rngs))
-            .collect();
+        // Member by member, each network from its own stream.
+        let members: Vec<Member> = (0..k).map(|_| Member::new(n, d, cfg, &mut rngs)).collect();
         let b = cfg.batch;
         let threads = cfg.threads.clamp(1, 2).min(k);
-        let scratch = vec![PartScratch::new(&parts[0], b); threads];
+        let scratch = vec![Scratchpad::new(&members[0], b); threads];
         Ok(SacBank {
             cfg: cfg.clone(),
             k,
             n,
             d,
-            parts,
+            members,
             scratch,
             rng: noise_rng,
             step: 0,
@@ -768,25 +751,18 @@ impl SacBank {
         &self.cfg
     }
 
-    fn locate(&self, m: usize) -> (usize, usize) {
-        let p = self.parts.partition_point(|p| p.first + p.k <= m);
-        (p, m - self.parts[p].first)
-    }
-
     /// Member m's temperature α.
     pub fn alpha(&self, m: usize) -> f32 {
-        let (p, lm) = self.locate(m);
-        self.parts[p].log_alpha[lm].exp()
+        self.members[m].log_alpha.exp()
     }
 
     /// Member m's action at the features `x` into `out` (in [−1, 1]^d): with
     /// `noise` (d standard normal draws) a sample, without it tanh(μ).
     pub fn act(&mut self, m: usize, x: &[f32], noise: Option<&[f32]>, out: &mut [f32]) {
-        let (p, lm) = self.locate(m);
         let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
         let s = &mut self.scratch[0].actor;
         let d = self.d;
-        self.parts[p].actor.forward(self.kernel, lm, x, 1, s);
+        self.members[m].actor.forward(self.kernel, x, 1, s);
         let o = s.out();
         match noise {
             Some(e) => {
@@ -803,28 +779,20 @@ impl SacBank {
     /// Every member's soft value `V_j(s′_b)` on the batch, `[K][b]`, with the
     /// noise `noise2` (`[K][b][d]`).
     fn compute_values(&mut self, s2: &[f32], b: usize) {
-        let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
-        let (kernel, noise2) = (self.kernel, &self.noise2[..]);
-        let parts = Mutex::new(self.parts.iter_mut());
-        let works = self
-            .scratch
+        let each = SoftValues {
+            kernel: self.kernel,
+            s2,
+            b,
+            noise2: &self.noise2,
+            lo: self.cfg.log_std_min,
+            hi: self.cfg.log_std_max,
+        };
+        let items = self
+            .members
             .iter_mut()
-            .map(|scratch| SoftValues {
-                parts: &parts,
-                scratch,
-                kernel,
-                s2,
-                b,
-                noise2,
-                lo,
-                hi,
-            })
-            .collect();
-        on_threads(kernel, works);
-        for p in &self.parts {
-            let k = p.k;
-            self.values[p.first * b..(p.first + k) * b].copy_from_slice(&p.values[..k * b]);
-        }
+            .enumerate()
+            .zip(self.values.chunks_mut(b));
+        on_threads(self.kernel, items, &mut self.scratch, &each);
     }
 
     /// One training step of every member on `batch` (features already scaled),
@@ -845,12 +813,9 @@ impl SacBank {
             self.noise = vec![0.0; self.k * b * self.d];
             self.noise2 = vec![0.0; self.k * b * self.d];
         }
-        for p in &mut self.parts {
-            p.reserve(b);
-        }
         if self.scratch[0].y.len() < b {
             for s in &mut self.scratch {
-                *s = PartScratch::new(&self.parts[0], b);
+                *s = Scratchpad::new(&self.members[0], b);
             }
         }
         let nd = self.k * b * self.d;
@@ -881,32 +846,24 @@ impl SacBank {
             target_entropy: c.entropy_per_dim * self.d as f32,
             kernel: self.kernel,
         };
-        let (lo, hi) = (c.log_std_min, c.log_std_max);
-        let parts = Mutex::new(self.parts.iter_mut());
-        let works = self
-            .scratch
-            .iter_mut()
-            .map(|scratch| Train {
-                parts: &parts,
-                scratch,
-                inp: &inp,
-                lo,
-                hi,
-            })
-            .collect();
-        on_threads(self.kernel, works);
-        let mut losses = SacLosses::default();
-        for p in &self.parts {
-            losses.critic.extend_from_slice(&p.losses.0[..p.k]);
-            losses.actor.extend_from_slice(&p.losses.1[..p.k]);
-            losses.alpha.extend_from_slice(&p.losses.2[..p.k]);
+        let each = Train {
+            inp: &inp,
+            lo: c.log_std_min,
+            hi: c.log_std_max,
+        };
+        let items = self.members.iter_mut().enumerate();
+        on_threads(self.kernel, items, &mut self.scratch, &each);
+        let ms = &self.members;
+        SacLosses {
+            critic: ms.iter().map(|m| m.losses[0]).collect(),
+            actor: ms.iter().map(|m| m.losses[1]).collect(),
+            alpha: ms.iter().map(|m| m.losses[2]).collect(),
         }
-        losses
     }
 
     /// Every array of the bank, in the order of a checkpoint: for each, the
-    /// parts' slices (member order).
-    fn arrays(p: &mut Part) -> [&mut Vec<f32>; 14] {
+    /// members' slices in member order.
+    fn arrays(p: &mut Member) -> [&mut [f32]; 14] {
         let [q0, q1] = &mut p.q;
         let [t0, t1] = &mut p.target;
         [
@@ -921,9 +878,9 @@ impl SacBank {
             &mut q1.adam_v,
             &mut t0.params,
             &mut t1.params,
-            &mut p.log_alpha,
-            &mut p.alpha_m,
-            &mut p.alpha_v,
+            std::slice::from_mut(&mut p.log_alpha),
+            std::slice::from_mut(&mut p.alpha_m),
+            std::slice::from_mut(&mut p.alpha_v),
         ]
     }
 
@@ -935,10 +892,10 @@ impl SacBank {
         ck::put_u64(w, self.d as u64)?;
         ck::put_u64(w, self.step)?;
         ck::put_json(w, &self.rng)?;
-        let mut parts = self.parts.clone();
+        let mut members = self.members.clone();
         for i in 0..14 {
             let mut all = Vec::new();
-            for p in &mut parts {
+            for p in &mut members {
                 all.extend_from_slice(Self::arrays(p)[i]);
             }
             ck::put_f32s(w, &all)?;
@@ -960,7 +917,7 @@ impl SacBank {
         for i in 0..14 {
             let all = ck::get_f32s(r)?;
             let want: usize = self
-                .parts
+                .members
                 .iter_mut()
                 .map(|p| Self::arrays(p)[i].len())
                 .sum();
@@ -968,7 +925,7 @@ impl SacBank {
                 return Err(invalid("a SAC bank of another size"));
             }
             let mut at = 0;
-            for p in &mut self.parts {
+            for p in &mut self.members {
                 let dst = Self::arrays(p);
                 let n = dst[i].len();
                 dst[i].copy_from_slice(&all[at..at + n]);

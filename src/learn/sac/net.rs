@@ -1,13 +1,13 @@
-//! K multi-layer perceptrons of one shape, member-major, with a hand-written
-//! backward pass that also gives the gradient of the input (the actor's loss
-//! reads the critics' gradient with respect to the action).
+//! One member's multi-layer perceptron, with a hand-written backward pass that
+//! also gives the gradient of the input (the actor's loss reads the critics'
+//! gradient with respect to the action).
 //!
-//! Member m's parameters are one block of [`Net::stride`] floats (layer by layer,
-//! the weights `[in][out]`, then the bias `[out]`), as in the DQN bank, and its
-//! Adam moments lie at the same offsets of theirs. The products are the bank's
-//! ([`crate::learn::kernels`]), and a member's forward pass, backward pass and
-//! update run one after the other on one [`Scratch`], so what a member touches
-//! stays in cache.
+//! Its parameters are one block of [`Net::stride`] floats (layer by layer, the
+//! weights `[in][out]`, then the bias `[out]`), as a DQN bank member's are, and
+//! its Adam moments lie at the same offsets of theirs. The products are the
+//! bank's ([`crate::learn::kernels`]), and a member's forward pass, backward pass
+//! and update run one after the other on one thread's [`Scratch`], so what a
+//! member touches stays in cache.
 // Loops over an index that walks several parallel arrays at once read more
 // plainly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
@@ -18,12 +18,11 @@ use rand_chacha::ChaCha8Rng;
 use crate::learn::bank::step::{adam_update, bias_act, col_sum, AdamStep};
 use crate::learn::kernels::{gemm_on, transpose_on, Kernel};
 
-/// K MLPs `widths[0] → … → widths[last]`, ReLU between layers, linear output.
+/// An MLP `widths[0] → … → widths[last]`, ReLU between layers, linear output.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Net {
     pub(crate) widths: Vec<usize>,
-    pub(crate) k: usize,
-    /// Parameters of one member.
+    /// The number of parameters.
     pub(crate) stride: usize,
     w_off: Vec<usize>,
     b_off: Vec<usize>,
@@ -64,10 +63,10 @@ impl Scratch {
 }
 
 impl Net {
-    /// `k` networks of `widths`, each weight and bias uniform on ±1/√fan_in
+    /// A network of `widths`, each weight and bias uniform on ±1/√fan_in
     /// (PyTorch's default for a linear layer, which SB3's and CleanRL's SAC keep),
-    /// drawn from `rng` member by member.
-    pub(crate) fn new(widths: &[usize], k: usize, rng: &mut ChaCha8Rng, train: bool) -> Net {
+    /// drawn from `rng`.
+    pub(crate) fn new(widths: &[usize], rng: &mut ChaCha8Rng, train: bool) -> Net {
         let (mut w_off, mut b_off) = (Vec::new(), Vec::new());
         let mut at = 0;
         for l in 0..widths.len() - 1 {
@@ -77,21 +76,17 @@ impl Net {
             at += widths[l + 1];
         }
         let stride = at;
-        let mut params = vec![0.0; k * stride];
-        for m in 0..k {
-            let p = &mut params[m * stride..(m + 1) * stride];
-            for l in 0..widths.len() - 1 {
-                let limit = 1.0 / (widths[l] as f32).sqrt();
-                let end = b_off[l] + widths[l + 1];
-                for v in &mut p[w_off[l]..end] {
-                    *v = rng.random_range(-limit..limit);
-                }
+        let mut params = vec![0.0; stride];
+        for l in 0..widths.len() - 1 {
+            let limit = 1.0 / (widths[l] as f32).sqrt();
+            let end = b_off[l] + widths[l + 1];
+            for v in &mut params[w_off[l]..end] {
+                *v = rng.random_range(-limit..limit);
             }
         }
-        let moments = if train { k * stride } else { 0 };
+        let moments = if train { stride } else { 0 };
         Net {
             widths: widths.to_vec(),
-            k,
             stride,
             w_off,
             b_off,
@@ -118,17 +113,11 @@ impl Net {
         *self.widths.last().expect("one layer at least")
     }
 
-    /// Member `m`'s parameter block.
+    /// The forward pass on `x` (`[b][n_in]`) into `s.acts`.
     #[inline(always)]
-    pub(crate) fn member(&self, m: usize) -> &[f32] {
-        &self.params[m * self.stride..(m + 1) * self.stride]
-    }
-
-    /// Member m's forward pass on `x` (`[b][n_in]`) into `s.acts`.
-    #[inline(always)]
-    pub(crate) fn forward(&self, kernel: Kernel, m: usize, x: &[f32], b: usize, s: &mut Scratch) {
+    pub(crate) fn forward(&self, kernel: Kernel, x: &[f32], b: usize, s: &mut Scratch) {
         let nl = self.widths.len() - 1;
-        let p = self.member(m);
+        let p = &self.params;
         for l in 0..nl {
             let (inw, outw) = (self.widths[l], self.widths[l + 1]);
             let (done, rest) = s.acts.split_at_mut(l);
@@ -144,7 +133,7 @@ impl Net {
         }
     }
 
-    /// Member m's backward pass after its [`Net::forward`] on `x`: `dout` is
+    /// The backward pass after a [`Net::forward`] on `x`: `dout` is
     /// d loss / d output (`[b][n_out]`). With `grads`, the parameters' gradient
     /// goes to `s.grad`; with `dx`, the input's (`[b][n_in]`).
     #[allow(clippy::too_many_arguments)]
@@ -152,7 +141,6 @@ impl Net {
     pub(crate) fn backward(
         &self,
         kernel: Kernel,
-        m: usize,
         x: &[f32],
         b: usize,
         dout: &[f32],
@@ -161,7 +149,7 @@ impl Net {
         mut dx: Option<&mut [f32]>,
     ) {
         let nl = self.widths.len() - 1;
-        let p = self.member(m);
+        let p = &self.params;
         let last = nl - 1;
         s.deltas[last][..b * self.n_out()].copy_from_slice(&dout[..b * self.n_out()]);
         for l in (0..nl).rev() {
@@ -201,25 +189,23 @@ impl Net {
         }
     }
 
-    /// One Adam update of member m from `grad` (its block's gradient).
+    /// One Adam update from `grad` (the gradient of the parameter block).
     #[inline(always)]
-    pub(crate) fn adam(&mut self, m: usize, grad: &[f32], step: AdamStep) {
-        let r = m * self.stride..(m + 1) * self.stride;
+    pub(crate) fn adam(&mut self, grad: &[f32], step: AdamStep) {
         adam_update(
-            &mut self.params[r.clone()],
+            &mut self.params,
             grad,
-            &mut self.adam_m[r.clone()],
-            &mut self.adam_v[r],
+            &mut self.adam_m,
+            &mut self.adam_v,
             step,
         );
     }
 
-    /// Polyak averaging of member m of this target copy towards `online`:
+    /// Polyak averaging of this target copy towards `online`:
     /// θ̄ ← (1 − τ) θ̄ + τ θ.
     #[inline(always)]
-    pub(crate) fn polyak(&mut self, m: usize, online: &Net, tau: f32) {
-        let r = m * self.stride..(m + 1) * self.stride;
-        for (t, &o) in self.params[r.clone()].iter_mut().zip(&online.params[r]) {
+    pub(crate) fn polyak(&mut self, online: &Net, tau: f32) {
+        for (t, &o) in self.params.iter_mut().zip(&online.params) {
             *t = (1.0 - tau) * *t + tau * o;
         }
     }
@@ -234,27 +220,27 @@ mod tests {
     fn backward_matches_finite_differences_of_a_linear_loss() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (b, widths) = (5, [5, 6, 5, 1]);
-        let mut net = Net::new(&widths, 2, &mut rng, true);
+        let mut net = Net::new(&widths, &mut rng, true);
         let x: Vec<f32> = (0..b * 5).map(|_| rng.random_range(-1.0..1.0)).collect();
         let c: Vec<f32> = (0..b).map(|_| rng.random_range(-1.0..1.0)).collect();
         let k = Kernel::chosen();
         let mut s = Scratch::new(&net, b);
         let loss = |net: &Net, s: &mut Scratch| -> f64 {
-            net.forward(k, 1, &x, b, s);
+            net.forward(k, &x, b, s);
             s.out().iter().zip(&c).map(|(o, c)| f64::from(o * c)).sum()
         };
         loss(&net, &mut s);
         let mut dx = vec![0.0; b * 5];
-        net.backward(k, 1, &x, b, &c, &mut s, true, Some(&mut dx));
+        net.backward(k, &x, b, &c, &mut s, true, Some(&mut dx));
         let g = s.grad.clone();
         let mut bad = 0;
         for i in 0..net.stride {
             let h = 1e-3;
-            net.params[net.stride + i] += h;
+            net.params[i] += h;
             let up = loss(&net, &mut s);
-            net.params[net.stride + i] -= 2.0 * h;
+            net.params[i] -= 2.0 * h;
             let down = loss(&net, &mut s);
-            net.params[net.stride + i] += h;
+            net.params[i] += h;
             let fd = (up - down) / (2.0 * f64::from(h));
             if (fd - f64::from(g[i])).abs() > 1e-3 + 0.02 * fd.abs() {
                 eprintln!("{i}: fd {fd} analytic {}", g[i]);

@@ -75,17 +75,17 @@ fn step_in<'a>(bank: &'a SacBank, batch: &'a SacBatch, succ: &'a Successors) -> 
 
 /// Member 0's three losses, recomputed from the forward passes alone (in f64
 /// over the f32 outputs), with the targets' values as given.
-fn losses(part: &Part, inp: &StepIn) -> (f64, f64, f64) {
+fn losses(part: &Member, inp: &StepIn) -> (f64, f64, f64) {
     let (lo, hi) = (-20.0, 2.0);
     let kernel = inp.kernel;
     let noise = &inp.noise[..B * D];
-    let s = &mut PartScratch::new(part, B);
-    part.sample(s, kernel, 0, &inp.batch.s, B, noise, lo, hi);
+    let s = &mut Scratchpad::new(part, B);
+    part.sample(s, kernel, &inp.batch.s, B, noise, lo, hi);
     let logp: Vec<f64> = s.logp[..B].iter().map(|&v| f64::from(v)).collect();
     let act = s.act[..B * D].to_vec();
-    let alpha = f64::from(part.log_alpha[0]).exp();
+    let alpha = f64::from(part.log_alpha).exp();
     let mean_logp = logp.iter().sum::<f64>() / B as f64;
-    let l_alpha = -f64::from(part.log_alpha[0]) * (mean_logp + f64::from(inp.target_entropy));
+    let l_alpha = -f64::from(part.log_alpha) * (mean_logp + f64::from(inp.target_entropy));
     let y: Vec<f64> = (0..B)
         .map(|j| match inp.successors.get(0, inp.batch.class[j]) {
             Next::True => 1.0,
@@ -93,20 +93,20 @@ fn losses(part: &Part, inp: &StepIn) -> (f64, f64, f64) {
             Next::Member(t) => f64::from(inp.gamma) * f64::from(inp.values[t * B + j]),
         })
         .collect();
-    Part::join(&mut s.sa, &inp.batch.s, &inp.batch.a, N, D, B);
+    Member::join(&mut s.sa, &inp.batch.s, &inp.batch.a, N, D, B);
     let mut l_critic = 0.0;
     for i in 0..2 {
-        part.q[i].forward(kernel, 0, &s.sa, B, &mut s.q[i]);
+        part.q[i].forward(kernel, &s.sa, B, &mut s.q[i]);
         for j in 0..B {
             let e = f64::from(s.q[i].out()[j]) - y[j];
             l_critic += 0.5 * e * e / B as f64;
         }
     }
-    Part::join(&mut s.sa, &inp.batch.s, &act, N, D, B);
+    Member::join(&mut s.sa, &inp.batch.s, &act, N, D, B);
     let mut l_actor = 0.0;
     let mut qs = [vec![0.0f32; B], vec![0.0; B]];
     for i in 0..2 {
-        part.q[i].forward(kernel, 0, &s.sa, B, &mut s.q[i]);
+        part.q[i].forward(kernel, &s.sa, B, &mut s.q[i]);
         qs[i] = s.q[i].out()[..B].to_vec();
     }
     for j in 0..B {
@@ -156,8 +156,8 @@ fn check(
 fn bank_and_batch() -> (SacBank, SacBatch, Successors) {
     let mut bank = SacBank::new(&cfg(1), 2, N, D, 7).unwrap();
     // A temperature other than 1 so that α's terms are not hidden.
-    bank.parts[0].log_alpha = vec![-0.7];
-    bank.parts[1].log_alpha = vec![0.3];
+    bank.members[0].log_alpha = -0.7;
+    bank.members[1].log_alpha = 0.3;
     let b = batch(3, &[0, 1, 0, 1, 0]);
     (bank, b, two())
 }
@@ -166,9 +166,9 @@ fn bank_and_batch() -> (SacBank, SacBatch, Successors) {
 fn the_critic_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
+    let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
     let inp = step_in(&bank, &b, &succ);
-    part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
+    part.step(&mut s, 0, &inp, -20.0, 2.0, false);
     for i in 0..2 {
         let analytic = s.q[i].grad.clone();
         let n = part.q[i].stride;
@@ -187,9 +187,9 @@ fn the_critic_gradient_matches_finite_differences() {
 fn the_actor_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
+    let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
     let inp = step_in(&bank, &b, &succ);
-    part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
+    part.step(&mut s, 0, &inp, -20.0, 2.0, false);
     let analytic = s.actor.grad.clone();
     assert!(analytic.iter().any(|&g| g != 0.0));
     let n = part.actor.stride;
@@ -207,16 +207,16 @@ fn the_actor_gradient_matches_finite_differences() {
 fn the_temperature_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
+    let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
     let inp = step_in(&bank, &b, &succ);
-    part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
+    part.step(&mut s, 0, &inp, -20.0, 2.0, false);
     let analytic = [s.g_alpha];
     let cell = std::cell::RefCell::new(part);
     check(
         "alpha",
         &analytic,
         1,
-        |_, h| cell.borrow_mut().log_alpha[0] += h,
+        |_, h| cell.borrow_mut().log_alpha += h,
         || losses(&cell.borrow(), &inp).2,
     );
 }
@@ -228,13 +228,13 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
     let inp = step_in(&bank, &b, &succ);
     // Member 1's soft value at s′, recomputed by hand from its own actor, its
     // target critics and its α, with the same noise.
-    let (one, s) = (&bank.parts[1], &mut bank.scratch[0].clone());
+    let (one, s) = (&bank.members[1], &mut bank.scratch[0].clone());
     let noise2 = &bank.noise2[B * D..2 * B * D];
-    one.sample(s, inp.kernel, 0, &b.s2, B, noise2, -20.0, 2.0);
+    one.sample(s, inp.kernel, &b.s2, B, noise2, -20.0, 2.0);
     let (logp, act) = (s.logp.clone(), s.act.clone());
-    Part::join(&mut s.sa, &b.s2, &act, N, D, B);
-    one.target[0].forward(inp.kernel, 0, &s.sa, B, &mut s.q[0]);
-    one.target[1].forward(inp.kernel, 0, &s.sa, B, &mut s.q[1]);
+    Member::join(&mut s.sa, &b.s2, &act, N, D, B);
+    one.target[0].forward(inp.kernel, &s.sa, B, &mut s.q[0]);
+    one.target[1].forward(inp.kernel, &s.sa, B, &mut s.q[1]);
     let alpha1 = 0.3f32.exp();
     for j in 0..B {
         let v = s.q[0].out()[j].min(s.q[1].out()[j]) - alpha1 * logp[j];
@@ -268,9 +268,7 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
             ],
         ),
     ] {
-        bank.parts[m]
-            .clone()
-            .member_step(s, 0, &inp, -20.0, 2.0, false);
+        bank.members[m].clone().step(s, m, &inp, -20.0, 2.0, false);
         assert_eq!(&s.y[..B], &expect, "member {m}");
     }
     // And the critic of member 0 trained alone on class-0 transitions moves
@@ -280,8 +278,8 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
     let v = |bank: &mut SacBank| {
         prepare(bank, &b0);
         let inp = step_in(bank, &b0, &succ);
-        let (mut part, mut s) = (bank.parts[0].clone(), bank.scratch[0].clone());
-        part.member_step(&mut s, 0, &inp, -20.0, 2.0, false);
+        let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
+        part.step(&mut s, 0, &inp, -20.0, 2.0, false);
         let q = s.q[0].out()[..B].to_vec();
         let y = s.y[..B].to_vec();
         q.iter()
@@ -306,8 +304,8 @@ fn a_member_satisfied_on_every_transition_learns_the_value_1() {
         bank.train_step(&b, &succ, 0.9);
     }
     let (k, s) = (Kernel::chosen(), &mut bank.scratch[0].clone());
-    Part::join(&mut s.sa, &b.s, &b.a, N, D, B);
-    bank.parts[1].q[0].forward(k, 0, &s.sa, B, &mut s.q[0]);
+    Member::join(&mut s.sa, &b.s, &b.a, N, D, B);
+    bank.members[1].q[0].forward(k, &s.sa, B, &mut s.q[0]);
     for &q in &s.q[0].out()[..B] {
         assert!((q - 1.0).abs() < 0.05, "member 1's Q {q}, its target 1");
     }
