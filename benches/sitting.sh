@@ -2,7 +2,8 @@
 # One benchmark sitting: every figure of docs/performance.md, in one go, on this
 # machine. Run from anywhere: `benches/sitting.sh [OUT_DIR]` (default
 # target/sitting/<UTC date-time>). It writes sitting.txt (everything below, with
-# the CPU, the load before and after each part, and the commands) into OUT_DIR;
+# the CPU, the load before and after each part, and the commands, and at the end
+# each speed aim against its figure: benches/aims.py) into OUT_DIR;
 # about 10-15 minutes on 2 cores.
 #
 # Environment:
@@ -119,5 +120,9 @@ for t in 1 2; do
   whole_run "transfer50-t$t" --tasks tasks/transfer50.ltl --steps 4000 --threads "$t"
 done
 load
+
+say ""
+say "## Against the aims (benches/aims.py)"
+python3 benches/aims.py "$log" | tee -a "$log"
 say ""
 say "done: $(date -u '+%Y-%m-%d %H:%M UTC'); results in $log"
