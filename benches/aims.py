@@ -102,9 +102,12 @@ def main():
         sys.exit(f"aims.py: cannot read {sys.argv[1]}: {e.strerror}")
     f = parse(text)
     cpu = re.search(r"^cpu: (.*)$", text, re.M)
-    print(f"cpu: {cpu.group(1) if cpu else 'not named in the sitting'}; "
-          f"peak: {f['peak']:.1f} GFLOP/s ({f['peak_path']})" if "peak" in f else
-          "peak: missing (no fma_peak in the sitting)")
+    cpu = cpu.group(1) if cpu else "not named in the sitting"
+    if "peak" in f:
+        peak = f"{f['peak']:.1f} GFLOP/s ({f['peak_path']})"
+    else:
+        peak = "missing (no fma_peak in the sitting)"
+    print(f"cpu: {cpu}; FMA peak: {peak}")
     for aim, got in aims(f):
         if got is None:
             print(f"{aim}: missing from this sitting")
