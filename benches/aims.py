@@ -12,6 +12,7 @@ measured, which is the path the step runs on.
 """
 
 import re
+import signal
 import sys
 
 UNITS = {"s": 1e3, "ms": 1.0, "µs": 1e-3, "us": 1e-3, "ns": 1e-6}
@@ -94,6 +95,7 @@ def aims(f):
 
 
 def main():
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # quiet when piped into `head`
     if len(sys.argv) != 2:
         sys.exit(__doc__.strip())
     try:
