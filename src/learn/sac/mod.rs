@@ -49,10 +49,10 @@
 //! compiled for the kernel path's vectors ([`crate::learn::kernels::vectorized`]),
 //! flush-to-zero during a step. With `threads = 2` a second scoped thread joins
 //! the caller's, and each thread takes the next member not yet stepped when it
-//! has finished the last, so the one the machine runs faster does more. All noise of a step is drawn first, on the
-//! caller, from the bank's own ChaCha stream, and a member goes through the same
-//! operations whichever thread takes it, so results are bit-identical whatever
-//! the number of threads.
+//! has finished the last, so the one the machine runs faster does more. All
+//! noise of a step is drawn first, on the caller, from the bank's own ChaCha
+//! stream, and a member goes through the same operations whichever thread takes
+//! it, so results are bit-identical whatever the number of threads.
 
 mod learner;
 mod net;
@@ -67,7 +67,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self as ck, invalid};
-use crate::learn::bank::step::{AdamStep, FlushDenormals};
+use crate::learn::bank::step::{adam_update, AdamStep, FlushDenormals};
 use crate::learn::kernels::{vectorized, Kernel, Vectorized};
 use crate::learn::{Next, Successors};
 pub use learner::SacLearner;
@@ -438,10 +438,10 @@ impl Member {
     }
 
     /// The losses and gradients of this member, member `m` of the bank, and with
-    /// `apply` its updates. Without
-    /// `apply` (the gradient checks), the gradients are left in `s` (the
-    /// critics' in `q[i].grad`, the actor's in `actor.grad`, the temperature's in
-    /// `g_alpha`) and the actor's loss reads the critics as they were.
+    /// `apply` its updates. Without `apply` (the gradient checks), the gradients
+    /// are left in `s` (the critics' in `q[i].grad`, the actor's in
+    /// `actor.grad`, the temperature's in `g_alpha`) and the actor's loss reads
+    /// the critics as they were.
     #[inline(always)]
     fn step(&mut self, s: &mut Scratchpad, m: usize, inp: &StepIn, lo: f32, hi: f32, apply: bool) {
         let (n, d, b) = (self.n(), self.d(), inp.b);
@@ -550,7 +550,7 @@ impl Member {
             self.actor.adam(&grad, inp.adam);
             s.actor.grad = grad;
             // The temperature.
-            crate::learn::bank::step::adam_update(
+            adam_update(
                 std::slice::from_mut(&mut self.log_alpha),
                 &[g_alpha],
                 std::slice::from_mut(&mut self.alpha_m),
