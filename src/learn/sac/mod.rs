@@ -678,6 +678,34 @@ impl EachItem<(usize, &mut Member)> for Train<'_> {
     }
 }
 
+/// A member's fourteen arrays as `[$r [f32]; 14]` (`$r` is `&` or `&mut`, and
+/// `$one` the matching `std::slice::from_ref` or `from_mut` for the three
+/// scalars of the temperature): one list for reading and for writing a
+/// checkpoint.
+macro_rules! member_arrays {
+    ($p:expr, [$($r:tt)+], $one:ident) => {{
+        let p = $p;
+        let [q0, q1] = $($r)+ p.q;
+        let [t0, t1] = $($r)+ p.target;
+        [
+            $($r)+ p.actor.params[..],
+            $($r)+ p.actor.adam_m[..],
+            $($r)+ p.actor.adam_v[..],
+            $($r)+ q0.params[..],
+            $($r)+ q0.adam_m[..],
+            $($r)+ q0.adam_v[..],
+            $($r)+ q1.params[..],
+            $($r)+ q1.adam_m[..],
+            $($r)+ q1.adam_v[..],
+            $($r)+ t0.params[..],
+            $($r)+ t1.params[..],
+            std::slice::$one($($r)+ p.log_alpha),
+            std::slice::$one($($r)+ p.alpha_m),
+            std::slice::$one($($r)+ p.alpha_v),
+        ]
+    }};
+}
+
 impl SacBank {
     /// A bank of `k` members over `n` features and `d` action dimensions,
     /// initialised from `seed` (the same weights whatever `cfg.threads`).
@@ -861,27 +889,15 @@ impl SacBank {
         }
     }
 
-    /// Every array of the bank, in the order of a checkpoint: for each, the
-    /// members' slices in member order.
-    fn arrays(p: &mut Member) -> [&mut [f32]; 14] {
-        let [q0, q1] = &mut p.q;
-        let [t0, t1] = &mut p.target;
-        [
-            &mut p.actor.params,
-            &mut p.actor.adam_m,
-            &mut p.actor.adam_v,
-            &mut q0.params,
-            &mut q0.adam_m,
-            &mut q0.adam_v,
-            &mut q1.params,
-            &mut q1.adam_m,
-            &mut q1.adam_v,
-            &mut t0.params,
-            &mut t1.params,
-            std::slice::from_mut(&mut p.log_alpha),
-            std::slice::from_mut(&mut p.alpha_m),
-            std::slice::from_mut(&mut p.alpha_v),
-        ]
+    /// A member's arrays, in the order of a checkpoint (the bank writes, for
+    /// each, the members' slices in member order).
+    fn arrays(p: &Member) -> [&[f32]; 14] {
+        member_arrays!(p, [&], from_ref)
+    }
+
+    /// [`SacBank::arrays`], to be written into.
+    fn arrays_mut(p: &mut Member) -> [&mut [f32]; 14] {
+        member_arrays!(p, [&mut], from_mut)
     }
 
     /// Writes the whole bank (networks, moments, temperatures, noise stream,
@@ -892,10 +908,9 @@ impl SacBank {
         ck::put_u64(w, self.d as u64)?;
         ck::put_u64(w, self.step)?;
         ck::put_json(w, &self.rng)?;
-        let mut members = self.members.clone();
         for i in 0..14 {
             let mut all = Vec::new();
-            for p in &mut members {
+            for p in &self.members {
                 all.extend_from_slice(Self::arrays(p)[i]);
             }
             ck::put_f32s(w, &all)?;
@@ -916,17 +931,13 @@ impl SacBank {
         let rng = ck::get_json(r)?;
         for i in 0..14 {
             let all = ck::get_f32s(r)?;
-            let want: usize = self
-                .members
-                .iter_mut()
-                .map(|p| Self::arrays(p)[i].len())
-                .sum();
+            let want: usize = self.members.iter().map(|p| Self::arrays(p)[i].len()).sum();
             if all.len() != want {
                 return Err(invalid("a SAC bank of another size"));
             }
             let mut at = 0;
             for p in &mut self.members {
-                let dst = Self::arrays(p);
+                let dst = Self::arrays_mut(p);
                 let n = dst[i].len();
                 dst[i].copy_from_slice(&all[at..at + n]);
                 at += n;
