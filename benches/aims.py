@@ -27,7 +27,8 @@ def parse(text):
     if peaks:
         f["peak_path"] = "avx512f_16lane" if "avx512f_16lane" in peaks else max(peaks, key=peaks.get)
         f["peak"] = peaks[f["peak_path"]]
-    for k, t, mflop in re.findall(r"^train_step k=(\d+) threads=(\d): ([0-9.]+) MFLOP", text, re.M):
+    # The same FLOPs on either thread count.
+    for k, mflop in re.findall(r"^train_step k=(\d+) threads=\d: ([0-9.]+) MFLOP", text, re.M):
         f[f"mflop{k}"] = float(mflop)
     for t, k, mid, unit in re.findall(
         r"^train_step/threads(\d)/(\d+)\s+time:\s+\[\S+ \S+ ([0-9.]+) (\S+) ", text, re.M
