@@ -121,8 +121,12 @@ pub(crate) trait Vectorized {
 /// features, for the build's baseline (4 lanes on x86-64). The compiler does not
 /// fuse a multiply and an add that the source writes apart, so the work computes
 /// the same floats on every path.
+///
+/// It runs with the flush-to-zero and denormals-are-zero modes set, on every
+/// path (why: [`crate::learn::bank`], "Speed").
 #[inline(always)]
 pub(crate) fn vectorized<W: Vectorized>(kernel: Kernel, work: W) -> W::Out {
+    let _ftz = FlushDenormals::new();
     #[cfg(target_arch = "x86_64")]
     match kernel {
         // SAFETY: the CPU has AVX-512F (checked just here).
@@ -133,6 +137,44 @@ pub(crate) fn vectorized<W: Vectorized>(kernel: Kernel, work: W) -> W::Out {
     }
     let _ = kernel;
     work.run()
+}
+
+/// Sets the x86 flush-to-zero and denormals-are-zero modes for the current
+/// thread while alive, and restores the previous mode when dropped.
+struct FlushDenormals {
+    #[cfg(target_arch = "x86_64")]
+    saved: u32,
+}
+
+impl FlushDenormals {
+    #[inline]
+    fn new() -> FlushDenormals {
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[allow(deprecated)]
+            // SAFETY: reading and writing MXCSR only changes this thread's
+            // floating-point modes; FTZ (bit 15) and DAZ (bit 6) are defined bits.
+            unsafe {
+                let saved = std::arch::x86_64::_mm_getcsr();
+                std::arch::x86_64::_mm_setcsr(saved | 0x8040);
+                FlushDenormals { saved }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        FlushDenormals {}
+    }
+}
+
+impl Drop for FlushDenormals {
+    #[inline]
+    fn drop(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        #[allow(deprecated)]
+        // SAFETY: restores the mode read in `new`.
+        unsafe {
+            std::arch::x86_64::_mm_setcsr(self.saved);
+        }
+    }
 }
 
 /// `work.run()` compiled for AVX-512F.

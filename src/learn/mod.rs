@@ -4,9 +4,9 @@
 //! LPOPL keeps one Q-function per sub-task (one per formula of Φ⁺) and updates all
 //! of them from every transition. With a deep network that is K independent MLPs
 //! trained on the same minibatch, each against its own targets. [`bank::Bank`] holds
-//! those K networks side by side so that the work shared between them (every member
-//! reads the same input features) is done as one matrix product, and
-//! [`replay::Replay`] stores the transitions they are trained on.
+//! those K networks side by side and trains them one member at a time, on as many
+//! threads as it is given, and [`replay::Replay`] stores the transitions they are
+//! trained on.
 //!
 //! Neither module knows about formulas: the caller turns the stored label class of
 //! s′ into each member's next sub-task and its target value.
@@ -21,6 +21,7 @@ pub mod replay;
 pub mod sac;
 pub mod schedule;
 pub mod tabular;
+mod team;
 
 pub use bank::{Bank, BankConfig, BankError, Init, Loss};
 pub use dqn::{DqnConfig, DqnQ, ProductDqnQ};

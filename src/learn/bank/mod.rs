@@ -61,19 +61,16 @@ mod error;
 mod io;
 mod part;
 pub(crate) mod step;
-mod worker;
-
-use std::sync::Arc;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::learn::kernels::Kernel;
+use crate::learn::team::Team;
 pub use config::{BankConfig, Init, Loss};
 pub use error::BankError;
 use part::{Buf, Layout, Part};
 use step::{run, AdamStep, Scratch, StepArgs, Task, Work};
-use worker::Worker;
 
 /// K MLPs with the same shape, trained together on shared minibatches.
 #[derive(Debug)]
@@ -82,15 +79,14 @@ pub struct Bank {
     k: usize,
     n_in: usize,
     n_out: usize,
-    /// `parts[0]` is the caller's own, `parts[i]` that of `workers[i - 1]`.
+    /// `parts[i]` is where thread i of a step starts (thread 0 the caller).
     parts: Vec<Part>,
-    workers: Vec<Worker>,
-    /// The caller's scratch (each worker holds its own).
-    scratch: Scratch,
-    /// The description of the step in flight, shared with the workers; it also
+    /// The step's threads, each with its scratch.
+    team: Team<Scratch>,
+    /// The description of the step in flight, read by every thread; it also
     /// holds the path the step runs on ([`Kernel::chosen`] unless a test sets
     /// another).
-    work: Arc<Work>,
+    work: Work,
     /// Adam steps taken.
     step: u64,
     /// Batch size of the last training step.
@@ -150,17 +146,13 @@ impl Bank {
             parts.push(Part::new(first, size, &lay));
             first += size;
         }
-        let workers = (1..nparts)
-            .map(|me| Worker::spawn(me, &lay, cfg.batch))
-            .collect();
         let mut bank = Bank {
             k,
             n_in,
             n_out,
             parts,
-            workers,
-            scratch: Scratch::new(&lay, cfg.batch),
-            work: Arc::new(Work::new(n_out, Kernel::chosen())),
+            team: Team::new(vec![Scratch::new(&lay, cfg.batch); nparts]),
+            work: Work::new(n_out, Kernel::chosen()),
             step: 0,
             last_batch: 0,
             out: vec![0.0; k * cfg.batch * n_out],
@@ -288,18 +280,20 @@ impl Bank {
 
     /// Bytes of the float buffers this bank holds: parameters and both Adam
     /// moments of every part, every thread's scratch (with one member's
-    /// gradient; the workers' are the size of the caller's), and the output
-    /// buffer (a target bank holds as much again).
+    /// gradient once the bank trains), and the output buffer (a target bank
+    /// holds as much again).
     pub fn memory_bytes(&self) -> usize {
         let parts: usize = self.parts.iter().map(Part::floats).sum();
-        let scratch = self.scratch.floats() * self.parts.len();
+        let scratch: usize = self.team.states().iter().map(Scratch::floats).sum();
         (parts + scratch + self.out.capacity()) * std::mem::size_of::<f32>()
     }
 
     /// Sizes the scratch for batches of up to `batch` rows, so that later steps of
     /// that size allocate nothing.
     pub fn reserve(&mut self, batch: usize) {
-        self.scratch.reserve(batch);
+        for s in self.team.states_mut() {
+            s.reserve(batch);
+        }
         if self.out.len() < self.k * batch * self.n_out {
             self.out.resize(self.k * batch * self.n_out, 0.0);
         }
@@ -315,8 +309,7 @@ impl Bank {
         let (p, m) = self.locate(member);
         let part = &self.parts[p];
         let n = part.lay.stride;
-        self.scratch
-            .forward_one(&part.params[m * n..(m + 1) * n], x, out);
+        self.team.states_mut()[0].forward_one(&part.params[m * n..(m + 1) * n], x, out);
     }
 
     /// The outputs of all members on a batch `x` (`[batch][n_in]`), laid out
@@ -363,8 +356,8 @@ impl Bank {
             .collect()
     }
 
-    /// Runs `task` over every member on the caller and the workers, and waits
-    /// for all of them.
+    /// Runs `task` over every member on the team's threads, and waits for all
+    /// of them.
     fn dispatch(&mut self, task: Task, x: &[f32], actions: &[u32], targets: &[f32], batch: usize) {
         let t = self.step.max(1) as i32;
         let c = &self.cfg;
@@ -384,7 +377,6 @@ impl Bank {
         if task == Task::Train {
             self.parts.iter_mut().for_each(Part::ensure_train_buffers);
         }
-        let work = Arc::get_mut(&mut self.work).expect("bank step already in flight");
         let args = StepArgs {
             task,
             x,
@@ -393,24 +385,10 @@ impl Bank {
             batch,
             adam,
         };
-        work.set(&args, &mut self.parts, &mut self.out);
-        for worker in &self.workers {
-            worker.start(Arc::clone(&self.work));
-        }
-        // Waits for the workers even if this thread's share panics, so that no
-        // worker is left writing to the bank while it unwinds.
-        struct Join<'a>(&'a [Worker]);
-        impl Drop for Join<'_> {
-            fn drop(&mut self) {
-                let died = self.0.iter().filter(|w| !w.wait()).count();
-                if died > 0 && !std::thread::panicking() {
-                    panic!("bank worker thread died");
-                }
-            }
-        }
-        let join = Join(&self.workers);
-        run(&self.work, 0, &mut self.scratch);
-        drop(join);
+        self.work.set(&args, &mut self.parts, &mut self.out);
+        let work = &self.work;
+        self.team
+            .run(&|me, scratch: &mut Scratch| run(work, me, scratch));
     }
 
     fn same_shape(&self, other: &Bank) -> bool {

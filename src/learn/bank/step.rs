@@ -1,7 +1,6 @@
 //! One step of the bank: the members handed out to the threads, each member's
 //! forward pass and hand-written backward pass with Adam fused into it, the
-//! greedy forward pass of one member; the element-wise helpers they use and the
-//! flush-to-zero guard around a step.
+//! greedy forward pass of one member; the element-wise helpers they use.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -68,44 +67,6 @@ pub(crate) fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]
         m[i] = b1 * m[i] + c1 * gi;
         v[i] = b2 * v[i] + c2 * gi * gi;
         p[i] -= s.lr_t * m[i] / (v[i].sqrt() + s.eps);
-    }
-}
-
-/// Sets the x86 flush-to-zero and denormals-are-zero modes for the current
-/// thread while alive, and restores the previous mode when dropped.
-pub(crate) struct FlushDenormals {
-    #[cfg(target_arch = "x86_64")]
-    saved: u32,
-}
-
-impl FlushDenormals {
-    #[inline]
-    pub(crate) fn new() -> FlushDenormals {
-        #[cfg(target_arch = "x86_64")]
-        {
-            #[allow(deprecated)]
-            // SAFETY: reading and writing MXCSR only changes this thread's
-            // floating-point modes; FTZ (bit 15) and DAZ (bit 6) are defined bits.
-            unsafe {
-                let saved = std::arch::x86_64::_mm_getcsr();
-                std::arch::x86_64::_mm_setcsr(saved | 0x8040);
-                FlushDenormals { saved }
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        FlushDenormals {}
-    }
-}
-
-impl Drop for FlushDenormals {
-    #[inline]
-    fn drop(&mut self) {
-        #[cfg(target_arch = "x86_64")]
-        #[allow(deprecated)]
-        // SAFETY: restores the mode read in `new`.
-        unsafe {
-            std::arch::x86_64::_mm_setcsr(self.saved);
-        }
     }
 }
 
@@ -350,7 +311,6 @@ pub(super) enum Task {
 /// Thread `me`'s share of the step `work`: members until none is left, on the
 /// path `work.kernel`, the element-wise loops in its vectors.
 pub(super) fn run(work: &Work, me: usize, scr: &mut Scratch) {
-    let _ftz = FlushDenormals::new();
     scr.prepare(work);
     vectorized(work.kernel, Members { work, me, scr });
 }

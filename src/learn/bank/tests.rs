@@ -237,7 +237,7 @@ fn every_kernel_path_trains_as_the_portable_one() {
     let has_fma = crate::learn::kernels::cpu_has_fma();
     let on = |kernel: Kernel, hidden: &[usize], k: usize, f: usize, threads: usize| {
         let mut bank = Bank::new(cfg(hidden, threads), k, f, 4, 3).unwrap();
-        Arc::get_mut(&mut bank.work).unwrap().kernel = kernel;
+        bank.work.kernel = kernel;
         let losses = train(&mut bank, 6, 40);
         let (x, _, _) = data(k, f, 4, 32, 77);
         let out = bank.forward_batch(&x, 32).to_vec();

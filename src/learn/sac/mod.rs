@@ -47,8 +47,8 @@
 //! Members are stepped as in the DQN bank: one member's passes and update
 //! before the next's, the bank's products and Adam, the element-wise loops
 //! compiled for the kernel path's vectors ([`crate::learn::kernels::vectorized`]),
-//! flush-to-zero during a step. With `threads = 2` a second scoped thread joins
-//! the caller's, and each thread takes the next member not yet stepped when it
+//! flush-to-zero during a step. With `threads = 2` a second thread, spawned with
+//! the bank and waiting between steps, joins the caller's, and each thread takes the next member not yet stepped when it
 //! has finished the last, so the one the machine runs faster does more. All
 //! noise of a step is drawn first, on the caller, from the bank's own ChaCha
 //! stream, and a member goes through the same operations whichever thread takes
@@ -67,8 +67,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self as ck, invalid};
-use crate::learn::bank::step::{adam_update, AdamStep, FlushDenormals};
+use crate::learn::bank::step::{adam_update, AdamStep};
 use crate::learn::kernels::{vectorized, Kernel, Vectorized};
+use crate::learn::team::Team;
 use crate::learn::{Next, Successors};
 pub use learner::SacLearner;
 use net::{Net, Scratch};
@@ -324,8 +325,8 @@ pub struct SacBank {
     d: usize,
     /// Handed out to the threads one at a time.
     members: Vec<Member>,
-    /// One per thread.
-    scratch: Vec<Scratchpad>,
+    /// The step's threads, each with its scratchpad (the caller's also acts).
+    team: Team<Scratchpad>,
     rng: ChaCha8Rng,
     step: u64,
     noise2: Vec<f32>,
@@ -585,7 +586,7 @@ impl<I: Iterator, E: EachItem<I::Item>> Vectorized for Shared<'_, I, E> {
     #[inline(always)]
     fn run(self) {
         // A thread that panicked leaves the iterator as it was, and the
-        // phase's join reports the panic.
+        // team hands the panic to the caller.
         let next = || {
             self.items
                 .lock()
@@ -598,17 +599,15 @@ impl<I: Iterator, E: EachItem<I::Item>> Vectorized for Shared<'_, I, E> {
     }
 }
 
-/// `each` on every item of `items`, shared out between one thread per
-/// scratchpad (the first is the caller's), each in `kernel`'s vectors with
-/// flush-to-zero on.
-fn on_threads<I, E>(kernel: Kernel, items: I, scratch: &mut [Scratchpad], each: &E)
+/// `each` on every item of `items`, shared out between the team's threads,
+/// each in `kernel`'s vectors.
+fn on_threads<I, E>(kernel: Kernel, items: I, team: &mut Team<Scratchpad>, each: &E)
 where
     I: Iterator + Send,
     E: EachItem<I::Item>,
 {
     let items = Mutex::new(items);
-    let run = |scratch| {
-        let _ftz = FlushDenormals::new();
+    team.run(&|_, scratch: &mut Scratchpad| {
         vectorized(
             kernel,
             Shared {
@@ -616,15 +615,7 @@ where
                 scratch,
                 each,
             },
-        );
-    };
-    let (first, others) = scratch.split_first_mut().expect("one thread at least");
-    std::thread::scope(|sc| {
-        let others: Vec<_> = others.iter_mut().map(|s| sc.spawn(|| run(s))).collect();
-        run(first);
-        for h in others {
-            h.join().expect("a SAC step's thread panicked");
-        }
+        )
     });
 }
 
@@ -737,14 +728,14 @@ impl SacBank {
         let members: Vec<Member> = (0..k).map(|_| Member::new(n, d, cfg, &mut rngs)).collect();
         let b = cfg.batch;
         let threads = cfg.threads.clamp(1, 2).min(k);
-        let scratch = vec![Scratchpad::new(&members[0], b); threads];
+        let team = Team::new(vec![Scratchpad::new(&members[0], b); threads]);
         Ok(SacBank {
             cfg: cfg.clone(),
             k,
             n,
             d,
             members,
-            scratch,
+            team,
             rng: noise_rng,
             step: 0,
             noise2: vec![0.0; k * b * d],
@@ -788,7 +779,7 @@ impl SacBank {
     /// `noise` (d standard normal draws) a sample, without it tanh(μ).
     pub fn act(&mut self, m: usize, x: &[f32], noise: Option<&[f32]>, out: &mut [f32]) {
         let (lo, hi) = (self.cfg.log_std_min, self.cfg.log_std_max);
-        let s = &mut self.scratch[0].actor;
+        let s = &mut self.team.states_mut()[0].actor;
         let d = self.d;
         self.members[m].actor.forward(self.kernel, x, 1, s);
         let o = s.out();
@@ -820,7 +811,7 @@ impl SacBank {
             .iter_mut()
             .enumerate()
             .zip(self.values.chunks_mut(b));
-        on_threads(self.kernel, items, &mut self.scratch, &each);
+        on_threads(self.kernel, items, &mut self.team, &each);
     }
 
     /// One training step of every member on `batch` (features already scaled),
@@ -841,8 +832,8 @@ impl SacBank {
             self.noise = vec![0.0; self.k * b * self.d];
             self.noise2 = vec![0.0; self.k * b * self.d];
         }
-        if self.scratch[0].y.len() < b {
-            for s in &mut self.scratch {
+        if self.team.states()[0].y.len() < b {
+            for s in self.team.states_mut() {
                 *s = Scratchpad::new(&self.members[0], b);
             }
         }
@@ -880,7 +871,7 @@ impl SacBank {
             hi: c.log_std_max,
         };
         let items = self.members.iter_mut().enumerate();
-        on_threads(self.kernel, items, &mut self.scratch, &each);
+        on_threads(self.kernel, items, &mut self.team, &each);
         let ms = &self.members;
         SacLosses {
             critic: ms.iter().map(|m| m.losses[0]).collect(),

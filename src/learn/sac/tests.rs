@@ -166,7 +166,7 @@ fn bank_and_batch() -> (SacBank, SacBatch, Successors) {
 fn the_critic_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
+    let (mut part, mut s) = (bank.members[0].clone(), bank.team.states()[0].clone());
     let inp = step_in(&bank, &b, &succ);
     part.step(&mut s, 0, &inp, -20.0, 2.0, false);
     for i in 0..2 {
@@ -187,7 +187,7 @@ fn the_critic_gradient_matches_finite_differences() {
 fn the_actor_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
+    let (mut part, mut s) = (bank.members[0].clone(), bank.team.states()[0].clone());
     let inp = step_in(&bank, &b, &succ);
     part.step(&mut s, 0, &inp, -20.0, 2.0, false);
     let analytic = s.actor.grad.clone();
@@ -207,7 +207,7 @@ fn the_actor_gradient_matches_finite_differences() {
 fn the_temperature_gradient_matches_finite_differences() {
     let (mut bank, b, succ) = bank_and_batch();
     prepare(&mut bank, &b);
-    let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
+    let (mut part, mut s) = (bank.members[0].clone(), bank.team.states()[0].clone());
     let inp = step_in(&bank, &b, &succ);
     part.step(&mut s, 0, &inp, -20.0, 2.0, false);
     let analytic = [s.g_alpha];
@@ -228,7 +228,7 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
     let inp = step_in(&bank, &b, &succ);
     // Member 1's soft value at s′, recomputed by hand from its own actor, its
     // target critics and its α, with the same noise.
-    let (one, s) = (&bank.members[1], &mut bank.scratch[0].clone());
+    let (one, s) = (&bank.members[1], &mut bank.team.states()[0].clone());
     let noise2 = &bank.noise2[B * D..2 * B * D];
     one.sample(s, inp.kernel, &b.s2, B, noise2, -20.0, 2.0);
     let (logp, act) = (s.logp.clone(), s.act.clone());
@@ -278,7 +278,7 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
     let v = |bank: &mut SacBank| {
         prepare(bank, &b0);
         let inp = step_in(bank, &b0, &succ);
-        let (mut part, mut s) = (bank.members[0].clone(), bank.scratch[0].clone());
+        let (mut part, mut s) = (bank.members[0].clone(), bank.team.states()[0].clone());
         part.step(&mut s, 0, &inp, -20.0, 2.0, false);
         let q = s.q[0].out()[..B].to_vec();
         let y = s.y[..B].to_vec();
@@ -303,7 +303,7 @@ fn a_member_satisfied_on_every_transition_learns_the_value_1() {
     for _ in 0..300 {
         bank.train_step(&b, &succ, 0.9);
     }
-    let (k, s) = (Kernel::chosen(), &mut bank.scratch[0].clone());
+    let (k, s) = (Kernel::chosen(), &mut bank.team.states()[0].clone());
     Member::join(&mut s.sa, &b.s, &b.a, N, D, B);
     bank.members[1].q[0].forward(k, &s.sa, B, &mut s.q[0]);
     for &q in &s.q[0].out()[..B] {
