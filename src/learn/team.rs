@@ -117,36 +117,10 @@ impl<S: Send> Team<S> {
     /// others still finish, and the first panic (the caller's own first) then
     /// carries on in the caller.
     pub(crate) fn run<F: Fn(usize, &mut S) + Sync>(&mut self, job: &F) {
-        /// Waits, even while the caller's share unwinds, for the threads it
-        /// started, so that none is left using the job or its state.
-        struct Wait<'a> {
-            helpers: &'a [Helper],
-            started: usize,
-            panic: Option<Box<dyn Any + Send>>,
-        }
-        impl Drop for Wait<'_> {
-            fn drop(&mut self) {
-                for h in &self.helpers[..self.started] {
-                    let outcome = h.rx.recv().unwrap_or_else(|_| {
-                        Err(Box::new("a worker thread died") as Box<dyn Any + Send>)
-                    });
-                    if let Err(p) = outcome {
-                        self.panic.get_or_insert(p);
-                    }
-                }
-                if let Some(p) = self.panic.take() {
-                    if !std::thread::panicking() {
-                        resume_unwind(p);
-                    }
-                }
-            }
-        }
+        let died = || Box::new("a worker thread died") as Box<dyn Any + Send>;
         let (own, others) = self.states.split_first_mut().expect("one state at least");
-        let mut wait = Wait {
-            helpers: &self.helpers,
-            started: 0,
-            panic: None,
-        };
+        let mut started = 0;
+        let mut panic = None;
         for (i, (h, state)) in self.helpers.iter().zip(others).enumerate() {
             let share = Share {
                 call: call::<S, F>,
@@ -154,19 +128,26 @@ impl<S: Send> Team<S> {
                 me: i + 1,
                 state: state as *mut S as *mut (),
             };
-            let sent = h.tx.as_ref().is_some_and(|tx| tx.send(share).is_ok());
-            if !sent {
-                wait.panic = Some(Box::new("a worker thread died"));
+            if h.tx.as_ref().is_none_or(|tx| tx.send(share).is_err()) {
+                panic = Some(died());
                 break;
             }
-            wait.started += 1;
+            started += 1;
         }
-        if wait.panic.is_none() {
-            if let Err(p) = catch_unwind(AssertUnwindSafe(|| job(0, own))) {
-                wait.panic = Some(p);
+        // The caller's share is caught, so that every thread started is waited
+        // for before this returns or unwinds: none is left using the job or its
+        // state.
+        if panic.is_none() {
+            panic = catch_unwind(AssertUnwindSafe(|| job(0, own))).err();
+        }
+        for h in &self.helpers[..started] {
+            if let Err(p) = h.rx.recv().unwrap_or_else(|_| Err(died())) {
+                panic.get_or_insert(p);
             }
         }
-        drop(wait);
+        if let Some(p) = panic {
+            resume_unwind(p);
+        }
     }
 }
 
