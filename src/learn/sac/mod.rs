@@ -48,11 +48,12 @@
 //! before the next's, the bank's products and Adam, the element-wise loops
 //! compiled for the kernel path's vectors ([`crate::learn::kernels::vectorized`]),
 //! flush-to-zero during a step. With `threads = 2` a second thread, spawned with
-//! the bank and waiting between steps, joins the caller's, and each thread takes the next member not yet stepped when it
-//! has finished the last, so the one the machine runs faster does more. All
-//! noise of a step is drawn first, on the caller, from the bank's own ChaCha
-//! stream, and a member goes through the same operations whichever thread takes
-//! it, so results are bit-identical whatever the number of threads.
+//! the bank and waiting between steps, joins the caller's, and each thread
+//! takes the next member not yet stepped when it has finished the last, so the
+//! one the machine runs faster does more. All noise of a step is drawn first, on
+//! the caller, from the bank's own ChaCha stream, and a member goes through the
+//! same operations whichever thread takes it, so results are bit-identical
+//! whatever the number of threads.
 
 mod learner;
 mod net;
