@@ -63,35 +63,37 @@ def aims(f):
             return None
         return f[f"mflop{k}"] / f[f"dqn{k}t1"] / f["peak"]
 
-    out = []
-    wall = f.get("main_wall")
-    out.append(("the main job (lpopl train, its default threads) <= 60 s",
-                None if wall is None else (f"{wall:.1f} s", wall <= 60)))
+    def judged(text, x, ok):
+        return None if x is None else (text(x), ok(x))
+
+    def times(r, ok):
+        return judged(lambda x: f"{x:.2f}x", r, ok)
+
+    def threads(t):
+        return f"{t} thread{'s' if t > 1 else ''}"
+
+    out = [("the main job (lpopl train, its default threads) <= 60 s",
+            judged(lambda w: f"{w:.1f} s", f.get("main_wall"), lambda w: w <= 60))]
     for k in (27, 300):
-        s = share(k)
         out.append((f"the step at K = {k} >= 60 % of the FMA peak (1 thread)",
-                    None if s is None else
-                    (f"{100 * s:.1f} % ({f[f'dqn{k}t1']:.3f} ms, "
-                     f"{f[f'mflop{k}'] / f[f'dqn{k}t1']:.1f} of {f['peak']:.1f} GFLOP/s)", s >= 0.6)))
-    r = ratio("dqn300t1", "dqn300t2")
+                    judged(lambda s: f"{100 * s:.1f} % ({f[f'dqn{k}t1']:.3f} ms, "
+                                     f"{f[f'mflop{k}'] / f[f'dqn{k}t1']:.1f} of {f['peak']:.1f} GFLOP/s)",
+                           share(k), lambda s: s >= 0.6)))
     out.append(("two threads at K = 300 >= 1.7x (bench)",
-                None if r is None else (f"{r:.2f}x", r >= 1.7)))
-    r = ratio("sequence-t2_rate", "sequence-t1_rate")
+                times(ratio("dqn300t1", "dqn300t2"), lambda r: r >= 1.7)))
     out.append(("two threads >= 1.6x in the main job's steps/s (sequence, 20 000 steps)",
-                None if r is None else (f"{r:.2f}x", r >= 1.6)))
+                times(ratio("sequence-t2_rate", "sequence-t1_rate"), lambda r: r >= 1.6)))
     for k, aim in ((27, 2.5), (300, 2.0)):
         for t in (1, 2):
-            r = ratio(f"torch{k}t{t}", f"dqn{k}t{t}")
-            out.append((f"PyTorch / lpopl at K = {k}, {t} thread{'s' if t > 1 else ''} >= {aim}x",
-                        None if r is None else (f"{r:.2f}x", r >= aim)))
+            out.append((f"PyTorch / lpopl at K = {k}, {threads(t)} >= {aim}x",
+                        times(ratio(f"torch{k}t{t}", f"dqn{k}t{t}"), lambda r: r >= aim)))
     for t in (1, 2):
-        r = ratio(f"transfer50-t{t}_member", f"sequence-t{t}_member")
-        out.append((f"per sub-task, transfer50 / sequence, {t} thread{'s' if t > 1 else ''} <= 1.15x",
-                    None if r is None else (f"{r:.2f}x", r <= 1.15)))
+        out.append((f"per sub-task, transfer50 / sequence, {threads(t)} <= 1.15x",
+                    times(ratio(f"transfer50-t{t}_member", f"sequence-t{t}_member"),
+                          lambda r: r <= 1.15)))
     for t in (1, 2):
-        r = ratio(f"sac_torch_t{t}", f"sac_lpopl_t{t}")
-        out.append((f"SAC step, PyTorch / lpopl, {t} thread{'s' if t > 1 else ''} >= 2x",
-                    None if r is None else (f"{r:.2f}x", r >= 2.0)))
+        out.append((f"SAC step, PyTorch / lpopl, {threads(t)} >= 2x",
+                    times(ratio(f"sac_torch_t{t}", f"sac_lpopl_t{t}"), lambda r: r >= 2.0)))
     return out
 
 
