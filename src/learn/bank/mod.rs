@@ -44,17 +44,18 @@
 //! the batch (at construction for [`BankConfig::batch`], or on the first larger
 //! batch). A bank that never trains (a target bank) holds no gradients or Adam
 //! moments: they are allocated at its first training step or when a file brings
-//! them. On CPUs without AVX-512F, `matrixmultiply` allocates its small packing
-//! buffer per call.
+//! them. On the portable path (CPUs without AVX2 and FMA), `matrixmultiply`
+//! allocates its small packing buffer per call.
 //!
 //! # Speed
 //!
-//! On x86-64 the step runs in a copy compiled for AVX-512F when the CPU has it
-//! (detected at run time) with the products of [`crate::learn::kernels`], and with the
-//! flush-to-zero and denormals-are-zero modes set, as TensorFlow sets them: Adam's
-//! moments of parameters whose gradient is zero (dead ReLU units) decay into
-//! subnormal numbers, each of which costs the CPU a hundred cycles or more, and
-//! which made a whole LPOPL run 1.5–2× slower.
+//! On x86-64 the step runs in a copy compiled for AVX-512F or for AVX2 and FMA,
+//! whichever the CPU has (detected at run time), with the products of
+//! [`crate::learn::kernels`]. On every path it runs with the flush-to-zero and
+//! denormals-are-zero modes set, as TensorFlow sets them: Adam's moments of
+//! parameters whose gradient is zero (dead ReLU units) decay into subnormal
+//! numbers, each of which costs the CPU a hundred cycles or more, and which made
+//! a whole LPOPL run 1.5–2× slower.
 
 mod config;
 mod error;
