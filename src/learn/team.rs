@@ -49,9 +49,9 @@ unsafe fn call<S, F: Fn(usize, &mut S)>(job: *const (), me: usize, state: *mut (
 
 /// A waiting thread of the team.
 struct Helper {
-    tx: Option<SyncSender<Share>>,
+    tx: SyncSender<Share>,
     rx: Receiver<Outcome>,
-    handle: Option<JoinHandle<()>>,
+    handle: JoinHandle<()>,
 }
 
 impl Helper {
@@ -73,19 +73,15 @@ impl Helper {
                 }
             })
             .expect("failed to spawn a worker thread");
-        Helper {
-            tx: Some(tx),
-            rx,
-            handle: Some(handle),
-        }
+        Helper { tx, rx, handle }
     }
 }
 
-impl Drop for Helper {
+impl<S> Drop for Team<S> {
     fn drop(&mut self) {
-        self.tx = None; // closes the channel: the thread leaves its loop
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
+        for Helper { tx, handle, .. } in self.helpers.drain(..) {
+            drop(tx); // closes the channel: the thread leaves its loop
+            let _ = handle.join();
         }
     }
 }
@@ -128,7 +124,7 @@ impl<S: Send> Team<S> {
                 me: i + 1,
                 state: state as *mut S as *mut (),
             };
-            if h.tx.as_ref().is_none_or(|tx| tx.send(share).is_err()) {
+            if h.tx.send(share).is_err() {
                 panic = Some(died());
                 break;
             }
