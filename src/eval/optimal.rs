@@ -155,58 +155,161 @@ pub fn optimal_value<M: Model + ?Sized>(
         Automaton::FALSE => return 0.0,
         _ => {}
     }
-    let classes = state_classes(model, automaton);
-    let ns = model.num_states();
-    let na = model.num_actions();
-    let s0 = model.start_state();
+    let product = Product {
+        model,
+        automaton,
+        classes: state_classes(model, automaton),
+    };
+    let mut reach = product.explore(q0);
+    let order = sweep_order(&mut reach);
+    if !order.contains_start {
+        return 0.0;
+    }
+    product.value_iteration(&reach, &order.states, gamma)
+}
 
-    // Forward: the reachable product states, their edges (u → v, non-terminal v) and
-    // the states with a transition into `true`.
-    const UNSEEN: u32 = u32::MAX;
-    let mut id = vec![UNSEEN; ns * nq];
-    let mut states: Vec<u32> = Vec::new(); // product index s * nq + q
-    let mut edges: Vec<(u32, u32)> = Vec::new();
-    let mut goal_adjacent: Vec<u32> = Vec::new();
-    id[s0 * nq + q0] = 0;
-    states.push((s0 * nq + q0) as u32);
-    let mut succ = Vec::with_capacity(8);
-    let mut local: Vec<u32> = Vec::with_capacity(16);
-    let mut i = 0;
-    while i < states.len() {
-        let (s, q) = (states[i] as usize / nq, states[i] as usize % nq);
-        let mut to_goal = false;
-        for a in 0..na {
-            succ.clear();
-            model.successors(s, a, &mut succ);
-            for &(t, p) in &succ {
-                if p <= 0.0 || t >= ns {
-                    continue;
-                }
-                match advance(automaton, q, classes[t]) {
-                    Automaton::TRUE => to_goal = true,
-                    Automaton::FALSE => {}
-                    r => {
-                        let k = t * nq + r;
-                        if id[k] == UNSEEN {
-                            id[k] = states.len() as u32;
-                            states.push(k as u32);
+/// A model and a task's automaton, stepped together: the product that
+/// [`optimal_value`] searches.
+struct Product<'a, M: Model + ?Sized> {
+    model: &'a M,
+    automaton: &'a Automaton,
+    /// The automaton class of every model state's label ([`state_classes`]).
+    classes: Vec<u32>,
+}
+
+/// The product states reachable from the start, numbered in the order they were
+/// found (the start is 0).
+struct Reachable {
+    /// `s * nq + q` for the product state `(s, q)` numbered `u`, at `states[u]`.
+    states: Vec<u32>,
+    /// The number of each product index `s * nq + q` (`UNSEEN` when not reached).
+    id: Vec<u32>,
+    /// The edges `u → v` to non-terminal product states, grouped by `u` and sorted
+    /// (emptied by [`sweep_order`]).
+    edges: Vec<(u32, u32)>,
+    /// The states with a transition into `true`, in order of their numbers.
+    goal_adjacent: Vec<u32>,
+}
+
+/// The sweep order of value iteration: the states that can reach `true`, in
+/// breadth-first order of their distance to it.
+struct SweepOrder {
+    states: Vec<u32>,
+    /// Whether the start (state 0) is among them.
+    contains_start: bool,
+}
+
+/// The number of a product state not reached.
+const UNSEEN: u32 = u32::MAX;
+
+impl<M: Model + ?Sized> Product<'_, M> {
+    /// Forward: the reachable product states, their edges (u → v, non-terminal v) and
+    /// the states with a transition into `true`.
+    fn explore(&self, q0: StateId) -> Reachable {
+        let (model, automaton, classes) = (self.model, self.automaton, &self.classes);
+        let nq = automaton.num_states();
+        let ns = model.num_states();
+        let na = model.num_actions();
+        let s0 = model.start_state();
+        let mut id = vec![UNSEEN; ns * nq];
+        let mut states: Vec<u32> = Vec::new(); // product index s * nq + q
+        let mut edges: Vec<(u32, u32)> = Vec::new();
+        let mut goal_adjacent: Vec<u32> = Vec::new();
+        id[s0 * nq + q0] = 0;
+        states.push((s0 * nq + q0) as u32);
+        let mut succ = Vec::with_capacity(8);
+        let mut local: Vec<u32> = Vec::with_capacity(16);
+        let mut i = 0;
+        while i < states.len() {
+            let (s, q) = (states[i] as usize / nq, states[i] as usize % nq);
+            let mut to_goal = false;
+            for a in 0..na {
+                succ.clear();
+                model.successors(s, a, &mut succ);
+                for &(t, p) in &succ {
+                    if p <= 0.0 || t >= ns {
+                        continue;
+                    }
+                    match advance(automaton, q, classes[t]) {
+                        Automaton::TRUE => to_goal = true,
+                        Automaton::FALSE => {}
+                        r => {
+                            let k = t * nq + r;
+                            if id[k] == UNSEEN {
+                                id[k] = states.len() as u32;
+                                states.push(k as u32);
+                            }
+                            local.push(id[k]);
                         }
-                        local.push(id[k]);
                     }
                 }
             }
+            local.sort_unstable();
+            local.dedup();
+            edges.extend(local.drain(..).map(|v| (i as u32, v)));
+            if to_goal {
+                goal_adjacent.push(i as u32);
+            }
+            i += 1;
         }
-        local.sort_unstable();
-        local.dedup();
-        edges.extend(local.drain(..).map(|v| (i as u32, v)));
-        if to_goal {
-            goal_adjacent.push(i as u32);
+        Reachable {
+            states,
+            id,
+            edges,
+            goal_adjacent,
         }
-        i += 1;
     }
-    let n = states.len();
 
-    // Backward breadth-first from the goal-adjacent states: the sweep order.
+    /// Gauss–Seidel sweeps over `order`; states that cannot reach `true` keep value
+    /// 0. The start's value.
+    fn value_iteration(&self, reach: &Reachable, order: &[u32], gamma: f64) -> f64 {
+        let (model, automaton, classes) = (self.model, self.automaton, &self.classes);
+        let nq = automaton.num_states();
+        let ns = model.num_states();
+        let na = model.num_actions();
+        let (states, id) = (&reach.states, &reach.id);
+        let mut succ = Vec::with_capacity(8);
+        let mut value = vec![0.0f64; states.len()];
+        for _ in 0..MAX_SWEEPS {
+            let mut delta: f64 = 0.0;
+            for &u in order {
+                let (s, q) = (
+                    states[u as usize] as usize / nq,
+                    states[u as usize] as usize % nq,
+                );
+                let mut best: f64 = 0.0;
+                for a in 0..na {
+                    succ.clear();
+                    model.successors(s, a, &mut succ);
+                    let mut v = 0.0;
+                    for &(t, p) in &succ {
+                        if p <= 0.0 || t >= ns {
+                            continue;
+                        }
+                        v += p * match advance(automaton, q, classes[t]) {
+                            Automaton::TRUE => 1.0,
+                            Automaton::FALSE => 0.0,
+                            r => gamma * value[id[t * nq + r] as usize],
+                        };
+                    }
+                    best = best.max(v);
+                }
+                delta = delta.max((best - value[u as usize]).abs());
+                value[u as usize] = best;
+            }
+            if delta < TOLERANCE {
+                break;
+            }
+        }
+        value[0]
+    }
+}
+
+/// Backward breadth-first from the goal-adjacent states: the sweep order. The
+/// edges are used up (the sweeps do not need them).
+fn sweep_order(reach: &mut Reachable) -> SweepOrder {
+    let edges = std::mem::take(&mut reach.edges);
+    let n = reach.states.len();
     let mut start_of = vec![0u32; n + 1];
     for &(_, v) in &edges {
         start_of[v as usize + 1] += 1;
@@ -223,7 +326,7 @@ pub fn optimal_value<M: Model + ?Sized>(
     drop(edges);
     let mut in_order = vec![false; n];
     let mut order: Vec<u32> = Vec::new();
-    for &g in &goal_adjacent {
+    for &g in &reach.goal_adjacent {
         if !in_order[g as usize] {
             in_order[g as usize] = true;
             order.push(g);
@@ -240,44 +343,10 @@ pub fn optimal_value<M: Model + ?Sized>(
         }
         k += 1;
     }
-    if !in_order[0] {
-        return 0.0;
+    SweepOrder {
+        states: order,
+        contains_start: in_order[0],
     }
-
-    // Gauss–Seidel sweeps; states that cannot reach `true` keep value 0.
-    let mut value = vec![0.0f64; n];
-    for _ in 0..MAX_SWEEPS {
-        let mut delta: f64 = 0.0;
-        for &u in &order {
-            let (s, q) = (
-                states[u as usize] as usize / nq,
-                states[u as usize] as usize % nq,
-            );
-            let mut best: f64 = 0.0;
-            for a in 0..na {
-                succ.clear();
-                model.successors(s, a, &mut succ);
-                let mut v = 0.0;
-                for &(t, p) in &succ {
-                    if p <= 0.0 || t >= ns {
-                        continue;
-                    }
-                    v += p * match advance(automaton, q, classes[t]) {
-                        Automaton::TRUE => 1.0,
-                        Automaton::FALSE => 0.0,
-                        r => gamma * value[id[t * nq + r] as usize],
-                    };
-                }
-                best = best.max(v);
-            }
-            delta = delta.max((best - value[u as usize]).abs());
-            value[u as usize] = best;
-        }
-        if delta < TOLERANCE {
-            break;
-        }
-    }
-    value[0]
 }
 
 /// The fewest steps and the optimal value of one task: a row of `lpopl optimal`.
