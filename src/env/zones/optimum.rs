@@ -172,82 +172,28 @@ pub fn optimum(
     // The orders are all there (the search was not cut short) and cover every run.
     out.certified =
         orders.len() < MAX_ORDERS && !layout.overlaps() && orders_cover_runs(layout, automaton, q0);
-    // Each order's discs, once.
-    let discs: Vec<Vec<([f64; 2], f64)>> = orders
-        .iter()
-        .map(|o| {
-            o.iter()
-                .map(|&i| ([layout.zones[i].x, layout.zones[i].y], layout.zones[i].r))
-                .collect()
-        })
-        .collect();
-    // The gaps between consecutive discs: lower bounds on the path between visits.
-    let gaps: Vec<Vec<f64>> = discs
-        .iter()
-        .map(|d| {
-            let mut prev = (start, 0.0);
-            d.iter()
-                .map(|&(c, r)| {
-                    let g = (dist(prev.0, c) - prev.1 - r).max(0.0);
-                    prev = (c, r);
-                    g
-                })
-                .collect()
-        })
-        .collect();
+    let discs: Vec<Vec<Disc>> = orders.iter().map(|o| order_discs(layout, o)).collect();
+    let gaps: Vec<Vec<f64>> = discs.iter().map(|d| disc_gaps(start, d)).collect();
     let first = gaps
         .iter()
         .map(|g| fewest_steps(g.iter().sum()))
         .min()
         .unwrap_or(0)
         .max(1);
-    let mut lower = first;
-    let mut lower_frozen = false;
-    let mut problems = 0usize;
     let last = max_steps.min(known.map_or(u32::MAX, |k| k.saturating_sub(1)));
-    'search: for t in first..=last {
-        let mut all_infeasible = true;
-        for (d, gap) in discs.iter().zip(&gaps) {
-            let mut settled = true;
-            let found = for_each_times(gap, t, &mut |times| {
-                problems += 1;
-                if problems > MAX_PROBLEMS {
-                    settled = false;
-                    return Some(None);
-                }
-                match solve(start, d, times) {
-                    Verdict::Infeasible => None,
-                    Verdict::Unknown => {
-                        settled = false;
-                        None
-                    }
-                    Verdict::Feasible(a) => {
-                        let actions: Vec<[f32; 2]> =
-                            a.iter().map(|c| [c[0] as f32, c[1] as f32]).collect();
-                        if replay(layout, automaton, task, &actions) == Some(t) {
-                            Some(Some(actions))
-                        } else {
-                            settled = false;
-                            None
-                        }
-                    }
-                }
-            });
-            match found {
-                Some(Some(actions)) => {
-                    out.upper = Some(t);
-                    out.actions = actions;
-                    break 'search;
-                }
-                // The budget is spent: the lower bound stays where it is.
-                Some(None) => break 'search,
-                None => all_infeasible &= settled,
-            }
-        }
-        lower_frozen |= !all_infeasible;
-        if !lower_frozen {
-            lower = t + 1;
-        }
+    let search = Search {
+        layout,
+        automaton,
+        task,
+        start,
+        discs: &discs,
+        gaps: &gaps,
+    };
+    let found = search.run(first, last);
+    let mut lower = found.lower;
+    if let Some((t, actions)) = found.witness {
+        out.upper = Some(t);
+        out.actions = actions;
     }
     if let Some(u) = out.upper {
         lower = lower.min(u);
@@ -258,6 +204,136 @@ pub fn optimum(
         .zip(&gaps)
         .all(|(d, g)| fewest_steps(wall_path(layout, d, g)) >= out.lower);
     out
+}
+
+/// A zone as a disc: its centre and radius.
+type Disc = ([f64; 2], f64);
+
+/// The discs of an order's zones, in the order's order.
+fn order_discs(layout: &Layout, order: &[usize]) -> Vec<Disc> {
+    order
+        .iter()
+        .map(|&i| ([layout.zones[i].x, layout.zones[i].y], layout.zones[i].r))
+        .collect()
+}
+
+/// The gaps between consecutive discs (the first from the start): lower bounds on
+/// the path between visits.
+fn disc_gaps(start: [f64; 2], discs: &[Disc]) -> Vec<f64> {
+    let mut prev = (start, 0.0);
+    discs
+        .iter()
+        .map(|&(c, r)| {
+            let g = (dist(prev.0, c) - prev.1 - r).max(0.0);
+            prev = (c, r);
+            g
+        })
+        .collect()
+}
+
+/// One task's search over the orders' problems, `T` by `T`.
+struct Search<'a> {
+    layout: &'a Layout,
+    automaton: &'a Automaton,
+    task: StateId,
+    start: [f64; 2],
+    /// Each order's discs.
+    discs: &'a [Vec<Disc>],
+    /// Each order's gaps ([`disc_gaps`]).
+    gaps: &'a [Vec<f64>],
+}
+
+/// What the search found.
+struct Found {
+    /// The first `T` not proven impossible (or where the search stopped).
+    lower: u32,
+    /// The first witness's steps and commands.
+    witness: Option<(u32, Vec<[f32; 2]>)>,
+}
+
+/// What one order's problems of one `T` came to.
+enum Examined {
+    /// A witness of `T` steps, its commands.
+    Witness(Vec<[f32; 2]>),
+    /// The budget of [`MAX_PROBLEMS`] is spent.
+    BudgetSpent,
+    /// No witness; `true` when every problem was certified infeasible.
+    Settled(bool),
+}
+
+impl Search<'_> {
+    /// Examines every order's problems with `t_k = T`, for `T` from `first` to
+    /// `last`, until a witness is found or the budget is spent.
+    fn run(&self, first: u32, last: u32) -> Found {
+        let mut lower = first;
+        let mut lower_frozen = false;
+        let mut problems = 0usize;
+        for t in first..=last {
+            let mut all_infeasible = true;
+            for (d, gap) in self.discs.iter().zip(self.gaps) {
+                match self.examine(d, gap, t, &mut problems) {
+                    Examined::Witness(actions) => {
+                        return Found {
+                            lower,
+                            witness: Some((t, actions)),
+                        }
+                    }
+                    // The budget is spent: the lower bound stays where it is.
+                    Examined::BudgetSpent => {
+                        return Found {
+                            lower,
+                            witness: None,
+                        }
+                    }
+                    Examined::Settled(settled) => all_infeasible &= settled,
+                }
+            }
+            lower_frozen |= !all_infeasible;
+            if !lower_frozen {
+                lower = t + 1;
+            }
+        }
+        Found {
+            lower,
+            witness: None,
+        }
+    }
+
+    /// Solves the problems of one order (`discs`, `gap`) whose last visit is at
+    /// step `t`, counting them in `problems`; a feasible one is a witness when its
+    /// commands, run on the world, satisfy the task at step `t`.
+    fn examine(&self, discs: &[Disc], gap: &[f64], t: u32, problems: &mut usize) -> Examined {
+        let mut settled = true;
+        let found = for_each_times(gap, t, &mut |times| {
+            *problems += 1;
+            if *problems > MAX_PROBLEMS {
+                settled = false;
+                return Some(None);
+            }
+            match solve(self.start, discs, times) {
+                Verdict::Infeasible => None,
+                Verdict::Unknown => {
+                    settled = false;
+                    None
+                }
+                Verdict::Feasible(a) => {
+                    let actions: Vec<[f32; 2]> =
+                        a.iter().map(|c| [c[0] as f32, c[1] as f32]).collect();
+                    if replay(self.layout, self.automaton, self.task, &actions) == Some(t) {
+                        Some(Some(actions))
+                    } else {
+                        settled = false;
+                        None
+                    }
+                }
+            }
+        });
+        match found {
+            Some(Some(actions)) => Examined::Witness(actions),
+            Some(None) => Examined::BudgetSpent,
+            None => Examined::Settled(settled),
+        }
+    }
 }
 
 /// Whether every run that satisfies the task meets the zones of one of the
@@ -321,7 +397,7 @@ fn fewest_steps(length: f64) -> u32 {
 /// distances between consecutive ones) and touches a wall before the last: the
 /// wall put in each place in turn, the least. A leg from disc A to a wall to disc
 /// B is at least as long as from A to B's mirror image in that wall.
-fn wall_path(layout: &Layout, discs: &[([f64; 2], f64)], gaps: &[f64]) -> f64 {
+fn wall_path(layout: &Layout, discs: &[Disc], gaps: &[f64]) -> f64 {
     let start = ([layout.start.0, layout.start.1], 0.0);
     let mirrors = |c: [f64; 2]| {
         [
@@ -417,71 +493,29 @@ enum Verdict {
 
 /// Decides whether commands exist that put the position after step `times[i]` in
 /// disc `discs[i]` for every i (see the module's doc).
-fn solve(start: [f64; 2], discs: &[([f64; 2], f64)], times: &[u32]) -> Verdict {
+fn solve(start: [f64; 2], discs: &[Disc], times: &[u32]) -> Verdict {
     let k = discs.len();
     let n = *times.last().expect("one visit at least") as usize;
-    let keep = 1.0 - RESPONSE;
-    // w[i][u]: the weight of command u (step u + 1) in the position after times[i].
-    let w: Vec<Vec<f64>> = times
-        .iter()
-        .map(|&ti| {
-            (0..n)
-                .map(|u| {
-                    if u < ti as usize {
-                        MAX_SPEED * (1.0 - keep.powi((ti as usize - u) as i32))
-                    } else {
-                        0.0
-                    }
-                })
-                .collect()
-        })
-        .collect();
+    let w = visit_weights(times, n);
     let lipschitz: f64 = w
         .iter()
         .map(|wi| wi.iter().map(|x| x * x).sum::<f64>())
         .sum();
     let step_size = 1.0 / lipschitz.max(1e-300);
-    // Start heading for each visit's zone from the last one's centre.
-    let mut x: Vec<[f64; 2]> = (0..n)
-        .map(|u| {
-            let i = times
-                .iter()
-                .position(|&ti| u < ti as usize)
-                .unwrap_or(k - 1);
-            let from = if i == 0 { start } else { discs[i - 1].0 };
-            unit([discs[i].0[0] - from[0], discs[i].0[1] - from[1]])
-        })
-        .collect();
+    let mut x = first_commands(start, discs, times, n);
     let mut y = x.clone();
     let mut theta = 1.0f64;
     let mut pos = vec![[0.0f64; 2]; k];
-    let positions = |a: &[[f64; 2]], pos: &mut [[f64; 2]]| {
-        for (p, wi) in pos.iter_mut().zip(&w) {
-            *p = start;
-            for (au, &wu) in a.iter().zip(wi) {
-                p[0] += wu * au[0];
-                p[1] += wu * au[1];
-            }
-        }
-    };
     let mut grad = vec![[0.0f64; 2]; n];
     let mut last_penalty = f64::INFINITY;
     for it in 0..MAX_ITERATIONS {
         if it % CHECK_EVERY == 0 {
-            positions(&x, &mut pos);
-            let mut inside = true;
-            let mut penalty = 0.0;
-            for (p, &(c, r)) in pos.iter().zip(discs) {
-                let d = dist(*p, c);
-                inside &= d <= r - INSIDE;
-                penalty += (d - (r - INSIDE)).max(0.0).powi(2);
-            }
-            if inside {
-                return Verdict::Feasible(x);
-            }
-            if certificate(start, discs, &w, &pos) > CERTAIN {
-                return Verdict::Infeasible;
-            }
+            positions(start, &w, &x, &mut pos);
+            let penalty = match check(start, discs, &w, &pos) {
+                Checked::Inside => return Verdict::Feasible(x),
+                Checked::Certified => return Verdict::Infeasible,
+                Checked::Outside(penalty) => penalty,
+            };
             if penalty > last_penalty {
                 // Restart the momentum when it stops helping.
                 y.clone_from(&x);
@@ -489,22 +523,8 @@ fn solve(start: [f64; 2], discs: &[([f64; 2], f64)], times: &[u32]) -> Verdict {
             }
             last_penalty = penalty;
         }
-        positions(&y, &mut pos);
-        for g in grad.iter_mut() {
-            *g = [0.0; 2];
-        }
-        for ((p, &(c, r)), wi) in pos.iter().zip(discs).zip(&w) {
-            let d = dist(*p, c);
-            let e = d - (r - INSIDE);
-            if e <= 0.0 || d <= 0.0 {
-                continue;
-            }
-            let (gx, gy) = (e * (p[0] - c[0]) / d, e * (p[1] - c[1]) / d);
-            for (g, &wu) in grad.iter_mut().zip(wi) {
-                g[0] += wu * gx;
-                g[1] += wu * gy;
-            }
-        }
+        positions(start, &w, &y, &mut pos);
+        penalty_gradient(discs, &w, &pos, &mut grad);
         let theta_next = (1.0 + (1.0 + 4.0 * theta * theta).sqrt()) / 2.0;
         let momentum = (theta - 1.0) / theta_next;
         for ((xu, yu), g) in x.iter_mut().zip(y.iter_mut()).zip(&grad) {
@@ -520,14 +540,104 @@ fn solve(start: [f64; 2], discs: &[([f64; 2], f64)], times: &[u32]) -> Verdict {
     Verdict::Unknown
 }
 
+/// `w[i][u]`: the weight of command u (step u + 1) in the position after
+/// `times[i]`, for commands `0..n`.
+fn visit_weights(times: &[u32], n: usize) -> Vec<Vec<f64>> {
+    let keep = 1.0 - RESPONSE;
+    times
+        .iter()
+        .map(|&ti| {
+            (0..n)
+                .map(|u| {
+                    if u < ti as usize {
+                        MAX_SPEED * (1.0 - keep.powi((ti as usize - u) as i32))
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The descent's first iterate: each command heads for its visit's zone from the
+/// last one's centre.
+fn first_commands(start: [f64; 2], discs: &[Disc], times: &[u32], n: usize) -> Vec<[f64; 2]> {
+    let k = discs.len();
+    (0..n)
+        .map(|u| {
+            let i = times
+                .iter()
+                .position(|&ti| u < ti as usize)
+                .unwrap_or(k - 1);
+            let from = if i == 0 { start } else { discs[i - 1].0 };
+            unit([discs[i].0[0] - from[0], discs[i].0[1] - from[1]])
+        })
+        .collect()
+}
+
+/// The positions at the visits of commands `a`, by the weights `w`, into `pos`.
+fn positions(start: [f64; 2], w: &[Vec<f64>], a: &[[f64; 2]], pos: &mut [[f64; 2]]) {
+    for (p, wi) in pos.iter_mut().zip(w) {
+        *p = start;
+        for (au, &wu) in a.iter().zip(wi) {
+            p[0] += wu * au[0];
+            p[1] += wu * au[1];
+        }
+    }
+}
+
+/// What the check of an iterate's positions found.
+enum Checked {
+    /// Every visit at least [`INSIDE`] inside its zone.
+    Inside,
+    /// The [`certificate`] proves no commands reach every disc.
+    Certified,
+    /// Neither; the squared distances outside the shrunk discs, summed.
+    Outside(f64),
+}
+
+/// Checks the positions `pos` of an iterate for a witness and a certificate.
+fn check(start: [f64; 2], discs: &[Disc], w: &[Vec<f64>], pos: &[[f64; 2]]) -> Checked {
+    let mut inside = true;
+    let mut penalty = 0.0;
+    for (p, &(c, r)) in pos.iter().zip(discs) {
+        let d = dist(*p, c);
+        inside &= d <= r - INSIDE;
+        penalty += (d - (r - INSIDE)).max(0.0).powi(2);
+    }
+    if inside {
+        return Checked::Inside;
+    }
+    if certificate(start, discs, w, pos) > CERTAIN {
+        return Checked::Certified;
+    }
+    Checked::Outside(penalty)
+}
+
+/// The gradient, with respect to the commands, of half the squared distances of
+/// the positions `pos` outside their shrunk discs, into `grad`.
+fn penalty_gradient(discs: &[Disc], w: &[Vec<f64>], pos: &[[f64; 2]], grad: &mut [[f64; 2]]) {
+    for g in grad.iter_mut() {
+        *g = [0.0; 2];
+    }
+    for ((p, &(c, r)), wi) in pos.iter().zip(discs).zip(w) {
+        let d = dist(*p, c);
+        let e = d - (r - INSIDE);
+        if e <= 0.0 || d <= 0.0 {
+            continue;
+        }
+        let (gx, gy) = (e * (p[0] - c[0]) / d, e * (p[1] - c[1]) / d);
+        for (g, &wu) in grad.iter_mut().zip(wi) {
+            g[0] += wu * gx;
+            g[1] += wu * gy;
+        }
+    }
+}
+
 /// The duality bound of the module's doc at the positions `pos` of an iterate:
 /// positive means no commands put every visit in its closed disc.
-fn certificate(
-    start: [f64; 2],
-    discs: &[([f64; 2], f64)],
-    w: &[Vec<f64>],
-    pos: &[[f64; 2]],
-) -> f64 {
+fn certificate(start: [f64; 2], discs: &[Disc], w: &[Vec<f64>], pos: &[[f64; 2]]) -> f64 {
     let mut lambda: Vec<f64> = pos
         .iter()
         .zip(discs)
