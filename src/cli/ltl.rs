@@ -121,124 +121,140 @@ impl FormulaOpts {
 
 pub fn run(cmd: LtlCommand) -> Result<()> {
     match cmd {
-        LtlCommand::Parse { formula, opts } => {
-            let p = opts.parse(&formula)?;
-            let text = p.store.display(p.formula, &p.vocab).to_string();
-            if opts.json {
-                let props: Vec<&str> = p
-                    .store
-                    .props(p.formula)
-                    .props()
-                    .map(|q| p.vocab.name(q))
-                    .collect();
-                outln!("{}", json!({ "formula": text, "props": props }));
-            } else {
-                outln!("{text}");
-            }
-        }
+        LtlCommand::Parse { formula, opts } => parse(&formula, &opts),
         LtlCommand::Progress {
             formula,
             label,
             opts,
-        } => {
-            let mut p = opts.parse(&formula)?;
-            let l = opts.label(&mut p.vocab, &label)?;
-            let g = p.store.progress(p.formula, l);
-            let text = p.store.display(g, &p.vocab).to_string();
-            if opts.json {
-                outln!(
-                    "{}",
-                    json!({
-                        "formula": p.store.display(p.formula, &p.vocab).to_string(),
-                        "label": l.props().map(|q| p.vocab.name(q)).collect::<Vec<_>>(),
-                        "progressed": text,
-                    })
-                );
-            } else {
-                outln!("{text}");
-            }
-        }
+        } => progress(&formula, &label, &opts),
         LtlCommand::Check {
             formula,
             trace,
             opts,
-        } => {
-            let mut p = opts.parse(&formula)?;
-            let labels = trace
-                .split(';')
-                .map(|s| opts.label(&mut p.vocab, s))
-                .collect::<Result<Vec<_>>>()?;
-            let result = p.store.check_trace(p.formula, &labels, SAT_BUDGET);
-            let (status, step) = (result.name(), result.step());
-            let g = match result {
-                TraceStatus::Satisfied(_) => Store::TRUE,
-                TraceStatus::Falsified(_) => Store::FALSE,
-                TraceStatus::Pending(g) => g,
-            };
-            let text = p.store.display(g, &p.vocab).to_string();
-            if opts.json {
-                outln!(
-                    "{}",
-                    json!({ "status": status, "step": step, "formula": text })
-                );
-            } else {
-                match step {
-                    Some(s) => outln!("{status} at step {s}"),
-                    None => outln!("pending: {text}"),
-                }
-            }
-        }
+        } => check(&formula, &trace, &opts),
         LtlCommand::Subtasks {
             tasks,
             json,
             dot,
             semantics,
-        } => {
-            let mut set = TaskSet::load_with(&tasks, None, semantics)
-                .with_context(|| format!("cannot load tasks `{tasks}`"))?;
-            let started = std::time::Instant::now();
-            let fs = set.formulas();
-            let a = Automaton::build(&mut set.store, &set.vocab, &fs, &Alphabet::AllLabels)?;
-            let seconds = started.elapsed().as_secs_f64();
-            if let Some(path) = dot {
-                let text = a.to_dot(&set.vocab);
-                if path == "-" {
-                    out!("{text}");
-                    return Ok(());
-                }
-                std::fs::write(&path, text).with_context(|| format!("cannot write {path}"))?;
-            }
-            if json {
-                let subtasks: Vec<_> = a
-                    .subtasks()
-                    .map(|q| json!({ "id": q, "formula": a.states()[q].text }))
-                    .collect();
-                outln!(
-                    "{}",
-                    json!({
-                        "count": a.num_subtasks(),
-                        "unmerged": a.unmerged,
-                        "tasks": a.tasks(),
-                        "subtasks": subtasks,
-                        "labels": a.classes().len(),
-                    })
-                );
-            } else {
-                for q in a.subtasks() {
-                    outln!("{q:>3}  {}", a.states()[q].text);
-                }
-                outln!(
-                    "{} sub-tasks ({} formulas before merging)",
-                    a.num_subtasks(),
-                    a.unmerged
-                );
-                eprintln!(
-                    "extracted over {} labels in {:.1} ms",
-                    a.classes().len(),
-                    seconds * 1e3
-                );
-            }
+        } => subtasks(&tasks, json, dot, semantics),
+    }
+}
+
+/// `lpopl ltl parse`: the simplified formula (and its propositions in JSON).
+fn parse(formula: &str, opts: &FormulaOpts) -> Result<()> {
+    let p = opts.parse(formula)?;
+    let text = p.store.display(p.formula, &p.vocab).to_string();
+    if opts.json {
+        let props: Vec<&str> = p
+            .store
+            .props(p.formula)
+            .props()
+            .map(|q| p.vocab.name(q))
+            .collect();
+        outln!("{}", json!({ "formula": text, "props": props }));
+    } else {
+        outln!("{text}");
+    }
+    Ok(())
+}
+
+/// `lpopl ltl progress`: the formula progressed over one label.
+fn progress(formula: &str, label: &str, opts: &FormulaOpts) -> Result<()> {
+    let mut p = opts.parse(formula)?;
+    let l = opts.label(&mut p.vocab, label)?;
+    let g = p.store.progress(p.formula, l);
+    let text = p.store.display(g, &p.vocab).to_string();
+    if opts.json {
+        outln!(
+            "{}",
+            json!({
+                "formula": p.store.display(p.formula, &p.vocab).to_string(),
+                "label": l.props().map(|q| p.vocab.name(q)).collect::<Vec<_>>(),
+                "progressed": text,
+            })
+        );
+    } else {
+        outln!("{text}");
+    }
+    Ok(())
+}
+
+/// `lpopl ltl check`: whether a finite trace satisfies, falsifies or leaves the
+/// formula pending.
+fn check(formula: &str, trace: &str, opts: &FormulaOpts) -> Result<()> {
+    let mut p = opts.parse(formula)?;
+    let labels = trace
+        .split(';')
+        .map(|s| opts.label(&mut p.vocab, s))
+        .collect::<Result<Vec<_>>>()?;
+    let result = p.store.check_trace(p.formula, &labels, SAT_BUDGET);
+    let (status, step) = (result.name(), result.step());
+    let g = match result {
+        TraceStatus::Satisfied(_) => Store::TRUE,
+        TraceStatus::Falsified(_) => Store::FALSE,
+        TraceStatus::Pending(g) => g,
+    };
+    let text = p.store.display(g, &p.vocab).to_string();
+    if opts.json {
+        outln!(
+            "{}",
+            json!({ "status": status, "step": step, "formula": text })
+        );
+    } else {
+        match step {
+            Some(s) => outln!("{status} at step {s}"),
+            None => outln!("pending: {text}"),
         }
+    }
+    Ok(())
+}
+
+/// `lpopl ltl subtasks`: the automaton of a task set, as text, JSON or DOT.
+fn subtasks(tasks: &str, json: bool, dot: Option<String>, semantics: Semantics) -> Result<()> {
+    let mut set = TaskSet::load_with(tasks, None, semantics)
+        .with_context(|| format!("cannot load tasks `{tasks}`"))?;
+    let started = std::time::Instant::now();
+    let fs = set.formulas();
+    let a = Automaton::build(&mut set.store, &set.vocab, &fs, &Alphabet::AllLabels)?;
+    let seconds = started.elapsed().as_secs_f64();
+    if let Some(path) = dot {
+        let text = a.to_dot(&set.vocab);
+        if path == "-" {
+            out!("{text}");
+            return Ok(());
+        }
+        std::fs::write(&path, text).with_context(|| format!("cannot write {path}"))?;
+    }
+    if json {
+        let subtasks: Vec<_> = a
+            .subtasks()
+            .map(|q| json!({ "id": q, "formula": a.states()[q].text }))
+            .collect();
+        outln!(
+            "{}",
+            json!({
+                "count": a.num_subtasks(),
+                "unmerged": a.unmerged,
+                "tasks": a.tasks(),
+                "subtasks": subtasks,
+                "labels": a.classes().len(),
+            })
+        );
+    } else {
+        for q in a.subtasks() {
+            outln!("{q:>3}  {}", a.states()[q].text);
+        }
+        outln!(
+            "{} sub-tasks ({} formulas before merging)",
+            a.num_subtasks(),
+            a.unmerged
+        );
+        eprintln!(
+            "extracted over {} labels in {:.1} ms",
+            a.classes().len(),
+            seconds * 1e3
+        );
     }
     Ok(())
 }
