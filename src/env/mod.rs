@@ -1,10 +1,12 @@
-//! Environments: the [`Env`] trait, and the craft world of the paper.
+//! Environments: the [`Env`] trait, the craft world of the paper, the zones world
+//! and the letter world ([`letter`], the 7×7 torus of LTL2Action and DeepLTL).
 //!
 //! An environment reports labels (the true propositions of a state); rewards and
 //! episode ends come from the task, not from the environment.
 
 pub mod craft;
 pub mod generate;
+pub mod letter;
 pub mod zones;
 
 use crate::ltl::{Label, Vocab};
