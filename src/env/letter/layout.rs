@@ -4,11 +4,16 @@
 //! The text format is seven lines of seven characters, row 0 first, column 0 on
 //! the left: a letter `a`–`l` for a letter cell, `.` for an empty one. Blank lines
 //! and spaces around a line are skipped. The start cell (0, 0), the first character,
-//! must be `.`.
+//! must be `.`. The layout of seed 0 ([`Layout::random`]):
 //!
 //! ```text
-//! .a.b..c
-//! ...
+//! .f.cjg.
+//! ..jd.i.
+//! hle..l.
+//! ...b..c
+//! ..d.afk
+//! ab.....
+//! igekh..
 //! ```
 
 use std::fmt;
@@ -140,20 +145,25 @@ impl Layout {
     /// thrown away and the next attempt goes on drawing from the same stream.
     pub fn random(seed: u64) -> Layout {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let start = START.0 * SIZE + START.1;
         loop {
-            let mut free: Vec<usize> = (0..CELLS).filter(|&i| i != start).collect();
-            let mut cells = [None; CELLS];
-            for k in 0..LETTERS.len() * COPIES {
-                let j = rng.random_range(k..free.len());
-                free.swap(k, j);
-                cells[free[k]] = Some((k / COPIES) as u8);
-            }
-            let layout = Layout { cells };
+            let layout = Layout::attempt(&mut rng);
             if layout.unreachable().is_none() {
                 return layout;
             }
         }
+    }
+
+    /// One attempt of [`Layout::random`], valid or not.
+    fn attempt(rng: &mut ChaCha8Rng) -> Layout {
+        let start = START.0 * SIZE + START.1;
+        let mut free: Vec<usize> = (0..CELLS).filter(|&i| i != start).collect();
+        let mut cells = [None; CELLS];
+        for k in 0..LETTERS.len() * COPIES {
+            let j = rng.random_range(k..free.len());
+            free.swap(k, j);
+            cells[free[k]] = Some((k / COPIES) as u8);
+        }
+        Layout { cells }
     }
 
     /// Parses the text format (see the module doc). Any number of cells may hold
@@ -391,6 +401,36 @@ mod tests {
             assert_eq!(cells.len(), 24, "seed {seed}");
             assert!(!cells.contains(&START));
         }
+    }
+
+    #[test]
+    fn a_random_layout_is_the_first_valid_attempt_of_its_stream() {
+        let layout_0 = "
+            .f.cjg.
+            ..jd.i.
+            hle..l.
+            ...b..c
+            ..d.afk
+            ab.....
+            igekh..";
+        assert_eq!(Layout::random(0), Layout::parse(layout_0).unwrap());
+        let mut rejected = 0;
+        for seed in 0..1000 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut attempts = 0;
+            let first_valid = loop {
+                let l = Layout::attempt(&mut rng);
+                attempts += 1;
+                if l.validate().is_ok() {
+                    break l;
+                }
+                assert!(matches!(l.validate(), Err(LayoutError::Unreachable(_))));
+            };
+            assert_eq!(Layout::random(seed), first_valid, "seed {seed}");
+            rejected += usize::from(attempts > 1);
+        }
+        // About 45% of the seeds need more than one attempt.
+        assert!((300..600).contains(&rejected), "{rejected}");
     }
 
     #[test]
