@@ -1,20 +1,7 @@
 //! Layouts of the letter world: the 7×7 torus, where the letters lie, random
 //! layouts by seed and the text format.
 //!
-//! The text format is seven lines of seven characters, row 0 first, column 0 on
-//! the left: a letter `a`–`l` for a letter cell, `.` for an empty one. Blank lines
-//! and spaces around a line are skipped. The start cell (0, 0), the first character,
-//! must be `.`. The layout of seed 0 ([`Layout::random`]):
-//!
-//! ```text
-//! .f.cjg.
-//! ..jd.i.
-//! hle..l.
-//! ...b..c
-//! ..d.afk
-//! ab.....
-//! igekh..
-//! ```
+//! The text format is described on [`Layout`].
 
 use std::fmt;
 
@@ -126,8 +113,23 @@ pub enum LayoutError {
     Unreachable(char),
 }
 
-/// Where the letters lie: for each cell (row-major), its letter's index in
-/// [`LETTERS`] or none.
+/// Where the letters lie: each cell holds one letter of [`LETTERS`] or none.
+///
+/// ## Text format
+/// [`Layout::parse`] reads it and [`Display`](fmt::Display) writes it: seven lines of seven characters, row 0 first, column 0 on
+/// the left: a letter `a`–`l` for a letter cell, `.` for an empty one. Blank lines
+/// and spaces around a line are skipped. The start cell (0, 0), the first character,
+/// must be `.`. The layout of seed 0 ([`Layout::random`]):
+///
+/// ```text
+/// .f.cjg.
+/// ..jd.i.
+/// hle..l.
+/// ...b..c
+/// ..d.afk
+/// ab.....
+/// igekh..
+/// ```
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Layout {
     cells: [Option<u8>; CELLS],
