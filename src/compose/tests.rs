@@ -1,5 +1,8 @@
+use std::collections::HashMap;
+
+use super::exit::Chain;
 use super::*;
-use crate::env::craft;
+use crate::env::{craft, Model};
 use crate::experiment::transfer::{match_subtasks, reparse};
 use crate::ltl::{Label, Store};
 
