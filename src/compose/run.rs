@@ -9,14 +9,14 @@ use anyhow::{ensure, Context, Result};
 use serde::Serialize;
 
 use super::{ComposeConfig, Composer, Greedy, Outcome, Rule};
-use crate::algo::{self, Agent, Mode, Problem};
+use crate::algo::{self, Agent, Mode, Problem, TrainConfig};
 use crate::env::craft::{CraftConfig, CraftWorld};
 use crate::env::{Env, Model};
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::experiment::train::load_agent;
 use crate::experiment::transfer::{match_new_tasks, NewTasks, Through};
 use crate::learn::Obs;
-use crate::ltl::Automaton;
+use crate::ltl::{Automaton, Label, StateId};
 
 /// The greedy actions of an LPOPL agent's members, read at any state of the craft
 /// world (placed there for the features), and cached.
@@ -166,8 +166,41 @@ pub fn compose_eval(
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
     let (cfg, mut setup, mut agent) = load_agent(dir, map)?;
-    let base = setup.problem.env.clone();
-    let env = match opts.slip {
+    let env = with_slip(setup.problem.env.clone(), opts.slip)?;
+    let new = match_new_tasks(&cfg, &mut setup, &env, tasks, dir)?;
+    let automaton = new.matching.automaton.clone();
+    let ccfg = ComposeConfig {
+        gamma: cfg.train.gamma,
+        option_steps: cfg.train.test_steps as u32,
+        tolerance: opts.tolerance,
+        rule: opts.rule,
+    };
+    let greedy = AgentGreedy::new(agent.as_mut(), &env);
+    let mut composer = Composer::new(&env, &automaton, &new.matching.learned, greedy, ccfg);
+    let s0 = Model::start_state(&env);
+    let mut eval = Eval {
+        train: &cfg.train,
+        opts,
+        new: &new,
+        env: &env,
+        automaton: &automaton,
+        problem: Problem::new(env.clone(), automaton.clone(), Vec::new()),
+        run_env: env.clone(),
+        features: Vec::new(),
+        s0,
+        label0: Model::state_label(&env, s0),
+    };
+    let mut out = Vec::new();
+    for (i, &q0) in new.matching.new.iter().enumerate() {
+        out.push(eval.task(&mut composer, i, q0)?);
+    }
+    let slip = env.config().slip;
+    Ok(report(opts, slip, out, &composer, start))
+}
+
+/// The run's world, under slip probability `slip` where one is given.
+fn with_slip(base: CraftWorld, slip: Option<f64>) -> Result<CraftWorld> {
+    Ok(match slip {
         Some(p) => CraftWorld::new(
             base.map().clone(),
             CraftConfig {
@@ -177,40 +210,42 @@ pub fn compose_eval(
         )
         .context("--slip")?,
         None => base,
-    };
-    let slip = env.config().slip;
-    let NewTasks {
-        set,
-        old,
-        matching,
-        state,
-    } = match_new_tasks(&cfg, &mut setup, &env, tasks, dir)?;
-    let automaton = matching.automaton.clone();
-    let problem = Problem::new(env.clone(), automaton.clone(), Vec::new());
-    let gamma = cfg.train.gamma;
-    let ccfg = ComposeConfig {
-        gamma,
-        option_steps: cfg.train.test_steps as u32,
-        tolerance: opts.tolerance,
-        rule: opts.rule,
-    };
-    let greedy = AgentGreedy::new(agent.as_mut(), &env);
-    let mut composer = Composer::new(&env, &automaton, &matching.learned, greedy, ccfg);
-    let mut run_env = env.clone();
-    let mut features = Vec::new();
-    let s0 = Model::start_state(&env);
-    let label0 = Model::state_label(&env, s0);
-    let mut out = Vec::new();
-    for (i, &q0) in matching.new.iter().enumerate() {
-        let cov = matching.coverage(q0);
-        let optimal = optimal_steps(&env, &automaton, q0);
-        let best = if slip > 0.0 {
-            optimal_value(&env, &automaton, q0, gamma)
+    })
+}
+
+/// The planner of a composed evaluation.
+type EvalComposer<'e, 'g> = Composer<'e, CraftWorld, AgentGreedy<'g>>;
+
+/// A composed evaluation under way: what every task's evaluation shares.
+struct Eval<'e> {
+    train: &'e TrainConfig,
+    opts: EvalOptions,
+    new: &'e NewTasks,
+    env: &'e CraftWorld,
+    automaton: &'e Automaton,
+    /// The new tasks' automaton on the world, for the learned runs.
+    problem: Problem<CraftWorld>,
+    /// The world the episodes run in.
+    run_env: CraftWorld,
+    features: Vec<f32>,
+    /// The start state and its label.
+    s0: usize,
+    label0: Label,
+}
+
+impl Eval<'_> {
+    /// Evaluates the `i`-th new task, whose automaton state is `q0`: with its
+    /// learned sub-tasks where the agent covers it, else by composition.
+    fn task(&mut self, composer: &mut EvalComposer, i: usize, q0: StateId) -> Result<TaskOutcome> {
+        let gamma = self.train.gamma;
+        let optimal = optimal_steps(self.env, self.automaton, q0);
+        let best = if self.env.config().slip > 0.0 {
+            optimal_value(self.env, self.automaton, q0, gamma)
         } else {
             value_of_steps(optimal, gamma)
         };
         let mut t = TaskOutcome {
-            formula: set.tasks[i].source.clone(),
+            formula: self.new.set.tasks[i].source.clone(),
             plan: "learned",
             outcome: Outcome::NoPlan,
             steps: None,
@@ -222,54 +257,69 @@ pub fn compose_eval(
             optimal_steps: optimal,
             planned_score: None,
         };
-        let record = |t: &mut TaskOutcome, e: u32, outcome: Outcome, steps: u32, reward| {
-            if e == 0 {
-                t.outcome = outcome;
-                t.steps = Some(steps);
-            }
-            match outcome {
-                Outcome::Satisfied => {
-                    t.satisfied += 1;
-                    t.score += algo::normalise(reward, best) / f64::from(opts.episodes);
-                }
-                Outcome::Falsified => t.falsified += 1,
-                _ => t.timeout += 1,
-            }
-        };
-        if cov.covered() {
-            let task = old.len() + i;
-            for e in 0..opts.episodes {
-                let mut through = Through {
-                    agent: &mut *composer.greedy_mut().agent,
-                    state: state.clone(),
-                };
-                let mut steps = 0u32;
-                let mut q = problem.advance(automaton.tasks()[task], label0);
-                let reward = algo::run_episode(
-                    &problem,
-                    &mut through,
-                    &cfg.train,
-                    &mut run_env,
-                    &mut features,
-                    task,
-                    episode_seed(cfg.train.seed, i, opts.episodes, e),
-                    |w: &CraftWorld| {
-                        steps += 1;
-                        q = problem.advance(q, w.label());
-                    },
-                )?;
-                let outcome = match q {
-                    Automaton::TRUE => Outcome::Satisfied,
-                    Automaton::FALSE => Outcome::Falsified,
-                    _ => Outcome::Timeout,
-                };
-                record(&mut t, e, outcome, steps, reward);
-            }
-            out.push(t);
-            continue;
+        if self.new.matching.coverage(q0).covered() {
+            self.run_learned(composer, &mut t, i, best)?;
+        } else {
+            self.run_composed(composer, &mut t, i, q0, best)?;
         }
-        let u = problem.advance(q0, label0);
-        let plannable = match opts.rule {
+        Ok(t)
+    }
+
+    /// Runs the episodes of the covered `i`-th task on the agent's own sub-tasks
+    /// (`best` the optimal discounted reward).
+    fn run_learned(
+        &mut self,
+        composer: &mut EvalComposer,
+        t: &mut TaskOutcome,
+        i: usize,
+        best: f64,
+    ) -> Result<()> {
+        let task = self.new.old.len() + i;
+        let problem = &self.problem;
+        for e in 0..self.opts.episodes {
+            let mut through = Through {
+                agent: &mut *composer.greedy_mut().agent,
+                state: self.new.state.clone(),
+            };
+            let mut steps = 0u32;
+            let mut q = problem.advance(self.automaton.tasks()[task], self.label0);
+            let reward = algo::run_episode(
+                problem,
+                &mut through,
+                self.train,
+                &mut self.run_env,
+                &mut self.features,
+                task,
+                episode_seed(self.train.seed, i, self.opts.episodes, e),
+                |w: &CraftWorld| {
+                    steps += 1;
+                    q = problem.advance(q, w.label());
+                },
+            )?;
+            let outcome = match q {
+                Automaton::TRUE => Outcome::Satisfied,
+                Automaton::FALSE => Outcome::Falsified,
+                _ => Outcome::Timeout,
+            };
+            t.record(e, outcome, steps, reward, best, self.opts.episodes);
+        }
+        Ok(())
+    }
+
+    /// Plans for the uncovered `i`-th task (automaton state `q0`) and runs the
+    /// plan's episodes; where there is no plan, records the task edges no option
+    /// realises instead.
+    fn run_composed(
+        &mut self,
+        composer: &mut EvalComposer,
+        t: &mut TaskOutcome,
+        i: usize,
+        q0: StateId,
+        best: f64,
+    ) -> Result<()> {
+        let (s0, episodes) = (self.s0, self.opts.episodes);
+        let u = self.problem.advance(q0, self.label0);
+        let plannable = match self.opts.rule {
             Rule::Safe => {
                 let v = composer.plan(u, s0);
                 t.planned_score = Some(algo::normalise(v, best));
@@ -279,33 +329,69 @@ pub fn compose_eval(
         };
         if !plannable {
             t.plan = "none";
-            if optimal.is_none() {
+            if t.optimal_steps.is_none() {
                 t.planned_score = None;
                 t.missing = vec!["(the task cannot be satisfied on this map)".to_string()];
-                out.push(t);
-                continue;
+                return Ok(());
             }
+            let matching = &self.new.matching;
             t.missing = composer
                 .missing_edges(u, s0)
                 .into_iter()
                 .map(|(a, b)| format!("{} → {}", matching.text(a), matching.text(b)))
                 .collect();
-            out.push(t);
-            continue;
+            return Ok(());
         }
         t.plan = "composed";
-        for e in 0..opts.episodes {
+        for e in 0..episodes {
             let ep = composer.run(
-                &mut run_env,
-                episode_seed(cfg.train.seed, i, opts.episodes, e),
+                &mut self.run_env,
+                episode_seed(self.train.seed, i, episodes, e),
                 q0,
-                cfg.train.test_steps as u32,
+                self.train.test_steps as u32,
                 |w: &CraftWorld| w.state_index(),
             )?;
-            record(&mut t, e, ep.outcome, ep.steps, ep.reward);
+            t.record(e, ep.outcome, ep.steps, ep.reward, best, episodes);
         }
-        out.push(t);
+        Ok(())
     }
+}
+
+impl TaskOutcome {
+    /// Counts episode `e` of `episodes`, which ended as `outcome` after `steps`
+    /// steps with discounted reward `reward` (`best` the optimum).
+    fn record(
+        &mut self,
+        e: u32,
+        outcome: Outcome,
+        steps: u32,
+        reward: f64,
+        best: f64,
+        episodes: u32,
+    ) {
+        if e == 0 {
+            self.outcome = outcome;
+            self.steps = Some(steps);
+        }
+        match outcome {
+            Outcome::Satisfied => {
+                self.satisfied += 1;
+                self.score += algo::normalise(reward, best) / f64::from(episodes);
+            }
+            Outcome::Falsified => self.falsified += 1,
+            _ => self.timeout += 1,
+        }
+    }
+}
+
+/// The report of the tasks evaluated, `out` (`start` the evaluation's start).
+fn report(
+    opts: EvalOptions,
+    slip: f64,
+    out: Vec<TaskOutcome>,
+    composer: &EvalComposer,
+    start: Instant,
+) -> ComposeReport {
     let n = (out.len() as u32 * opts.episodes).max(1);
     let sum = |f: fn(&TaskOutcome) -> u32| out.iter().map(f).sum::<u32>();
     let satisfied = sum(|t| t.satisfied);
@@ -314,7 +400,7 @@ pub fn compose_eval(
         .filter(|t| t.satisfied > 0)
         .map(|t| t.score * f64::from(opts.episodes) / f64::from(t.satisfied))
         .collect();
-    Ok(ComposeReport {
+    ComposeReport {
         rule: opts.rule,
         slip,
         episodes: opts.episodes,
@@ -334,7 +420,7 @@ pub fn compose_eval(
         plan_seconds: composer.plan_seconds,
         total_seconds: start.elapsed().as_secs_f64(),
         tasks: out,
-    })
+    }
 }
 
 /// The seed of episode `e` of the `i`-th task of an evaluation of `episodes`
