@@ -327,7 +327,7 @@ impl Chain {
     /// next task state and world state they end in), per component `j`; runs cut
     /// off by the limit count 0. Backward: `W_h = γ (e + P W_(h−1))`, `W_0 = 0`,
     /// `e` the exits' expected `x` in one step; stops early at an exact fixed point.
-    pub(super) fn expect<const K: usize>(
+    pub(super) fn expected<const K: usize>(
         &self,
         gammas: [f64; K],
         limit: u32,

@@ -274,7 +274,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         let (falsify, value, _) = self.summary_inner(o, u);
         let chain = self.chain(o, u);
         let timeout = chain
-            .expect([1.0], self.cfg.option_steps, |_, _| [1.0])
+            .expected([1.0], self.cfg.option_steps, |_, _| [1.0])
             .into_iter()
             .map(|x| (1.0 - x[0]).max(0.0))
             .collect();
@@ -291,7 +291,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         let t = Instant::now();
         let chain = self.chain(o, u);
         let g = self.cfg.gamma;
-        let w = chain.expect([1.0, g], self.cfg.option_steps, |v, t| {
+        let w = chain.expected([1.0, g], self.cfg.option_steps, |v, t| {
             [f64::from(v == Automaton::FALSE), self.exit_value(v, t)]
         });
         self.summaries += 1;
@@ -445,7 +445,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
                 if let std::collections::hash_map::Entry::Vacant(slot) = chains.entry((o, u)) {
                     let c = self.chain(o, u);
                     let f = c
-                        .expect([1.0], self.cfg.option_steps, |v, _| {
+                        .expected([1.0], self.cfg.option_steps, |v, _| {
                             [f64::from(v == Automaton::FALSE)]
                         })
                         .into_iter()
@@ -544,7 +544,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             let t = Instant::now();
             let chain = self.chain(o, u);
             let p = chain
-                .expect([1.0], self.cfg.option_steps, |v, _| {
+                .expected([1.0], self.cfg.option_steps, |v, _| {
                     [f64::from(targets.contains(&v))]
                 })
                 .into_iter()

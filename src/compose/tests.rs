@@ -223,7 +223,7 @@ fn exit_models_agree_with_brute_force_enumeration() {
                 // arbitrary exit values, and the ends reached.
                 let chain = Chain::new(&w, &a, &learned, &classes, &[true; 5], &mut table, o, u);
                 let x = |v: StateId, t: usize| 0.1 * (v as f64 + 1.0) + 0.01 * t as f64;
-                let b = chain.expect([1.0, 1.0, gamma], limit, |v, t| {
+                let b = chain.expected([1.0, 1.0, gamma], limit, |v, t| {
                     [f64::from(v == Automaton::FALSE), 1.0, x(v, t)]
                 });
                 let value: f64 = paths.iter().map(|&(v, t, _, d, _)| d * x(v, t)).sum();
