@@ -63,11 +63,6 @@ impl ExitModel {
         });
         &mut exits[i]
     }
-
-    /// The expected steps of the run, cut-off runs counted at the limit `limit`.
-    pub fn mean_steps(&self, limit: u32) -> f64 {
-        self.exits.iter().map(|e| e.steps).sum::<f64>() + self.timeout * f64::from(limit)
-    }
 }
 
 /// Computes the exit model of option `o` from world state `s` for task state `u`
