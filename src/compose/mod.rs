@@ -14,7 +14,7 @@
 //! option runs from `s` until the task leaves `u`, until its own formula becomes
 //! `true` or `false` (or reaches a sub-task no member learned), or until
 //! [`ComposeConfig::option_steps`] steps have passed. In a world that can be
-//! enumerated ([`Model`]) the greedy policy makes this an absorbing Markov chain
+//! enumerated ([`Model`](crate::env::Model)) the greedy policy makes this an absorbing Markov chain
 //! over (world state, option state), and the planner needs three numbers of it
 //! per start state: the probability of falsifying the task, of running past the
 //! limit, and the option's value given the values of the ends. They are computed

@@ -13,10 +13,10 @@
 //! [`ComposeConfig::option_steps`] steps; a run the environment terminates or
 //! truncates first ends nowhere (counted with the runs past the limit; a state
 //! the environment ended in on the step that ended the option is kept, but no
-//! option is planned from it). Each end's probability is the fraction of runs that end there, its `E[γ^k]` and
-//! `E[k]` the means over those runs (summed into [`Exit::discount`] and
-//! [`Exit::steps`] weighted by 1/N), and the falsification probability the
-//! fraction of runs that make the task false.
+//! option is planned from it). Each end's probability is the fraction of runs
+//! that end there, its `E[γ^k]` and `E[k]` the means over those runs (summed
+//! into [`Exit::discount`] and [`Exit::steps`] weighted by 1/N), and the
+//! falsification probability the fraction of runs that make the task false.
 //!
 //! Ends are *states*: two runs end in the same state when the environment reports
 //! the same dense state index, label and features there (the planner cannot tell
@@ -34,6 +34,9 @@
 //! probability is at most [`ComposeConfig::tolerance`] (0: no run falsified the
 //! task); with N runs, a falsification of probability p goes unseen with
 //! probability (1 − p)^N. Only the safe rule is planned for here.
+//!
+//! [`Exit::discount`]: super::Exit::discount
+//! [`Exit::steps`]: super::Exit::steps
 
 use std::collections::HashMap;
 use std::time::Instant;
