@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""Writes a set of random co-safe LTL tasks over the craft world's propositions.
+"""Writes sets of co-safe LTL tasks over the craft and letter worlds' propositions.
 
-The tasks are in the style of the transfer literature on LTL tasks (LTL2Action,
-Vaezipoor et al. 2021; Leon et al.'s systematic generalisation; the paper's own
-sequence and interleaving sets): over the eight object propositions `a`..`h`
-(got_wood, used_toolshed, used_workbench, got_grass, used_factory, got_iron,
-used_bridge, used_axe) each task is one of
+The craft world's tasks (the letter world's are at the end of this doc) are in
+the style of the transfer literature on LTL tasks (LTL2Action, Vaezipoor et al.
+2021; Leon et al.'s systematic generalisation; the paper's own sequence and
+interleaving sets): over the eight object propositions `a`..`h` (got_wood,
+used_toolshed, used_workbench, got_grass, used_factory, got_iron, used_bridge,
+used_axe) each task is one of
 
 - a sequence   F(x1 & F(x2 & ... F xn)), n = 3..5 distinct objects;
 - an interleaving of a sequence of 2..4 objects and one of 3..4, joined by &;
@@ -41,8 +42,39 @@ after the training tasks; no formula appears twice in the family (conjuncts are
 sorted, so a reordering counts as the same formula), so the held-out sets are
 disjoint from every training set.
 
+The LetterWorld sets (propositions `a`..`l`, the twelve letters of `lpopl::env::letter`):
+
+- `--letter-train [--out FILE]` writes the training family, tasks/letter-train.ltl
+  (156 tasks, no randomness): `F x` for each letter x, `!y U x` for each ordered
+  pair of distinct letters, and `!(...every other letter...) U x` for each x.
+- `--letter DIR [--seed 0]` writes the held-out sets `DIR/heldout-SHAPE.ltl` (50
+  tasks each) and `DIR/nonmyopic.ltl` (20 tasks); tasks/letter/ holds the output of
+  `python3 tasks/generate.py --letter tasks/letter --seed 0`. The shapes (the length
+  is the number of reach steps, cycled over the range shown):
+  - `reach`: `F (x1 & F (x2 & ...))` over distinct letters, length 2-4 (a length of
+    1 is a training task);
+  - `avoid`: `!p1 U (x1 & (!p2 U (x2 & ...)))`, each step avoiding one or two letters
+    (`!(p | q) U x`) other than its own target and the previous one, length 1-4 (of
+    length 1, only tasks avoiding two letters: `!y U x` is a training task);
+  - `disjunction`: half sequences whose steps are letters or disjunctions of 2-3
+    letters (at least one disjunction; consecutive steps share no letter), e.g.
+    `F ((a | c) & F b)`, half alternatives `F ... | F ...` of two reach sequences
+    (the longer one of the length), e.g. `F (a & F b) | F c`, length 1-4;
+  - `nested`: half sequences mixing `F` and `!p U` steps (at least one of each), e.g.
+    `F (a & (!b U c))`, half conjunctions of two sequences whose lengths add up to
+    the length and whose targets share no letter, e.g. `F (a & (!b U c)) & F d`,
+    length 2-4.
+  `nonmyopic.ltl` holds 10 tasks `F (x & F z) | F (y & F z)` and 10 `F x & F y`,
+  where the better order depends on the layout. Disjunctions, alternatives and
+  conjuncts are written in sorted order, and no formula appears twice in the five
+  files or equals a training task or one of the five DeepLTL benchmark tasks
+  (tasks/letter-bench.ltl); alternatives that differ only in their first step count
+  as the sequence whose first step is their disjunction.
+
 Usage: python3 tasks/generate.py [--n 50] [--seed 0] [--held-out K] [--out FILE]
        python3 tasks/generate.py --zero-shot DIR [--seed 0]
+       python3 tasks/generate.py --letter-train [--out FILE]
+       python3 tasks/generate.py --letter DIR [--seed 0]
 """
 
 import argparse
@@ -205,6 +237,247 @@ def zero_shot(out_dir, seed):
         print(f"{path}: {len(tasks)} tasks", file=sys.stderr)
 
 
+# The LetterWorld sets (`--letter-train`, `--letter DIR`): formulas over the twelve
+# letters, one proposition each.
+LW_LETTERS = list("abcdefghijkl")
+# The five finite-horizon LetterWorld tasks of DeepLTL (Jackermeier & Abate, ICLR
+# 2025), as in tasks/letter-bench.ltl; no held-out task may equal one of them.
+LW_BENCH = [
+    "F (a & (!b U c)) & F d",
+    "F d & (!f U (d & F b))",
+    "F ((a | c | j) & F b) & F (c & F d) & F k",
+    "!a U (b & (!c U (d & (!e U f))))",
+    "((a | b | c | d) -> F (e & F (f & F g))) U (h & F i)",
+]
+LW_SHAPES = ["reach", "avoid", "disjunction", "nested"]
+LW_LENGTHS = {"reach": [2, 3, 4], "avoid": [1, 2, 3, 4],
+              "disjunction": [1, 2, 3, 4], "nested": [2, 3, 4]}
+LW_HELD_OUT = 50
+LW_NONMYOPIC = 10
+
+
+def lw_train():
+    """The training family: reach, reach-avoid and reach-avoiding-all primitives."""
+    reach = [f"F {x}  # reach {x}" for x in LW_LETTERS]
+    pairs = [f"!{y} U {x}  # reach {x} avoiding {y}"
+             for x in LW_LETTERS for y in LW_LETTERS if y != x]
+    every = [f"!({' | '.join(y for y in LW_LETTERS if y != x)}) U {x}  # reach {x} avoiding all"
+             for x in LW_LETTERS]
+    return reach + pairs + every
+
+
+def lw_or(letters):
+    """A letter, or a parenthesised disjunction of letters in sorted order."""
+    letters = sorted(letters)
+    return letters[0] if len(letters) == 1 else f"({' | '.join(letters)})"
+
+
+def lw_is_until(f):
+    """Whether `f` has `U` at its top level (outside every parenthesis)."""
+    depth = 0
+    for i, ch in enumerate(f):
+        depth += ch == "("
+        depth -= ch == ")"
+        if depth == 0 and f.startswith(" U ", i):
+            return True
+    return False
+
+
+def lw_paren(f):
+    """`f` parenthesised when it is a `U` formula, as an operand of `&` or `|`."""
+    return f"({f})" if lw_is_until(f) else f
+
+
+def lw_sequence(steps):
+    """A sequence of steps (targets, avoided): each step is `F t` or, when it avoids
+    letters, `!p U t` / `!(p | q) U t`, and t holds the rest: `t & rest`."""
+    out = None
+    for targets, avoided in reversed(steps):
+        body = lw_or(targets)
+        if out is not None:
+            body = f"({body} & {lw_paren(out)})"
+        if avoided:
+            out = f"!{lw_or(avoided)} U {body}"
+        else:
+            out = f"F {body}"
+    return out
+
+
+def lw_join(op, parts):
+    """Sorted operands joined by ` & ` or ` | `, each `U` operand parenthesised."""
+    return f" {op} ".join(sorted(lw_paren(p) for p in parts))
+
+
+def lw_describe(steps):
+    """The comment for a sequence: targets in order, `!` before avoided letters."""
+    return " ".join("|".join(sorted(t)) + (f"!{''.join(sorted(a))}" if a else "")
+                    for t, a in steps)
+
+
+def lw_avoided(rng, steps, i, k):
+    """k letters for step i to avoid: neither its targets nor the previous step's."""
+    banned = set(steps[i][0]) | (set(steps[i - 1][0]) if i else set())
+    return rng.sample([x for x in LW_LETTERS if x not in banned], k)
+
+
+def lw_steps(rng, n, avoid_p=0.0, disj_p=0.0):
+    """n steps: targets a letter (or, with probability disj_p, a disjunction of 2-3
+    letters, none in the previous step), each step avoiding 1-2 letters with
+    probability avoid_p."""
+    steps = []
+    for i in range(n):
+        prev = set(steps[-1][0]) if steps else set()
+        used = {t for s in steps for t in s[0] if len(s[0]) == 1}
+        pool = [x for x in LW_LETTERS if x not in prev and x not in used]
+        k = rng.choice([2, 3]) if rng.random() < disj_p else 1
+        steps.append([rng.sample(pool, k), []])
+    for i in range(n):
+        if rng.random() < avoid_p:
+            steps[i][1] = lw_avoided(rng, steps, i, rng.choice([1, 2]))
+    return steps
+
+
+def lw_task(rng, shape, n, kind):
+    """One held-out task of `shape` with n reach steps (`kind` 0 or 1 picks the half
+    of the disjunction and nested shapes): its formula and comment."""
+    if shape == "reach":
+        steps = lw_steps(rng, n)
+        return lw_sequence(steps), lw_describe(steps)
+    if shape == "avoid":
+        steps = lw_steps(rng, n, avoid_p=1.0)
+        return lw_sequence(steps), lw_describe(steps)
+    if shape == "disjunction" and kind == 0:
+        steps = lw_steps(rng, n, disj_p=0.5)
+        if all(len(t) == 1 for t, _ in steps):
+            return None
+        return lw_sequence(steps), "steps " + lw_describe(steps)
+    if shape == "disjunction":
+        a, b = lw_steps(rng, n), lw_steps(rng, rng.randint(1, n))
+        if lw_sequence(a) == lw_sequence(b):
+            return None
+        return lw_alternatives(a, b)
+    if kind == 0:
+        steps = lw_steps(rng, n, avoid_p=0.5)
+        kinds = {bool(a) for _, a in steps}
+        if len(kinds) < 2:
+            return None
+        return lw_sequence(steps), "mixed " + lw_describe(steps)
+    n1 = rng.randint(1, n - 1)
+    a = lw_steps(rng, n1, avoid_p=0.5, disj_p=0.25)
+    b = lw_steps(rng, n - n1, avoid_p=0.5, disj_p=0.25)
+    if {x for t, _ in a for x in t} & {x for t, _ in b for x in t}:
+        return None
+    a, b = sorted([a, b], key=lambda s: lw_paren(lw_sequence(s)))
+    fa, fb = lw_sequence(a), lw_sequence(b)
+    if fa == fb:
+        return None
+    return lw_join("&", [fa, fb]), f"{lw_describe(a)} and {lw_describe(b)}"
+
+
+def lw_alternatives(a, b):
+    """`F ... | F ...` of two reach sequences, its comment, and, when they differ
+    only in their first step, the equivalent sequence whose first step is the
+    disjunction (`F (x & F z) | F (y & F z)` is `F ((x | y) & F z)`), which counts as
+    the same formula."""
+    a, b = sorted([a, b], key=lambda s: lw_paren(lw_sequence(s)))
+    f = lw_join("|", [lw_sequence(a), lw_sequence(b)])
+    same = [f]
+    if len(a) == len(b) and a[1:] == b[1:]:
+        same.append(lw_sequence([[a[0][0] + b[0][0], []]] + a[1:]))
+    return f, f"{lw_describe(a)} or {lw_describe(b)}", same
+
+
+def lw_draw(rng, shape, taken):
+    """The held-out set of `shape`: LW_HELD_OUT tasks, lengths and halves cycled,
+    none in `taken` (which grows)."""
+    lengths = LW_LENGTHS[shape]
+    out = []
+    while len(out) < LW_HELD_OUT:
+        i = len(out)
+        n = lengths[i % len(lengths)]
+        kind = (i // len(lengths)) % 2
+        t = lw_task(rng, shape, n, kind)
+        if t is None:
+            continue
+        same = t[2] if len(t) > 2 else [t[0]]
+        if any(f in taken for f in same):
+            continue
+        taken.update(same)
+        out.append(f"{t[0]}  # {shape}, length {n}: {t[1]}")
+    return out
+
+
+def lw_nonmyopic(rng, taken):
+    """Tasks whose best order depends on where the letters lie: 10 of
+    `F (x & F z) | F (y & F z)`, then 10 of `F x & F y`."""
+    out = []
+    while len(out) < 2 * LW_NONMYOPIC:
+        if len(out) < LW_NONMYOPIC:
+            x, y, z = rng.sample(LW_LETTERS, 3)
+            f, _, same = lw_alternatives([[[x], []], [[z], []]], [[[y], []], [[z], []]])
+            what = f"{min(x, y)} or {max(x, y)}, then {z}"
+        else:
+            x, y = rng.sample(LW_LETTERS, 2)
+            f = lw_join("&", [f"F {x}", f"F {y}"])
+            same = [f]
+            what = f"{min(x, y)} and {max(x, y)} in either order"
+        if any(g in taken for g in same):
+            continue
+        taken.update(same)
+        out.append(f"{f}  # {what}")
+    return out
+
+
+def letter(out_dir, seed):
+    """Writes the LetterWorld held-out sets heldout-SHAPE.ltl and nonmyopic.ltl."""
+    import os
+    os.makedirs(out_dir, exist_ok=True)
+    rng = random.Random(seed)
+    taken = {t.split("  #")[0] for t in lw_train()} | set(LW_BENCH)
+    files = {f"heldout-{s}": lw_draw(rng, s, taken) for s in LW_SHAPES}
+    files["nonmyopic"] = lw_nonmyopic(rng, taken)
+    what = {
+        "reach": "reach sequences F (x1 & F (x2 & ...)) of 2-4 distinct letters",
+        "avoid": "reach-avoid sequences !p1 U (x1 & (!p2 U (x2 & ...))), 1-4 steps,\n"
+                 "# each avoiding one or two letters",
+        "disjunction": "sequences of 1-4 steps with disjunctions of 2-3 letters, and\n"
+                       "# alternatives F ... | F ... of two reach sequences",
+        "nested": "sequences of 2-4 steps mixing F and !p U, and conjunctions of two\n"
+                  "# sequences with 2-4 steps between them",
+        "nonmyopic": "F (x & F z) | F (y & F z) and F x & F y: which order is shorter\n"
+                     "# depends on the layout",
+    }
+    for name, tasks in files.items():
+        kind = name.removeprefix("heldout-")
+        head = [
+            "# lpopl task file for the letter world: one co-safe LTL formula per line,",
+            "# '#' starts a comment.",
+            f"# Generated by `python3 tasks/generate.py --letter {out_dir} --seed {seed}`:",
+            f"# {what[kind]}.",
+            "# See the script's doc. No task is a training task (tasks/letter-train.ltl),",
+            "# a DeepLTL benchmark task (tasks/letter-bench.ltl) or in another file here.",
+        ]
+        path = os.path.join(out_dir, name + ".ltl")
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write("\n".join(head + tasks) + "\n")
+        print(f"{path}: {len(tasks)} tasks", file=sys.stderr)
+
+
+def letter_train_text():
+    """The text of tasks/letter-train.ltl."""
+    head = [
+        "# lpopl task file for the letter world: one co-safe LTL formula per line,",
+        "# '#' starts a comment.",
+        "# Generated by `python3 tasks/generate.py --letter-train --out tasks/letter-train.ltl`.",
+        "# The training family for zero-shot LetterWorld tasks, 156 primitives over the",
+        "# letters a-l, each its own only sub-task: reach `F x` for each letter x (12),",
+        "# reach-avoid `!y U x` for each ordered pair of distinct letters (132), and",
+        "# reach avoiding every other letter `!(...) U x` (12). Held-out and benchmark",
+        "# tasks: tasks/letter/ and tasks/letter-bench.ltl.",
+    ]
+    return "\n".join(head + lw_train()) + "\n"
+
+
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=50, help="number of tasks [default: 50]")
@@ -214,9 +487,24 @@ def main(argv):
                     help="hold out every K-th task into a second file")
     ap.add_argument("--zero-shot", metavar="DIR",
                     help="write the zero-shot benchmark's task family into DIR (see below)")
+    ap.add_argument("--letter-train", action="store_true",
+                    help="write the LetterWorld training family (to --out or stdout)")
+    ap.add_argument("--letter", metavar="DIR",
+                    help="write the LetterWorld held-out sets into DIR (see below)")
     args = ap.parse_args(argv)
     if args.zero_shot:
         zero_shot(args.zero_shot, args.seed)
+        return
+    if args.letter:
+        letter(args.letter, args.seed)
+        return
+    if args.letter_train:
+        text = letter_train_text()
+        if args.out:
+            with open(args.out, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        else:
+            sys.stdout.write(text)
         return
     if args.n < 1:
         ap.error("--n must be positive")
