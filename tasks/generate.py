@@ -63,7 +63,7 @@ The LetterWorld sets (propositions `a`..`l`, the twelve letters of `lpopl::env::
   - `nested`: half sequences mixing `F` and `!p U` steps (at least one of each), e.g.
     `F (a & (!b U c))`, half conjunctions of two sequences whose lengths add up to
     the length and whose targets share no letter, e.g. `F (a & (!b U c)) & F d`,
-    length 2-4.
+    that one walk can satisfy together (not `(!a U b) & (!b U a)`), length 2-4.
   `nonmyopic.ltl` holds 10 tasks `F (x & F z) | F (y & F z)` and 10 `F x & F y`,
   where the better order depends on the layout. Disjunctions, alternatives and
   conjuncts are written in sorted order, and no formula appears twice in the five
@@ -367,11 +367,37 @@ def lw_task(rng, shape, n, kind):
     b = lw_steps(rng, n - n1, avoid_p=0.5, disj_p=0.25)
     if {x for t, _ in a for x in t} & {x for t, _ in b for x in t}:
         return None
+    if not lw_satisfiable(a, b):
+        return None
     a, b = sorted([a, b], key=lambda s: lw_paren(lw_sequence(s)))
     fa, fb = lw_sequence(a), lw_sequence(b)
     if fa == fb:
         return None
     return lw_join("&", [fa, fb]), f"{lw_describe(a)} and {lw_describe(b)}"
+
+
+def lw_advance(steps, i, x):
+    """The sequence's next step index once the agent stands on letter x at step i
+    (len(steps) when done), or None when x falsifies it."""
+    if i == len(steps) or x in steps[i][0]:
+        return min(i + 1, len(steps))
+    return None if x in steps[i][1] else i
+
+
+def lw_satisfiable(a, b):
+    """Whether some walk over single letters satisfies both sequences (it may not:
+    `(!a U b) & (!b U a)`)."""
+    seen, todo = {(0, 0)}, [(0, 0)]
+    while todo:
+        i, j = todo.pop()
+        if (i, j) == (len(a), len(b)):
+            return True
+        for x in LW_LETTERS:
+            nxt = (lw_advance(a, i, x), lw_advance(b, j, x))
+            if None not in nxt and nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    return False
 
 
 def lw_alternatives(a, b):
