@@ -4,7 +4,8 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
 use lpopl::algo::{self, Algo};
-use lpopl::experiment::train::{setup, tabular_agent, Craft};
+use lpopl::experiment::agents::tabular_agent;
+use lpopl::experiment::world::{setup, Craft};
 use lpopl::run::{Learner, RunConfig};
 
 fn bench(c: &mut Criterion) {

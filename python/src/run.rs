@@ -230,8 +230,9 @@ const OTHER_OPTIONS: [&str; 7] = [
 /// `lpopl.train` (python/lpopl/run.py) for the options.
 #[pyfunction]
 fn train(py: Python<'_>, options: &Bound<'_, PyDict>) -> PyResult<PathBuf> {
-    use lpopl::experiment::train::{default_out, run_with, RunOptions};
-    use lpopl::run::config::{option_key, OPTION_KEYS};
+    use lpopl::experiment::run_folder::default_out;
+    use lpopl::experiment::train::{run_with, RunOptions};
+    use lpopl::run::{option_key, OPTION_KEYS};
     use lpopl::run::{Override, Preset, Settings};
     use pyo3::exceptions::PyTypeError;
     use std::sync::atomic::AtomicBool;

@@ -123,11 +123,6 @@ impl<Q: QFunctions> FlatAgent<Q> {
         }
     }
 
-    /// The Q-functions.
-    pub fn q_functions(&self) -> &Q {
-        &self.q
-    }
-
     fn member(&self, task: usize, q: StateId) -> Member {
         Member(match &self.kind {
             Kind::Lpopl => subtask_member(q),

@@ -11,7 +11,7 @@ use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::zones::{draw_path, ZonesWorld};
 use lpopl::env::Env;
-use lpopl::experiment::train::{load_agent, load_agent_in};
+use lpopl::experiment::saved::{load_agent, load_agent_in};
 use lpopl::experiment::transfer::zero_shot;
 use lpopl::experiment::world::{BoxedAgent, Setup};
 use lpopl::experiment::zones::Zones;

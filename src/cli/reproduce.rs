@@ -6,12 +6,12 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser};
 
 use crate::cli::train::SettingsArgs;
+use lpopl::experiment::agents::{config_to_write, cores};
 use lpopl::experiment::grid::{
-    is_done, parse_maps, run_grid, shell_quote, spawn_train, GridSpec, Learner, RunSpec, Shard,
-    ALGOS, EXPERIMENTS,
+    is_done, parse_maps, run_grid, shell_quote, spawn_train, GridSpec, RunSpec, Shard,
 };
-use lpopl::experiment::train::{config_to_write, other_settings, Clash};
-use lpopl::run::{CONFIG_FILE, LOCK_FILE};
+use lpopl::experiment::run_folder::{other_settings, Clash};
+use lpopl::run::{Learner, ALGOS, CONFIG_FILE, EXPERIMENTS, LOCK_FILE};
 
 #[derive(Args)]
 pub struct ReproduceArgs {
@@ -168,7 +168,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         return Ok(());
     }
     refuse_other_settings(&runs, root)?;
-    let jobs = args.jobs.map_or_else(lpopl::experiment::cores, |j| j.get());
+    let jobs = args.jobs.map_or_else(cores, |j| j.get());
     let exe = std::env::current_exe().context("finding the lpopl executable")?;
     std::fs::create_dir_all(root).with_context(|| format!("creating {}", root.display()))?;
     eprintln!(

@@ -182,7 +182,7 @@ pub fn emit(spec: &GridSpec, args: &SlurmArgs, t: &Target) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use lpopl::experiment::grid::Learner;
+    use lpopl::run::Learner;
 
     fn spec() -> GridSpec {
         GridSpec {

@@ -7,8 +7,9 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use lpopl::algo::Algo;
-use lpopl::experiment::train::{default_out, run_with, RunOptions};
-use lpopl::run::config::option_key;
+use lpopl::experiment::run_folder::default_out;
+use lpopl::experiment::train::{run_with, RunOptions};
+use lpopl::run::option_key;
 use lpopl::run::{Learner, Override, Preset, Settings};
 
 /// The settings of a run beyond its flags (`train` and `reproduce` take them).

@@ -13,7 +13,7 @@ use crate::algo::{self, Agent, Mode, Problem};
 use crate::env::craft::{CraftConfig, CraftWorld};
 use crate::env::{Env, Model};
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
-use crate::experiment::train::load_agent;
+use crate::experiment::saved::load_agent;
 use crate::experiment::transfer::{match_new_tasks, NewTasks, Through};
 use crate::learn::Obs;
 use crate::ltl::Automaton;

@@ -35,19 +35,15 @@ pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// Threads for one DQN run when none were asked for: 2 where it pays, else 1.
+/// Threads for one DQN or SAC run when none were asked for: 2 for LPOPL with at
+/// least 20 sub-tasks on a machine with 2 cores or more, else 1.
 ///
-/// Measured on a 2-core machine (`cargo bench --bench dqn`, docs on performance):
-/// with the other core free a second thread speeds a training step up 1.61× at
-/// K = 27, 1.48× at 100, 1.66× at 300 and 1.63× at 600, and slows a bank of 10
-/// down. Splitting the bank adds no work: the CPU time of a two-thread step is that
-/// of a one-thread step (within 15%). With the other core busy (another run, a
-/// build) the second thread has nowhere to run and the step gets slower in wall
-/// time (1.0–1.5× at K = 27–600). So LPOPL, whose bank has one network per
-/// sub-task, takes 2 threads from 20 sub-tasks on; the baselines' banks are small
-/// (HRL: one network per proposition; DQN-L: one per task, trained one at a
-/// time), and a grid of runs should ask for one thread per run (`lpopl reproduce`
-/// does).
+/// Two threads split the bank of networks between them; LPOPL's bank has one
+/// network per sub-task, so only a large one is worth splitting, while the
+/// baselines' banks are small (HRL: one network per proposition; DQN-L: one per
+/// task, trained one at a time). The second thread needs a free core: a grid of
+/// runs should ask for one thread per run (`lpopl reproduce` does). The
+/// measurements behind the threshold are in `docs/performance.md`.
 pub fn auto_threads(algo: Algo, subtasks: usize) -> usize {
     if algo == Algo::Lpopl && subtasks >= 20 && cores() >= 2 {
         2

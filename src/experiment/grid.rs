@@ -11,7 +11,7 @@ use std::time::Duration;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use thiserror::Error;
 
-pub use crate::run::{Learner, ALGOS, EXPERIMENTS, SUMMARY_FILE};
+use crate::run::{Learner, ALGOS, EXPERIMENTS, SUMMARY_FILE};
 
 /// The file that receives a spawned run's stdout and stderr.
 pub const LOG_FILE: &str = "run.log";

@@ -23,5 +23,3 @@ pub mod train;
 pub mod transfer;
 pub mod world;
 pub mod zones;
-
-pub use agents::{auto_threads, cores, dqn_agent, resolved_dqn_config};

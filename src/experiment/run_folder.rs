@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algo::Tasks;
 use crate::checkpoint as ck;
-use crate::run::config::differences;
+use crate::run::differences;
 use crate::run::{RunConfig, Summary, CONFIG_FILE, LOCK_FILE, SUMMARY_FILE};
 
 /// Whether the run folder `out` holds a run, finished or not, with other settings

@@ -1,6 +1,11 @@
 //! One training run: build the problem, build (or restore) the agent, train stage
 //! by stage, and write the run folder (`config.toml`, `curve.csv` as it goes,
 //! `summary.json` at the end).
+//!
+//! [`run_in`] reads as its steps: the stages of the run ([`Stages::new`]), a run
+//! already done, the folder's lock, the start (a checkpoint restored, or a fresh
+//! or warm-started agent: [`Stages::build`] builds every agent of the run), the
+//! curve, the stages trained, and the summary.
 
 use std::fs;
 use std::io::Write;
@@ -11,29 +16,22 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
-use crate::algo::{self, Resumed, TestPoint};
+use crate::algo::{self, Resumed, TestPoint, TrainStats};
 use crate::env::Env;
 use crate::ltl::TaskSet;
 use crate::run::{
     Learner, RunConfig, Summary, WorldKind, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE,
 };
 
+use super::agents::{build_agent, written_config};
 use super::run_folder::{
     curve_prefix, decode_checkpoint, encode_checkpoint, existing_run, lock_run_folder,
-    write_synced, RunProgress,
+    write_atomic, write_synced, RunProgress,
 };
+use super::saved::save_agent;
 use super::transfer;
-
-// What a run is made of, where callers of a run find it.
-pub use super::agents::{
-    build_agent, check_actions, config_to_write, dqn_agent, hrl_agent, option_automaton,
-    tabular_agent, written_config,
-};
-pub use super::run_folder::{default_out, other_settings, write_atomic, Clash};
-pub use super::saved::{load_agent, load_agent_in, save_agent, Loaded};
-pub use super::world::{
-    load_run_tasks, run_tasks, setup, setup_of, ActionOf, BoxedAgent, Craft, Setup, World,
-};
+use super::world::{BoxedAgent, Craft, Setup, World};
+use super::zones::{refuse_learner, Zones};
 
 /// How [`run_with`] treats the run folder.
 #[derive(Clone, Debug, Default)]
@@ -41,59 +39,14 @@ pub struct RunOptions {
     /// Start afresh: ignore a checkpoint in the run folder, and overwrite a run
     /// there with other settings, finished or not.
     pub fresh: bool,
-    /// Save the trained agent at the end: `agent.bin` (what [`load_agent`] reads),
-    /// network weights as `weights*.safetensors`, and `subtasks.json`.
+    /// Save the trained agent at the end: `agent.bin` (what
+    /// [`super::saved::load_agent`] reads), network weights as
+    /// `weights*.safetensors`, and `subtasks.json`.
     pub save: bool,
     /// Set from elsewhere (a Ctrl-C handler) to stop the run after the step under
     /// way: a checkpoint of that step is written, and the run returns
     /// [`algo::Interrupted`].
     pub stop: Option<Arc<AtomicBool>>,
-}
-
-/// The run folder's writers, called by the training loop.
-struct RunHooks<P> {
-    curve: std::io::BufWriter<fs::File>,
-    checkpoint: PathBuf,
-    progress: RunProgress,
-    report: P,
-    stop: Option<Arc<AtomicBool>>,
-    /// Task columns of the curve: every task of the run, those that have not
-    /// arrived yet empty.
-    columns: usize,
-}
-
-impl<P: FnMut(&TestPoint)> algo::Hooks for RunHooks<P> {
-    fn on_test(&mut self, point: &TestPoint) -> Result<()> {
-        let mut cells: Vec<String> = point.rewards.iter().map(|r| format!("{r:.6}")).collect();
-        cells.resize(self.columns.max(cells.len()), String::new());
-        writeln!(
-            self.curve,
-            "{},{},{:.6}",
-            point.step,
-            cells.join(","),
-            point.mean()
-        )?;
-        self.curve.flush()?;
-        self.progress.rows += 1;
-        if self.progress.steps_to_1.is_none() && point.mean() >= 1.0 - 1e-9 {
-            self.progress.steps_to_1 = Some(point.step);
-        }
-        (self.report)(point);
-        self.progress.last = Some((point.step, point.rewards.clone()));
-        Ok(())
-    }
-
-    fn on_checkpoint(&mut self, _step: u64, state: &[u8]) -> Result<()> {
-        // The curve rows the checkpoint counts must survive a power loss too.
-        self.curve.get_ref().sync_data()?;
-        write_synced(&self.checkpoint, &encode_checkpoint(&self.progress, state)?)
-    }
-
-    fn should_stop(&mut self) -> bool {
-        self.stop
-            .as_ref()
-            .is_some_and(|s| s.load(Ordering::Relaxed))
-    }
 }
 
 /// Trains as `cfg` says and writes the run folder `out`. `progress` is told the
@@ -133,10 +86,67 @@ pub fn run_with(
         // The zones world's actions are continuous: a discrete learner is refused
         // before the run folder is touched.
         WorldKind::Zones => match cfg.learner {
-            Learner::Tabular | Learner::Dqn => Err(super::zones::refuse_learner(cfg)),
-            Learner::Sac => run_in(&super::zones::Zones, cfg, out, opts, progress, &mut None),
+            Learner::Tabular | Learner::Dqn => Err(refuse_learner(cfg)),
+            Learner::Sac => run_in(&Zones, cfg, out, opts, progress, &mut None),
         },
     }
+}
+
+/// Like [`run_with`], in any world. The agent trained (to the end, or to where
+/// the run stopped with an error after its start) is left in `trained`.
+pub fn run_in<W: World>(
+    world: &W,
+    cfg: &RunConfig,
+    out: &Path,
+    opts: RunOptions,
+    progress: impl FnMut(&TestPoint),
+    trained: &mut Option<BoxedAgent<W::Env>>,
+) -> Result<Summary> {
+    let started = Instant::now();
+    let mut stages = Stages::new(world, cfg)?;
+    if !opts.fresh {
+        if let Some(done) = existing_run(out, &stages.written)? {
+            eprintln!(
+                "{}: this run is done already (summary.json, same settings); nothing to do",
+                out.display()
+            );
+            return Ok(done);
+        }
+    }
+    fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let _lock = lock_run_folder(out)?;
+    let _ = fs::remove_file(out.join(SUMMARY_FILE));
+    let Start {
+        progress: so_far,
+        mut resumed,
+        mut setup,
+        mut agent,
+    } = start(&mut stages, out, opts.fresh)?;
+    // Wall time of the run's earlier processes, up to the checkpoint resumed.
+    let earlier = resumed.as_ref().map_or(0.0, Resumed::seconds);
+    let mut hooks = RunHooks::open(&stages, out, resumed.is_some(), so_far, progress, &opts)?;
+    let first = hooks.progress.stage;
+    let trainee = (&mut setup, &mut agent, &mut resumed);
+    let stats = match train_stages(&mut stages, first, trainee, &mut hooks) {
+        Ok(stats) => stats,
+        Err(e) => {
+            *trained = Some(agent);
+            return Err(e);
+        }
+    };
+    let so_far = hooks.close()?;
+    let seconds = earlier + started.elapsed().as_secs_f64();
+    let summary = summary_of(cfg, &setup, agent.as_ref(), &stats, so_far, seconds);
+    if opts.save {
+        save_agent(out, &setup.problem.automaton, agent.as_ref())?;
+    }
+    write_atomic(
+        &out.join(SUMMARY_FILE),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    let _ = fs::remove_file(out.join(CHECKPOINT_FILE));
+    *trained = Some(agent);
+    Ok(summary)
 }
 
 /// The stages of a run: stage j trains up to step `ends[j]` with the first
@@ -144,6 +154,10 @@ pub fn run_with(
 struct Stages<'w, W: World> {
     world: &'w W,
     cfg: &'w RunConfig,
+    /// The settings the run writes into `config.toml` ([`written_config`]), which
+    /// its agents are built with, and their text.
+    written: RunConfig,
+    config_text: String,
     tasks: TaskSet,
     present: Vec<usize>,
     ends: Vec<u64>,
@@ -152,7 +166,42 @@ struct Stages<'w, W: World> {
     last: Option<Setup<W::Env>>,
 }
 
-impl<W: World> Stages<'_, W> {
+/// A stage's problem and its agent.
+type Built<E> = (Setup<E>, BoxedAgent<E>);
+
+impl<'w, W: World> Stages<'w, W> {
+    /// The stages of `cfg` in `world`, and the settings the run writes, resolved
+    /// against its last stage.
+    fn new(world: &'w W, cfg: &'w RunConfig) -> Result<Self> {
+        cfg.validate()?;
+        let (tasks, present) = world.run_tasks(cfg)?;
+        let ends: Vec<u64> = cfg
+            .train
+            .arrivals
+            .iter()
+            .map(|a| a.step)
+            .chain([cfg.train.steps])
+            .collect();
+        let total = *present.last().expect("one stage at least");
+        let last = world.setup(cfg, tasks.clone(), total)?;
+        let written = written_config(cfg, &last.problem.env, &last.problem.automaton);
+        Ok(Stages {
+            world,
+            cfg,
+            config_text: written.to_toml(),
+            written,
+            tasks,
+            present,
+            ends,
+            last: Some(last),
+        })
+    }
+
+    /// The number of tasks of the whole run.
+    fn total(&self) -> usize {
+        *self.present.last().expect("one stage at least")
+    }
+
     fn setup(&mut self, j: usize) -> Result<Setup<W::Env>> {
         match self.last.take() {
             Some(s) if j + 1 == self.present.len() => Ok(s),
@@ -161,26 +210,61 @@ impl<W: World> Stages<'_, W> {
                 .setup(self.cfg, self.tasks.clone(), self.present[j]),
         }
     }
+
+    /// The problem of stage `j` and a new agent for it: every agent of the run
+    /// (restored, fresh, warm-started or grown at an arrival) is built here.
+    fn build(&mut self, j: usize) -> Result<Built<W::Env>> {
+        let mut setup = self.setup(j)?;
+        let agent = build_agent(self.world, &self.written, &mut setup)?;
+        Ok((setup, agent))
+    }
 }
 
-/// What a run starts from: a checkpoint's stage, progress, loop state, setup and
-/// agent.
-type Restored<E> = (RunProgress, Resumed, Setup<E>, BoxedAgent<E>);
+/// What a run starts from: its progress so far, the loop state of a checkpoint
+/// resumed, and the problem and agent of its first stage.
+struct Start<E: Env> {
+    progress: RunProgress,
+    resumed: Option<Resumed>,
+    setup: Setup<E>,
+    agent: BoxedAgent<E>,
+}
 
-/// Reads the checkpoint of `out`, if it is this run's (`config_text`) and whole;
-/// else says why not on stderr and returns None.
+/// The start of a run in `out`: its checkpoint unless `fresh` (if there is one and
+/// it is usable), else the agent of the first stage.
+fn start<W: World>(stages: &mut Stages<'_, W>, out: &Path, fresh: bool) -> Result<Start<W::Env>> {
+    if !fresh && out.join(CHECKPOINT_FILE).exists() {
+        if let Some(restored) = restore_checkpoint(stages, out)? {
+            return Ok(restored);
+        }
+    }
+    let (setup, agent) = first_agent(stages, out)?;
+    let progress = RunProgress {
+        config: stages.config_text.clone(),
+        rows: 0,
+        steps_to_1: None,
+        last: None,
+        stage: 0,
+    };
+    Ok(Start {
+        progress,
+        resumed: None,
+        setup,
+        agent,
+    })
+}
+
+/// Reads the checkpoint of `out`, if it is this run's and whole; else says why not
+/// on stderr and returns None.
 fn restore_checkpoint<W: World>(
     stages: &mut Stages<'_, W>,
-    written: &RunConfig,
-    config_text: &str,
     out: &Path,
-) -> Result<Option<Restored<W::Env>>> {
+) -> Result<Option<Start<W::Env>>> {
     let (ckpt_path, curve_path) = (out.join(CHECKPOINT_FILE), out.join(CURVE_FILE));
     let mut attempt = || -> std::result::Result<_, String> {
         let bytes = fs::read(&ckpt_path).map_err(|e| e.to_string())?;
         let (saved, state) = decode_checkpoint(&bytes)?;
         let on_disk = fs::read_to_string(out.join(CONFIG_FILE)).unwrap_or_default();
-        if saved.config != config_text || on_disk != config_text {
+        if saved.config != stages.config_text || on_disk != stages.config_text {
             return Err("its configuration is not this run's".into());
         }
         if saved.stage >= stages.present.len() {
@@ -188,9 +272,7 @@ fn restore_checkpoint<W: World>(
         }
         let prefix = curve_prefix(&curve_path, saved.rows)
             .ok_or("curve.csv has fewer rows than the checkpoint counts")?;
-        let mut setup = stages.setup(saved.stage).map_err(|e| format!("{e:#}"))?;
-        let mut agent =
-            build_agent(stages.world, written, &mut setup).map_err(|e| format!("{e:#}"))?;
+        let (setup, mut agent) = stages.build(saved.stage).map_err(|e| format!("{e:#}"))?;
         let r = algo::restore(&setup.problem, agent.as_mut(), &state)
             .map_err(|e| format!("cannot restore: {e}"))?;
         Ok((saved, prefix, r, setup, agent))
@@ -204,7 +286,12 @@ fn restore_checkpoint<W: World>(
                 out.display(),
                 r.step()
             );
-            Ok(Some((saved, r, setup, agent)))
+            Ok(Some(Start {
+                progress: saved,
+                resumed: Some(r),
+                setup,
+                agent,
+            }))
         }
         Err(why) => {
             eprintln!(
@@ -216,21 +303,13 @@ fn restore_checkpoint<W: World>(
     }
 }
 
-/// A stage's problem and its agent.
-type Built<E> = (Setup<E>, BoxedAgent<E>);
-
 /// The agent of the first stage, fresh or warm-started from `cfg.init_from`.
-fn first_agent<W: World>(
-    stages: &mut Stages<'_, W>,
-    written: &RunConfig,
-    out: &Path,
-) -> Result<Built<W::Env>> {
-    let mut setup = stages.setup(0)?;
-    let mut agent = build_agent(stages.world, written, &mut setup)?;
+fn first_agent<W: World>(stages: &mut Stages<'_, W>, out: &Path) -> Result<Built<W::Env>> {
+    let (setup, mut agent) = stages.build(0)?;
     if let Some(dir) = &stages.cfg.init_from {
         let got = transfer::warm_start(
             stages.world,
-            written,
+            &stages.written,
             &setup,
             agent.as_mut(),
             Path::new(dir),
@@ -248,6 +327,47 @@ fn first_agent<W: World>(
         );
     }
     Ok((setup, agent))
+}
+
+/// The run folder's writers, called by the training loop.
+struct RunHooks<P> {
+    curve: std::io::BufWriter<fs::File>,
+    checkpoint: PathBuf,
+    progress: RunProgress,
+    report: P,
+    stop: Option<Arc<AtomicBool>>,
+    /// Task columns of the curve: every task of the run, those that have not
+    /// arrived yet empty.
+    columns: usize,
+}
+
+impl<P: FnMut(&TestPoint)> RunHooks<P> {
+    /// The writers of the run folder `out`, with the run's progress so far;
+    /// `report` is told every test point.
+    fn open<W: World>(
+        stages: &Stages<'_, W>,
+        out: &Path,
+        resumed: bool,
+        progress: RunProgress,
+        report: P,
+        opts: &RunOptions,
+    ) -> Result<Self> {
+        let curve = open_curve(out, resumed, &stages.config_text, &stages.tasks)?;
+        Ok(RunHooks {
+            curve: std::io::BufWriter::new(curve),
+            checkpoint: out.join(CHECKPOINT_FILE),
+            progress,
+            report,
+            stop: opts.stop.clone(),
+            columns: stages.total(),
+        })
+    }
+
+    /// Flushes and closes the curve; the run's progress at its end.
+    fn close(mut self) -> Result<RunProgress> {
+        self.curve.flush()?;
+        Ok(self.progress)
+    }
 }
 
 /// Opens `curve.csv` to append to (a resumed run) or writes `config.toml` and the
@@ -269,23 +389,60 @@ fn open_curve(out: &Path, resumed: bool, config_text: &str, tasks: &TaskSet) -> 
     Ok(f)
 }
 
+impl<P: FnMut(&TestPoint)> algo::Hooks for RunHooks<P> {
+    fn on_test(&mut self, point: &TestPoint) -> Result<()> {
+        let mut cells: Vec<String> = point.rewards.iter().map(|r| format!("{r:.6}")).collect();
+        cells.resize(self.columns.max(cells.len()), String::new());
+        writeln!(
+            self.curve,
+            "{},{},{:.6}",
+            point.step,
+            cells.join(","),
+            point.mean()
+        )?;
+        self.curve.flush()?;
+        self.progress.rows += 1;
+        if self.progress.steps_to_1.is_none() && point.mean() >= 1.0 - 1e-9 {
+            self.progress.steps_to_1 = Some(point.step);
+        }
+        (self.report)(point);
+        self.progress.last = Some((point.step, point.rewards.clone()));
+        Ok(())
+    }
+
+    fn on_checkpoint(&mut self, _step: u64, state: &[u8]) -> Result<()> {
+        // The curve rows the checkpoint counts must survive a power loss too.
+        self.curve.get_ref().sync_data()?;
+        write_synced(&self.checkpoint, &encode_checkpoint(&self.progress, state)?)
+    }
+
+    fn should_stop(&mut self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+    }
+}
+
+/// The problem, agent and loop state the stages train, handed on from stage to
+/// stage.
+type Trainee<'a, E> = (
+    &'a mut Setup<E>,
+    &'a mut BoxedAgent<E>,
+    &'a mut Option<Resumed>,
+);
+
 /// Trains the stages from `first` on. At each arrival of tasks a larger automaton
 /// and agent take over what the smaller one learned.
-#[allow(clippy::too_many_arguments)]
 fn train_stages<W: World, P: FnMut(&TestPoint)>(
     stages: &mut Stages<'_, W>,
-    written: &RunConfig,
     first: usize,
-    setup: &mut Setup<W::Env>,
-    agent: &mut BoxedAgent<W::Env>,
-    resumed: &mut Option<Resumed>,
+    (setup, agent, resumed): Trainee<'_, W::Env>,
     hooks: &mut RunHooks<P>,
-) -> Result<algo::TrainStats> {
+) -> Result<TrainStats> {
     let mut stats = None;
     for j in first..stages.present.len() {
         if j > first {
-            let mut next = stages.setup(j)?;
-            let mut grown = build_agent(stages.world, written, &mut next)?;
+            let (next, mut grown) = stages.build(j)?;
             let env = &next.problem.env;
             transfer::inherit(
                 agent.as_mut(),
@@ -320,103 +477,20 @@ fn train_stages<W: World, P: FnMut(&TestPoint)>(
     Ok(stats.expect("one stage at least"))
 }
 
-/// Like [`run_with`], in any world. The agent trained (to the end, or to where
-/// the run stopped with an error after its start) is left in `trained`.
-pub fn run_in<W: World>(
-    world: &W,
+/// The `summary.json` of a run that ended with `setup` and `agent`, its loop's
+/// `stats`, the curve's `progress` and `seconds` of wall time in all.
+fn summary_of<E: Env>(
     cfg: &RunConfig,
-    out: &Path,
-    opts: RunOptions,
-    progress: impl FnMut(&TestPoint),
-    trained: &mut Option<BoxedAgent<W::Env>>,
-) -> Result<Summary> {
-    let started = Instant::now();
-    cfg.validate()?;
-    let (tasks, present) = world.run_tasks(cfg)?;
-    let ends: Vec<u64> = cfg
-        .train
-        .arrivals
-        .iter()
-        .map(|a| a.step)
-        .chain([cfg.train.steps])
-        .collect();
-    let total = *present.last().expect("one stage at least");
-    let last = world.setup(cfg, tasks.clone(), total)?;
-    let written = written_config(cfg, &last.problem.env, &last.problem.automaton);
-    let mut stages = Stages {
-        world,
-        cfg,
-        tasks,
-        present,
-        ends,
-        last: Some(last),
-    };
-    let config_text = written.to_toml();
-    if !opts.fresh {
-        if let Some(done) = existing_run(out, &written)? {
-            eprintln!(
-                "{}: this run is done already (summary.json, same settings); nothing to do",
-                out.display()
-            );
-            return Ok(done);
-        }
-    }
-    fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let _lock = lock_run_folder(out)?;
-    let _ = fs::remove_file(out.join(SUMMARY_FILE));
-
-    let restored = if !opts.fresh && out.join(CHECKPOINT_FILE).exists() {
-        restore_checkpoint(&mut stages, &written, &config_text, out)?
-    } else {
-        None
-    };
-    let (run_progress, mut resumed, mut setup, mut agent) = match restored {
-        Some((saved, r, setup, agent)) => (saved, Some(r), setup, agent),
-        None => {
-            let (setup, agent) = first_agent(&mut stages, &written, out)?;
-            let fresh = RunProgress {
-                config: config_text.clone(),
-                rows: 0,
-                steps_to_1: None,
-                last: None,
-                stage: 0,
-            };
-            (fresh, None, setup, agent)
-        }
-    };
-    let first_stage = run_progress.stage;
-    // Wall time of the run's earlier processes, up to the checkpoint resumed.
-    let earlier = resumed.as_ref().map_or(0.0, Resumed::seconds);
-    let curve = open_curve(out, resumed.is_some(), &config_text, &stages.tasks)?;
-    let mut hooks = RunHooks {
-        curve: std::io::BufWriter::new(curve),
-        checkpoint: out.join(CHECKPOINT_FILE),
-        progress: run_progress,
-        report: progress,
-        stop: opts.stop.clone(),
-        columns: total,
-    };
-    let stats = match train_stages(
-        &mut stages,
-        &written,
-        first_stage,
-        &mut setup,
-        &mut agent,
-        &mut resumed,
-        &mut hooks,
-    ) {
-        Ok(stats) => stats,
-        Err(e) => {
-            *trained = Some(agent);
-            return Err(e);
-        }
-    };
-    hooks.curve.flush()?;
+    setup: &Setup<E>,
+    agent: &dyn algo::Agent<E::Action>,
+    stats: &TrainStats,
+    progress: RunProgress,
+    seconds: f64,
+) -> Summary {
     let RunProgress {
         steps_to_1, last, ..
-    } = hooks.progress;
-    drop(hooks.curve);
-    let summary = Summary {
+    } = progress;
+    Summary {
         final_score: last.as_ref().map_or(0.0, |(step, rewards)| {
             TestPoint {
                 step: *step,
@@ -429,7 +503,7 @@ pub fn run_in<W: World>(
         steps_per_second: stats.steps as f64 / stats.train_seconds.max(1e-9),
         subtasks: setup.problem.automaton.num_subtasks(),
         members: agent.num_members(),
-        seconds: earlier + started.elapsed().as_secs_f64(),
+        seconds,
         test_seconds: stats.test_seconds,
         episodes: stats.episodes,
         visits: stats.visits,
@@ -442,17 +516,7 @@ pub fn run_in<W: World>(
         seed: cfg.train.seed,
         learner: cfg.learner.as_str().into(),
         optimal_steps: setup.optimal_steps.clone(),
-    };
-    if opts.save {
-        save_agent(out, &setup.problem.automaton, agent.as_ref())?;
     }
-    write_atomic(
-        &out.join(SUMMARY_FILE),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    let _ = fs::remove_file(out.join(CHECKPOINT_FILE));
-    *trained = Some(agent);
-    Ok(summary)
 }
 
 #[cfg(test)]

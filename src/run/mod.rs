@@ -1,13 +1,15 @@
 //! The run folder's contract, shared by what writes run folders
 //! ([`crate::experiment`]) and what reads them ([`crate::eval`]): the schema of
-//! `config.toml` and how a run's settings are layered ([`config`]), and the folder's
-//! file names and `summary.json` ([`folder`]).
+//! `config.toml` and how a run's settings are layered ([`RunConfig`], [`Settings`];
+//! in `config.rs`), and the folder's file names and `summary.json` ([`Summary`]; in
+//! `folder.rs`).
 
-pub mod config;
-pub mod folder;
+mod config;
+mod folder;
 
 pub use config::{
-    differences, ConfigError, Learner, Override, Preset, RunConfig, Settings, WorldKind,
+    differences, option_key, ConfigError, Learner, Override, Preset, RunConfig, Settings,
+    WorldKind, OPTION_KEYS,
 };
 pub use folder::{
     Summary, AGENT_FILE, ALGOS, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, EXPERIMENTS, LOCK_FILE,

@@ -6,9 +6,8 @@ use std::sync::Mutex;
 
 use lpopl::eval::plot::{per_set_path, plot_dir};
 use lpopl::eval::report::{load_runs, markdown, summarise, MapGroup};
-use lpopl::experiment::grid::{
-    is_done, run_grid, spawn_train, GridSpec, Learner, RunSpec, Shard, ALGOS, EXPERIMENTS,
-};
+use lpopl::experiment::grid::{is_done, run_grid, spawn_train, GridSpec, RunSpec, Shard};
+use lpopl::run::{Learner, ALGOS, EXPERIMENTS};
 
 use crate::common::lpopl;
 

@@ -7,7 +7,9 @@ use std::path::Path;
 use lpopl::algo::{self, Agent, Algo, Mode, Problem, TrainConfig};
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::Model;
-use lpopl::experiment::train::{run, setup, tabular_agent, Craft};
+use lpopl::experiment::agents::tabular_agent;
+use lpopl::experiment::train::run;
+use lpopl::experiment::world::{setup, Craft};
 use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, StateId};
 use lpopl::run::RunConfig;
@@ -221,8 +223,9 @@ fn last_test(dir: &Path) -> Vec<f64> {
 
 #[test]
 fn save_then_load_gives_the_same_greedy_policy() {
-    use lpopl::experiment::grid::Learner;
-    use lpopl::experiment::train::{load_agent, run_with, RunOptions};
+    use lpopl::experiment::saved::load_agent;
+    use lpopl::experiment::train::{run_with, RunOptions};
+    use lpopl::run::Learner;
     let dir = tempfile::tempdir().unwrap();
     for (learner, algo) in [
         (Learner::Tabular, Algo::Lpopl),

@@ -6,10 +6,9 @@ use std::fs;
 use std::path::Path;
 
 use lpopl::algo::Algo;
-use lpopl::experiment::grid::Learner;
 use lpopl::experiment::train::{run, run_with, RunOptions};
 use lpopl::learn::BankConfig;
-use lpopl::run::{RunConfig, CHECKPOINT_FILE as CHECKPOINT};
+use lpopl::run::{Learner, RunConfig, CHECKPOINT_FILE as CHECKPOINT};
 
 use crate::common::{lpopl, SMALL_MAP, TWO_TASKS};
 
@@ -271,7 +270,8 @@ fn another_configuration_is_refused_and_fresh_ignores_the_checkpoint() {
 #[ignore]
 fn checkpoint_cost() {
     use lpopl::algo::{self, Hooks, TestPoint};
-    use lpopl::experiment::{dqn_agent, train::setup, train::tabular_agent, world::Craft};
+    use lpopl::experiment::agents::{dqn_agent, tabular_agent};
+    use lpopl::experiment::world::{setup, Craft};
     use std::io::Write;
     use std::time::Instant;
 
