@@ -54,15 +54,18 @@ pub struct TrainArgs {
     /// The algorithm (`algo`). [default: lpopl]
     #[arg(long, value_enum)]
     algo: Option<Algo>,
-    /// The learner of the Q-functions (`learner`). [default: dqn, the paper's]
+    /// The learner of the Q-functions (`learner`). [default: the world's: dqn, the
+    /// paper's, in the craft world; sac in the zones world]
     #[arg(long, value_enum)]
     learner: Option<Learner>,
-    /// The task set (`tasks`): `sequence`, `interleaving`, `safety` or a task file.
-    /// [default: sequence]
+    /// The task set (`tasks`): `sequence`, `interleaving`, `safety` or a task file;
+    /// in the zones world `zones-sequence`, `zones-interleaving`, `zones-avoidance`.
+    /// [default: the world's: sequence; zones-sequence with --world zones]
     #[arg(long)]
     tasks: Option<String>,
     /// The world (`world`): `craft`, the paper's, or `zones`, the continuous one
-    /// (docs/zones.md). [default: craft]
+    /// (docs/zones.md), which brings its own task set and learner unless they are
+    /// named. [default: craft]
     #[arg(long, value_enum)]
     world: Option<lpopl::run::WorldKind>,
     /// The map (`map`): `0`..`9` (the paper's) or a map file; with `--world zones`
@@ -194,10 +197,11 @@ pub fn run_cmd(a: TrainArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     outln!(
-        "{} {} on {} map {} seed {}: final score {:.3}, first 1.0 at {}, {} sub-tasks, {:.0} steps/s, {:.1} s",
+        "{} {} on {} {} {} seed {}: final score {:.3}, first 1.0 at {}, {} sub-tasks, {:.0} steps/s, {:.1} s",
         summary.algo,
         summary.learner,
         summary.tasks,
+        cfg.world.map_noun(),
         summary.map,
         summary.seed,
         summary.final_score,

@@ -64,6 +64,26 @@ impl WorldKind {
     pub fn is_craft(&self) -> bool {
         *self == WorldKind::Craft
     }
+
+    /// The task set and the learner a run in this world takes where its settings
+    /// name none ([`Settings::resolve`]): the craft world's are the paper's
+    /// (`sequence`, DQN), the zones world's its own sequence tasks and SAC (its
+    /// actions are continuous).
+    pub fn defaults(self) -> (&'static str, Learner) {
+        match self {
+            WorldKind::Craft => ("sequence", Learner::Dqn),
+            WorldKind::Zones => ("zones-sequence", Learner::Sac),
+        }
+    }
+
+    /// What a run's `map` key is in this world, in words: a `map` of the craft
+    /// world, a `layout` of the zones world.
+    pub fn map_noun(self) -> &'static str {
+        match self {
+            WorldKind::Craft => "map",
+            WorldKind::Zones => "layout",
+        }
+    }
 }
 
 /// Everything that defines a run; written to `config.toml` in the run folder.
@@ -72,10 +92,14 @@ impl WorldKind {
 pub struct RunConfig {
     /// The algorithm. [default: lpopl]
     pub algo: Algo,
-    /// The learner of the Q-functions. [default: dqn, the paper]
+    /// The learner of the Q-functions. [default: the world's
+    /// ([`WorldKind::defaults`]): dqn (the paper) in the craft world, sac in the
+    /// zones world]
     pub learner: Learner,
-    /// The task set: a built-in name (`sequence`, `interleaving`, `safety`), a
-    /// file, or a list of formulas. [default: sequence]
+    /// The task set: a built-in name (`sequence`, `interleaving`, `safety`; in the
+    /// zones world `zones-sequence`, `zones-interleaving`, `zones-avoidance`), a
+    /// file, or a list of formulas. [default: the world's: sequence in the craft
+    /// world, zones-sequence in the zones world]
     pub tasks: Tasks,
     /// The world: `craft` or `zones`. [default: craft, left out of `config.toml`]
     #[serde(skip_serializing_if = "WorldKind::is_craft")]
@@ -113,10 +137,11 @@ fn is_default_sac(sac: &SacConfig) -> bool {
 
 impl Default for RunConfig {
     fn default() -> Self {
+        let (tasks, learner) = WorldKind::Craft.defaults();
         RunConfig {
             algo: Algo::Lpopl,
-            learner: Learner::Dqn,
-            tasks: "sequence".into(),
+            learner,
+            tasks: tasks.into(),
             world: WorldKind::Craft,
             map: "0".into(),
             slip: 0.0,
@@ -458,7 +483,9 @@ impl Settings {
         }
     }
 
-    /// Layers the settings into one configuration and validates it.
+    /// Layers the settings into one configuration and validates it. The task set
+    /// and the learner, where no layer names them, are the world's
+    /// ([`WorldKind::defaults`]).
     pub fn resolve(&self) -> Result<RunConfig, ConfigError> {
         let mut table = toml::Table::new();
         if let Some(p) = self.preset {
@@ -482,7 +509,14 @@ impl Settings {
             set(&mut table, o)?;
             check(&table, &o.source)?;
         }
-        let cfg = deserialize(&table, "the settings")?;
+        let mut cfg = deserialize(&table, "the settings")?;
+        let (tasks, learner) = cfg.world.defaults();
+        if !table.contains_key("tasks") {
+            cfg.tasks = tasks.into();
+        }
+        if !table.contains_key("learner") {
+            cfg.learner = learner;
+        }
         cfg.validate()?;
         Ok(cfg)
     }
@@ -600,189 +634,4 @@ pub fn differences(a: &RunConfig, b: &RunConfig) -> Vec<String> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::learn::{Init, Loss};
-
-    fn resolve(file: Option<&str>, sets: &[&str]) -> Result<RunConfig, ConfigError> {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("run.toml");
-        if let Some(text) = file {
-            std::fs::write(&path, text).unwrap();
-        }
-        Settings {
-            preset: None,
-            file: file.map(|_| path),
-            overrides: sets
-                .iter()
-                .map(|s| Override::parse(s))
-                .collect::<Result<_, _>>()?,
-        }
-        .resolve()
-    }
-
-    #[test]
-    fn no_settings_are_the_defaults_and_the_defaults_are_the_papers() {
-        let cfg = resolve(None, &[]).unwrap();
-        assert_eq!(cfg, RunConfig::default());
-        assert_eq!(cfg.learner, Learner::Dqn);
-        assert_eq!(cfg.dqn.bank.hidden, vec![64, 64]);
-    }
-
-    #[test]
-    fn the_written_config_reads_back_to_itself() {
-        let mut cfg = RunConfig::default();
-        cfg.dqn.bank.lr = 3e-4;
-        cfg.tabular.alpha = 0.1;
-        let text = cfg.to_toml();
-        assert!(text.contains("lr = 0.0003\n"), "{text}");
-        assert!(text.contains("alpha = 0.1\n"), "{text}");
-        assert_eq!(text.matches("gamma").count(), 1, "{text}");
-        assert_eq!(text.matches("threads").count(), 1, "{text}");
-        assert_eq!(text.matches("batch").count(), 1, "{text}");
-        assert_eq!(resolve(Some(&text), &[]).unwrap(), cfg);
-    }
-
-    #[test]
-    fn set_takes_every_kind_of_value() {
-        let cfg = resolve(
-            Some("[train]\nsteps = 5\n"),
-            &[
-                "dqn.bank.hidden=[64,64,64]",
-                "dqn.bank.lr=1e-3",
-                "train.steps=7",
-                "tasks=interleaving",
-                "map=3",
-                "algo=\"hrl-l\"",
-                "dqn.bank.init=truncated-normal",
-                "dqn.bank.loss=sum",
-                "train.epsilon.steps=10",
-                "slip=0.1",
-            ],
-        )
-        .unwrap();
-        assert_eq!(cfg.dqn.bank.hidden, vec![64, 64, 64]);
-        assert_eq!(cfg.dqn.bank.lr, 1e-3);
-        assert_eq!(cfg.train.steps, 7, "--set comes after the file");
-        assert_eq!(cfg.tasks, "interleaving".into());
-        assert_eq!(cfg.map, "3");
-        assert_eq!(cfg.algo, Algo::HrlL);
-        assert_eq!(cfg.dqn.bank.init, Init::TruncatedNormal);
-        assert_eq!(cfg.dqn.bank.loss, Loss::Sum);
-        assert_eq!(cfg.train.epsilon.steps, 10);
-        assert_eq!(cfg.slip, 0.1);
-    }
-
-    #[test]
-    fn an_unknown_key_names_the_key_the_file_and_the_valid_keys() {
-        let e = resolve(Some("[dqn.bank]\nlrr = 0.1\n"), &[])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("run.toml"), "{e}");
-        assert!(e.contains("dqn.bank.lrr"), "{e}");
-        assert!(e.contains("`lr`") && e.contains("`hidden`"), "{e}");
-        let e = resolve(None, &["train.stepz=3"]).unwrap_err().to_string();
-        assert!(
-            e.starts_with("--set train.stepz=3: `train.stepz`: unknown field"),
-            "{e}"
-        );
-        assert!(e.contains("`steps`"), "{e}");
-    }
-
-    #[test]
-    fn a_value_of_the_wrong_type_names_the_key() {
-        let e = resolve(Some("[train]\nsteps = \"many\"\n"), &[])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("run.toml") && e.contains("train.steps"), "{e}");
-        let e = resolve(None, &["dqn.bank.hidden=64"])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("dqn.bank.hidden"), "{e}");
-        let e = resolve(None, &["train=3", "train.steps=4"])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("`train`"), "{e}");
-    }
-
-    #[test]
-    fn bad_files_and_bad_sets_are_errors() {
-        let e = resolve(Some("[train\n"), &[]).unwrap_err().to_string();
-        assert!(e.contains("not valid TOML") && e.contains("line 1"), "{e}");
-        assert!(Override::parse("steps").is_err());
-        assert!(Override::parse("=3").is_err());
-        assert!(Override::parse("a..b=3").is_err());
-        let e = Settings::from_file(Path::new("/no/such.toml"))
-            .resolve()
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("/no/such.toml"), "{e}");
-        let e = resolve(None, &["train.steps=0"]).unwrap_err().to_string();
-        assert_eq!(e, "`train.steps` must be at least 1");
-    }
-
-    #[test]
-    fn arrivals_take_a_task_set_or_formulas_and_must_come_in_order() {
-        use crate::algo::{Arrival, Tasks};
-        let file = "init_from = \"runs/seq\"\n\n[[train.arrivals]]\nstep = 10\ntasks = \"interleaving\"\n\n\
-                    [[train.arrivals]]\nstep = 20\ntasks = [\"F got_wood  # wood\"]\n";
-        let cfg = resolve(Some(file), &[]).unwrap();
-        assert_eq!(cfg.init_from.as_deref(), Some("runs/seq"));
-        assert_eq!(
-            cfg.train.arrivals,
-            [
-                Arrival {
-                    step: 10,
-                    tasks: Tasks::Set("interleaving".into())
-                },
-                Arrival {
-                    step: 20,
-                    tasks: Tasks::Formulas(vec!["F got_wood  # wood".into()])
-                },
-            ]
-        );
-        assert_eq!(resolve(Some(&cfg.to_toml()), &[]).unwrap(), cfg);
-        let e = resolve(Some(&file.replace("step = 20", "step = 5")), &[])
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("`train.arrivals` steps must increase"), "{e}");
-        let e = resolve(Some(file), &["algo=hrl-e"])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("lpopl"), "{e}");
-        let e = resolve(Some("[[train.arrivals]]\nstep = 3\ntaks = \"x\"\n"), &[])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("taks"), "{e}");
-        // No arrivals, no warm start: config.toml has neither key.
-        let text = RunConfig::default().to_toml();
-        assert!(
-            !text.contains("arrivals") && !text.contains("init_from"),
-            "{text}"
-        );
-    }
-
-    #[test]
-    fn the_public_code_preset_sets_its_network() {
-        let cfg = Settings {
-            preset: Some(Preset::PublicCode),
-            ..Settings::default()
-        }
-        .resolve()
-        .unwrap();
-        let b = &cfg.dqn.bank;
-        assert_eq!(b.hidden, vec![64, 64, 64]);
-        assert_eq!(
-            (b.init, b.init_sigma, b.init_bias),
-            (Init::TruncatedNormal, 0.1, 0.1)
-        );
-        assert_eq!(b.loss, Loss::Sum);
-        assert_eq!(cfg.dqn.feature_divisor, 1.0);
-        let d = differences(&RunConfig::default(), &cfg);
-        assert_eq!(d.len(), 5, "{d:?}");
-        assert!(
-            d.contains(&"dqn.bank.loss: \"mean\" → \"sum\"".to_string()),
-            "{d:?}"
-        );
-    }
-}
+mod tests;

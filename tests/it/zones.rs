@@ -108,6 +108,31 @@ fn a_zones_run_refuses_discrete_learners_and_bad_layouts_clearly() {
             "{err}"
         );
     }
+    // Without --tasks too: the world's task set, the learner named still refused.
+    let err = stderr_of_failure(&[
+        "train",
+        "--world",
+        "zones",
+        "--learner",
+        "dqn",
+        "--out",
+        out,
+    ]);
+    assert!(
+        err.contains(
+            "the zones world's actions are continuous (a velocity in [-1, 1]^2): \
+             learner = \"dqn\" picks among discrete actions; use --learner sac"
+        ),
+        "{err}"
+    );
+    // A craft task set named in the zones world.
+    let err = stderr_of_failure(&[
+        "train", "--world", "zones", "--tasks", "sequence", "--out", out,
+    ]);
+    assert!(
+        err.contains("tasks = \"sequence\" is a craft-world task set; the zones world's are"),
+        "{err}"
+    );
     assert!(!std::path::Path::new(out).exists(), "nothing written");
     let err = stderr_of_failure(&["zones", "show", "random:seven"]);
     assert!(err.contains("after `random:` comes a seed"), "{err}");
@@ -149,6 +174,73 @@ fn train_small(dir: &std::path::Path, run: &std::path::Path, extra: &[&str]) -> 
     ];
     args.extend_from_slice(extra);
     stdout(&args)
+}
+
+#[test]
+fn the_zones_world_brings_its_task_set_and_learner_from_the_flags_and_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = dir.path().join("small.toml");
+    std::fs::write(&small, SMALL_SAC).unwrap();
+    let flags = dir.path().join("flags");
+    let args = [
+        "train",
+        "--world",
+        "zones",
+        "--steps",
+        "600",
+        "--test-every",
+        "300",
+        "--config",
+        small.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        flags.to_str().unwrap(),
+    ];
+    let said = stdout(&args);
+    assert!(
+        said.starts_with("lpopl sac on zones-sequence layout 0 seed 0: final score "),
+        "{said}"
+    );
+    let written = std::fs::read_to_string(flags.join("config.toml")).unwrap();
+    assert!(
+        written.contains("learner = \"sac\"\ntasks = \"zones-sequence\"\nworld = \"zones\"\n"),
+        "{written}"
+    );
+    // The same run from a settings file that names the world alone.
+    let file = dir.path().join("zones.toml");
+    std::fs::write(&file, format!("world = \"zones\"\n{SMALL_SAC}")).unwrap();
+    let from_file = dir.path().join("file");
+    let args = [
+        "train",
+        "--config",
+        file.to_str().unwrap(),
+        "--steps",
+        "600",
+        "--test-every",
+        "300",
+        "--out",
+        from_file.to_str().unwrap(),
+    ];
+    stdout(&args);
+    let read = |run: &std::path::Path, f: &str| std::fs::read_to_string(run.join(f)).unwrap();
+    assert_eq!(read(&from_file, "config.toml"), written);
+    assert_eq!(read(&from_file, "curve.csv"), read(&flags, "curve.csv"));
+    // A learner the file names still wins, and is refused as before.
+    std::fs::write(&file, "world = \"zones\"\nlearner = \"dqn\"\n").unwrap();
+    let refused = dir.path().join("refused");
+    let args = [
+        "train",
+        "--config",
+        file.to_str().unwrap(),
+        "--out",
+        refused.to_str().unwrap(),
+    ];
+    let err = stderr_of_failure(&args);
+    assert!(
+        err.contains("learner = \"dqn\" picks among discrete actions"),
+        "{err}"
+    );
+    assert!(!refused.exists(), "nothing written");
 }
 
 #[test]
