@@ -31,8 +31,8 @@ pub fn save_agent<A>(out: &Path, automaton: &Automaton, agent: &dyn Agent<A>) ->
     )
 }
 
-/// Rebuilds the agent saved in the run folder `dir` (by a run with
-/// [`super::train::RunOptions::save`]), on the map `map` if given (it must have the same objects'
+/// Rebuilds the agent saved in the run folder `dir` (by a run with `RunOptions::save`,
+/// `lpopl train --save`), on the map `map` if given (it must have the same objects'
 /// layout size for a DQN agent, and the same size for a tabular one).
 pub fn load_agent(dir: &Path, map: Option<&str>) -> Result<(RunConfig, Setup, Box<dyn Agent>)> {
     load_agent_in(&Craft, dir, |cfg| {

@@ -599,4 +599,25 @@ mod tests {
             assert!((s.final_score - rows[1][3]).abs() < 1e-6, "{algo:?}");
         }
     }
+
+    #[test]
+    fn a_zones_run_reaches_the_agent_factory_which_refuses_discrete_learners() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = RunConfig {
+            tasks: "zones-avoidance".into(),
+            map: "random:4".into(),
+            ..RunConfig::default()
+        };
+        let err = run_in(
+            &Zones,
+            &c,
+            &dir.path().join("run"),
+            Default::default(),
+            |_| {},
+            &mut None,
+        )
+        .map(drop)
+        .unwrap_err();
+        assert!(err.to_string().contains("a box of 2 dimensions"), "{err:#}");
+    }
 }

@@ -145,23 +145,6 @@ mod tests {
     }
 
     #[test]
-    fn a_zones_run_reaches_the_agent_factory_which_refuses_discrete_learners() {
-        let dir = tempfile::tempdir().unwrap();
-        let c = cfg("zones-avoidance", "random:4");
-        let err = crate::experiment::train::run_in(
-            &Zones,
-            &c,
-            &dir.path().join("run"),
-            Default::default(),
-            |_| {},
-            &mut None,
-        )
-        .map(drop)
-        .unwrap_err();
-        assert!(err.to_string().contains("a box of 2 dimensions"), "{err:#}");
-    }
-
-    #[test]
     fn the_world_key_is_written_for_zones_only() {
         assert!(!RunConfig::default().to_toml().contains("world"));
         let z = RunConfig {
