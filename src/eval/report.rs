@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-pub use crate::run::CURVE_FILE;
+use crate::run::CURVE_FILE;
 use crate::run::{Summary, ALGOS, CONFIG_FILE, EXPERIMENTS, SUMMARY_FILE};
 
 /// The score that counts as "learnt" for the steps-to-threshold column.
