@@ -14,7 +14,7 @@ use lpopl::env::craft::{
 use lpopl::env::Env;
 use lpopl::ltl::TaskSet;
 
-use crate::episode::Episode;
+use crate::episode::{Episode, Playing, Reset, Stepped, WorldInfo};
 use crate::errors;
 use crate::ltl::{lock, Formula};
 
@@ -85,9 +85,7 @@ pub fn load_tasks_over(
 /// Python objects it hands out, cached.
 #[pyclass(module = "lpopl._lpopl")]
 pub struct CraftCore {
-    world: CraftWorld,
-    ep: Episode,
-    features: Vec<f32>,
+    play: Playing<CraftWorld>,
     low: Vec<f32>,
     high: Vec<f32>,
 }
@@ -95,20 +93,14 @@ pub struct CraftCore {
 impl CraftCore {
     /// The world (for exact composition on it).
     pub(crate) fn world(&self) -> &CraftWorld {
-        &self.world
+        &self.play.world
     }
+}
 
-    fn observe<'py>(
-        &mut self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        self.world.features(&mut self.features);
-        let obs = PyArray1::from_slice(py, &self.features);
-        let info = PyDict::new(py);
-        let label = self.world.label().0;
-        self.ep.fill_info(py, &info, self.world.vocab(), label)?;
-        info.set_item(pyo3::intern!(py, "state"), self.world.state_index())?;
-        Ok((obs, info))
+/// The craft world's info holds the world state, `state`.
+impl WorldInfo for CraftWorld {
+    fn add_info(&self, py: Python<'_>, info: &Bound<'_, PyDict>) -> PyResult<()> {
+        info.set_item(pyo3::intern!(py, "state"), self.state_index())
     }
 }
 
@@ -138,11 +130,9 @@ impl CraftCore {
         let world = CraftWorld::new(map, config).map_err(|e| errors::config_error(&e))?;
         let (low, high) = bounds(&world);
         let core = CraftCore {
-            ep,
-            features: vec![0.0; world.num_features()],
+            play: Playing::new(world, ep),
             low,
             high,
-            world,
         };
         Ok(core)
     }
@@ -157,27 +147,13 @@ impl CraftCore {
         py: Python<'py>,
         seed: u64,
         task: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        self.ep.switch(py, task)?;
-        let label = self.world.reset(seed);
-        self.ep.start(label);
-        self.observe(py)
+    ) -> PyResult<Reset<'py>> {
+        self.play.reset(py, seed, task)
     }
 
     /// Takes `action` (0 up, 1 right, 2 down, 3 left). Returns
     /// `(obs, reward, terminated, truncated, info)`.
-    #[allow(clippy::type_complexity)]
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        action: &Bound<'py, PyAny>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<f32>>,
-        f64,
-        bool,
-        bool,
-        Bound<'py, PyDict>,
-    )> {
+    fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<Stepped<'py>> {
         let a: i64 = action.extract().map_err(|_| {
             PyTypeError::new_err(format!("an action is an int in 0..4, not {action}"))
         })?;
@@ -186,18 +162,14 @@ impl CraftCore {
                 "action {a} is not one of 0 (up), 1 (right), 2 (down), 3 (left)"
             )));
         }
-        let step = self.world.step(&(a as usize));
-        let (reward, done, truncated) = self.ep.advance(step.label);
-        let (obs, info) = self.observe(py)?;
-        Ok((obs, reward, done, truncated, info))
+        let step = self.play.world.step(&(a as usize));
+        self.play.stepped(py, step.label)
     }
 
     /// An independent copy (for `copy.deepcopy` of the environment).
     fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> CraftCore {
         CraftCore {
-            world: self.world.clone(),
-            ep: self.ep.copy(py),
-            features: self.features.clone(),
+            play: self.play.copy(py),
             low: self.low.clone(),
             high: self.high.clone(),
         }
@@ -205,7 +177,7 @@ impl CraftCore {
 
     /// The map as `lpopl map show` draws it, with the agent where it is now.
     fn render(&self) -> String {
-        draw(self.world.map(), self.world.position())
+        draw(self.play.world.map(), self.play.world.position())
     }
 
     /// The lower bounds of the features.
@@ -223,83 +195,82 @@ impl CraftCore {
     /// The episode's task, before progression.
     #[getter]
     fn task(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.ep.formula_obj(py, self.ep.task)
+        self.play.ep.formula_obj(py, self.play.ep.task)
     }
 
     /// The task set.
     #[getter]
     fn tasks(&mut self, py: Python<'_>) -> PyResult<Vec<Py<Formula>>> {
-        self.ep.tasks_obj(py)
+        self.play.ep.tasks_obj(py)
     }
 
     /// The task progressed through the episode so far.
     #[getter]
     fn formula(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.ep.current_obj(py)
+        self.play.ep.current_obj(py)
     }
 
     /// The agent's `(row, col)`.
     #[getter]
     fn position(&self) -> (usize, usize) {
-        self.world.position()
+        self.play.world.position()
     }
 
     /// The hour (0-23) with the clock on, else None.
     #[getter]
     fn hour(&self) -> Option<u8> {
-        self.world.hour()
+        self.play.world.hour()
     }
 
     /// Whether the day/night clock runs.
     #[getter]
     fn clock(&self) -> bool {
-        self.world.config().clock
+        self.play.world.config().clock
     }
 
     /// The slip probability.
     #[getter]
     fn slip(&self) -> f64 {
-        self.world.config().slip
+        self.play.world.config().slip
     }
 
     /// The steps taken in the current episode.
     #[getter]
     fn steps(&self) -> u64 {
-        self.ep.steps
+        self.play.ep.steps
     }
 
     /// The step limit of an episode (None: no limit).
     #[getter]
     fn max_episode_steps(&self) -> Option<u64> {
-        self.ep.max_steps
+        self.play.ep.max_steps
     }
 
     /// The propositions true in the current state.
     #[getter]
-    fn labels<'py>(&mut self, py: Python<'py>) -> PyResult<Py<PyFrozenSet>> {
-        self.ep
-            .label_obj(py, self.world.vocab(), self.world.label().0)
+    fn labels(&mut self, py: Python<'_>) -> PyResult<Py<PyFrozenSet>> {
+        self.play.labels(py)
     }
 
     /// The object cells, row-major, as `(row, col, letter)`: what each distance
     /// feature measures.
     #[getter]
     fn objects(&self) -> Vec<(usize, usize, char)> {
-        self.world.map().objects().collect()
+        self.play.world.map().objects().collect()
     }
 
     /// The world's propositions, in the Rust library's order (the bit order of
     /// its labels).
     #[getter]
     fn propositions(&self) -> Vec<String> {
-        let v = self.world.vocab();
+        let v = self.play.world.vocab();
         v.props().map(|p| v.name(p).to_string()).collect()
     }
 
     /// The map in the file syntax.
     #[getter]
     fn map_text(&self) -> String {
-        self.world.map().to_string()
+        self.play.world.map().to_string()
     }
 }
 

@@ -1,13 +1,17 @@
 //! The task side of a built-in world's Gymnasium core (`CraftCore`, `ZonesCore`):
 //! the task set, the episode's task and its progression, the reward and the step
-//! limit, and the Python objects handed out for formulas and labels, cached.
+//! limit, and the Python objects handed out for formulas and labels, cached
+//! ([`Episode`]); and the `reset` and `step` the cores share, over their world
+//! ([`Playing`]).
 
 use std::collections::HashMap;
 
+use numpy::PyArray1;
 use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFrozenSet, PyInt, PyString};
 
+use lpopl::env::Env;
 use lpopl::ltl::{parse_formula, FormulaId, Label, Names, Store, TaskSet, Vocab, SAT_BUDGET};
 
 use crate::errors;
@@ -215,5 +219,93 @@ impl Episode {
         let l = &mut *l;
         parse_formula(&text, &mut Names::Known(&l.vocab), &mut l.store)
             .map_err(|e| errors::ltl_error(py, &e, None))
+    }
+}
+
+/// What a core's `reset` returns: `(obs, info)`.
+pub(crate) type Reset<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>);
+
+/// What a core's `step` returns: `(obs, reward, terminated, truncated, info)`.
+pub(crate) type Stepped<'py> = (
+    Bound<'py, PyArray1<f32>>,
+    f64,
+    bool,
+    bool,
+    Bound<'py, PyDict>,
+);
+
+/// What a built-in world writes into the info of an observation besides
+/// `labels` and `formula`.
+pub(crate) trait WorldInfo {
+    /// Writes the world's own items into `info`.
+    fn add_info(&self, py: Python<'_>, info: &Bound<'_, PyDict>) -> PyResult<()>;
+}
+
+/// A built-in world in an episode of its task: the world `W`, the [`Episode`],
+/// and the buffer of the world's features.
+pub(crate) struct Playing<W> {
+    pub(crate) world: W,
+    pub(crate) ep: Episode,
+    features: Vec<f32>,
+}
+
+impl<W: Env + WorldInfo> Playing<W> {
+    /// `world` with the task side `ep`.
+    pub(crate) fn new(world: W, ep: Episode) -> Playing<W> {
+        Playing {
+            features: vec![0.0; world.num_features()],
+            world,
+            ep,
+        }
+    }
+
+    /// An independent copy (for `copy.deepcopy` of the environment).
+    pub(crate) fn copy(&self, py: Python<'_>) -> Playing<W>
+    where
+        W: Clone,
+    {
+        Playing {
+            world: self.world.clone(),
+            ep: self.ep.copy(py),
+            features: self.features.clone(),
+        }
+    }
+
+    /// Starts an episode with the world reset with `seed`, after switching to
+    /// `task` where one is given; the start state's label is progressed.
+    pub(crate) fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: u64,
+        task: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Reset<'py>> {
+        self.ep.switch(py, task)?;
+        let label = self.world.reset(seed);
+        self.ep.start(label);
+        self.observe(py)
+    }
+
+    /// The reply of a step the world has taken into a state with `label`.
+    pub(crate) fn stepped<'py>(&mut self, py: Python<'py>, label: Label) -> PyResult<Stepped<'py>> {
+        let (reward, done, truncated) = self.ep.advance(label);
+        let (obs, info) = self.observe(py)?;
+        Ok((obs, reward, done, truncated, info))
+    }
+
+    /// The propositions true in the current state.
+    pub(crate) fn labels(&mut self, py: Python<'_>) -> PyResult<Py<PyFrozenSet>> {
+        self.ep
+            .label_obj(py, self.world.vocab(), self.world.label().0)
+    }
+
+    /// The observation and info of the current state.
+    fn observe<'py>(&mut self, py: Python<'py>) -> PyResult<Reset<'py>> {
+        self.world.features(&mut self.features);
+        let obs = PyArray1::from_slice(py, &self.features);
+        let info = PyDict::new(py);
+        let label = self.world.label().0;
+        self.ep.fill_info(py, &info, self.world.vocab(), label)?;
+        self.world.add_info(py, &info)?;
+        Ok((obs, info))
     }
 }

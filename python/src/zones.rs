@@ -11,7 +11,7 @@ use pyo3::types::{PyDict, PyFrozenSet, PyInt};
 use lpopl::env::zones::{draw, vocab, Layout, LayoutError, ZonesWorld, ACTION_DIM};
 
 use crate::craft::load_tasks_over;
-use crate::episode::Episode;
+use crate::episode::{Episode, Playing, Reset, Stepped, WorldInfo};
 use crate::errors;
 use crate::ltl::Formula;
 
@@ -39,22 +39,13 @@ fn load_layout(layout: &Bound<'_, PyAny>) -> PyResult<Layout> {
 /// objects it hands out, cached.
 #[pyclass(module = "lpopl._lpopl")]
 pub struct ZonesCore {
-    world: ZonesWorld,
-    ep: Episode,
-    features: Vec<f32>,
+    play: Playing<ZonesWorld>,
 }
 
-impl ZonesCore {
-    fn observe<'py>(
-        &mut self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        self.world.features(&mut self.features);
-        let obs = PyArray1::from_slice(py, &self.features);
-        let info = PyDict::new(py);
-        let label = self.world.label().0;
-        self.ep.fill_info(py, &info, self.world.vocab(), label)?;
-        Ok((obs, info))
+/// The zones world's info holds only the labels and the formula.
+impl WorldInfo for ZonesWorld {
+    fn add_info(&self, _py: Python<'_>, _info: &Bound<'_, PyDict>) -> PyResult<()> {
+        Ok(())
     }
 }
 
@@ -100,9 +91,7 @@ impl ZonesCore {
         let ep = Episode::new(py, set, task, max_episode_steps)?;
         let world = ZonesWorld::new(layout);
         let core = ZonesCore {
-            ep,
-            features: vec![0.0; world.num_features()],
-            world,
+            play: Playing::new(world, ep),
         };
         Ok(core)
     }
@@ -116,117 +105,100 @@ impl ZonesCore {
         py: Python<'py>,
         seed: u64,
         task: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        self.ep.switch(py, task)?;
-        let label = self.world.reset(seed);
-        self.ep.start(label);
-        self.observe(py)
+    ) -> PyResult<Reset<'py>> {
+        self.play.reset(py, seed, task)
     }
 
     /// Takes `action` (a velocity command in `[-1, 1]^2`). Returns
     /// `(obs, reward, terminated, truncated, info)`.
-    #[allow(clippy::type_complexity)]
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        action: &Bound<'py, PyAny>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<f32>>,
-        f64,
-        bool,
-        bool,
-        Bound<'py, PyDict>,
-    )> {
+    fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<Stepped<'py>> {
         let a = read_action(action)?;
         let step = self
+            .play
             .world
             .step(&a)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (reward, done, truncated) = self.ep.advance(step.label);
-        let (obs, info) = self.observe(py)?;
-        Ok((obs, reward, done, truncated, info))
+        self.play.stepped(py, step.label)
     }
 
     /// An independent copy (for `copy.deepcopy` of the environment).
     fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> ZonesCore {
         ZonesCore {
-            world: self.world.clone(),
-            ep: self.ep.copy(py),
-            features: self.features.clone(),
+            play: self.play.copy(py),
         }
     }
 
     /// The layout as text (`r`, `g`, `b`, `y` the zones, `A` the robot).
     fn render(&self) -> String {
-        draw(self.world.layout(), self.world.position())
+        draw(self.play.world.layout(), self.play.world.position())
     }
 
     /// The lower bounds of the features.
     #[getter]
     fn low<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.world.feature_bounds().0)
+        PyArray1::from_slice(py, &self.play.world.feature_bounds().0)
     }
 
     /// The upper bounds of the features.
     #[getter]
     fn high<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.world.feature_bounds().1)
+        PyArray1::from_slice(py, &self.play.world.feature_bounds().1)
     }
 
     /// The episode's task, before progression.
     #[getter]
     fn task(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.ep.formula_obj(py, self.ep.task)
+        self.play.ep.formula_obj(py, self.play.ep.task)
     }
 
     /// The task set.
     #[getter]
     fn tasks(&mut self, py: Python<'_>) -> PyResult<Vec<Py<Formula>>> {
-        self.ep.tasks_obj(py)
+        self.play.ep.tasks_obj(py)
     }
 
     /// The task progressed through the episode so far.
     #[getter]
     fn formula(&mut self, py: Python<'_>) -> PyResult<Py<Formula>> {
-        self.ep.current_obj(py)
+        self.play.ep.current_obj(py)
     }
 
     /// The robot's `(x, y)`.
     #[getter]
     fn position(&self) -> (f64, f64) {
-        self.world.position()
+        self.play.world.position()
     }
 
     /// The robot's velocity `(vx, vy)`, in plane units a step.
     #[getter]
     fn velocity(&self) -> (f64, f64) {
-        self.world.velocity()
+        self.play.world.velocity()
     }
 
     /// The steps taken in the current episode.
     #[getter]
     fn steps(&self) -> u64 {
-        self.ep.steps
+        self.play.ep.steps
     }
 
     /// The step limit of an episode (None: no limit).
     #[getter]
     fn max_episode_steps(&self) -> Option<u64> {
-        self.ep.max_steps
+        self.play.ep.max_steps
     }
 
     /// The propositions true in the current state.
     #[getter]
-    fn labels<'py>(&mut self, py: Python<'py>) -> PyResult<Py<PyFrozenSet>> {
-        self.ep
-            .label_obj(py, self.world.vocab(), self.world.label().0)
+    fn labels(&mut self, py: Python<'_>) -> PyResult<Py<PyFrozenSet>> {
+        self.play.labels(py)
     }
 
     /// The zones, in the layout's order (the order of the offset features), as
     /// `(colour, x, y, radius)`.
     #[getter]
     fn zones(&self) -> Vec<(&'static str, f64, f64, f64)> {
-        self.world
+        self.play
+            .world
             .layout()
             .zones
             .iter()
@@ -237,20 +209,20 @@ impl ZonesCore {
     /// The robot's start `(x, y)`.
     #[getter]
     fn start(&self) -> (f64, f64) {
-        self.world.layout().start
+        self.play.world.layout().start
     }
 
     /// The world's propositions, in the Rust library's order.
     #[getter]
     fn propositions(&self) -> Vec<String> {
-        let v = self.world.vocab();
+        let v = self.play.world.vocab();
         v.props().map(|p| v.name(p).to_string()).collect()
     }
 
     /// The layout in the file syntax.
     #[getter]
     fn layout_text(&self) -> String {
-        self.world.layout().to_string()
+        self.play.world.layout().to_string()
     }
 }
 
