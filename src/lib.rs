@@ -1,13 +1,19 @@
-//! lpopl: teaching many co-safe LTL tasks at once to a reinforcement-learning agent.
+//! lpopl: teaching many LTL tasks at once to a reinforcement-learning agent.
 //!
-//! The pipeline follows the data: [`ltl`] parses tasks, checks they are co-safe,
-//! progresses them and extracts the automaton of sub-tasks; [`env`] holds the
-//! environments that label states with propositions; [`learn`] holds the learners
-//! (tabular Q-functions, the DQN policy bank and its replay buffer); [`eval`]
-//! computes exact optimal values by search over environment × automaton, and reads
-//! run folders back into tables and figures; [`experiment`] lays out the grid of
-//! training runs and runs it. [`run`] is the contract between the last two: a run's
-//! settings (`config.toml`) and the files of its folder.
+//! The pipeline follows the data, each module importing only those before it:
+//! [`ltl`] parses tasks (co-safe or finite-trace), progresses them and extracts the
+//! automaton of sub-tasks; [`checkpoint`] holds the binary helpers every part of a
+//! checkpoint writes itself with; [`env`] holds the environments that label their
+//! states with propositions (the craft, zones and letter worlds) and the exact
+//! [`env::Model`] that planning reads; [`learn`] holds the learners of the sub-tasks'
+//! Q-functions (tabular, the DQN and SAC banks, their kernels, replay buffer and
+//! threads); [`algo`] holds the agents (LPOPL and the baselines), the curriculum and
+//! the training loop; [`run`] is a run's contract: its settings (`config.toml`) and
+//! the files of its folder; [`eval`] computes exact optimal values by search over
+//! environment × automaton and reads run folders back into tables and figures;
+//! [`experiment`] builds a run from a world, trains it into its folder and lays out
+//! grids of runs; [`compose`] answers new tasks zero-shot by planning with the
+//! learned sub-tasks as options. `scripts/structure.py` checks the order.
 #![deny(missing_docs)]
 
 pub mod algo;
