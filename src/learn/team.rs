@@ -1,13 +1,22 @@
 //! A team of threads that run one job at a time together, each on a state of its
-//! own: the DQN bank's step and the SAC bank's phases.
+//! own, and the deal that shares a job's items out between them: the DQN bank's
+//! step and the SAC bank's phases.
 //!
 //! The threads other than the caller are spawned once, with the team, and wait
 //! between jobs, so a job costs two channel messages per thread instead of a
 //! thread spawned and joined. The states stay in the team, where the caller can
 //! size or read them between jobs; during a job each thread has one of them.
+//!
+//! A job's items (a bank's members) are shared out by a [`Deal`]: each thread
+//! has a run of them of its own to start on and, once that is done, takes what
+//! the others have left, so a thread that a busy core slows does less of the
+//! job instead of keeping the others waiting. [`Dealt`] hands out the items of
+//! a slice that way, each to the one thread that takes it.
 
 use std::any::Any;
+use std::marker::PhantomData;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 
@@ -160,6 +169,149 @@ impl<S> std::fmt::Debug for Team<S> {
     }
 }
 
+/// Sizes of `threads` contiguous runs of `n` items, as even as they can be (the
+/// first `n % threads` one larger).
+pub(crate) fn shares(n: usize, threads: usize) -> impl Iterator<Item = usize> {
+    (0..threads).map(move |p| n / threads + usize::from(p < n % threads))
+}
+
+/// Items `0..n` of a job dealt out to its threads, each item to exactly one.
+///
+/// The items lie in contiguous runs, one per thread. Each thread takes the
+/// items of its own run one at a time from the front and, when its run is done,
+/// takes the remaining items of the others from the back, so a thread slowed by
+/// something else on its core does less of the job instead of holding the
+/// others up. An item is taken by one thread only (a compare-and-swap on its
+/// run's counters); whatever is done with it should not depend on which.
+#[derive(Debug, Default)]
+pub(crate) struct Deal {
+    runs: Vec<Run>,
+}
+
+/// One thread's run: its first item, and its items not yet taken, `lo..hi`
+/// (counted from `first`) as `lo | hi << 32`.
+#[derive(Debug)]
+struct Run {
+    first: usize,
+    left: AtomicU64,
+}
+
+impl Clone for Deal {
+    /// An empty deal: a deal is set afresh for every job.
+    fn clone(&self) -> Deal {
+        Deal::default()
+    }
+}
+
+impl Deal {
+    /// Runs of `sizes` items, one per thread in order, every item left to take.
+    pub(crate) fn set(&mut self, sizes: impl IntoIterator<Item = usize>) {
+        self.runs.clear();
+        let mut first = 0;
+        for k in sizes {
+            self.runs.push(Run {
+                first,
+                left: AtomicU64::new((k as u64) << 32),
+            });
+            first += k;
+        }
+    }
+
+    /// The next item for thread `me`: `(run, index within the run)`.
+    #[inline(always)]
+    pub(crate) fn take(&self, me: usize) -> Option<(usize, usize)> {
+        let n = self.runs.len();
+        if let Some(i) = take_end(&self.runs[me].left, true) {
+            return Some((me, i));
+        }
+        (1..n).find_map(|d| {
+            let p = (me + d) % n;
+            take_end(&self.runs[p].left, false).map(|i| (p, i))
+        })
+    }
+}
+
+/// Takes the first (or last) item left in `lo..hi`.
+#[inline(always)]
+fn take_end(left: &AtomicU64, front: bool) -> Option<usize> {
+    let mut cur = left.load(Ordering::Acquire);
+    loop {
+        let (lo, hi) = (cur & 0xffff_ffff, cur >> 32);
+        if lo >= hi {
+            return None;
+        }
+        let (next, got) = if front {
+            (cur + 1, lo)
+        } else {
+            (lo | (hi - 1) << 32, hi - 1)
+        };
+        match left.compare_exchange_weak(cur, next, Ordering::AcqRel, Ordering::Acquire) {
+            Ok(_) => return Some(got as usize),
+            Err(seen) => cur = seen,
+        }
+    }
+}
+
+/// The items of a slice, each with its row of a second slice, as a [`Deal`]
+/// hands them out to the threads of a job: each to the one thread that takes
+/// it, mutably.
+pub(crate) struct Dealt<'a, T, R> {
+    items: *mut T,
+    rows: *mut R,
+    width: usize,
+    deal: &'a Deal,
+    _borrows: PhantomData<(&'a mut [T], &'a mut [R])>,
+}
+
+// SAFETY: a `Dealt` gives out each item and row once (the deal takes each
+// index once), so sharing it between threads shares no `&mut` between them:
+// it sends items and rows to other threads, which `T: Send` and `R: Send` allow.
+unsafe impl<T: Send, R: Send> Sync for Dealt<'_, T, R> {}
+
+impl<'a, T, R> Dealt<'a, T, R> {
+    /// Deals out `items` on `threads` threads, item i with
+    /// `rows[i·width..(i+1)·width]`, `deal` set afresh for them.
+    ///
+    /// # Panics
+    /// If `threads` is 0 or `rows` holds fewer than `width` per item.
+    pub(crate) fn new(
+        deal: &'a mut Deal,
+        threads: usize,
+        items: &'a mut [T],
+        rows: &'a mut [R],
+        width: usize,
+    ) -> Dealt<'a, T, R> {
+        assert!(threads > 0, "a deal has one thread at least");
+        assert!(rows.len() >= items.len() * width, "a row for every item");
+        deal.set(shares(items.len(), threads));
+        Dealt {
+            items: items.as_mut_ptr(),
+            rows: rows.as_mut_ptr(),
+            width,
+            deal,
+            _borrows: PhantomData,
+        }
+    }
+
+    /// The next item for thread `me` (below the `threads` of [`Dealt::new`]):
+    /// its index, the item and its row.
+    #[inline(always)]
+    pub(crate) fn take(&self, me: usize) -> Option<(usize, &'a mut T, &'a mut [R])> {
+        let (run, i) = self.deal.take(me)?;
+        let at = self.deal.runs[run].first + i;
+        // SAFETY: the deal covers the items (`Dealt::new`) and takes index `at`
+        // once, so nothing else borrows item `at` or its row, which lie within
+        // the slices borrowed for `'a`.
+        unsafe {
+            Some((
+                at,
+                &mut *self.items.add(at),
+                std::slice::from_raw_parts_mut(self.rows.add(at * self.width), self.width),
+            ))
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,6 +364,70 @@ mod tests {
         assert_eq!(team.states(), &[1, 1]);
         team.run(&|_, s: &mut u32| *s += 1);
         assert_eq!(team.states(), &[2, 2]);
+    }
+
+    #[test]
+    fn a_thread_takes_its_own_run_from_the_front_then_the_others_from_the_back() {
+        let mut deal = Deal::default();
+        deal.set([3, 2, 4]);
+        let order: Vec<_> = std::iter::from_fn(|| deal.take(1)).collect();
+        let want = [
+            (1, 0),
+            (1, 1),
+            (2, 3),
+            (2, 2),
+            (2, 1),
+            (2, 0),
+            (0, 2),
+            (0, 1),
+            (0, 0),
+        ];
+        assert_eq!(order, want);
+        assert_eq!(deal.take(0), None);
+    }
+
+    #[test]
+    fn threads_taking_at_once_take_every_item_exactly_once() {
+        let mut deal = Deal::default();
+        deal.set([250, 1, 249, 300]);
+        let mut team = Team::new(vec![Vec::new(); 4]);
+        team.run(&|me, taken: &mut Vec<(usize, usize)>| {
+            taken.extend(std::iter::from_fn(|| deal.take(me)));
+        });
+        let mut all: Vec<_> = team.states().concat();
+        all.sort_unstable();
+        let mut want = Vec::new();
+        for (p, k) in [250, 1, 249, 300].into_iter().enumerate() {
+            want.extend((0..k).map(|i| (p, i)));
+        }
+        assert_eq!(all, want);
+    }
+
+    #[test]
+    fn dealt_items_come_each_once_with_their_rows() {
+        let mut deal = Deal::default();
+        let mut items: Vec<usize> = vec![0; 7];
+        let mut rows: Vec<usize> = vec![0; 14];
+        let dealt = Dealt::new(&mut deal, 3, &mut items, &mut rows, 2);
+        let mut team = Team::new(vec![0usize; 3]);
+        team.run(&|me, n: &mut usize| {
+            while let Some((i, item, row)) = dealt.take(me) {
+                *item += 1 + i;
+                row.fill(i);
+                *n += 1;
+            }
+        });
+        assert_eq!(team.states().iter().sum::<usize>(), 7);
+        assert_eq!(items, (1..8).collect::<Vec<_>>());
+        let want: Vec<usize> = (0..7).flat_map(|i| [i, i]).collect();
+        assert_eq!(rows, want);
+    }
+
+    #[test]
+    fn shares_are_as_even_as_they_can_be() {
+        assert_eq!(shares(10, 3).collect::<Vec<_>>(), [4, 3, 3]);
+        assert_eq!(shares(2, 2).collect::<Vec<_>>(), [1, 1]);
+        assert_eq!(shares(5, 1).collect::<Vec<_>>(), [5]);
     }
 
     #[test]

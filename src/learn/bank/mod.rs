@@ -67,7 +67,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::learn::kernels::Kernel;
-use crate::learn::team::Team;
+use crate::learn::team::{shares, Team};
 pub use config::{BankConfig, Init, Loss};
 pub use error::BankError;
 use part::{Buf, Layout, Part};
@@ -139,11 +139,9 @@ impl Bank {
         let nparts = cfg.threads.min(k);
         let mut parts = Vec::with_capacity(nparts);
         let mut first = 0;
-        for p in 0..nparts {
-            // The caller's part gets the remainder. (Who takes which member is
-            // decided during each step; the parts decide where each thread
-            // starts, and group the sum of the members' losses.)
-            let size = k / nparts + usize::from(p < k % nparts);
+        // Who takes which member is decided during each step; the parts decide
+        // where each thread starts, and group the sum of the members' losses.
+        for size in shares(k, nparts) {
             parts.push(Part::new(first, size, &lay));
             first += size;
         }

@@ -2,10 +2,9 @@
 //! forward pass and hand-written backward pass with Adam fused into it, the
 //! greedy forward pass of one member; the element-wise helpers they use.
 
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use super::part::{Layout, Part};
 use crate::learn::kernels::{gemm_on, transpose_on, vectorized, Kernel, Vectorized};
+use crate::learn::team::Deal;
 
 /// Adds the bias to every row and applies ReLU if asked.
 #[inline(always)]
@@ -149,8 +148,7 @@ impl Scratch {
     }
 }
 
-/// One part's arrays as the step's threads address them, and its members not
-/// yet taken, `lo..hi` as `lo | hi << 32`.
+/// One part's arrays as the step's threads address them.
 #[derive(Debug)]
 struct PartPtrs {
     first: usize,
@@ -158,19 +156,15 @@ struct PartPtrs {
     adam_m: *mut f32,
     adam_v: *mut f32,
     loss: *mut f64,
-    left: AtomicU64,
 }
 
 /// One step as every thread sees it: the task and its inputs, where each part's
 /// arrays and the bank's outputs are, and which members are still to take.
 ///
-/// Each thread takes the members of its own part from the front, one at a time,
-/// and when its part is done takes the remaining members of the others from the
-/// back, so a thread slowed by something else on its core does less of the step
-/// instead of holding the others up. A member is taken by exactly one thread
-/// (a compare-and-swap on its part's counters), and goes through the same float
-/// operations whichever thread takes it, so the results do not depend on who
-/// did what.
+/// The members are dealt out by a [`Deal`] whose runs are the parts: thread i
+/// starts on part i, then takes what the others have left. A member goes
+/// through the same float operations whichever thread takes it, so the results
+/// do not depend on who did what.
 #[derive(Debug)]
 pub(super) struct Work {
     pub(super) task: Task,
@@ -183,6 +177,8 @@ pub(super) struct Work {
     targets: (*const f32, usize),
     out: *mut f32,
     parts: Vec<PartPtrs>,
+    /// Part p's members are run p of the deal.
+    deal: Deal,
 }
 
 // SAFETY: `Work` is a description of one step; the pointers in it address the
@@ -213,6 +209,7 @@ impl Work {
             targets: (std::ptr::null(), 0),
             out: std::ptr::null_mut(),
             parts: Vec::new(),
+            deal: Deal::default(),
         }
     }
 
@@ -233,50 +230,16 @@ impl Work {
         );
         self.out = out.as_mut_ptr();
         self.parts.clear();
-        for p in parts {
+        for p in parts.iter_mut() {
             self.parts.push(PartPtrs {
                 first: p.first,
                 params: p.params.as_mut_ptr(),
                 adam_m: p.adam_m.as_mut_ptr(),
                 adam_v: p.adam_v.as_mut_ptr(),
                 loss: p.loss.as_mut_ptr(),
-                left: AtomicU64::new((p.k as u64) << 32),
             });
         }
-    }
-
-    /// The next member for thread `me`: `(part, local index)`.
-    #[inline(always)]
-    fn take(&self, me: usize) -> Option<(usize, usize)> {
-        let n = self.parts.len();
-        if let Some(i) = take_end(&self.parts[me].left, true) {
-            return Some((me, i));
-        }
-        (1..n).find_map(|d| {
-            let p = (me + d) % n;
-            take_end(&self.parts[p].left, false).map(|i| (p, i))
-        })
-    }
-}
-
-/// Takes the first (or last) member left in `lo..hi`.
-#[inline(always)]
-fn take_end(left: &AtomicU64, front: bool) -> Option<usize> {
-    let mut cur = left.load(Ordering::Acquire);
-    loop {
-        let (lo, hi) = (cur & 0xffff_ffff, cur >> 32);
-        if lo >= hi {
-            return None;
-        }
-        let (next, got) = if front {
-            (cur + 1, lo)
-        } else {
-            (lo | (hi - 1) << 32, hi - 1)
-        };
-        match left.compare_exchange_weak(cur, next, Ordering::AcqRel, Ordering::Acquire) {
-            Ok(_) => return Some(got as usize),
-            Err(seen) => cur = seen,
-        }
+        self.deal.set(parts.iter().map(|p| p.k));
     }
 }
 
@@ -345,10 +308,10 @@ fn members(work: &Work, me: usize, scr: &mut Scratch) {
             std::slice::from_raw_parts(work.targets.0, work.targets.1),
         )
     };
-    while let Some((p, i)) = work.take(me) {
+    while let Some((p, i)) = work.deal.take(me) {
         let part = &work.parts[p];
         let g = part.first + i;
-        // SAFETY: member g was taken by this thread alone (`Work::take`), so its
+        // SAFETY: member g was taken by this thread alone (`Deal::take`), so its
         // block of parameters, its outputs and its loss are written by no one
         // else during the step; the arrays are that long (`Work::set`).
         let (params, out) = unsafe {
@@ -562,11 +525,10 @@ mod tests {
         work.set(&args, &mut parts, &mut out);
         work
     }
-
     #[test]
     fn a_thread_takes_its_own_part_from_the_front_then_the_others_from_the_back() {
         let work = work_over(&[3, 2, 4]);
-        let order: Vec<_> = std::iter::from_fn(|| work.take(1)).collect();
+        let order: Vec<_> = std::iter::from_fn(|| work.deal.take(1)).collect();
         let want = [
             (1, 0),
             (1, 1),
@@ -579,27 +541,6 @@ mod tests {
             (0, 0),
         ];
         assert_eq!(order, want);
-        assert_eq!(work.take(0), None);
-    }
-
-    #[test]
-    fn threads_taking_at_once_take_every_member_exactly_once() {
-        let work = work_over(&[250, 1, 249, 300]);
-        let taken: Vec<Vec<(usize, usize)>> = std::thread::scope(|s| {
-            let handles: Vec<_> = (0..4)
-                .map(|me| {
-                    let work = &work;
-                    s.spawn(move || std::iter::from_fn(|| work.take(me)).collect())
-                })
-                .collect();
-            handles.into_iter().map(|h| h.join().unwrap()).collect()
-        });
-        let mut all: Vec<_> = taken.concat();
-        all.sort_unstable();
-        let mut want = Vec::new();
-        for (p, k) in [250, 1, 249, 300].into_iter().enumerate() {
-            want.extend((0..k).map(|i| (p, i)));
-        }
-        assert_eq!(all, want);
+        assert_eq!(work.deal.take(0), None);
     }
 }

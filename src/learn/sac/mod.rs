@@ -48,165 +48,34 @@
 //! before the next's, the bank's products and Adam, the element-wise loops
 //! compiled for the kernel path's vectors ([`crate::learn::kernels::vectorized`]),
 //! flush-to-zero during a step. With `threads = 2` a second thread, spawned with
-//! the bank and waiting between steps, joins the caller's, and each thread
-//! takes the next member not yet stepped when it has finished the last, so the
-//! one the machine runs faster does more. All noise of a step is drawn first, on
-//! the caller, from the bank's own ChaCha stream, and a member goes through the
-//! same operations whichever thread takes it, so results are bit-identical
-//! whatever the number of threads.
+//! the bank and waiting between steps, joins the caller's in each phase (the
+//! soft values, then the members' training), and the members are dealt out as
+//! the DQN bank's are: each thread starts on a half of its own and then takes
+//! what the other has left, so the one the machine runs faster does more. All
+//! noise of a step is drawn first, on the caller, from the bank's own ChaCha
+//! stream, and a member goes through the same operations whichever thread
+//! takes it, so results are bit-identical whatever the number of threads.
 
+mod config;
 mod learner;
+mod member;
 mod net;
 #[cfg(test)]
 mod tests;
 
 use std::io::{self, Read, Write};
-use std::sync::{Mutex, PoisonError};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self as ck, invalid};
-use crate::learn::bank::step::{adam_update, AdamStep};
+use crate::learn::bank::step::AdamStep;
 use crate::learn::kernels::{vectorized, Kernel, Vectorized};
-use crate::learn::team::Team;
-use crate::learn::{Next, Successors};
+use crate::learn::team::{Deal, Dealt, Team};
+use crate::learn::Successors;
+pub use config::SacConfig;
 pub use learner::SacLearner;
-use net::{Net, Scratch};
-
-/// The tanh correction's ε (Stable-Baselines3's and CleanRL's).
-const TANH_EPS: f32 = 1e-6;
-/// ½ log 2π.
-const HALF_LOG_TAU: f32 = 0.918_938_5;
-
-/// Settings of the SAC networks and their training.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SacConfig {
-    /// Widths of the hidden ReLU layers of the actor and of each critic.
-    /// [default: `[64, 64]`, the DQN bank's]
-    pub hidden: Vec<usize>,
-    /// Adam learning rate of the actor, the critics and log α. [default: 3e-4,
-    /// Stable-Baselines3]
-    #[serde(with = "crate::learn::short_f32")]
-    pub lr: f32,
-    /// Polyak coefficient of the target critics. [default: 0.005]
-    #[serde(with = "crate::learn::short_f32")]
-    pub tau: f32,
-    /// The temperature α at the start. [default: 0.05; Stable-Baselines3's `auto`
-    /// starts at 1, but here a reward is 1 at most once an episode, and with
-    /// γ = 0.9 an entropy bonus at α = 1 is worth some twenty times it, so the
-    /// agent first learns to keep away from the goals that end its bonus]
-    #[serde(with = "crate::learn::short_f32")]
-    pub init_alpha: f32,
-    /// The temperature is tuned to the target entropy `entropy_per_dim · dim(A)`.
-    /// [default: −1, the target −dim(A) of Stable-Baselines3 and CleanRL]
-    #[serde(with = "crate::learn::short_f32")]
-    pub entropy_per_dim: f32,
-    /// The actor's log-std is clamped from below here. [default: −20]
-    #[serde(with = "crate::learn::short_f32")]
-    pub log_std_min: f32,
-    /// … and from above here. [default: 2]
-    #[serde(with = "crate::learn::short_f32")]
-    pub log_std_max: f32,
-    /// Replay buffer capacity, transitions. [default: 100 000]
-    pub replay: usize,
-    /// Minibatch size. [default: 64]
-    pub batch: usize,
-    /// Environment steps before training starts. [default: 1 000]
-    pub learning_starts: u64,
-    /// One training step every this many environment steps. [default: 1]
-    pub train_every: u64,
-    /// Threads of a step (1 or 2; 0 lets a run choose). [default: 0]
-    pub threads: usize,
-    /// The features are divided by this before they enter a network; 0 means the
-    /// environment's own divisor. [default: 0]
-    #[serde(with = "crate::learn::short_f32")]
-    pub feature_divisor: f32,
-    /// Discount γ (a run sets it from `train.gamma`, so it is not written).
-    #[serde(skip)]
-    pub gamma: f32,
-}
-
-impl Default for SacConfig {
-    fn default() -> Self {
-        SacConfig {
-            hidden: vec![64, 64],
-            lr: 3e-4,
-            tau: 0.005,
-            init_alpha: 0.05,
-            entropy_per_dim: -1.0,
-            log_std_min: -20.0,
-            log_std_max: 2.0,
-            replay: 100_000,
-            batch: 64,
-            learning_starts: 1_000,
-            train_every: 1,
-            threads: 0,
-            feature_divisor: 0.0,
-            gamma: 0.9,
-        }
-    }
-}
-
-impl SacConfig {
-    /// Checks the settings.
-    ///
-    /// # Errors
-    /// A setting out of its range, named.
-    pub fn check(&self) -> Result<(), String> {
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(format!(
-                "sac.hidden must list at least one positive width (got {:?})",
-                self.hidden
-            ));
-        }
-        if self.batch == 0 || self.replay == 0 || self.train_every == 0 {
-            return Err("sac: batch, replay and train_every must be positive".into());
-        }
-        if !(self.lr > 0.0 && self.lr.is_finite()) {
-            return Err(format!("sac.lr must be positive (got {})", self.lr));
-        }
-        if !(self.tau > 0.0 && self.tau <= 1.0) {
-            return Err(format!("sac.tau must lie in (0, 1] (got {})", self.tau));
-        }
-        if !(self.init_alpha > 0.0 && self.init_alpha.is_finite()) {
-            return Err(format!(
-                "sac.init_alpha must be positive (got {})",
-                self.init_alpha
-            ));
-        }
-        if !self.entropy_per_dim.is_finite() {
-            return Err(format!(
-                "sac.entropy_per_dim must be a finite number (got {})",
-                self.entropy_per_dim
-            ));
-        }
-        if self.log_std_min >= self.log_std_max
-            || !self.log_std_min.is_finite()
-            || !self.log_std_max.is_finite()
-        {
-            return Err(format!(
-                "sac.log_std_min must be below sac.log_std_max (got {} and {})",
-                self.log_std_min, self.log_std_max
-            ));
-        }
-        if self.threads > 2 {
-            return Err(format!(
-                "sac.threads must be 0, 1 or 2 (got {})",
-                self.threads
-            ));
-        }
-        if self.feature_divisor.is_nan() || self.feature_divisor < 0.0 {
-            return Err(format!(
-                "sac.feature_divisor must be 0 (automatic) or positive (got {})",
-                self.feature_divisor
-            ));
-        }
-        Ok(())
-    }
-}
+use member::{squash, MemberNets, Scratch, StepIn};
 
 /// A minibatch for [`SacBank::train_step`]: features of s and s′ (`[b][n]`,
 /// already scaled), actions in [−1, 1] (`[b][d]`), label classes of s′.
@@ -245,77 +114,6 @@ pub struct SacLosses {
     pub alpha: Vec<f32>,
 }
 
-/// One member's networks and temperature, and the losses of its last step.
-#[derive(Clone, Debug)]
-struct Member {
-    actor: Net,
-    q: [Net; 2],
-    target: [Net; 2],
-    log_alpha: f32,
-    alpha_m: f32,
-    alpha_v: f32,
-    /// Critic, actor and temperature.
-    losses: [f32; 3],
-}
-
-/// What one thread works in while it steps a member (any member: they share
-/// one shape).
-#[derive(Clone, Debug, Default)]
-struct Scratchpad {
-    actor: Scratch,
-    q: [Scratch; 2],
-    /// `[b][n + d]`: features and action, the critics' input.
-    sa: Vec<f32>,
-    /// `[b][d]` sampled actions, `[b]` their log-probabilities.
-    act: Vec<f32>,
-    logp: Vec<f32>,
-    /// `[b][2d]` d loss / d actor output, `[b][n + d]` d loss / d critic input.
-    dout_actor: Vec<f32>,
-    dx: Vec<f32>,
-    /// `[b]` d loss / d Q, per critic.
-    dq: [Vec<f32>; 2],
-    dq_a: Vec<f32>,
-    y: Vec<f32>,
-    /// The temperature's gradient of the last member stepped.
-    g_alpha: f32,
-}
-
-impl Scratchpad {
-    /// Room for a batch of `b` on the shape of `member`'s networks.
-    fn new(member: &Member, b: usize) -> Scratchpad {
-        let (n, d) = (member.n(), member.d());
-        Scratchpad {
-            actor: Scratch::new(&member.actor, b),
-            q: [Scratch::new(&member.q[0], b), Scratch::new(&member.q[1], b)],
-            sa: vec![0.0; b * (n + d)],
-            act: vec![0.0; b * d],
-            logp: vec![0.0; b],
-            dout_actor: vec![0.0; b * 2 * d],
-            dx: vec![0.0; b * (n + d)],
-            dq: [vec![0.0; b], vec![0.0; b]],
-            dq_a: vec![0.0; b * d],
-            y: vec![0.0; b],
-            g_alpha: 0.0,
-        }
-    }
-}
-
-/// What every member's step reads.
-struct StepIn<'a> {
-    batch: &'a SacBatch,
-    b: usize,
-    /// All members' soft values at s′, `[K][b]`.
-    values: &'a [f32],
-    /// Noise for the actions at s, `[K][b][d]`.
-    noise: &'a [f32],
-    successors: &'a Successors,
-    gamma: f32,
-    adam: AdamStep,
-    tau: f32,
-    target_entropy: f32,
-    kernel: Kernel,
-}
-
 /// The SAC bank: K members of actor, two critics, two target critics and a
 /// temperature.
 #[derive(Clone, Debug)]
@@ -325,9 +123,11 @@ pub struct SacBank {
     n: usize,
     d: usize,
     /// Handed out to the threads one at a time.
-    members: Vec<Member>,
-    /// The step's threads, each with its scratchpad (the caller's also acts).
-    team: Team<Scratchpad>,
+    members: Vec<MemberNets>,
+    /// The step's threads, each with its scratch (the caller's also acts).
+    team: Team<Scratch>,
+    /// Hands the members out to the team's threads in each phase of a step.
+    deal: Deal,
     rng: ChaCha8Rng,
     step: u64,
     noise2: Vec<f32>,
@@ -351,268 +151,52 @@ pub fn fill_normal(rng: &mut ChaCha8Rng, out: &mut [f32]) {
     }
 }
 
-/// The squashed action and its log-probability from the actor's output
-/// `out = [μ (d), log σ (d)]` and the noise ε: writes tanh(μ + σε) into `a`.
-#[inline(always)]
-fn squash(out: &[f32], eps: &[f32], lo: f32, hi: f32, a: &mut [f32]) -> f32 {
-    let d = a.len();
-    let mut logp = 0.0;
-    for i in 0..d {
-        let log_std = out[d + i].clamp(lo, hi);
-        let u = out[i] + log_std.exp() * eps[i];
-        let t = u.tanh();
-        a[i] = t;
-        logp += -0.5 * eps[i] * eps[i] - log_std - HALF_LOG_TAU - (1.0 - t * t + TANH_EPS).ln();
-    }
-    logp
-}
-
-impl Member {
-    fn new(n: usize, d: usize, cfg: &SacConfig, rngs: &mut [ChaCha8Rng; 3]) -> Member {
-        let mut aw = vec![n];
-        aw.extend_from_slice(&cfg.hidden);
-        aw.push(2 * d);
-        let mut qw = vec![n + d];
-        qw.extend_from_slice(&cfg.hidden);
-        qw.push(1);
-        let actor = Net::new(&aw, &mut rngs[0], true);
-        let q = [
-            Net::new(&qw, &mut rngs[1], true),
-            Net::new(&qw, &mut rngs[2], true),
-        ];
-        let target = [q[0].target_copy(), q[1].target_copy()];
-        Member {
-            actor,
-            q,
-            target,
-            log_alpha: cfg.init_alpha.ln(),
-            alpha_m: 0.0,
-            alpha_v: 0.0,
-            losses: [0.0; 3],
-        }
-    }
-
-    fn d(&self) -> usize {
-        self.actor.n_out() / 2
-    }
-
-    fn n(&self) -> usize {
-        self.actor.n_in()
-    }
-
-    /// Writes `[x_j, a_j]` rows into `sa`.
-    #[inline(always)]
-    fn join(sa: &mut [f32], x: &[f32], a: &[f32], n: usize, d: usize, b: usize) {
-        for j in 0..b {
-            let row = &mut sa[j * (n + d)..(j + 1) * (n + d)];
-            row[..n].copy_from_slice(&x[j * n..(j + 1) * n]);
-            row[n..].copy_from_slice(&a[j * d..(j + 1) * d]);
-        }
-    }
-
-    /// Samples the member's actions at `x` with `noise` (`[b][d]`) into `s.act`
-    /// and their log-probabilities into `s.logp`, leaving the actor's
-    /// activations in `s.actor`.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn sample(
-        &self,
-        s: &mut Scratchpad,
-        kernel: Kernel,
-        x: &[f32],
-        b: usize,
-        noise: &[f32],
-        lo: f32,
-        hi: f32,
-    ) {
-        let d = self.d();
-        self.actor.forward(kernel, x, b, &mut s.actor);
-        let out = s.actor.out();
-        for j in 0..b {
-            s.logp[j] = squash(
-                &out[j * 2 * d..(j + 1) * 2 * d],
-                &noise[j * d..(j + 1) * d],
-                lo,
-                hi,
-                &mut s.act[j * d..(j + 1) * d],
-            );
-        }
-    }
-
-    /// The losses and gradients of this member, member `m` of the bank, and with
-    /// `apply` its updates. Without `apply` (the gradient checks), the gradients
-    /// are left in `s` (the critics' in `q[i].grad`, the actor's in
-    /// `actor.grad`, the temperature's in `g_alpha`) and the actor's loss reads
-    /// the critics as they were.
-    #[inline(always)]
-    fn step(&mut self, s: &mut Scratchpad, m: usize, inp: &StepIn, lo: f32, hi: f32, apply: bool) {
-        let (n, d, b) = (self.n(), self.d(), inp.b);
-        let kernel = inp.kernel;
-        let inv_b = 1.0 / b as f32;
-        {
-            let noise = &inp.noise[m * b * d..(m + 1) * b * d];
-            // The actor's sample at s (its activations stay for its backward pass).
-            self.sample(s, kernel, &inp.batch.s, b, noise, lo, hi);
-            let alpha = self.log_alpha.exp();
-            // The temperature's gradient: −mean(log π + d_target) (α's own log).
-            let mean_logp: f32 = s.logp[..b].iter().sum::<f32>() * inv_b;
-            let g_alpha = -(mean_logp + inp.target_entropy);
-            self.losses[2] = -self.log_alpha * (mean_logp + inp.target_entropy);
-            s.g_alpha = g_alpha;
-            // Targets.
-            for j in 0..b {
-                s.y[j] = match inp.successors.get(m, inp.batch.class[j]) {
-                    Next::True => 1.0,
-                    Next::False => 0.0,
-                    Next::Member(t) => inp.gamma * inp.values[t * b + j],
-                };
-            }
-            // The critics at (s, a): ½ Σ_i mean (Q_i − y)².
-            Member::join(&mut s.sa, &inp.batch.s, &inp.batch.a, n, d, b);
-            let mut closs = 0.0f64;
-            for i in 0..2 {
-                self.q[i].forward(kernel, &s.sa, b, &mut s.q[i]);
-                let q = s.q[i].out();
-                for (j, &qj) in q.iter().enumerate().take(b) {
-                    let e = qj - s.y[j];
-                    closs += 0.5 * f64::from(e) * f64::from(e) / b as f64;
-                    s.dq[i][j] = e * inv_b;
-                }
-                self.q[i].backward(kernel, &s.sa, b, &s.dq[i], &mut s.q[i], true, None);
-                if apply {
-                    let grad = std::mem::take(&mut s.q[i].grad);
-                    self.q[i].adam(&grad, inp.adam);
-                    s.q[i].grad = grad;
-                }
-            }
-            self.losses[0] = closs as f32;
-            // The actor at s: mean(α log π(ã|s) − min_i Q_i(s, ã)), the critics updated.
-            Member::join(&mut s.sa, &inp.batch.s, &s.act, n, d, b);
-            self.q[0].forward(kernel, &s.sa, b, &mut s.q[0]);
-            self.q[1].forward(kernel, &s.sa, b, &mut s.q[1]);
-            let mut aloss = 0.0f64;
-            {
-                let (q1, q2) = (s.q[0].out(), s.q[1].out());
-                for j in 0..b {
-                    let first = q1[j] <= q2[j];
-                    let minq = if first { q1[j] } else { q2[j] };
-                    aloss += f64::from(alpha * s.logp[j] - minq) / b as f64;
-                    s.dq[0][j] = if first { -inv_b } else { 0.0 };
-                    s.dq[1][j] = if first { 0.0 } else { -inv_b };
-                }
-            }
-            self.losses[1] = aloss as f32;
-            s.dq_a[..b * d].fill(0.0);
-            for i in 0..2 {
-                self.q[i].backward(
-                    kernel,
-                    &s.sa,
-                    b,
-                    &s.dq[i],
-                    &mut s.q[i],
-                    false,
-                    Some(&mut s.dx),
-                );
-                for j in 0..b {
-                    let row = &s.dx[j * (n + d) + n..(j + 1) * (n + d)];
-                    for (g, &v) in s.dq_a[j * d..(j + 1) * d].iter_mut().zip(row) {
-                        *g += v;
-                    }
-                }
-            }
-            // Through the squashing into the actor's outputs.
-            {
-                let out = s.actor.out();
-                for j in 0..b {
-                    for i in 0..d {
-                        let t = s.act[j * d + i];
-                        let e = noise[j * d + i];
-                        let raw = out[j * 2 * d + d + i];
-                        let one = 1.0 - t * t;
-                        // d/du of α·(−log(1 − t² + ε)) and of −min Q (through t).
-                        let g_u = alpha * inv_b * 2.0 * t * one / (one + TANH_EPS)
-                            + s.dq_a[j * d + i] * one;
-                        s.dout_actor[j * 2 * d + i] = g_u;
-                        let std = raw.clamp(lo, hi).exp();
-                        s.dout_actor[j * 2 * d + d + i] = if (lo..=hi).contains(&raw) {
-                            -alpha * inv_b + g_u * std * e
-                        } else {
-                            0.0
-                        };
-                    }
-                }
-            }
-            let x = &inp.batch.s;
-            self.actor
-                .backward(kernel, x, b, &s.dout_actor, &mut s.actor, true, None);
-            if !apply {
-                return;
-            }
-            let grad = std::mem::take(&mut s.actor.grad);
-            self.actor.adam(&grad, inp.adam);
-            s.actor.grad = grad;
-            // The temperature.
-            adam_update(
-                std::slice::from_mut(&mut self.log_alpha),
-                &[g_alpha],
-                std::slice::from_mut(&mut self.alpha_m),
-                std::slice::from_mut(&mut self.alpha_v),
-                inp.adam,
-            );
-            // The target critics.
-            for i in 0..2 {
-                self.target[i].polyak(&self.q[i], inp.tau);
-            }
-        }
-    }
-}
-
-/// What each thread does with each item of a phase of a step.
-trait EachItem<T>: Sync {
-    /// Must be `#[inline(always)]`, to be compiled into [`Shared`]'s copies
+/// What each thread does with each member of a phase of a step, given the
+/// member's index, its networks and its row of the phase's output.
+trait EachMember: Sync {
+    /// Must be `#[inline(always)]`, to be compiled into [`OnThread`]'s copies
     /// for the path's vectors.
-    fn each(&self, item: T, s: &mut Scratchpad);
+    fn each(&self, m: usize, member: &mut MemberNets, row: &mut [f32], s: &mut Scratch);
 }
 
-/// One thread's share of a phase: it takes the next item not yet taken when
-/// it has finished the last, so a thread the host slows does less.
-struct Shared<'a, I, E> {
-    items: &'a Mutex<I>,
-    scratch: &'a mut Scratchpad,
+/// One thread's share of a phase: the members the deal gives it, one at a
+/// time.
+struct OnThread<'a, E> {
+    dealt: &'a Dealt<'a, MemberNets, f32>,
+    me: usize,
+    scratch: &'a mut Scratch,
     each: &'a E,
 }
 
-impl<I: Iterator, E: EachItem<I::Item>> Vectorized for Shared<'_, I, E> {
+impl<E: EachMember> Vectorized for OnThread<'_, E> {
     type Out = ();
     #[inline(always)]
     fn run(self) {
-        // A thread that panicked leaves the iterator as it was, and the
-        // team hands the panic to the caller.
-        let next = || {
-            self.items
-                .lock()
-                .unwrap_or_else(PoisonError::into_inner)
-                .next()
-        };
-        while let Some(item) = next() {
-            self.each.each(item, self.scratch);
+        while let Some((m, member, row)) = self.dealt.take(self.me) {
+            self.each.each(m, member, row, self.scratch);
         }
     }
 }
 
-/// `each` on every item of `items`, shared out between the team's threads,
-/// each in `kernel`'s vectors.
-fn on_threads<I, E>(kernel: Kernel, items: I, team: &mut Team<Scratchpad>, each: &E)
-where
-    I: Iterator + Send,
-    E: EachItem<I::Item>,
-{
-    let items = Mutex::new(items);
-    team.run(&|_, scratch: &mut Scratchpad| {
+/// `each` on every member, member m with `rows[m·width..(m+1)·width]`, dealt
+/// out between the team's threads, each in `kernel`'s vectors.
+#[allow(clippy::too_many_arguments)]
+fn on_threads<E: EachMember>(
+    kernel: Kernel,
+    team: &mut Team<Scratch>,
+    deal: &mut Deal,
+    members: &mut [MemberNets],
+    rows: &mut [f32],
+    width: usize,
+    each: &E,
+) {
+    let dealt = Dealt::new(deal, team.states().len(), members, rows, width);
+    team.run(&|me, scratch: &mut Scratch| {
         vectorized(
             kernel,
-            Shared {
-                items: &items,
+            OnThread {
+                dealt: &dealt,
+                me,
                 scratch,
                 each,
             },
@@ -631,9 +215,9 @@ struct SoftValues<'a> {
     hi: f32,
 }
 
-impl EachItem<((usize, &mut Member), &mut [f32])> for SoftValues<'_> {
+impl EachMember for SoftValues<'_> {
     #[inline(always)]
-    fn each(&self, ((m, member), values): ((usize, &mut Member), &mut [f32]), s: &mut Scratchpad) {
+    fn each(&self, m: usize, member: &mut MemberNets, values: &mut [f32], s: &mut Scratch) {
         let SoftValues {
             kernel,
             s2,
@@ -645,7 +229,7 @@ impl EachItem<((usize, &mut Member), &mut [f32])> for SoftValues<'_> {
         let (n, d) = (member.n(), member.d());
         let noise = &noise2[m * b * d..(m + 1) * b * d];
         member.sample(s, kernel, s2, b, noise, lo, hi);
-        Member::join(&mut s.sa, s2, &s.act, n, d, b);
+        MemberNets::join(&mut s.sa, s2, &s.act, n, d, b);
         member.target[0].forward(kernel, &s.sa, b, &mut s.q[0]);
         member.target[1].forward(kernel, &s.sa, b, &mut s.q[1]);
         let alpha = member.log_alpha.exp();
@@ -663,9 +247,9 @@ struct Train<'a> {
     hi: f32,
 }
 
-impl EachItem<(usize, &mut Member)> for Train<'_> {
+impl EachMember for Train<'_> {
     #[inline(always)]
-    fn each(&self, (m, member): (usize, &mut Member), s: &mut Scratchpad) {
+    fn each(&self, m: usize, member: &mut MemberNets, _: &mut [f32], s: &mut Scratch) {
         member.step(s, m, self.inp, self.lo, self.hi, true);
     }
 }
@@ -726,10 +310,12 @@ impl SacBank {
         ];
         let noise_rng = ChaCha8Rng::seed_from_u64(root.random());
         // Member by member, each network from its own stream.
-        let members: Vec<Member> = (0..k).map(|_| Member::new(n, d, cfg, &mut rngs)).collect();
+        let members: Vec<MemberNets> = (0..k)
+            .map(|_| MemberNets::new(n, d, cfg, &mut rngs))
+            .collect();
         let b = cfg.batch;
         let threads = cfg.threads.clamp(1, 2).min(k);
-        let team = Team::new(vec![Scratchpad::new(&members[0], b); threads]);
+        let team = Team::new(vec![Scratch::new(&members[0], b); threads]);
         Ok(SacBank {
             cfg: cfg.clone(),
             k,
@@ -737,6 +323,7 @@ impl SacBank {
             d,
             members,
             team,
+            deal: Deal::default(),
             rng: noise_rng,
             step: 0,
             noise2: vec![0.0; k * b * d],
@@ -807,12 +394,15 @@ impl SacBank {
             lo: self.cfg.log_std_min,
             hi: self.cfg.log_std_max,
         };
-        let items = self
-            .members
-            .iter_mut()
-            .enumerate()
-            .zip(self.values.chunks_mut(b));
-        on_threads(self.kernel, items, &mut self.team, &each);
+        on_threads(
+            self.kernel,
+            &mut self.team,
+            &mut self.deal,
+            &mut self.members,
+            &mut self.values,
+            b,
+            &each,
+        );
     }
 
     /// One training step of every member on `batch` (features already scaled),
@@ -835,7 +425,7 @@ impl SacBank {
         }
         if self.team.states()[0].y.len() < b {
             for s in self.team.states_mut() {
-                *s = Scratchpad::new(&self.members[0], b);
+                *s = Scratch::new(&self.members[0], b);
             }
         }
         let nd = self.k * b * self.d;
@@ -871,8 +461,15 @@ impl SacBank {
             lo: c.log_std_min,
             hi: c.log_std_max,
         };
-        let items = self.members.iter_mut().enumerate();
-        on_threads(self.kernel, items, &mut self.team, &each);
+        on_threads(
+            self.kernel,
+            &mut self.team,
+            &mut self.deal,
+            &mut self.members,
+            &mut [],
+            0,
+            &each,
+        );
         let ms = &self.members;
         SacLosses {
             critic: ms.iter().map(|m| m.losses[0]).collect(),
@@ -883,12 +480,12 @@ impl SacBank {
 
     /// A member's arrays, in the order of a checkpoint (the bank writes, for
     /// each, the members' slices in member order).
-    fn arrays(p: &Member) -> [&[f32]; 14] {
+    fn arrays(p: &MemberNets) -> [&[f32]; 14] {
         member_arrays!(p, [&], from_ref)
     }
 
     /// [`SacBank::arrays`], to be written into.
-    fn arrays_mut(p: &mut Member) -> [&mut [f32]; 14] {
+    fn arrays_mut(p: &mut MemberNets) -> [&mut [f32]; 14] {
         member_arrays!(p, [&mut], from_mut)
     }
 

@@ -6,7 +6,7 @@
 //! weights `[in][out]`, then the bias `[out]`), as a DQN bank member's are, and
 //! its Adam moments lie at the same offsets of theirs. The products are the
 //! bank's ([`crate::learn::kernels`]), and a member's forward pass, backward pass
-//! and update run one after the other on one thread's [`Scratch`], so what a
+//! and update run one after the other on one thread's [`NetScratch`], so what a
 //! member touches stays in cache.
 // Loops over an index that walks several parallel arrays at once read more
 // plainly than zipped iterators here.
@@ -34,7 +34,7 @@ pub(crate) struct Net {
 
 /// One member's activations, deltas and gradient, for a batch of up to `batch`.
 #[derive(Clone, Debug, Default)]
-pub(crate) struct Scratch {
+pub(crate) struct NetScratch {
     /// `acts[l]`: the output of layer l, `[b][widths[l + 1]]` (after ReLU for a
     /// hidden layer).
     pub(crate) acts: Vec<Vec<f32>>,
@@ -44,11 +44,11 @@ pub(crate) struct Scratch {
     wt: Vec<f32>,
 }
 
-impl Scratch {
-    pub(crate) fn new(net: &Net, batch: usize) -> Scratch {
+impl NetScratch {
+    pub(crate) fn new(net: &Net, batch: usize) -> NetScratch {
         let w = &net.widths;
         let widest = w.iter().copied().max().unwrap_or(0);
-        Scratch {
+        NetScratch {
             acts: w[1..].iter().map(|&n| vec![0.0; batch * n]).collect(),
             deltas: w[1..].iter().map(|&n| vec![0.0; batch * n]).collect(),
             grad: vec![0.0; net.stride],
@@ -115,7 +115,7 @@ impl Net {
 
     /// The forward pass on `x` (`[b][n_in]`) into `s.acts`.
     #[inline(always)]
-    pub(crate) fn forward(&self, kernel: Kernel, x: &[f32], b: usize, s: &mut Scratch) {
+    pub(crate) fn forward(&self, kernel: Kernel, x: &[f32], b: usize, s: &mut NetScratch) {
         let nl = self.widths.len() - 1;
         let p = &self.params;
         for l in 0..nl {
@@ -144,7 +144,7 @@ impl Net {
         x: &[f32],
         b: usize,
         dout: &[f32],
-        s: &mut Scratch,
+        s: &mut NetScratch,
         grads: bool,
         mut dx: Option<&mut [f32]>,
     ) {
@@ -224,8 +224,8 @@ mod tests {
         let x: Vec<f32> = (0..b * 5).map(|_| rng.random_range(-1.0..1.0)).collect();
         let c: Vec<f32> = (0..b).map(|_| rng.random_range(-1.0..1.0)).collect();
         let k = Kernel::chosen();
-        let mut s = Scratch::new(&net, b);
-        let loss = |net: &Net, s: &mut Scratch| -> f64 {
+        let mut s = NetScratch::new(&net, b);
+        let loss = |net: &Net, s: &mut NetScratch| -> f64 {
             net.forward(k, &x, b, s);
             s.out().iter().zip(&c).map(|(o, c)| f64::from(o * c)).sum()
         };

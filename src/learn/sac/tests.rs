@@ -5,6 +5,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::*;
+use crate::learn::Next;
 
 const N: usize = 3;
 const D: usize = 2;
@@ -75,11 +76,11 @@ fn step_in<'a>(bank: &'a SacBank, batch: &'a SacBatch, succ: &'a Successors) -> 
 
 /// Member 0's three losses, recomputed from the forward passes alone (in f64
 /// over the f32 outputs), with the targets' values as given.
-fn losses(part: &Member, inp: &StepIn) -> (f64, f64, f64) {
+fn losses(part: &MemberNets, inp: &StepIn) -> (f64, f64, f64) {
     let (lo, hi) = (-20.0, 2.0);
     let kernel = inp.kernel;
     let noise = &inp.noise[..B * D];
-    let s = &mut Scratchpad::new(part, B);
+    let s = &mut Scratch::new(part, B);
     part.sample(s, kernel, &inp.batch.s, B, noise, lo, hi);
     let logp: Vec<f64> = s.logp[..B].iter().map(|&v| f64::from(v)).collect();
     let act = s.act[..B * D].to_vec();
@@ -93,7 +94,7 @@ fn losses(part: &Member, inp: &StepIn) -> (f64, f64, f64) {
             Next::Member(t) => f64::from(inp.gamma) * f64::from(inp.values[t * B + j]),
         })
         .collect();
-    Member::join(&mut s.sa, &inp.batch.s, &inp.batch.a, N, D, B);
+    MemberNets::join(&mut s.sa, &inp.batch.s, &inp.batch.a, N, D, B);
     let mut l_critic = 0.0;
     for i in 0..2 {
         part.q[i].forward(kernel, &s.sa, B, &mut s.q[i]);
@@ -102,7 +103,7 @@ fn losses(part: &Member, inp: &StepIn) -> (f64, f64, f64) {
             l_critic += 0.5 * e * e / B as f64;
         }
     }
-    Member::join(&mut s.sa, &inp.batch.s, &act, N, D, B);
+    MemberNets::join(&mut s.sa, &inp.batch.s, &act, N, D, B);
     let mut l_actor = 0.0;
     let mut qs = [vec![0.0f32; B], vec![0.0; B]];
     for i in 0..2 {
@@ -232,7 +233,7 @@ fn a_member_bootstraps_from_its_successors_soft_value() {
     let noise2 = &bank.noise2[B * D..2 * B * D];
     one.sample(s, inp.kernel, &b.s2, B, noise2, -20.0, 2.0);
     let (logp, act) = (s.logp.clone(), s.act.clone());
-    Member::join(&mut s.sa, &b.s2, &act, N, D, B);
+    MemberNets::join(&mut s.sa, &b.s2, &act, N, D, B);
     one.target[0].forward(inp.kernel, &s.sa, B, &mut s.q[0]);
     one.target[1].forward(inp.kernel, &s.sa, B, &mut s.q[1]);
     let alpha1 = 0.3f32.exp();
@@ -304,7 +305,7 @@ fn a_member_satisfied_on_every_transition_learns_the_value_1() {
         bank.train_step(&b, &succ, 0.9);
     }
     let (k, s) = (Kernel::chosen(), &mut bank.team.states()[0].clone());
-    Member::join(&mut s.sa, &b.s, &b.a, N, D, B);
+    MemberNets::join(&mut s.sa, &b.s, &b.a, N, D, B);
     bank.members[1].q[0].forward(k, &s.sa, B, &mut s.q[0]);
     for &q in &s.q[0].out()[..B] {
         assert!((q - 1.0).abs() < 0.05, "member 1's Q {q}, its target 1");
