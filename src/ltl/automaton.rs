@@ -139,6 +139,169 @@ pub struct Automaton {
     pub unmerged: usize,
 }
 
+/// The labels of `alphabet` restricted to `mask`, each once: the automaton's
+/// label classes.
+fn label_classes(mask: Label, alphabet: &Alphabet) -> Result<Vec<Label>, AutomatonError> {
+    Ok(match alphabet {
+        Alphabet::AllLabels => {
+            let bits: Vec<u64> = mask.props().map(|p| 1u64 << p.0).collect();
+            if bits.len() > MAX_ENUMERATED_PROPS {
+                return Err(AutomatonError::TooManyProps(bits.len()));
+            }
+            (0u64..1 << bits.len())
+                .map(|i| {
+                    Label(
+                        bits.iter()
+                            .enumerate()
+                            .filter(|(j, _)| i >> j & 1 == 1)
+                            .fold(0, |l, (_, b)| l | b),
+                    )
+                })
+                .collect()
+        }
+        Alphabet::Labels(ls) => {
+            let mut ls: Vec<Label> = ls.iter().map(|l| l.restrict(mask)).collect();
+            ls.sort_unstable();
+            ls.dedup();
+            ls
+        }
+    })
+}
+
+/// What sub-task extraction finds: the formulas (0 and 1 are `true` and
+/// `false`), their numbers, the table (formula, class) → formula, `[n][classes]`,
+/// and the tasks as formulas of the table.
+struct Explored {
+    formulas: Vec<FormulaId>,
+    index: HashMap<FormulaId, u32>,
+    table: Vec<u32>,
+    tasks: Vec<FormulaId>,
+}
+
+/// Algorithm 2: progresses the tasks over every class to a fixed point.
+///
+/// Under LTLf a transition goes to `true` when the trace that ends with its
+/// label satisfies the formula, and a residual `true` (after `X true`, say:
+/// whatever step comes next satisfies the task) is the sub-task `WX false`,
+/// satisfied at the next step ([`Store::advance`]).
+fn explore(
+    store: &mut Store,
+    tasks: &[FormulaId],
+    classes: &[Label],
+) -> Result<Explored, AutomatonError> {
+    let nc = classes.len();
+    let ltlf = store.semantics() == Semantics::Ltlf;
+    let mut formulas = vec![Store::TRUE, Store::FALSE];
+    let mut index: HashMap<FormulaId, u32> = HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)]);
+    let tasks: Vec<FormulaId> = tasks
+        .iter()
+        .map(|&t| if ltlf { store.pending(t) } else { t })
+        .collect();
+    for &t in &tasks {
+        if let std::collections::hash_map::Entry::Vacant(e) = index.entry(t) {
+            e.insert(formulas.len() as u32);
+            formulas.push(t);
+        }
+    }
+    let mut table: Vec<u32> = Vec::new();
+    let mut i = 0;
+    while i < formulas.len() {
+        if formulas.len() > MAX_FORMULAS || formulas.len().saturating_mul(nc) > MAX_TRANSITIONS {
+            return Err(AutomatonError::TooManyStates {
+                formulas: formulas.len(),
+                labels: nc,
+            });
+        }
+        let f = formulas[i];
+        for &l in classes {
+            if ltlf && store.accepts_last(f, l) {
+                table.push(0);
+                continue;
+            }
+            let mut g = store.progress(f, l);
+            if ltlf {
+                g = store.pending(g);
+            }
+            let next = formulas.len() as u32;
+            let j = *index.entry(g).or_insert(next);
+            if j == next {
+                formulas.push(g);
+            }
+            table.push(j);
+        }
+        i += 1;
+    }
+    Ok(Explored {
+        formulas,
+        index,
+        table,
+        tasks,
+    })
+}
+
+/// Moore's partition refinement of the table's n formulas (`[n][nc]`), starting
+/// from {true}, {false}, {the rest}: each formula's block. Under LTLf the
+/// sub-tasks from which `true` cannot be reached over the alphabet are
+/// falsified: they start in the block of `false`.
+fn refine(table: &[u32], n: usize, nc: usize, ltlf: bool) -> Vec<u32> {
+    let dead = if ltlf {
+        dead_states(table, nc)
+    } else {
+        vec![false; n]
+    };
+    let mut block: Vec<u32> = (0..n)
+        .map(|q| if dead[q] { 1 } else { q.min(2) as u32 })
+        .collect();
+    let mut count = block.iter().collect::<std::collections::HashSet<_>>().len();
+    loop {
+        let mut sigs: HashMap<Vec<u32>, u32> = HashMap::new();
+        let next_block: Vec<u32> = (0..n)
+            .map(|q| {
+                let mut sig = Vec::with_capacity(nc + 1);
+                sig.push(block[q]);
+                sig.extend(
+                    table[q * nc..(q + 1) * nc]
+                        .iter()
+                        .map(|&r| block[r as usize]),
+                );
+                let len = sigs.len() as u32;
+                *sigs.entry(sig).or_insert(len)
+            })
+            .collect();
+        let new_count = sigs.len();
+        block = next_block;
+        if new_count == count {
+            break;
+        }
+        count = new_count;
+    }
+    block
+}
+
+/// Numbers the blocks as states: true, false, then in order of discovery.
+/// Returns each block's state and each state's representative, the smallest
+/// formula of its block.
+fn number_blocks(
+    store: &Store,
+    formulas: &[FormulaId],
+    block: &[u32],
+) -> (HashMap<u32, StateId>, Vec<usize>) {
+    let mut state_of_block: HashMap<u32, StateId> = HashMap::new();
+    let mut reps: Vec<usize> = Vec::new();
+    for q in 0..formulas.len() {
+        let s = *state_of_block.entry(block[q]).or_insert_with(|| {
+            reps.push(q);
+            reps.len() - 1
+        });
+        let r = reps[s];
+        let key = |f: FormulaId| (store.size(f), f);
+        if key(formulas[q]) < key(formulas[r]) {
+            reps[s] = q;
+        }
+    }
+    (state_of_block, reps)
+}
+
 impl Automaton {
     /// The accepting state, `true`.
     pub const TRUE: StateId = 0;
@@ -159,133 +322,19 @@ impl Automaton {
             return Err(AutomatonError::NoTasks);
         }
         let mask = Label(tasks.iter().fold(0, |m, &t| m | store.props(t).0));
-        let classes: Vec<Label> = match alphabet {
-            Alphabet::AllLabels => {
-                let bits: Vec<u64> = mask.props().map(|p| 1u64 << p.0).collect();
-                if bits.len() > MAX_ENUMERATED_PROPS {
-                    return Err(AutomatonError::TooManyProps(bits.len()));
-                }
-                (0u64..1 << bits.len())
-                    .map(|i| {
-                        Label(
-                            bits.iter()
-                                .enumerate()
-                                .filter(|(j, _)| i >> j & 1 == 1)
-                                .fold(0, |l, (_, b)| l | b),
-                        )
-                    })
-                    .collect()
-            }
-            Alphabet::Labels(ls) => {
-                let mut ls: Vec<Label> = ls.iter().map(|l| l.restrict(mask)).collect();
-                ls.sort_unstable();
-                ls.dedup();
-                ls
-            }
-        };
+        let classes = label_classes(mask, alphabet)?;
         let nc = classes.len();
-
-        // Algorithm 2: progress to a fixed point. Formula 0 and 1 are true and false.
-        // Under LTLf a transition goes to `true` when the trace that ends with its
-        // label satisfies the formula, and a residual `true` (after `X true`, say:
-        // whatever step comes next satisfies the task) is the sub-task `WX false`,
-        // satisfied at the next step ([`Store::advance`]).
         let ltlf = store.semantics() == Semantics::Ltlf;
-        let mut formulas = vec![Store::TRUE, Store::FALSE];
-        let mut index: HashMap<FormulaId, u32> =
-            HashMap::from([(Store::TRUE, 0), (Store::FALSE, 1)]);
-        let tasks: Vec<FormulaId> = tasks
-            .iter()
-            .map(|&t| if ltlf { store.pending(t) } else { t })
-            .collect();
-        for &t in &tasks {
-            if let std::collections::hash_map::Entry::Vacant(e) = index.entry(t) {
-                e.insert(formulas.len() as u32);
-                formulas.push(t);
-            }
-        }
-        let mut table: Vec<u32> = Vec::new();
-        let mut i = 0;
-        while i < formulas.len() {
-            if formulas.len() > MAX_FORMULAS || formulas.len().saturating_mul(nc) > MAX_TRANSITIONS
-            {
-                return Err(AutomatonError::TooManyStates {
-                    formulas: formulas.len(),
-                    labels: nc,
-                });
-            }
-            let f = formulas[i];
-            for &l in &classes {
-                if ltlf && store.accepts_last(f, l) {
-                    table.push(0);
-                    continue;
-                }
-                let mut g = store.progress(f, l);
-                if ltlf {
-                    g = store.pending(g);
-                }
-                let next = formulas.len() as u32;
-                let j = *index.entry(g).or_insert(next);
-                if j == next {
-                    formulas.push(g);
-                }
-                table.push(j);
-            }
-            i += 1;
-        }
-        let unmerged = formulas.len() - 2;
-
-        // Moore's partition refinement, starting from {true}, {false}, {the rest}.
-        // Under LTLf the sub-tasks from which `true` cannot be reached over the
-        // alphabet are falsified: they start in the block of `false`.
+        let Explored {
+            formulas,
+            index,
+            table,
+            tasks,
+        } = explore(store, tasks, &classes)?;
         let n = formulas.len();
-        let dead = if ltlf {
-            dead_states(&table, nc)
-        } else {
-            vec![false; n]
-        };
-        let mut block: Vec<u32> = (0..n)
-            .map(|q| if dead[q] { 1 } else { q.min(2) as u32 })
-            .collect();
-        let mut count = block.iter().collect::<std::collections::HashSet<_>>().len();
-        loop {
-            let mut sigs: HashMap<Vec<u32>, u32> = HashMap::new();
-            let next_block: Vec<u32> = (0..n)
-                .map(|q| {
-                    let mut sig = Vec::with_capacity(nc + 1);
-                    sig.push(block[q]);
-                    sig.extend(
-                        table[q * nc..(q + 1) * nc]
-                            .iter()
-                            .map(|&r| block[r as usize]),
-                    );
-                    let len = sigs.len() as u32;
-                    *sigs.entry(sig).or_insert(len)
-                })
-                .collect();
-            let new_count = sigs.len();
-            block = next_block;
-            if new_count == count {
-                break;
-            }
-            count = new_count;
-        }
-
-        // Number the blocks: true, false, then in order of discovery; keep the
-        // smallest formula of each block.
-        let mut state_of_block: HashMap<u32, StateId> = HashMap::new();
-        let mut reps: Vec<usize> = Vec::new();
-        for q in 0..n {
-            let s = *state_of_block.entry(block[q]).or_insert_with(|| {
-                reps.push(q);
-                reps.len() - 1
-            });
-            let r = reps[s];
-            let key = |f: FormulaId| (store.size(f), f);
-            if key(formulas[q]) < key(formulas[r]) {
-                reps[s] = q;
-            }
-        }
+        let unmerged = n - 2;
+        let block = refine(&table, n, nc, ltlf);
+        let (state_of_block, reps) = number_blocks(store, &formulas, &block);
         let state = |q: usize| state_of_block[&block[q]];
         let mut delta = vec![0u32; reps.len() * nc];
         for q in 0..n {
