@@ -197,26 +197,6 @@ unsafe fn on_avx2<W: Vectorized>(work: W) -> W::Out {
     work.run()
 }
 
-/// `C ← A·B` on the path [`Kernel::chosen`]; see [`gemm_on`].
-#[allow(clippy::too_many_arguments)]
-#[inline]
-#[doc(hidden)]
-pub fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    rsa: usize,
-    csa: usize,
-    b: &[f32],
-    rsb: usize,
-    csb: usize,
-    c: &mut [f32],
-    rsc: usize,
-) {
-    gemm_on(Kernel::chosen(), m, k, n, a, rsa, csa, b, rsb, csb, c, rsc);
-}
-
 /// `C ← A·B` on the path `kernel`: A is `m×k` with strides `(rsa, csa)`, B is
 /// `k×n` with strides `(rsb, csb)`, C is `m×n` row-major with row stride `rsc ≥ n`.
 /// A path the CPU cannot run falls back to the portable one.

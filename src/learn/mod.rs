@@ -1,5 +1,7 @@
-//! The learners: tabular Q-functions ([`tabular`]), the batched DQN policy bank and
-//! its replay buffer, and schedules ([`schedule`]).
+//! The learners: the Q-function interface and the tabular learner ([`qfun`], on
+//! the value tables of [`tabular`]), the DQN learners ([`dqn`]) on the batched
+//! policy bank ([`bank`]) and its replay buffer ([`replay`]), soft actor-critic
+//! for continuous actions ([`sac`]), and schedules ([`schedule`]).
 //!
 //! LPOPL keeps one Q-function per sub-task (one per formula of Φ⁺) and updates all
 //! of them from every transition. With a deep network that is K independent MLPs
@@ -8,13 +10,17 @@
 //! threads as it is given, and [`replay::Replay`] stores the transitions they are
 //! trained on.
 //!
-//! Neither module knows about formulas: the caller turns the stored label class of
-//! s′ into each member's next sub-task and its target value.
+//! Neither the bank nor the replay buffer knows about formulas: the caller turns
+//! the stored label class of s′ into each member's next sub-task and its target
+//! value.
 
 pub mod bank;
 pub mod dqn;
-#[doc(hidden)]
+/// Public with the `bench` feature only, for the benches (`benches/kernels.rs`).
+#[cfg(feature = "bench")]
 pub mod kernels;
+#[cfg(not(feature = "bench"))]
+mod kernels;
 mod pages;
 pub mod qfun;
 pub mod replay;

@@ -8,28 +8,29 @@
 //!
 //! # Layout
 //!
-//! The members are split into contiguous *parts*, one per thread. A part owns its
-//! members' parameters and Adam moments; each thread has its own scratch
-//! (activations and one member's gradient). The arrays are member-major: member
-//! m's parameters are one block (layer by layer, the weights `[in][out]`, then
-//! the bias `[out]`), and its
-//! moments lie at the same offsets of theirs. A step runs each member's forward pass,
-//! backward pass and Adam update before it starts the next, so what a step
-//! touches at any time (one member's four blocks, 150 KB for 80 → 64 → 64 → 4,
-//! and one member's activations) stays in the core's own cache however large the
-//! bank: the whole bank streams through once per step. (With the first layer of all
-//! members as one matrix product and every layer run over all members before the
-//! next, at 300 members that working set, 60 MB, left the
-//! caches between the passes, and a member cost 1.3–1.9× what it cost in a bank
-//! of 27.)
+//! The members are split into contiguous *parts*, one per thread of a step. A
+//! part holds its members' parameters, Adam moments and losses; each thread has
+//! its own scratch (one member's activations and gradient). The arrays are
+//! member-major: member m's parameters are one block (layer by layer, the
+//! weights `[in][out]`, then the bias `[out]`), and its moments lie at the same
+//! offsets of theirs. A step runs each member's forward pass, backward pass and
+//! Adam update before it starts the next, so what a step touches at any time
+//! (one member's parameters, both moments and gradient, four blocks of 150 KB
+//! in all for 80 → 64 → 64 → 4, and one member's activations) stays in the
+//! core's own cache however large the bank: the whole bank streams through once
+//! per step. (With the first layer of all members as one matrix product and
+//! every layer run over all members before the next, at 300 members that
+//! working set, 60 MB, left the caches between the passes, and a member cost
+//! 1.3–1.9× what it cost in a bank of 27.)
 //!
-//! With `threads = n > 1`, n − 1 persistent worker threads join the caller in each
-//! step. Thread i takes the members of part i one at a time from the front and,
-//! once its own part is done, takes what is left of the others from the back
-//! (see [`step::Work`]): a thread that a busy core slows down does less of the
-//! step rather than keeping the others waiting. Each member goes through exactly
-//! the same float operations whatever the number of threads and whichever thread
-//! takes it, so results are bit-identical.
+//! With `threads = n > 1`, the step runs on a team of n threads: the caller and
+//! n − 1 threads spawned with the bank, which wait between steps. Thread i
+//! starts on the members of part i, one at a time from the front, and once its
+//! own part is done takes what is left of the others from the back: a thread
+//! that a busy core slows down does less of the step rather than keeping the
+//! others waiting. Each member goes through exactly the same float operations
+//! whatever the number of threads and whichever thread takes it, so results are
+//! bit-identical.
 //!
 //! # Loss
 //!
@@ -50,8 +51,8 @@
 //! # Speed
 //!
 //! On x86-64 the step runs in a copy compiled for AVX-512F or for AVX2 and FMA,
-//! whichever the CPU has (detected at run time), with the products of
-//! [`crate::learn::kernels`]. On every path it runs with the flush-to-zero and
+//! whichever the CPU has (detected at run time), with the crate's own matrix
+//! products (`learn::kernels`). On every path it runs with the flush-to-zero and
 //! denormals-are-zero modes set, as TensorFlow sets them: Adam's moments of
 //! parameters whose gradient is zero (dead ReLU units) decay into subnormal
 //! numbers, each of which costs the CPU a hundred cycles or more, and which made

@@ -275,17 +275,17 @@ pub(super) enum Task {
 /// path `work.kernel`, the element-wise loops in its vectors.
 pub(super) fn run(work: &Work, me: usize, scr: &mut Scratch) {
     scr.prepare(work);
-    vectorized(work.kernel, Members { work, me, scr });
+    vectorized(work.kernel, OnThread { work, me, scr });
 }
 
-/// [`members`] as work for [`vectorized`].
-struct Members<'a> {
+/// [`members`] as work for [`vectorized`]: one thread's share of the step.
+struct OnThread<'a> {
     work: &'a Work,
     me: usize,
     scr: &'a mut Scratch,
 }
 
-impl Vectorized for Members<'_> {
+impl Vectorized for OnThread<'_> {
     type Out = ();
     #[inline(always)]
     fn run(self) {
@@ -378,45 +378,15 @@ impl Scratch {
         b: usize,
         adam: AdamStep,
     ) -> f64 {
+        // The gradient holds one member's block, so its offsets are the layer's own.
+
+        // Output layer: one nonzero error per row (the taken action).
+        let loss = self.backward_output(kernel, params, q, actions, targets, b, adam.grad_scale);
+
         let lay = &self.lay;
         let nl = lay.widths.len() - 1;
         let last = nl - 1;
         let n_in = lay.widths[0];
-        let scale = adam.grad_scale;
-        // The gradient holds one member's block, so its offsets are the layer's own.
-
-        // Output layer: one nonzero error per row (the taken action).
-        let mut loss = 0.0f64;
-        {
-            let (hw, aw) = (lay.widths[last], lay.widths[last + 1]);
-            let (w_off, b_off) = (lay.w_off[last], lay.b_off[last]);
-            let hprev = &self.acts[last - 1];
-            let dprev = &mut self.deltas[last - 1];
-            // Work on Wᵀ so that the taken action's column is contiguous.
-            let w = &params[w_off..][..hw * aw];
-            transpose_on(kernel, w, hw, aw, &mut self.wt);
-            self.gwt.fill(0.0);
-            let gb = &mut self.grad[b_off..][..aw];
-            gb.fill(0.0);
-            for j in 0..b {
-                let a = actions[j] as usize;
-                let diff = q[j * aw + a] - targets[j];
-                loss += f64::from(diff) * f64::from(diff);
-                let g = scale * diff;
-                gb[a] += g;
-                let h = &hprev[j * hw..][..hw];
-                let d = &mut dprev[j * hw..][..hw];
-                let wa = &self.wt[a * hw..][..hw];
-                let ga = &mut self.gwt[a * hw..][..hw];
-                for (((gu, du), &hu), &wu) in ga.iter_mut().zip(d.iter_mut()).zip(h).zip(wa) {
-                    *gu += hu * g;
-                    *du = if hu > 0.0 { g * wu } else { 0.0 };
-                }
-            }
-            let gw = &mut self.grad[w_off..][..hw * aw];
-            transpose_on(kernel, &self.gwt, aw, hw, gw);
-        }
-
         // Hidden layers above the first: deltas[l] (already masked) → gradient, deltas[l-1].
         for l in (1..last).rev() {
             let (inw, outw) = (lay.widths[l], lay.widths[l + 1]);
@@ -466,6 +436,54 @@ impl Scratch {
         }
 
         adam_update(params, &self.grad, adam_m, adam_v, adam);
+        loss
+    }
+
+    /// The output layer's part of [`Scratch::backward`]: its gradient, and the
+    /// deltas of the last hidden layer, from one nonzero error per row (the
+    /// taken action's); returns the sum over the batch of the squared errors.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn backward_output(
+        &mut self,
+        kernel: Kernel,
+        params: &[f32],
+        q: &[f32],
+        actions: &[u32],
+        targets: &[f32],
+        b: usize,
+        scale: f32,
+    ) -> f64 {
+        let lay = &self.lay;
+        let last = lay.widths.len() - 2;
+        let mut loss = 0.0f64;
+        let (hw, aw) = (lay.widths[last], lay.widths[last + 1]);
+        let (w_off, b_off) = (lay.w_off[last], lay.b_off[last]);
+        let hprev = &self.acts[last - 1];
+        let dprev = &mut self.deltas[last - 1];
+        // Work on Wᵀ so that the taken action's column is contiguous.
+        let w = &params[w_off..][..hw * aw];
+        transpose_on(kernel, w, hw, aw, &mut self.wt);
+        self.gwt.fill(0.0);
+        let gb = &mut self.grad[b_off..][..aw];
+        gb.fill(0.0);
+        for j in 0..b {
+            let a = actions[j] as usize;
+            let diff = q[j * aw + a] - targets[j];
+            loss += f64::from(diff) * f64::from(diff);
+            let g = scale * diff;
+            gb[a] += g;
+            let h = &hprev[j * hw..][..hw];
+            let d = &mut dprev[j * hw..][..hw];
+            let wa = &self.wt[a * hw..][..hw];
+            let ga = &mut self.gwt[a * hw..][..hw];
+            for (((gu, du), &hu), &wu) in ga.iter_mut().zip(d.iter_mut()).zip(h).zip(wa) {
+                *gu += hu * g;
+                *du = if hu > 0.0 { g * wu } else { 0.0 };
+            }
+        }
+        let gw = &mut self.grad[w_off..][..hw * aw];
+        transpose_on(kernel, &self.gwt, aw, hw, gw);
         loss
     }
 

@@ -209,33 +209,7 @@ impl MemberNets {
             let g_alpha = -(mean_logp + inp.target_entropy);
             self.losses[2] = -self.log_alpha * (mean_logp + inp.target_entropy);
             s.g_alpha = g_alpha;
-            // Targets.
-            for j in 0..b {
-                s.y[j] = match inp.successors.get(m, inp.batch.class[j]) {
-                    Next::True => 1.0,
-                    Next::False => 0.0,
-                    Next::Member(t) => inp.gamma * inp.values[t * b + j],
-                };
-            }
-            // The critics at (s, a): ½ Σ_i mean (Q_i − y)².
-            MemberNets::join(&mut s.sa, &inp.batch.s, &inp.batch.a, n, d, b);
-            let mut closs = 0.0f64;
-            for i in 0..2 {
-                self.q[i].forward(kernel, &s.sa, b, &mut s.q[i]);
-                let q = s.q[i].out();
-                for (j, &qj) in q.iter().enumerate().take(b) {
-                    let e = qj - s.y[j];
-                    closs += 0.5 * f64::from(e) * f64::from(e) / b as f64;
-                    s.dq[i][j] = e * inv_b;
-                }
-                self.q[i].backward(kernel, &s.sa, b, &s.dq[i], &mut s.q[i], true, None);
-                if apply {
-                    let grad = std::mem::take(&mut s.q[i].grad);
-                    self.q[i].adam(&grad, inp.adam);
-                    s.q[i].grad = grad;
-                }
-            }
-            self.losses[0] = closs as f32;
+            self.critics(s, m, inp, apply);
             // The actor at s: mean(α log π(ã|s) − min_i Q_i(s, ã)), the critics updated.
             MemberNets::join(&mut s.sa, &inp.batch.s, &s.act, n, d, b);
             self.q[0].forward(kernel, &s.sa, b, &mut s.q[0]);
@@ -271,27 +245,7 @@ impl MemberNets {
                 }
             }
             // Through the squashing into the actor's outputs.
-            {
-                let out = s.actor.out();
-                for j in 0..b {
-                    for i in 0..d {
-                        let t = s.act[j * d + i];
-                        let e = noise[j * d + i];
-                        let raw = out[j * 2 * d + d + i];
-                        let one = 1.0 - t * t;
-                        // d/du of α·(−log(1 − t² + ε)) and of −min Q (through t).
-                        let g_u = alpha * inv_b * 2.0 * t * one / (one + TANH_EPS)
-                            + s.dq_a[j * d + i] * one;
-                        s.dout_actor[j * 2 * d + i] = g_u;
-                        let std = raw.clamp(lo, hi).exp();
-                        s.dout_actor[j * 2 * d + d + i] = if (lo..=hi).contains(&raw) {
-                            -alpha * inv_b + g_u * std * e
-                        } else {
-                            0.0
-                        };
-                    }
-                }
-            }
+            self.squash_backward(s, noise, alpha, lo, hi);
             let x = &inp.batch.s;
             self.actor
                 .backward(kernel, x, b, &s.dout_actor, &mut s.actor, true, None);
@@ -312,6 +266,72 @@ impl MemberNets {
             // The target critics.
             for i in 0..2 {
                 self.target[i].polyak(&self.q[i], inp.tau);
+            }
+        }
+    }
+
+    /// The critics' step of member `m`: its targets, the critics' loss
+    /// `½ Σ_i mean (Q_i(s, a) − y)²` and gradients, and with `apply` their Adam
+    /// updates.
+    #[inline(always)]
+    fn critics(&mut self, s: &mut Scratch, m: usize, inp: &StepIn, apply: bool) {
+        let (n, d, b) = (self.n(), self.d(), inp.b);
+        let kernel = inp.kernel;
+        let inv_b = 1.0 / b as f32;
+        // Targets.
+        for j in 0..b {
+            s.y[j] = match inp.successors.get(m, inp.batch.class[j]) {
+                Next::True => 1.0,
+                Next::False => 0.0,
+                Next::Member(t) => inp.gamma * inp.values[t * b + j],
+            };
+        }
+        // The critics at (s, a): ½ Σ_i mean (Q_i − y)².
+        MemberNets::join(&mut s.sa, &inp.batch.s, &inp.batch.a, n, d, b);
+        let mut closs = 0.0f64;
+        for i in 0..2 {
+            self.q[i].forward(kernel, &s.sa, b, &mut s.q[i]);
+            let q = s.q[i].out();
+            for (j, &qj) in q.iter().enumerate().take(b) {
+                let e = qj - s.y[j];
+                closs += 0.5 * f64::from(e) * f64::from(e) / b as f64;
+                s.dq[i][j] = e * inv_b;
+            }
+            self.q[i].backward(kernel, &s.sa, b, &s.dq[i], &mut s.q[i], true, None);
+            if apply {
+                let grad = std::mem::take(&mut s.q[i].grad);
+                self.q[i].adam(&grad, inp.adam);
+                s.q[i].grad = grad;
+            }
+        }
+        self.losses[0] = closs as f32;
+    }
+
+    /// The gradient of the actor's loss with respect to the actor's outputs
+    /// (`s.dout_actor`), through the squashing of its sample (`s.act`, drawn with
+    /// `noise`, `[b][d]`) and the critics' gradient with respect to the action (`s.dq_a`).
+    #[inline(always)]
+    fn squash_backward(&self, s: &mut Scratch, noise: &[f32], alpha: f32, lo: f32, hi: f32) {
+        let d = self.d();
+        let b = noise.len() / d;
+        let inv_b = 1.0 / b as f32;
+        let out = s.actor.out();
+        for j in 0..b {
+            for i in 0..d {
+                let t = s.act[j * d + i];
+                let e = noise[j * d + i];
+                let raw = out[j * 2 * d + d + i];
+                let one = 1.0 - t * t;
+                // d/du of α·(−log(1 − t² + ε)) and of −min Q (through t).
+                let g_u =
+                    alpha * inv_b * 2.0 * t * one / (one + TANH_EPS) + s.dq_a[j * d + i] * one;
+                s.dout_actor[j * 2 * d + i] = g_u;
+                let std = raw.clamp(lo, hi).exp();
+                s.dout_actor[j * 2 * d + d + i] = if (lo..=hi).contains(&raw) {
+                    -alpha * inv_b + g_u * std * e
+                } else {
+                    0.0
+                };
             }
         }
     }

@@ -46,7 +46,7 @@
 //!
 //! Members are stepped as in the DQN bank: one member's passes and update
 //! before the next's, the bank's products and Adam, the element-wise loops
-//! compiled for the kernel path's vectors ([`crate::learn::kernels::vectorized`]),
+//! compiled for the kernel path's vectors (`learn::kernels`),
 //! flush-to-zero during a step. With `threads = 2` a second thread, spawned with
 //! the bank and waiting between steps, joins the caller's in each phase (the
 //! soft values, then the members' training), and the members are dealt out as
