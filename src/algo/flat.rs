@@ -11,7 +11,7 @@
 
 use rand::Rng;
 
-use crate::learn::{LpoplLearner, Member, Next, Obs, QFunctions, Successors};
+use crate::learn::{Member, Next, Obs, QFunctions, Successors};
 use crate::ltl::{Automaton, StateId};
 
 use super::{Agent, Mode};
@@ -189,9 +189,9 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
         self.q.export_weights(dir)
     }
 
-    fn lpopl_learner(&mut self) -> Option<LpoplLearner<'_>> {
+    fn lpopl_learner(&mut self) -> Option<&mut dyn std::any::Any> {
         match self.kind {
-            Kind::Lpopl => self.q.as_lpopl(),
+            Kind::Lpopl => self.q.as_any(),
             Kind::DqnL(_) => None,
         }
     }

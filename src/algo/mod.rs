@@ -254,10 +254,10 @@ pub trait Agent<A = usize>: Send {
     fn load(&mut self, _r: &mut dyn Read) -> io::Result<()> {
         Err(crate::checkpoint::unsupported("this agent"))
     }
-    /// LPOPL's learner of the sub-tasks' Q-functions, by type, so that a warm
-    /// start can hand learned sub-tasks from one agent to another. [default: none —
-    /// the baselines learn no Q-function per sub-task]
-    fn lpopl_learner(&mut self) -> Option<crate::learn::LpoplLearner<'_>> {
+    /// LPOPL's learner of the sub-tasks' Q-functions ([`crate::learn::QFunctions::as_any`]),
+    /// so that a warm start can hand learned sub-tasks from one agent to another.
+    /// [default: none — the baselines learn no Q-function per sub-task]
+    fn lpopl_learner(&mut self) -> Option<&mut dyn std::any::Any> {
         None
     }
     /// Writes network weights into `dir` (safetensors). [default: nothing]

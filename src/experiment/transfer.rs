@@ -30,6 +30,7 @@
 //! parses back to the same formula (`parse(print(f)) == f`, a property test of
 //! `ltl`).
 
+use std::any::Any;
 use std::collections::VecDeque;
 use std::path::Path;
 
@@ -41,7 +42,7 @@ use crate::algo::{self, Agent, Algo, Mode, Problem};
 use crate::env::craft::{self, CraftWorld};
 use crate::env::Env;
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
-use crate::learn::{LpoplLearner, Obs};
+use crate::learn::{DqnQ, Obs, TabularQ};
 use crate::ltl::{
     parse_formula, Alphabet, Automaton, FormulaId, Label, Names, StateId, Store, TaskSet, Vocab,
 };
@@ -450,35 +451,38 @@ pub fn inherit<A>(
         bail!("a warm start needs LPOPL agents (the baselines learn no Q-function per sub-task)");
     };
     let mut replay = false;
-    match (o, n) {
-        (LpoplLearner::Tabular(o), LpoplLearner::Tabular(n)) => {
-            n.copy_members_from(o, &pairs)
-                .map_err(|e| anyhow::anyhow!("cannot warm-start: {e}"))?;
-        }
-        (LpoplLearner::Dqn(o), LpoplLearner::Dqn(n)) => {
-            let subset = new_automaton.mask().0 & !old_automaton.mask().0 == 0;
-            let classes: Option<Vec<u32>> = (same_env && subset).then(|| {
-                old_automaton
-                    .classes()
-                    .iter()
-                    .map(|&l| {
-                        new_automaton
-                            .class_of(l)
-                            .map_or(algo::NO_CLASS, |c| c as u32)
-                    })
-                    .collect()
-            });
-            replay = classes.is_some();
-            n.inherit(o, &pairs, classes.as_deref())
-                .context("cannot warm-start the networks")?;
-        }
-        _ => bail!("a warm start needs the same learner (tabular or DQN) on both sides"),
+    if let Some((o, n)) = both::<TabularQ>(o, n) {
+        n.copy_members_from(o, &pairs)
+            .map_err(|e| anyhow::anyhow!("cannot warm-start: {e}"))?;
+    } else if let Some((o, n)) = both::<DqnQ>(o, n) {
+        let subset = new_automaton.mask().0 & !old_automaton.mask().0 == 0;
+        let classes: Option<Vec<u32>> = (same_env && subset).then(|| {
+            old_automaton
+                .classes()
+                .iter()
+                .map(|&l| {
+                    new_automaton
+                        .class_of(l)
+                        .map_or(algo::NO_CLASS, |c| c as u32)
+                })
+                .collect()
+        });
+        replay = classes.is_some();
+        n.inherit(o, &pairs, classes.as_deref())
+            .context("cannot warm-start the networks")?;
+    } else {
+        bail!("a warm start needs the same learner (tabular or DQN) on both sides");
     }
     Ok(Inherited {
         kept: pairs.len(),
         fresh: new_automaton.num_subtasks() - pairs.len(),
         replay,
     })
+}
+
+/// Both learners as `T`, if both are.
+fn both<'a, T: 'static>(o: &'a mut dyn Any, n: &'a mut dyn Any) -> Option<(&'a mut T, &'a mut T)> {
+    Some((o.downcast_mut()?, n.downcast_mut()?))
 }
 
 /// Warm-starts `agent` (fresh, for `cfg` on `setup` in `world`) from the agent

@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::bank::{Bank, BankConfig, BankError};
-use super::qfun::{LpoplLearner, Member, Next, Obs, QFunctions, Successors};
+use super::qfun::{Member, Next, Obs, QFunctions, Successors};
 use super::replay::{Minibatch, Replay};
 use crate::checkpoint::{self as ck, invalid};
 
@@ -289,8 +289,8 @@ impl DqnQ {
 }
 
 impl QFunctions for DqnQ {
-    fn as_lpopl(&mut self) -> Option<LpoplLearner<'_>> {
-        Some(LpoplLearner::Dqn(self))
+    fn as_any(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
     }
 
     fn successors(&self) -> &Successors {

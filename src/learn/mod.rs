@@ -31,9 +31,7 @@ mod team;
 
 pub use bank::{Bank, BankConfig, BankError, Init, Loss};
 pub use dqn::{DqnConfig, DqnQ, ProductDqnQ};
-pub use qfun::{
-    LpoplLearner, Member, Members, Next, Obs, QFunctions, Successors, TabularConfig, TabularQ,
-};
+pub use qfun::{Member, Members, Next, Obs, QFunctions, Successors, TabularConfig, TabularQ};
 pub use replay::{Minibatch, Replay, ReplayError};
 pub use schedule::{Schedule, Steps};
 pub use tabular::QTable;

@@ -6,6 +6,7 @@
 //! member's formula became true or false). [`QFunctions`] is implemented by the
 //! tabular learner here and by the DQN learner in [`crate::learn::dqn`].
 
+use std::any::Any;
 use std::io::{self, Read, Write};
 
 use crate::checkpoint;
@@ -112,15 +113,6 @@ pub enum Members {
     Current,
 }
 
-/// The learner behind LPOPL's sub-tasks, by type, for a warm start that hands one
-/// learner's members to another of the same kind.
-pub enum LpoplLearner<'a> {
-    /// The tabular learner.
-    Tabular(&'a mut TabularQ),
-    /// The DQN learner (one bank of networks).
-    Dqn(&'a mut super::DqnQ),
-}
-
 /// Q-functions of many members. A learner owns its members and their successor
 /// table from construction; training is two calls a step: [`QFunctions::record`]
 /// hands it the transition, [`QFunctions::update`] learns.
@@ -164,8 +156,11 @@ pub trait QFunctions: Send {
     /// Restores a state written by [`QFunctions::save`] into a learner built with
     /// the same settings.
     fn load(&mut self, r: &mut dyn Read) -> io::Result<()>;
-    /// The learner by type, for a warm start ([`LpoplLearner`]). [default: none]
-    fn as_lpopl(&mut self) -> Option<LpoplLearner<'_>> {
+    /// The learner itself, for a warm start that hands its members to another
+    /// learner of the same type, which reads it back by downcasting (the learners
+    /// with members to hand over: [`TabularQ`] and [`crate::learn::DqnQ`]).
+    /// [default: none]
+    fn as_any(&mut self) -> Option<&mut dyn Any> {
         None
     }
 }
@@ -306,8 +301,8 @@ impl QFunctions for TabularQ {
         self.table.set_values(values).map_err(checkpoint::invalid)
     }
 
-    fn as_lpopl(&mut self) -> Option<LpoplLearner<'_>> {
-        Some(LpoplLearner::Tabular(self))
+    fn as_any(&mut self) -> Option<&mut dyn Any> {
+        Some(self)
     }
 
     fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, current: Member) {

@@ -4,10 +4,36 @@
 use rand_chacha::ChaCha8Rng;
 
 use super::net::{Net, NetScratch};
-use super::{SacBatch, SacConfig};
+use super::SacConfig;
 use crate::learn::bank::step::{adam_update, AdamStep};
 use crate::learn::kernels::Kernel;
 use crate::learn::{Next, Successors};
+
+/// A minibatch for [`super::SacBank::train_step`]: features of s and s′ (`[b][n]`,
+/// already scaled), actions in [−1, 1] (`[b][d]`), label classes of s′.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SacBatch {
+    /// Features of s.
+    pub s: Vec<f32>,
+    /// Actions taken, in [−1, 1].
+    pub a: Vec<f32>,
+    /// Features of s′.
+    pub s2: Vec<f32>,
+    /// Label classes of s′.
+    pub class: Vec<u32>,
+}
+
+impl SacBatch {
+    /// The number of transitions.
+    pub fn len(&self) -> usize {
+        self.class.len()
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.class.is_empty()
+    }
+}
 
 /// The tanh correction's ε (Stable-Baselines3's and CleanRL's).
 const TANH_EPS: f32 = 1e-6;

@@ -75,33 +75,8 @@ use crate::learn::team::{Deal, Dealt, Team};
 use crate::learn::Successors;
 pub use config::SacConfig;
 pub use learner::SacLearner;
+pub use member::SacBatch;
 use member::{squash, MemberNets, Scratch, StepIn};
-
-/// A minibatch for [`SacBank::train_step`]: features of s and s′ (`[b][n]`,
-/// already scaled), actions in [−1, 1] (`[b][d]`), label classes of s′.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SacBatch {
-    /// Features of s.
-    pub s: Vec<f32>,
-    /// Actions taken, in [−1, 1].
-    pub a: Vec<f32>,
-    /// Features of s′.
-    pub s2: Vec<f32>,
-    /// Label classes of s′.
-    pub class: Vec<u32>,
-}
-
-impl SacBatch {
-    /// The number of transitions.
-    pub fn len(&self) -> usize {
-        self.class.len()
-    }
-
-    /// Whether it holds none.
-    pub fn is_empty(&self) -> bool {
-        self.class.is_empty()
-    }
-}
 
 /// What a training step reports: each member's losses.
 #[derive(Clone, Debug, Default, PartialEq)]
