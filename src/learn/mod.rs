@@ -15,6 +15,7 @@ pub mod bank;
 pub mod dqn;
 #[doc(hidden)]
 pub mod kernels;
+mod net;
 mod pages;
 pub mod qfun;
 pub mod replay;

@@ -56,7 +56,6 @@
 //! whatever the number of threads.
 
 mod learner;
-mod net;
 #[cfg(test)]
 mod tests;
 
@@ -70,10 +69,10 @@ use serde::{Deserialize, Serialize};
 use crate::checkpoint::{self as ck, invalid};
 use crate::learn::bank::step::{adam_update, AdamStep};
 use crate::learn::kernels::{vectorized, Kernel, Vectorized};
+use crate::learn::net::{Net, Scratch};
 use crate::learn::team::Team;
 use crate::learn::{Next, Successors};
 pub use learner::SacLearner;
-use net::{Net, Scratch};
 
 /// The tanh correction's ε (Stable-Baselines3's and CleanRL's).
 const TANH_EPS: f32 = 1e-6;

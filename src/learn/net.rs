@@ -1,13 +1,14 @@
-//! One member's multi-layer perceptron, with a hand-written backward pass that
-//! also gives the gradient of the input (the actor's loss reads the critics'
-//! gradient with respect to the action).
+//! A multi-layer perceptron with a hand-written backward pass that also gives
+//! the gradient of the input: a SAC member's actor and critics (the actor's loss
+//! reads the critics' gradient with respect to the action), and the layers above
+//! the input layer of the shared-torso DQN ([`crate::learn::shared`]).
 //!
 //! Its parameters are one block of [`Net::stride`] floats (layer by layer, the
 //! weights `[in][out]`, then the bias `[out]`), as a DQN bank member's are, and
 //! its Adam moments lie at the same offsets of theirs. The products are the
-//! bank's ([`crate::learn::kernels`]), and a member's forward pass, backward pass
-//! and update run one after the other on one thread's [`Scratch`], so what a
-//! member touches stays in cache.
+//! bank's ([`crate::learn::kernels`]), and a network's forward pass, backward
+//! pass and update run one after the other on one thread's [`Scratch`], so what
+//! it touches stays in cache.
 // Loops over an index that walks several parallel arrays at once read more
 // plainly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
