@@ -21,6 +21,7 @@ pub mod qfun;
 pub mod replay;
 pub mod sac;
 pub mod schedule;
+mod shared;
 pub mod tabular;
 mod team;
 
@@ -31,6 +32,7 @@ pub use qfun::{
 };
 pub use replay::{Minibatch, Replay, ReplayError};
 pub use schedule::{Schedule, Steps};
+pub use shared::{FirstLayer, SharedDqnConfig, SharedDqnQ};
 pub use tabular::QTable;
 
 /// Serde for an `f32` setting written as the shortest decimal that reads back to

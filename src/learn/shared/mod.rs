@@ -1,0 +1,560 @@
+//! The DQN learner whose members share one torso: one network
+//! `obs → torso (ReLU) → K·A` whose outputs `[k·A .. (k+1)·A)` are member k's
+//! action values. Each member is still its own Q-function, learned off-policy
+//! from every transition as in the bank ([`crate::learn::DqnQ`]), but the hidden
+//! layers are learned by all of them together, so a step costs one network of
+//! K·A outputs instead of K networks: for LetterWorld's 637-float observation and
+//! about 150 members, what makes a million steps take minutes rather than hours.
+//!
+//! # One step
+//!
+//! A minibatch of B transitions (s, a, s′, class of s′'s label) trains every head.
+//! The target network's forward pass on the B next states gives, for member k
+//! on transition b, the target `1` if k's successor on the class is
+//! [`Next::True`], `0` if [`Next::False`], and `γ · max_a Q̄(s′_b)[j·A + a]` for
+//! [`Next::Member`]`(j)`. The online network's forward pass on the B states,
+//! the loss over (b, k) of the error at output `k·A + a_b` — the mean of the
+//! squares, or with [`Loss::Sum`] half their sum, as [`BankConfig::loss`]
+//! reads for the bank — every other output getting no gradient; the backward
+//! pass and one Adam step (TensorFlow's form, as the bank's) of every parameter.
+//! The target network is the online one copied every
+//! [`SharedDqnConfig::target_every`] steps, on the bank's schedule
+//! ([`crate::learn::DqnConfig`]: `learning_starts`, `train_every`,
+//! `target_every`).
+//!
+//! # Speed
+//!
+//! Every layer of a forward pass is one matrix product over the batch and all
+//! heads (the crate's kernels, [`crate::learn::kernels`]), and the step runs in
+//! the copy compiled for the CPU's vectors with flush-to-zero set, as the bank's.
+//! The input layer of a sparse batch (at most a quarter of its inputs nonzero,
+//! by default: [`FirstLayer`]) is instead the sum of the weight rows of the
+//! nonzero inputs, and its gradient is scattered into those rows: at
+//! LetterWorld's 4 % it is several times faster than the product, and on inputs
+//! of zeros and ones it gives the same floats. The step runs on the caller's
+//! thread.
+//!
+//! # Determinism
+//!
+//! The weights and the minibatches come from the seed alone, so the same seed
+//! and the same transitions give the same networks, bit for bit; a checkpoint
+//! ([`QFunctions::save`], [`QFunctions::load`]) holds everything the next steps
+//! read.
+//!
+//! [`BankConfig::loss`]: crate::learn::BankConfig::loss
+
+mod input;
+mod io;
+#[cfg(test)]
+mod tests;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::bank::step::AdamStep;
+use super::bank::{BankError, Loss};
+use super::kernels::{vectorized, Kernel, Vectorized};
+use super::net::{Net, Scratch};
+use super::qfun::{Member, Next, Obs, QFunctions, Successors};
+use super::replay::{Minibatch, Replay};
+use input::Input;
+
+/// How the torso's input layer runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FirstLayer {
+    /// The sum of weight rows when at most a quarter of the batch's inputs are
+    /// nonzero, else the matrix product (decided for each batch).
+    Auto,
+    /// Always the matrix product.
+    Dense,
+    /// Always the sum of the weight rows of the nonzero inputs.
+    Sparse,
+}
+
+impl FirstLayer {
+    /// Whether the rows `x` go the sparse way.
+    fn sparse(self, x: &[f32]) -> bool {
+        match self {
+            FirstLayer::Dense => false,
+            FirstLayer::Sparse => true,
+            FirstLayer::Auto => 4 * x.iter().filter(|&&v| v != 0.0).count() <= x.len(),
+        }
+    }
+}
+
+/// Settings of the shared-torso DQN learner.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SharedDqnConfig {
+    /// Widths of the torso's hidden ReLU layers, shared by every member.
+    /// [default: `[256, 256]`]
+    pub torso: Vec<usize>,
+    /// Adam learning rate. [default: 1e-4, the bank's]
+    #[serde(with = "crate::learn::short_f32")]
+    pub lr: f32,
+    /// Adam β₁. [default: 0.9]
+    #[serde(with = "crate::learn::short_f32")]
+    pub beta1: f32,
+    /// Adam β₂. [default: 0.999]
+    #[serde(with = "crate::learn::short_f32")]
+    pub beta2: f32,
+    /// Adam ε, added to √v. [default: 1e-8]
+    #[serde(with = "crate::learn::short_f32")]
+    pub eps: f32,
+    /// The loss over the (transition, member) pairs of a minibatch: the mean of
+    /// the squared errors, or half their sum. [default: mean]
+    pub loss: Loss,
+    /// How the input layer runs. [default: auto]
+    pub first_layer: FirstLayer,
+    /// Replay buffer capacity, transitions. [default: 25 000]
+    pub replay: usize,
+    /// Minibatch size. [default: 32]
+    pub batch: usize,
+    /// Environment steps before training starts. [default: 1 000]
+    pub learning_starts: u64,
+    /// Copy the online network into the target network every this many steps.
+    /// [default: 100]
+    pub target_every: u64,
+    /// One training step every this many environment steps. [default: 1]
+    pub train_every: u64,
+    /// Discount γ of the targets. [default: 0.9] (A run sets it from
+    /// `train.gamma`, so it is not written.)
+    #[serde(skip)]
+    pub gamma: f32,
+    /// The features are divided by this before they enter the network; it must be
+    /// positive. [default: 1, the features raw (a one-hot observation)]
+    #[serde(with = "crate::learn::short_f32")]
+    pub feature_divisor: f32,
+}
+
+impl Default for SharedDqnConfig {
+    fn default() -> Self {
+        SharedDqnConfig {
+            torso: vec![256, 256],
+            lr: 1e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            loss: Loss::Mean,
+            first_layer: FirstLayer::Auto,
+            replay: 25_000,
+            batch: 32,
+            learning_starts: 1_000,
+            target_every: 100,
+            train_every: 1,
+            gamma: 0.9,
+            feature_divisor: 1.0,
+        }
+    }
+}
+
+impl SharedDqnConfig {
+    fn check(&self) -> Result<(), BankError> {
+        if self.batch == 0 || self.replay == 0 || self.train_every == 0 || self.target_every == 0 {
+            return Err(BankError::Config(
+                "shared dqn: batch, replay, train_every and target_every must be positive".into(),
+            ));
+        }
+        if self.torso.is_empty() || self.torso.contains(&0) {
+            return Err(BankError::Config(format!(
+                "shared dqn: torso must list at least one positive width (got {:?})",
+                self.torso
+            )));
+        }
+        if self.feature_divisor.is_nan() || self.feature_divisor <= 0.0 {
+            return Err(BankError::Config(format!(
+                "shared dqn: feature_divisor must be positive (got {})",
+                self.feature_divisor
+            )));
+        }
+        Ok(())
+    }
+
+    /// After `steps` environment steps: whether to train now, and whether to copy
+    /// the online network into the target one (the bank's schedule).
+    fn due(&self, steps: u64, buffer_empty: bool) -> (bool, bool) {
+        if steps <= self.learning_starts || buffer_empty {
+            return (false, false);
+        }
+        (
+            steps.is_multiple_of(self.train_every),
+            steps.is_multiple_of(self.target_every),
+        )
+    }
+}
+
+/// One network: the input layer, then the layers above it (the rest of the
+/// torso and the heads, `[torso[0], …, K·A]`).
+#[derive(Clone, Debug, PartialEq)]
+struct Torso {
+    input: Input,
+    upper: Net,
+}
+
+impl Torso {
+    fn target_copy(&self) -> Torso {
+        Torso {
+            input: self.input.target_copy(),
+            upper: self.upper.target_copy(),
+        }
+    }
+
+    /// Copies the parameters of `online` (not its Adam moments).
+    fn copy_params(&mut self, online: &Torso) {
+        self.input.params.copy_from_slice(&online.input.params);
+        self.upper.params.copy_from_slice(&online.upper.params);
+    }
+
+    /// The forward pass of `b` rows of `x`: the input layer's output into `h`, the
+    /// outputs (`[b][K·A]`) into `s.out()`.
+    #[inline(always)]
+    fn forward(
+        &self,
+        kernel: Kernel,
+        x: &[f32],
+        b: usize,
+        sparse: bool,
+        h: &mut [f32],
+        s: &mut Scratch,
+    ) {
+        self.input.forward(kernel, x, b, sparse, h);
+        self.upper.forward(kernel, h, b, s);
+    }
+}
+
+/// The buffers of a step, sized for one batch.
+#[derive(Clone, Debug)]
+struct Buffers {
+    mb: Minibatch,
+    scratch: Scratch,
+    /// `[b][torso[0]]`: the input layer's output, then d loss / d its input to ReLU.
+    h: Vec<f32>,
+    dh: Vec<f32>,
+    /// `[b][K·A]`: d loss / d output.
+    dout: Vec<f32>,
+    /// The input layer's gradient.
+    g_in: Vec<f32>,
+    /// `[b][K]`: every member's target, and max_a Q̄(s′) of every member.
+    targets: Vec<f32>,
+    maxes: Vec<f32>,
+}
+
+/// Members as the heads of one network over a shared torso, all trained on every
+/// minibatch (LPOPL's sub-tasks, HRL's options); see the [module](self) docs.
+#[derive(Debug)]
+pub struct SharedDqnQ {
+    cfg: SharedDqnConfig,
+    k: usize,
+    n_actions: usize,
+    online: Torso,
+    target: Torso,
+    buf: Buffers,
+    replay: Replay,
+    successors: Successors,
+    rng: ChaCha8Rng,
+    /// Environment steps counted, and Adam steps taken.
+    steps: u64,
+    adam_steps: u64,
+    scale: f32,
+    x: Vec<f32>,
+    x2: Vec<f32>,
+    /// The outputs `[K·A]` at the features `q_at`, while `q_valid`.
+    q_out: Vec<f32>,
+    q_at: Vec<f32>,
+    q_valid: bool,
+    last_loss: f32,
+    kernel: Kernel,
+}
+
+impl SharedDqnQ {
+    /// One head per member of `successors` over a torso of `cfg.torso`, on
+    /// `n_features` features and `n_actions` actions, initialised from `seed`
+    /// (every weight and bias uniform on ±1/√fan_in, PyTorch's default for a
+    /// linear layer).
+    pub fn new(
+        cfg: SharedDqnConfig,
+        successors: Successors,
+        n_features: usize,
+        n_actions: usize,
+        seed: u64,
+    ) -> Result<SharedDqnQ, BankError> {
+        cfg.check()?;
+        let k = successors.members();
+        if k == 0 || n_features == 0 || n_actions == 0 {
+            return Err(BankError::Config(format!(
+                "shared dqn: members, features and actions must be positive \
+                 (got {k}, {n_features}, {n_actions})"
+            )));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let input = Input::new(n_features, cfg.torso[0], &mut rng, true);
+        let mut widths = cfg.torso.clone();
+        widths.push(k * n_actions);
+        let upper = Net::new(&widths, &mut rng, true);
+        let online = Torso { input, upper };
+        let b = cfg.batch;
+        let buf = Buffers {
+            mb: Minibatch::new(b, n_features),
+            scratch: Scratch::new(&online.upper, b),
+            h: vec![0.0; b * cfg.torso[0]],
+            dh: vec![0.0; b * cfg.torso[0]],
+            dout: vec![0.0; b * k * n_actions],
+            g_in: vec![0.0; online.input.stride()],
+            targets: vec![0.0; b * k],
+            maxes: vec![0.0; b * k],
+        };
+        Ok(SharedDqnQ {
+            target: online.target_copy(),
+            online,
+            buf,
+            replay: Replay::new(cfg.replay, n_features),
+            successors,
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F2E_91A7),
+            steps: 0,
+            adam_steps: 0,
+            scale: 1.0 / cfg.feature_divisor,
+            x: vec![0.0; n_features],
+            x2: vec![0.0; n_features],
+            q_out: vec![0.0; k * n_actions],
+            q_at: vec![0.0; n_features],
+            q_valid: false,
+            last_loss: 0.0,
+            kernel: Kernel::chosen(),
+            k,
+            n_actions,
+            cfg,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &SharedDqnConfig {
+        &self.cfg
+    }
+
+    /// Environment steps counted so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Training steps taken so far.
+    pub fn train_steps(&self) -> u64 {
+        self.adam_steps
+    }
+
+    /// The loss of the last training step (the mean over the minibatch and the
+    /// members of the squared error; 0 before any).
+    pub fn last_loss(&self) -> f32 {
+        self.last_loss
+    }
+
+    /// Trainable parameters of the network.
+    pub fn num_params(&self) -> usize {
+        self.online.input.stride() + self.online.upper.stride
+    }
+
+    /// Every member's target on the minibatch in `self.buf.mb`, `[b][K]`, from
+    /// the target network.
+    #[inline(always)]
+    fn compute_targets(&mut self) {
+        let (b, k, a) = (self.cfg.batch, self.k, self.n_actions);
+        let buf = &mut self.buf;
+        let sparse = self.cfg.first_layer.sparse(&buf.mb.s2);
+        self.target.forward(
+            self.kernel,
+            &buf.mb.s2,
+            b,
+            sparse,
+            &mut buf.h,
+            &mut buf.scratch,
+        );
+        let q2 = &buf.scratch.out()[..b * k * a];
+        for (m, row) in buf.maxes.iter_mut().zip(q2.chunks_exact(a)) {
+            *m = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        }
+        let gamma = self.cfg.gamma;
+        for j in 0..b {
+            let class = buf.mb.class[j];
+            let maxes = &buf.maxes[j * k..(j + 1) * k];
+            for (m, t) in buf.targets[j * k..(j + 1) * k].iter_mut().enumerate() {
+                *t = match self.successors.get(m, class) {
+                    Next::True => 1.0,
+                    Next::False => 0.0,
+                    Next::Member(i) => gamma * maxes[i],
+                };
+            }
+        }
+    }
+
+    /// The gradient of the loss at the online network, against the targets in
+    /// `self.buf.targets`, into `self.buf.scratch.grad` (the layers above the
+    /// input layer) and `self.buf.g_in`; returns the sum of the squared errors.
+    #[inline(always)]
+    fn gradient(&mut self) -> f64 {
+        let (b, k, a) = (self.cfg.batch, self.k, self.n_actions);
+        let kernel = self.kernel;
+        let buf = &mut self.buf;
+        let sparse = self.cfg.first_layer.sparse(&buf.mb.s);
+        self.online
+            .forward(kernel, &buf.mb.s, b, sparse, &mut buf.h, &mut buf.scratch);
+        let scale = match self.cfg.loss {
+            Loss::Mean => 2.0 / (b * k) as f32,
+            Loss::Sum => 1.0,
+        };
+        let q = &buf.scratch.out()[..b * k * a];
+        buf.dout.fill(0.0);
+        let mut loss = 0.0f64;
+        for j in 0..b {
+            let act = buf.mb.action[j] as usize;
+            for m in 0..k {
+                let o = (j * k + m) * a + act;
+                let diff = q[o] - buf.targets[j * k + m];
+                loss += f64::from(diff) * f64::from(diff);
+                buf.dout[o] = scale * diff;
+            }
+        }
+        let upper = &self.online.upper;
+        let (h, dh) = (&buf.h, &mut buf.dh);
+        upper.backward(
+            kernel,
+            h,
+            b,
+            &buf.dout,
+            &mut buf.scratch,
+            true,
+            Some(&mut dh[..]),
+        );
+        // Through the input layer's ReLU.
+        for (d, &hv) in dh.iter_mut().zip(h.iter()) {
+            *d = if hv <= 0.0 { 0.0 } else { *d };
+        }
+        let x = &buf.mb.s;
+        self.online
+            .input
+            .backward(kernel, x, b, sparse, &buf.dh, &mut buf.g_in);
+        loss
+    }
+
+    /// One training step on a minibatch from the buffer.
+    #[inline(always)]
+    fn train_now(&mut self) {
+        self.replay.sample(&mut self.rng, &mut self.buf.mb);
+        self.compute_targets();
+        let loss = self.gradient();
+        self.adam_steps += 1;
+        let t = self.adam_steps.min(i32::MAX as u64) as i32;
+        let c = &self.cfg;
+        let lr_t = f64::from(c.lr) * (1.0 - f64::from(c.beta2).powi(t)).sqrt()
+            / (1.0 - f64::from(c.beta1).powi(t));
+        let step = AdamStep {
+            grad_scale: 1.0,
+            lr_t: lr_t as f32,
+            beta1: c.beta1,
+            beta2: c.beta2,
+            eps: c.eps,
+        };
+        self.online.upper.adam(&self.buf.scratch.grad, step);
+        self.online.input.adam(&self.buf.g_in, step);
+        self.last_loss = (loss / (self.cfg.batch * self.k) as f64) as f32;
+        self.q_valid = false;
+    }
+
+    /// Writes `x · scale` into `out`.
+    fn scaled(x: &[f32], scale: f32, out: &mut [f32]) {
+        for (o, &v) in out.iter_mut().zip(x) {
+            *o = v * scale;
+        }
+    }
+}
+
+/// A training step as work for [`vectorized`].
+struct TrainStep<'a>(&'a mut SharedDqnQ);
+
+impl Vectorized for TrainStep<'_> {
+    type Out = ();
+    #[inline(always)]
+    fn run(self) {
+        self.0.train_now();
+    }
+}
+
+/// The outputs of the online network at one input, as work for [`vectorized`].
+struct ForwardOne<'a>(&'a mut SharedDqnQ);
+
+impl Vectorized for ForwardOne<'_> {
+    type Out = ();
+    #[inline(always)]
+    fn run(self) {
+        let q = self.0;
+        let (k, a) = (q.k, q.n_actions);
+        let sparse = q.cfg.first_layer.sparse(&q.x);
+        let buf = &mut q.buf;
+        q.online
+            .forward(q.kernel, &q.x, 1, sparse, &mut buf.h, &mut buf.scratch);
+        q.q_out.copy_from_slice(&buf.scratch.out()[..k * a]);
+        q.q_at.copy_from_slice(&q.x);
+        q.q_valid = true;
+    }
+}
+
+impl QFunctions for SharedDqnQ {
+    fn needs_features(&self) -> bool {
+        true
+    }
+
+    fn members(&self) -> usize {
+        self.k
+    }
+
+    fn successors(&self) -> &Successors {
+        &self.successors
+    }
+
+    fn num_actions(&self) -> usize {
+        self.n_actions
+    }
+
+    /// One forward pass gives every member's values at `obs`, so asking for
+    /// another member at the same features (until the next training step) reads
+    /// the same outputs.
+    fn values(&mut self, member: Member, obs: &Obs<'_>) -> &[f32] {
+        SharedDqnQ::scaled(obs.features, self.scale, &mut self.x);
+        if !(self.q_valid && self.q_at == self.x) {
+            vectorized(self.kernel, ForwardOne(self));
+        }
+        let a = self.n_actions;
+        &self.q_out[member.0 * a..(member.0 + 1) * a]
+    }
+
+    /// Every member learns from every transition (the buffer holds the label
+    /// class; each member's target follows its own successor).
+    fn record(&mut self, s: &Obs<'_>, action: usize, s2: &Obs<'_>, class: u32, _current: Member) {
+        SharedDqnQ::scaled(s.features, self.scale, &mut self.x);
+        SharedDqnQ::scaled(s2.features, self.scale, &mut self.x2);
+        self.replay.push(&self.x, action as u32, &self.x2, class);
+    }
+
+    fn update(&mut self, _current: Member) {
+        self.steps += 1;
+        let (train, copy) = self.cfg.due(self.steps, self.replay.is_empty());
+        if train {
+            vectorized(self.kernel, TrainStep(self));
+        }
+        if copy {
+            self.target.copy_params(&self.online);
+        }
+    }
+
+    fn save(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        self.write_state(w)
+    }
+
+    fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
+        self.read_state(r)
+    }
+
+    fn export_weights(&self, dir: &std::path::Path) -> std::io::Result<()> {
+        self.export(&dir.join("weights.safetensors"))
+    }
+}
