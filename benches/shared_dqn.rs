@@ -18,9 +18,8 @@
 //! `LPOPL_BENCH_CLOCK=cpu` each step is timed by this thread's CPU time instead.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use lpopl::learn::{
-    FirstLayer, Member, Next, Obs, QFunctions, SharedDqnConfig, SharedDqnQ, Successors,
-};
+use lpopl::learn::shared::{FirstLayer, SharedDqnConfig, SharedDqnQ};
+use lpopl::learn::{Member, Next, Obs, QFunctions, Successors};
 use lpopl::ltl::Label;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -6,7 +6,9 @@
 //! trained on the same minibatch, each against its own targets. [`bank::Bank`] holds
 //! those K networks side by side and trains them one member at a time, on as many
 //! threads as it is given, and [`replay::Replay`] stores the transitions they are
-//! trained on.
+//! trained on. [`shared::SharedDqnQ`] instead gives the K members one network
+//! with a shared torso and one linear head each, for many members over a wide
+//! observation.
 //!
 //! Neither module knows about formulas: the caller turns the stored label class of
 //! s′ into each member's next sub-task and its target value.
@@ -21,7 +23,7 @@ pub mod qfun;
 pub mod replay;
 pub mod sac;
 pub mod schedule;
-mod shared;
+pub mod shared;
 pub mod tabular;
 mod team;
 
@@ -32,7 +34,6 @@ pub use qfun::{
 };
 pub use replay::{Minibatch, Replay, ReplayError};
 pub use schedule::{Schedule, Steps};
-pub use shared::{FirstLayer, SharedDqnConfig, SharedDqnQ};
 pub use tabular::QTable;
 
 /// Serde for an `f32` setting written as the shortest decimal that reads back to

@@ -1,7 +1,7 @@
 //! A multi-layer perceptron with a hand-written backward pass that also gives
 //! the gradient of the input: a SAC member's actor and critics (the actor's loss
 //! reads the critics' gradient with respect to the action), and the layers above
-//! the input layer of the shared-torso DQN ([`crate::learn::SharedDqnQ`]).
+//! the input layer of the shared-torso DQN ([`crate::learn::shared`]).
 //!
 //! Its parameters are one block of [`Net::stride`] floats (layer by layer, the
 //! weights `[in][out]`, then the bias `[out]`), as a DQN bank member's are, and
