@@ -31,8 +31,8 @@
 //! by default: [`FirstLayer`]) is instead the sum of the weight rows of the
 //! nonzero inputs, and its gradient is scattered into those rows: at
 //! LetterWorld's shape (26 ones among 637 inputs, K = 150, A = 4, B = 32, the
-//! default torso) the whole step takes 1.36 ms of CPU time against the
-//! product's 1.71 ms (`cargo bench --bench shared_dqn`, AMD EPYC, Zen 3), and
+//! default torso) the whole step takes about 1.3 ms of CPU time against the
+//! product's 1.7 ms (`cargo bench --bench shared_dqn`, AMD EPYC, Zen 3), and
 //! on inputs of zeros and ones it gives the same floats. The step runs on the
 //! caller's thread.
 //!
@@ -91,10 +91,10 @@ impl FirstLayer {
 #[serde(default, deny_unknown_fields)]
 pub struct SharedDqnConfig {
     /// Widths of the torso's hidden ReLU layers, shared by every member.
-    /// [default: `[256, 256]`: at LetterWorld's shape a step takes 0.60 ms of
-    /// CPU time with `[128, 128]`, 1.36 ms with `[256, 256]` and 4.4 ms with
-    /// `[512, 512]`; 256 is the narrowest that is not much narrower than the
-    /// 600 outputs of 150 heads, at about 23 minutes a million steps]
+    /// [default: `[256, 256]`: at LetterWorld's shape a step takes about
+    /// 0.6 ms of CPU time with `[128, 128]`, 1.3 ms with `[256, 256]` and 3.5 to
+    /// 5 ms with `[512, 512]`; 256 is the narrowest that is not much narrower
+    /// than the 600 outputs of 150 heads, at about 22 minutes a million steps]
     pub torso: Vec<usize>,
     /// Adam learning rate. [default: 1e-4, the bank's]
     #[serde(with = "crate::learn::short_f32")]
