@@ -8,7 +8,9 @@
 //! trained on the same minibatch, each against its own targets. [`bank::Bank`] holds
 //! those K networks side by side and trains them one member at a time, on as many
 //! threads as it is given, and [`replay::Replay`] stores the transitions they are
-//! trained on.
+//! trained on. [`shared::SharedDqnQ`] instead gives the K members one network
+//! with a shared torso and one linear head each, for many members over a wide
+//! observation.
 //!
 //! Neither the bank nor the replay buffer knows about formulas: the caller turns
 //! the stored label class of s′ into each member's next sub-task and its target
@@ -21,11 +23,13 @@ pub mod dqn;
 pub mod kernels;
 #[cfg(not(feature = "bench"))]
 mod kernels;
+mod net;
 mod pages;
 pub mod qfun;
 pub mod replay;
 pub mod sac;
 pub mod schedule;
+pub mod shared;
 pub mod tabular;
 mod team;
 

@@ -3,10 +3,10 @@
 
 use rand_chacha::ChaCha8Rng;
 
-use super::net::{Net, NetScratch};
 use super::SacConfig;
 use crate::learn::bank::step::{adam_update, AdamStep};
 use crate::learn::kernels::Kernel;
+use crate::learn::net::{Net, NetScratch};
 use crate::learn::{Next, Successors};
 
 /// A minibatch for [`super::SacBank::train_step`]: features of s and s′ (`[b][n]`,

@@ -59,7 +59,6 @@
 mod config;
 mod learner;
 mod member;
-mod net;
 #[cfg(test)]
 mod tests;
 
