@@ -17,8 +17,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyFrozenSet, PyString, PyTuple};
 
 use lpopl::ltl::{
-    parse_formula, vocab::is_valid_name, Alphabet, Automaton, FormulaId, Label, Names, Node,
-    Semantics, Store, TaskSet, TraceStatus, Vocab, SAT_BUDGET,
+    is_valid_name, parse_formula, Alphabet, Automaton, FormulaId, Label, Names, Node, Semantics,
+    Store, TaskSet, TraceStatus, Vocab, SAT_BUDGET,
 };
 
 use crate::errors;

@@ -102,7 +102,7 @@ pub fn load_run_tasks(cfg: &RunConfig, vocab: Option<&Vocab>) -> Result<(TaskSet
                     &mut tasks.store,
                 )?,
             };
-            tasks.tasks.push(crate::ltl::tasks::Task { formula, ..t });
+            tasks.tasks.push(crate::ltl::Task { formula, ..t });
         }
         present.push(tasks.tasks.len());
     }

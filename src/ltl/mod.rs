@@ -19,22 +19,25 @@
 //! assert_eq!(automaton.num_subtasks(), 2);
 //! ```
 
-pub mod automaton;
-pub mod cosafe;
-pub mod error;
-pub mod formula;
-pub mod ltlf;
-pub mod parse;
-pub mod tasks;
-pub mod vocab;
+mod automaton;
+mod cosafe;
+mod error;
+mod formula;
+mod ltlf;
+mod parse;
+mod tasks;
+mod vocab;
 
-pub use automaton::{Alphabet, Automaton, AutomatonError, StateId};
+pub use automaton::{
+    Alphabet, Automaton, AutomatonError, State, StateId, MAX_ENUMERATED_PROPS, MAX_FORMULAS,
+    MAX_TRANSITIONS,
+};
 pub use cosafe::Names;
 pub use error::{ErrorKind, LtlError};
-pub use formula::{FormulaId, Node, Semantics, Store, TraceStatus};
-pub use parse::parse;
-pub use tasks::{TaskError, TaskSet};
-pub use vocab::{Label, Prop, Vocab, VocabError};
+pub use formula::{Display, FormulaId, Node, Semantics, Store, TraceStatus};
+pub use parse::{parse, Ast, BinOp, Spanned, UnOp, MAX_DEPTH, MAX_PARENS};
+pub use tasks::{Task, TaskError, TaskSet, BUILTIN};
+pub use vocab::{is_valid_name, Label, Prop, Vocab, VocabError, MAX_PROPS};
 
 /// The most progressions the satisfiability check of an LTLf formula may spend; past
 /// it the formula is accepted unchecked (and a task no trace satisfies is then

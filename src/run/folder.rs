@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::algo::Algo;
-use crate::ltl::tasks::BUILTIN;
+use crate::ltl::BUILTIN;
 
 /// The task sets of the paper, in the order of its figures (the built-in sets'
 /// names).
