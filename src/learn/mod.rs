@@ -16,8 +16,8 @@
 //! the stored label class of s′ into each member's next sub-task and its target
 //! value.
 
-pub mod bank;
-pub mod dqn;
+mod bank;
+mod dqn;
 /// Public with the `bench` feature only, for the benches (`benches/kernels.rs`).
 #[cfg(feature = "bench")]
 pub mod kernels;
@@ -25,12 +25,12 @@ pub mod kernels;
 mod kernels;
 mod net;
 mod pages;
-pub mod qfun;
-pub mod replay;
+mod qfun;
+mod replay;
 pub mod sac;
-pub mod schedule;
+mod schedule;
 pub mod shared;
-pub mod tabular;
+mod tabular;
 mod team;
 
 pub use bank::{Bank, BankConfig, BankError, Init, Loss};

@@ -14,9 +14,6 @@ use rand::Rng;
 use crate::learn::pages::Floats;
 use thiserror::Error;
 
-/// Default capacity. [paper §5: 25 000]
-pub const DEFAULT_CAPACITY: usize = 25_000;
-
 const MAGIC: &[u8; 8] = b"LPOPLRB1";
 
 /// What went wrong reading or writing a replay buffer.
