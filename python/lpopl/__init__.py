@@ -38,6 +38,7 @@ from ._lpopl import (
     task_set,
 )
 from .env import ACTIONS, CraftEnv
+from .letter import LetterEnv
 from .model import DQNL, HRLE, HRLL, LPOPL, SACL, EnvError, Plan, PlanState
 from .run import Run, load_run, train
 from .zones import ZonesEnv
@@ -53,6 +54,7 @@ __all__ = [
     "HRLE",
     "HRLL",
     "LPOPL",
+    "LetterEnv",
     "LtlError",
     "MapError",
     "Plan",
@@ -87,6 +89,13 @@ def _register() -> None:
             id="lpopl/Zones-v0",
             entry_point="lpopl.zones:ZonesEnv",
             max_episode_steps=100,
+        )
+    if "lpopl/Letter-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="lpopl/Letter-v0",
+            entry_point="lpopl.letter:LetterEnv",
+            # The benchmark's horizon, the world's own limit too.
+            max_episode_steps=75,
         )
 
 

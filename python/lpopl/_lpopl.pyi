@@ -207,6 +207,45 @@ class ZonesCore:
     propositions: list[str]
     layout_text: str
 
+#: The fill of each letter's cells, ``a`` to ``l`` (the Rust ``letter::COLOURS``).
+LETTER_COLOURS: list[str]
+#: The letter world's actions, in index order: ``up``, ``down``, ``left``, ``right``.
+LETTER_ACTIONS: list[str]
+#: The step on which the letter world truncates an episode: 75.
+LETTER_TIME_LIMIT: int
+#: The number of the letter world's features: ``7 * 7 * 13 = 637``.
+LETTER_NUM_FEATURES: int
+
+class LetterCore:
+    """The native core of :class:`lpopl.LetterEnv`; use that class."""
+
+    def __init__(
+        self,
+        layout: Optional[str],
+        task: Union[None, int, str, Formula],
+        tasks: Tasks,
+        max_episode_steps: Optional[int],
+        semantics: Optional[str] = None,
+    ) -> None: ...
+    def reset(
+        self, seed: int, task: Union[None, int, str, Formula] = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
+    def step(
+        self, action: int
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]: ...
+    def render(self) -> str: ...
+    def optimal_path(self) -> Optional[list[int]]: ...
+    task: Formula
+    tasks: list[Formula]
+    formula: Formula
+    labels: frozenset[str]
+    position: tuple[int, int]
+    steps: int
+    max_episode_steps: Optional[int]
+    fixed_layout: bool
+    propositions: list[str]
+    layout_text: str
+
 class EnvError(RuntimeError):
     """An exception raised inside the user's environment (or its ``labels`` /
     ``state`` callables) while lpopl trained or tested on it; ``__cause__`` is the

@@ -13,6 +13,7 @@ mod compose;
 mod craft;
 mod episode;
 mod errors;
+mod letter;
 mod ltl;
 mod model;
 mod optimal;
@@ -30,6 +31,7 @@ fn _lpopl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     ltl::register(m)?;
     craft::register(m)?;
     zones::register(m)?;
+    letter::register(m)?;
     optimal::register(m)?;
     run::register(m)?;
     model::register(m)?;
