@@ -128,11 +128,13 @@ impl LetterCore {
     /// progression) from the start of the current layout; None when none does.
     fn optimal_path(&mut self, py: Python<'_>) -> PyResult<Option<Vec<usize>>> {
         let world = &self.play.world;
-        let mut l = lock(&self.play.ep.lineage);
-        let l = &mut *l;
         let alphabet = Alphabet::Labels(world.labels());
-        let automaton = Automaton::build(&mut l.store, &l.vocab, &[self.play.ep.task], &alphabet)
-            .map_err(|e| errors::automaton_error(&e))?;
+        let automaton = {
+            let mut l = lock(&self.play.ep.lineage);
+            let l = &mut *l;
+            Automaton::build(&mut l.store, &l.vocab, &[self.play.ep.task], &alphabet)
+                .map_err(|e| errors::automaton_error(&e))?
+        };
         let task = automaton.tasks()[0];
         let layout = *world.layout();
         Ok(py.detach(move || optimal_path(&layout, &automaton, task)))
