@@ -3,9 +3,9 @@
 //! The pipeline follows the data, each module importing only those before it:
 //! [`ltl`] parses tasks (co-safe or finite-trace), progresses them and extracts the
 //! automaton of sub-tasks; [`checkpoint`] holds the binary helpers every part of a
-//! checkpoint writes itself with; [`env`] holds the environments that label their
+//! checkpoint writes itself with; [`env`](mod@env) holds the environments that label their
 //! states with propositions (the craft, zones and letter worlds) and the exact
-//! [`env::Model`] that planning reads; [`learn`] holds the learners of the sub-tasks'
+//! [`Model`](crate::env::Model) that planning reads; [`learn`] holds the learners of the sub-tasks'
 //! Q-functions (tabular, the DQN and SAC banks, their kernels, replay buffer and
 //! threads); [`algo`] holds the agents (LPOPL and the baselines), the curriculum and
 //! the training loop; [`run`] is a run's contract: its settings (`config.toml`) and

@@ -10,7 +10,7 @@
 //! This file holds the types the loop and the agents share ([`Algo`],
 //! [`TrainConfig`], [`Problem`], [`Mode`], [`Agent`], [`TestPoint`],
 //! [`TrainStats`], [`Hooks`], [`Interrupted`]); `training.rs` the loop itself, its
-//! greedy tests and its checkpoint state ([`train_stage`], [`test`],
+//! greedy tests and its checkpoint state ([`train_stage`], [`test()`],
 //! [`Resumed`], [`restore`]); `curriculum.rs` the curriculum ([`Curriculum`]);
 //! [`flat`], [`hrl`] and [`sac`] the agents.
 
@@ -215,7 +215,7 @@ pub enum Mode<'a> {
 
 /// An agent: picks actions for a task and learns from transitions.
 ///
-/// `A` is the action the agent takes, its environment's [`Env::Action`]: `usize`
+/// `A` is the action the agent takes, its environment's [`Env::Action`](crate::env::Env::Action): `usize`
 /// (discrete actions, the default) for every agent over the craft world and the
 /// discrete Python environments, `Vec<f32>` for continuous ones.
 pub trait Agent<A = usize>: Send {

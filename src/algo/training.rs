@@ -71,7 +71,7 @@ type Episode = (usize, StateId, u64);
 /// *step the world* (the environment returns the new label), *progress* the task
 /// over that label (this is where the reward comes from: the environment gives
 /// none; a formula that progresses to `true` is worth 1), *record* the transition
-/// and *update* the agent ([`training_step`]), *end the episode* if the task is
+/// and *update* the agent (`training_step`), *end the episode* if the task is
 /// decided, *test* every `test_every` steps and *checkpoint* every
 /// `checkpoint_every`.
 pub fn train_stage<E: Env, A: Agent<E::Action> + ?Sized>(

@@ -1,7 +1,9 @@
-//! The learners: the Q-function interface and the tabular learner ([`qfun`], on
-//! the value tables of [`tabular`]), the DQN learners ([`dqn`]) on the batched
-//! policy bank ([`bank`]) and its replay buffer ([`replay`]), soft actor-critic
-//! for continuous actions ([`sac`]), and schedules ([`schedule`]).
+//! The learners: the Q-function interface [`QFunctions`] and the tabular learner
+//! [`TabularQ`] (`qfun.rs`, on the value tables of `tabular.rs`), the DQN learners
+//! [`DqnQ`] and [`ProductDqnQ`] (`dqn.rs`) on the batched policy bank [`Bank`]
+//! (`bank/`) and its replay buffer [`Replay`] (`replay.rs`), the shared-torso DQN
+//! learner ([`shared`]), soft actor-critic for continuous actions ([`sac`]), and
+//! schedules ([`Schedule`], `schedule.rs`).
 //!
 //! LPOPL keeps one Q-function per sub-task (one per formula of Φ⁺) and updates all
 //! of them from every transition. With a deep network that is K independent MLPs

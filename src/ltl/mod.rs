@@ -2,9 +2,9 @@
 //! progression and the minimised automaton of sub-tasks.
 //!
 //! The pipeline: [`parse()`] turns text into a syntax tree with spans;
-//! [`cosafe::to_store`] checks that it is co-safe and builds the simplified formula in
-//! a [`Store`] (or, in a store of [`Semantics::Ltlf`], [`ltlf::to_store`] reads it
-//! over finite traces); [`Store::progress`] is LTL progression; [`Automaton::build`]
+//! [`parse_formula`] checks that it is co-safe and builds the simplified formula in
+//! a [`Store`] (`cosafe.rs`; or, in a store of [`Semantics::Ltlf`], `ltlf.rs` reads
+//! it over finite traces); [`Store::progress`] is LTL progression; [`Automaton::build`]
 //! extracts the sub-tasks of a task set and merges equivalent ones.
 //!
 //! ```

@@ -84,9 +84,9 @@ impl Optimum {
 /// pursuit controller's steps (a real run), and the optimum's bounds between.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bounds {
-    /// See [`reference`](super::reference::reference).
+    /// See [`super::reference::reference`].
     pub reference: Reference,
-    /// See [`pursuit`](super::reference::pursuit).
+    /// See [`super::reference::pursuit`].
     pub pursuit: Option<u32>,
     /// See [`optimum`].
     pub optimum: Optimum,
@@ -131,7 +131,7 @@ const CERTAIN: f64 = 1e-9;
 pub const MAX_PROBLEMS: usize = 50_000;
 
 /// The bounds of the automaton's `task` (a state) on `layout`. `known` is the
-/// steps of a run already found (the [`pursuit`](super::reference::pursuit)
+/// steps of a run already found (the [`super::reference::pursuit`]
 /// controller's): the
 /// search looks for witnesses of fewer steps, up to `max_steps`, and examines at
 /// most [`MAX_PROBLEMS`] problems (then the lower bound is where it stopped).

@@ -209,7 +209,7 @@ pub(super) fn orders(layout: &Layout, automaton: &Automaton, q0: StateId) -> Vec
 /// world really produces, so the optimum takes at most the steps returned and at
 /// least [`Reference::steps`] (without forbidden zones). None when the task is
 /// unsatisfiable or no controller satisfies it within `max_steps` (for instance
-/// a goal enclosed by a forbidden zone). `r` is the task's [`reference`].
+/// a goal enclosed by a forbidden zone). `r` is the task's [`reference()`].
 pub fn pursuit(
     layout: &Layout,
     automaton: &Automaton,

@@ -25,7 +25,7 @@
 //! # Speed
 //!
 //! Every layer of a forward pass is one matrix product over the batch and all
-//! heads (the crate's kernels, [`crate::learn::kernels`]), and the step runs in
+//! heads (the crate's kernels, `learn/kernels.rs`), and the step runs in
 //! the copy compiled for the CPU's vectors with flush-to-zero set, as the bank's.
 //! The input layer of a sparse batch (at most a quarter of its inputs nonzero,
 //! by default: [`FirstLayer`]) is instead the sum of the weight rows of the
