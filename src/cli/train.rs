@@ -55,22 +55,26 @@ pub struct TrainArgs {
     #[arg(long, value_enum)]
     algo: Option<Algo>,
     /// The learner of the Q-functions (`learner`). [default: the world's: dqn, the
-    /// paper's, in the craft world; sac in the zones world]
+    /// paper's, in the craft world; sac in the zones world; dqn in the letter
+    /// world]
     #[arg(long, value_enum)]
     learner: Option<Learner>,
     /// The task set (`tasks`): `sequence`, `interleaving`, `safety` or a task file;
-    /// in the zones world `zones-sequence`, `zones-interleaving`, `zones-avoidance`.
-    /// [default: the world's: sequence; zones-sequence with --world zones]
+    /// in the zones world `zones-sequence`, `zones-interleaving`, `zones-avoidance`;
+    /// in the letter world `letter-train`. [default: the world's: sequence;
+    /// zones-sequence with --world zones; letter-train with --world letter]
     #[arg(long)]
     tasks: Option<String>,
-    /// The world (`world`): `craft`, the paper's, or `zones`, the continuous one
-    /// (docs/zones.md), which brings its own task set and learner unless they are
+    /// The world (`world`): `craft`, the paper's, `zones`, the continuous one
+    /// (docs/zones.md), or `letter`, the 7×7 torus of letters (docs/letter.md);
+    /// the latter two bring their own task set, learner and layout unless they are
     /// named. [default: craft]
     #[arg(long, value_enum)]
     world: Option<lpopl::run::WorldKind>,
     /// The map (`map`): `0`..`9` (the paper's) or a map file; with `--world zones`
     /// the layout, `0`..`3`, `random:SEED` or a layout file (`--layout` says the
-    /// same). [default: 0]
+    /// same); with `--world letter` the layout, `random` (a new one every episode),
+    /// `random:SEED` or a layout file. [default: 0; random with --world letter]
     #[arg(long, visible_alias = "layout")]
     map: Option<String>,
     /// The seed of the run (`train.seed`). [default: 0]
@@ -157,12 +161,7 @@ impl TrainArgs {
         flag("alpha", short(self.alpha));
         flag("q_init", short(self.q_init));
         if let Some(w) = self.world {
-            let value = if w == lpopl::run::WorldKind::Zones {
-                "zones"
-            } else {
-                "craft"
-            };
-            overrides.push(Override::new("world", value, "--world"));
+            overrides.push(Override::new("world", w.name(), "--world"));
         }
         self.settings.settings(overrides)
     }

@@ -8,8 +8,8 @@
 //! presence means the run is done) and `config.toml`.
 //!
 //! The modules, in the order they import one another: [`world`] (where problems
-//! come from: the [`world::World`] trait and the craft world; [`zones`] beside it,
-//! the zones world), [`agents`] (the
+//! come from: the [`world::World`] trait and the craft world; [`zones`] and
+//! [`letter`] beside it, the zones and the letter world), [`agents`] (the
 //! agent of every algorithm with every learner), [`run_folder`] (the checkpoint
 //! format, the lock, atomic writes), [`saved`] (saving and loading agents),
 //! [`transfer`] (sub-tasks handed from one agent to another), [`train`] (one run,
@@ -17,6 +17,7 @@
 
 pub mod agents;
 pub mod grid;
+pub mod letter;
 pub mod run_folder;
 pub mod saved;
 pub mod train;

@@ -24,6 +24,7 @@ use crate::run::{
 };
 
 use super::agents::{build_agent, written_config};
+use super::letter::{self, Letter};
 use super::run_folder::{
     curve_prefix, decode_checkpoint, encode_checkpoint, existing_run, lock_run_folder,
     write_atomic, write_synced, RunProgress,
@@ -89,6 +90,12 @@ pub fn run_with(
             Learner::Tabular | Learner::Dqn => Err(refuse_learner(cfg)),
             Learner::Sac => run_in(&Zones, cfg, out, opts, progress, &mut None),
         },
+        // The tabular learner's states are cells of one layout: refused where
+        // every episode draws a new one, before the run folder is touched.
+        WorldKind::Letter if cfg.learner == Learner::Tabular && letter::random_layouts(cfg) => {
+            Err(letter::refuse_tabular())
+        }
+        WorldKind::Letter => run_in(&Letter, cfg, out, opts, progress, &mut None),
     }
 }
 

@@ -26,6 +26,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "zones-avoidance",
         include_str!("../../tasks/zones-avoidance.ltl"),
     ),
+    ("letter-train", include_str!("../../tasks/letter-train.ltl")),
 ];
 
 /// The names of the built-in task sets, comma-separated.
@@ -97,7 +98,8 @@ pub enum TaskError {
 impl TaskSet {
     /// Reads a co-safe task set: `spec` is a built-in name (`sequence`,
     /// `interleaving`, `safety`; over the zones world's colours `zones-sequence`,
-    /// `zones-interleaving`, `zones-avoidance`) or a path. With `vocab`, propositions must be known to it; without,
+    /// `zones-interleaving`, `zones-avoidance`; over the letter world's letters
+    /// `letter-train`) or a path. With `vocab`, propositions must be known to it; without,
     /// the vocabulary is inferred from the formulas.
     pub fn load(spec: &str, vocab: Option<&Vocab>) -> Result<TaskSet, TaskError> {
         TaskSet::load_with(spec, vocab, Semantics::Cosafe)
@@ -362,7 +364,7 @@ mod tests {
             e.to_string(),
             "/no/such/file.ltl: no such file, and not a built-in task set \
              (the built-in sets are sequence, interleaving, safety, zones-sequence, \
-             zones-interleaving, zones-avoidance)"
+             zones-interleaving, zones-avoidance, letter-train)"
         );
         let e = TaskSet::load(std::env::temp_dir().to_str().unwrap(), None).unwrap_err();
         assert!(e.to_string().starts_with("cannot read task file "), "{e}");

@@ -56,6 +56,10 @@ pub enum WorldKind {
     /// The continuous zones world (`map`: a layout, `0`..`3`, `random:SEED` or a
     /// layout file); see `docs/zones.md`.
     Zones,
+    /// The letter world, a 7×7 torus of letters (`map`: `random`, a new layout
+    /// every episode, `random:SEED` or a layout file, one layout for every
+    /// episode); see `docs/letter.md`.
+    Letter,
 }
 
 impl WorldKind {
@@ -68,20 +72,42 @@ impl WorldKind {
     /// The task set and the learner a run in this world takes where its settings
     /// name none ([`Settings::resolve`]): the craft world's are the paper's
     /// (`sequence`, DQN), the zones world's its own sequence tasks and SAC (its
-    /// actions are continuous).
+    /// actions are continuous), the letter world's its training family
+    /// (`letter-train`) and DQN.
     pub fn defaults(self) -> (&'static str, Learner) {
         match self {
             WorldKind::Craft => ("sequence", Learner::Dqn),
             WorldKind::Zones => ("zones-sequence", Learner::Sac),
+            WorldKind::Letter => ("letter-train", Learner::Dqn),
+        }
+    }
+
+    /// The `map` a run in this world takes where its settings name none
+    /// ([`Settings::resolve`]): map `0` in the craft world, layout `0` in the zones
+    /// world, `random` (a new layout every episode) in the letter world.
+    pub fn default_map(self) -> &'static str {
+        match self {
+            WorldKind::Craft | WorldKind::Zones => "0",
+            WorldKind::Letter => "random",
+        }
+    }
+
+    /// The name of the world in settings and on the command line: `craft`,
+    /// `zones` or `letter`.
+    pub fn name(self) -> &'static str {
+        match self {
+            WorldKind::Craft => "craft",
+            WorldKind::Zones => "zones",
+            WorldKind::Letter => "letter",
         }
     }
 
     /// What a run's `map` key is in this world, in words: a `map` of the craft
-    /// world, a `layout` of the zones world.
+    /// world, a `layout` of the zones and the letter world.
     pub fn map_noun(self) -> &'static str {
         match self {
             WorldKind::Craft => "map",
-            WorldKind::Zones => "layout",
+            WorldKind::Zones | WorldKind::Letter => "layout",
         }
     }
 }
@@ -94,18 +120,23 @@ pub struct RunConfig {
     pub algo: Algo,
     /// The learner of the Q-functions. [default: the world's
     /// ([`WorldKind::defaults`]): dqn (the paper) in the craft world, sac in the
-    /// zones world]
+    /// zones world, dqn in the letter world]
     pub learner: Learner,
     /// The task set: a built-in name (`sequence`, `interleaving`, `safety`; in the
-    /// zones world `zones-sequence`, `zones-interleaving`, `zones-avoidance`), a
-    /// file, or a list of formulas. [default: the world's: sequence in the craft
-    /// world, zones-sequence in the zones world]
+    /// zones world `zones-sequence`, `zones-interleaving`, `zones-avoidance`; in
+    /// the letter world `letter-train`), a file, or a list of formulas. [default:
+    /// the world's: sequence in the craft world, zones-sequence in the zones world,
+    /// letter-train in the letter world]
     pub tasks: Tasks,
-    /// The world: `craft` or `zones`. [default: craft, left out of `config.toml`]
+    /// The world: `craft`, `zones` or `letter`. [default: craft, left out of
+    /// `config.toml`]
     #[serde(skip_serializing_if = "WorldKind::is_craft")]
     pub world: WorldKind,
     /// The map: `0`..`9` (the paper's) or a file; in the zones world the layout,
-    /// `0`..`3`, `random:SEED` or a layout file. [default: 0]
+    /// `0`..`3`, `random:SEED` or a layout file; in the letter world the layout,
+    /// `random` (a new one every episode), `random:SEED` or a layout file.
+    /// [default: the world's ([`WorldKind::default_map`]): 0; random in the
+    /// letter world]
     #[serde(deserialize_with = "string_or_integer")]
     pub map: String,
     /// The probability that another action happens instead. [default: 0.0]
@@ -483,9 +514,9 @@ impl Settings {
         }
     }
 
-    /// Layers the settings into one configuration and validates it. The task set
-    /// and the learner, where no layer names them, are the world's
-    /// ([`WorldKind::defaults`]).
+    /// Layers the settings into one configuration and validates it. The task set,
+    /// the learner and the map, where no layer names them, are the world's
+    /// ([`WorldKind::defaults`], [`WorldKind::default_map`]).
     pub fn resolve(&self) -> Result<RunConfig, ConfigError> {
         let mut table = toml::Table::new();
         if let Some(p) = self.preset {
@@ -516,6 +547,9 @@ impl Settings {
         }
         if !table.contains_key("learner") {
             cfg.learner = learner;
+        }
+        if !table.contains_key("map") {
+            cfg.map = cfg.world.default_map().into();
         }
         cfg.validate()?;
         Ok(cfg)
