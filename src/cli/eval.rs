@@ -6,11 +6,13 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 
 use lpopl::algo::{normalise, run_episode};
-use lpopl::compose::run::{compose_eval, ComposeReport, EvalOptions};
+use lpopl::compose::run::{compose_eval, letter_eval, ComposeReport, EvalOptions};
 use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
+use lpopl::env::letter::{self, LetterWorld};
 use lpopl::env::zones::{draw_path, ZonesWorld};
 use lpopl::env::Env;
+use lpopl::experiment::letter::Letter;
 use lpopl::experiment::saved::{load_agent, load_agent_in};
 use lpopl::experiment::transfer::zero_shot;
 use lpopl::experiment::world::{BoxedAgent, Setup};
@@ -44,7 +46,8 @@ pub struct EvalArgs {
     /// [default: the run's].
     #[arg(long, requires = "tasks")]
     slip: Option<f64>,
-    /// With --tasks and composition: episodes per task (seeds from the run's).
+    /// With --tasks and composition: episodes per task (seeds from the run's; on a
+    /// letter run each episode on its own layout, see docs/letter.md).
     #[arg(long, default_value_t = 1, requires = "tasks")]
     episodes: u32,
     /// With --compose safe: the largest probability of falsifying the task an
@@ -58,7 +61,8 @@ pub struct EvalArgs {
     semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
     /// cells, `+` shelter cells, `@` the last position; on a zones run, `*` the
-    /// ground the robot crossed and `A` where it ended).
+    /// ground the robot crossed and `A` where it ended; on a letter run, the
+    /// layout with the path, with --tasks each task's first episode).
     #[arg(long, value_name = "text")]
     render: Option<String>,
 }
@@ -95,6 +99,9 @@ pub fn run(a: EvalArgs) -> Result<()> {
         }
     }
     if let Some(tasks) = &a.tasks {
+        if run.world == WorldKind::Letter {
+            return letter_tasks(&a, tasks);
+        }
         if a.render.is_some() {
             bail!("--render is not available with --tasks");
         }
@@ -119,6 +126,20 @@ pub fn run(a: EvalArgs) -> Result<()> {
                 let mut all = vec![env.layout().start];
                 all.extend_from_slice(path);
                 draw_path(env.layout(), &all)
+            })
+        });
+    }
+    if run.world == WorldKind::Letter {
+        let (cfg, setup, agent) = load_agent_in(&Letter, &a.load, |cfg| {
+            if let Some(m) = &a.map {
+                cfg.map = m.clone();
+            }
+        })?;
+        return each_task(&cfg, &setup, agent, LetterWorld::position, |env, path| {
+            render.then(|| {
+                let mut all = vec![letter::START];
+                all.extend_from_slice(path);
+                letter::draw_path(env.layout(), &all)
             })
         });
     }
@@ -262,6 +283,62 @@ fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
         z.tasks.len(),
         z.mean_score.map_or("—".to_string(), |m| format!("{m:.3}"))
     );
+    Ok(())
+}
+
+/// `eval --tasks` on a letter-world run: the field's protocol, every episode on
+/// its own layout; with `--render text`, each task's first episode drawn.
+fn letter_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
+    let rule = match a.compose {
+        ComposeMode::Safe => Rule::Safe,
+        ComposeMode::Relaxed => Rule::Relaxed,
+        ComposeMode::Off => bail!(
+            "--compose off is for craft-world runs: a letter run is evaluated by the \
+             protocol, every task run (composed where not covered)"
+        ),
+    };
+    if !(0.0..=1.0).contains(&a.tolerance) {
+        bail!(
+            "--tolerance takes a probability in [0, 1] (got {})",
+            a.tolerance
+        );
+    }
+    let opts = EvalOptions {
+        rule,
+        slip: a.slip,
+        episodes: a.episodes,
+        tolerance: a.tolerance,
+    };
+    let (r, first) = letter_eval(&a.load, tasks, a.map.as_deref(), opts)?;
+    if a.json {
+        outln!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print_composed(&r);
+        for (t, p) in r
+            .tasks
+            .iter()
+            .filter_map(|t| Some((t, t.protocol.as_ref()?)))
+        {
+            outln!(
+                "{}: success {:.3}, violation {:.3}, mean steps {} (optimal {}), mean score {:.3}",
+                t.formula,
+                p.success,
+                p.violation,
+                p.mean_steps.map_or("—".into(), |m| format!("{m:.2}")),
+                p.optimal_mean_steps
+                    .map_or("—".into(), |m| format!("{m:.2}")),
+                p.mean_score
+            );
+        }
+    }
+    if a.render.is_some() {
+        for (t, ep) in r.tasks.iter().zip(&first) {
+            outln!("{} (first episode, {} steps)", t.formula, ep.path.len() - 1);
+            for row in letter::draw_path(&ep.layout, &ep.path).lines() {
+                outln!("  {row}");
+            }
+        }
+    }
     Ok(())
 }
 

@@ -11,6 +11,7 @@ use serde::Serialize;
 use super::{ComposeConfig, Composer, Greedy, Outcome, Rule};
 use crate::algo::{self, Agent, Mode, Problem, TrainConfig};
 use crate::env::craft::{CraftConfig, CraftWorld};
+use crate::env::letter::LetterWorld;
 use crate::env::{Env, Model};
 use crate::eval::optimal::{optimal_steps, optimal_value, value_of_steps};
 use crate::experiment::saved::load_agent;
@@ -18,20 +19,43 @@ use crate::experiment::transfer::{match_new_tasks, NewTasks, Through};
 use crate::learn::Obs;
 use crate::ltl::{Automaton, Label, StateId};
 
-/// The greedy actions of an LPOPL agent's members, read at any state of the craft
-/// world (placed there for the features), and cached.
-pub struct AgentGreedy<'a> {
+mod letter;
+pub use letter::{letter_eval, LetterEpisode};
+
+/// A world whose [`Model`] states an agent can be put in, to read its greedy
+/// action there ([`AgentGreedy`]).
+pub trait Placeable: Env<Action = usize> + Model + Clone {
+    /// Puts the agent in the state [`Model`] numbers `s`, as if it had walked
+    /// there; false (and nothing changed) when `s` is out of range.
+    fn place(&mut self, s: usize) -> bool;
+}
+
+impl Placeable for CraftWorld {
+    fn place(&mut self, s: usize) -> bool {
+        self.set_state(s)
+    }
+}
+
+impl Placeable for LetterWorld {
+    fn place(&mut self, s: usize) -> bool {
+        self.set_state(s)
+    }
+}
+
+/// The greedy actions of an LPOPL agent's members, read at any state of a world
+/// (the craft world unless said: placed there for the features), and cached.
+pub struct AgentGreedy<'a, W: Placeable = CraftWorld> {
     /// The agent.
     pub agent: &'a mut dyn Agent,
-    world: CraftWorld,
+    world: W,
     features: Vec<f32>,
     states: usize,
     cache: Vec<u8>,
 }
 
-impl<'a> AgentGreedy<'a> {
+impl<'a, W: Placeable> AgentGreedy<'a, W> {
     /// The greedy policies of `agent`'s members on `world`.
-    pub fn new(agent: &'a mut dyn Agent, world: &CraftWorld) -> Self {
+    pub fn new(agent: &'a mut dyn Agent, world: &W) -> Self {
         let states = Model::num_states(world);
         let members = agent.num_members();
         AgentGreedy {
@@ -44,13 +68,13 @@ impl<'a> AgentGreedy<'a> {
     }
 }
 
-impl Greedy for AgentGreedy<'_> {
+impl<W: Placeable> Greedy for AgentGreedy<'_, W> {
     fn action(&mut self, member: usize, s: usize) -> usize {
         let i = member * self.states + s;
         if let Some(&a) = self.cache.get(i).filter(|&&a| a != u8::MAX) {
             return a as usize;
         }
-        self.world.set_state(s);
+        self.world.place(s);
         let want = self.agent.needs_features();
         if want {
             self.world.features(&mut self.features);
@@ -111,6 +135,47 @@ pub struct TaskOutcome {
     /// The plan's expected discounted reward from the start over the optimum
     /// (composed tasks only).
     pub planned_score: Option<f64>,
+    /// The letter world's protocol (every episode on its own layout): written
+    /// beside the fields above on a letter run only.
+    #[serde(flatten)]
+    pub protocol: Option<TaskProtocol>,
+}
+
+/// One task of a letter-world evaluation, by the field's protocol: every episode
+/// on its own layout, scored against that layout's exact optimum.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TaskProtocol {
+    /// Satisfied episodes over all episodes of the task.
+    pub success: f64,
+    /// Falsified episodes over all episodes of the task.
+    pub violation: f64,
+    /// The mean steps of the satisfied episodes (None: none).
+    pub mean_steps: Option<f64>,
+    /// The mean of the exact optimum's steps over the same (satisfied) episodes,
+    /// each on its own layout (None: none satisfied).
+    pub optimal_mean_steps: Option<f64>,
+    /// The mean over episodes of the discounted reward over the episode's exact
+    /// optimum (0 where not satisfied; the same as `score`).
+    pub mean_score: f64,
+    /// The steps of the satisfied episodes, summed.
+    #[serde(skip)]
+    pub steps_sum: u64,
+    /// The optimum's steps over the satisfied episodes, summed.
+    #[serde(skip)]
+    pub optimal_sum: u64,
+}
+
+/// The totals of a letter-world evaluation beside [`ComposeReport`]'s
+/// (`success`, `violation`, `timeout` and `mean_score` are those).
+#[derive(Clone, Debug, Serialize)]
+pub struct Protocol {
+    /// The mean steps of the satisfied episodes of every task (None: none).
+    pub mean_steps: Option<f64>,
+    /// The mean of the exact optimum's steps over the same episodes.
+    pub optimal_mean_steps: Option<f64>,
+    /// Where the episodes' layouts came from: `random` (a new layout every
+    /// episode, from seeds no training episode drew) or `fixed` (the run's).
+    pub layouts: &'static str,
 }
 
 /// A composed evaluation of a task set.
@@ -153,6 +218,10 @@ pub struct ComposeReport {
     /// Seconds of the whole evaluation (loading, matching, exact optima and runs
     /// included).
     pub total_seconds: f64,
+    /// The letter world's protocol: written beside the fields above on a letter
+    /// run only.
+    #[serde(flatten)]
+    pub protocol: Option<Protocol>,
 }
 
 /// Evaluates the LPOPL agent saved in `dir` on `tasks` (on `map` if given), with
@@ -195,7 +264,8 @@ pub fn compose_eval(
         out.push(eval.task(&mut composer, i, q0)?);
     }
     let slip = env.config().slip;
-    Ok(report(opts, slip, out, &composer, start))
+    let work = Work::of(&composer);
+    Ok(report(opts, slip, out, work, start))
 }
 
 /// The run's world, under slip probability `slip` where one is given.
@@ -256,6 +326,7 @@ impl Eval<'_> {
             timeout: 0,
             optimal_steps: optimal,
             planned_score: None,
+            protocol: None,
         };
         if self.new.matching.coverage(q0).covered() {
             self.run_learned(composer, &mut t, i, best)?;
@@ -275,32 +346,21 @@ impl Eval<'_> {
         best: f64,
     ) -> Result<()> {
         let task = self.new.old.len() + i;
-        let problem = &self.problem;
         for e in 0..self.opts.episodes {
             let mut through = Through {
                 agent: &mut *composer.greedy_mut().agent,
                 state: self.new.state.clone(),
             };
-            let mut steps = 0u32;
-            let mut q = problem.advance(self.automaton.tasks()[task], self.label0);
-            let reward = algo::run_episode(
-                problem,
+            let (outcome, steps, reward) = learned_episode(
+                &self.problem,
                 &mut through,
                 self.train,
                 &mut self.run_env,
                 &mut self.features,
                 task,
                 episode_seed(self.train.seed, i, self.opts.episodes, e),
-                |w: &CraftWorld| {
-                    steps += 1;
-                    q = problem.advance(q, w.label());
-                },
+                |_| {},
             )?;
-            let outcome = match q {
-                Automaton::TRUE => Outcome::Satisfied,
-                Automaton::FALSE => Outcome::Falsified,
-                _ => Outcome::Timeout,
-            };
             t.record(e, outcome, steps, reward, best, self.opts.episodes);
         }
         Ok(())
@@ -357,6 +417,46 @@ impl Eval<'_> {
     }
 }
 
+/// Runs one greedy episode of the `task`-th task of `problem` (an automaton of
+/// the agent's sub-tasks and the new tasks) with the agent seen `through` the
+/// matching, in `env` reset with `seed`: how it ended, its steps and its
+/// discounted reward. `on_step` sees the world after every step.
+#[allow(clippy::too_many_arguments)]
+fn learned_episode<W: Env<Action = usize> + Model>(
+    problem: &Problem<W>,
+    through: &mut Through,
+    train: &TrainConfig,
+    env: &mut W,
+    features: &mut Vec<f32>,
+    task: usize,
+    seed: u64,
+    mut on_step: impl FnMut(&W),
+) -> Result<(Outcome, u32, f64)> {
+    let mut steps = 0u32;
+    let label0 = Model::state_label(env, Model::start_state(env));
+    let mut q = problem.advance(problem.automaton.tasks()[task], label0);
+    let reward = algo::run_episode(
+        problem,
+        through,
+        train,
+        env,
+        features,
+        task,
+        seed,
+        |w: &W| {
+            steps += 1;
+            q = problem.advance(q, w.label());
+            on_step(w);
+        },
+    )?;
+    let outcome = match q {
+        Automaton::TRUE => Outcome::Satisfied,
+        Automaton::FALSE => Outcome::Falsified,
+        _ => Outcome::Timeout,
+    };
+    Ok((outcome, steps, reward))
+}
+
 impl TaskOutcome {
     /// Counts episode `e` of `episodes`, which ended as `outcome` after `steps`
     /// steps with discounted reward `reward` (`best` the optimum).
@@ -384,12 +484,41 @@ impl TaskOutcome {
     }
 }
 
+/// The planners' work of an evaluation: exit models, pairs, seconds.
+#[derive(Clone, Copy, Debug, Default)]
+struct Work {
+    models: usize,
+    pairs: usize,
+    exit_seconds: f64,
+    plan_seconds: f64,
+}
+
+impl Work {
+    /// The work `composer` has done.
+    fn of<W: Model, G: super::Greedy>(composer: &Composer<W, G>) -> Work {
+        Work {
+            models: composer.num_models(),
+            pairs: composer.num_pairs(),
+            exit_seconds: composer.exit_seconds,
+            plan_seconds: composer.plan_seconds,
+        }
+    }
+
+    /// Adds `other`'s work.
+    fn add(&mut self, other: Work) {
+        self.models += other.models;
+        self.pairs += other.pairs;
+        self.exit_seconds += other.exit_seconds;
+        self.plan_seconds += other.plan_seconds;
+    }
+}
+
 /// The report of the tasks evaluated, `out` (`start` the evaluation's start).
 fn report(
     opts: EvalOptions,
     slip: f64,
     out: Vec<TaskOutcome>,
-    composer: &EvalComposer,
+    work: Work,
     start: Instant,
 ) -> ComposeReport {
     let n = (out.len() as u32 * opts.episodes).max(1);
@@ -414,11 +543,12 @@ fn report(
         mean_score: out.iter().map(|t| t.score).sum::<f64>() / out.len().max(1) as f64,
         mean_score_satisfied: (!sat_scores.is_empty())
             .then(|| sat_scores.iter().sum::<f64>() / sat_scores.len() as f64),
-        exit_models: composer.num_models(),
-        pairs: composer.num_pairs(),
-        exit_seconds: composer.exit_seconds,
-        plan_seconds: composer.plan_seconds,
+        exit_models: work.models,
+        pairs: work.pairs,
+        exit_seconds: work.exit_seconds,
+        plan_seconds: work.plan_seconds,
         total_seconds: start.elapsed().as_secs_f64(),
+        protocol: None,
         tasks: out,
     }
 }

@@ -277,6 +277,38 @@ pub(crate) fn match_new_tasks(
     tasks: &str,
     dir: &Path,
 ) -> Result<NewTasks> {
+    let check = |mask: Label| {
+        if mask.contains(craft::IS_NIGHT) && !env.config().clock {
+            bail!(
+                "the tasks mention is_night, but {} was trained without the day/night clock",
+                dir.display()
+            );
+        }
+        Ok(())
+    };
+    match_new_tasks_in(
+        cfg,
+        setup,
+        &craft::vocab(),
+        &env.labels(),
+        tasks,
+        dir,
+        check,
+    )
+}
+
+/// Like [`match_new_tasks`], in any world: the tasks are read over `vocab` and
+/// matched over `labels`; `check` sees the propositions of the new tasks before
+/// they are matched, and may refuse them.
+pub(crate) fn match_new_tasks_in<E: Env>(
+    cfg: &RunConfig,
+    setup: &mut Setup<E>,
+    vocab: &Vocab,
+    labels: &[Label],
+    tasks: &str,
+    dir: &Path,
+    check: impl FnOnce(Label) -> Result<()>,
+) -> Result<NewTasks> {
     ensure!(
         cfg.algo == Algo::Lpopl,
         "zero-shot evaluation needs LPOPL: {} holds a {} agent, which has no \
@@ -284,9 +316,8 @@ pub(crate) fn match_new_tasks(
         dir.display(),
         cfg.algo.name()
     );
-    let vocab = craft::vocab();
     // The tasks are read under the run's semantics, into its store.
-    let set = TaskSet::load_with(tasks, Some(&vocab), cfg.train.semantics)
+    let set = TaskSet::load_with(tasks, Some(vocab), cfg.train.semantics)
         .with_context(|| format!("cannot load tasks `{tasks}`"))?;
     let old_auto = setup.problem.automaton.clone();
     let store = &mut setup.tasks.store;
@@ -295,15 +326,10 @@ pub(crate) fn match_new_tasks(
         .map(|q| old_auto.states()[q].formula)
         .collect();
     let sources: Vec<&str> = set.tasks.iter().map(|t| t.source.as_str()).collect();
-    let new = reparse(store, &sources)?;
+    let new = reparse_in(store, vocab, &sources)?;
     let mask = Label(new.iter().fold(0, |m, &f| m | store.props(f).0));
-    if mask.contains(craft::IS_NIGHT) && !env.config().clock {
-        bail!(
-            "the tasks mention is_night, but {} was trained without the day/night clock",
-            dir.display()
-        );
-    }
-    let matching = match_subtasks(store, &env.labels(), &old, &new)?;
+    check(mask)?;
+    let matching = match_subtasks_in(store, vocab, Some(labels), &old, &new)?;
     let state: Vec<StateId> = matching
         .learned
         .iter()

@@ -1,0 +1,250 @@
+//! `lpopl eval --tasks` on a letter-world run, by the field's protocol: every
+//! episode on its own layout, at most [`TIME_LIMIT`] steps, scored against the
+//! exact optimum on that layout ([`optimal_path`]).
+//!
+//! On a run with `map = "random"`, episode `e` (of every task alike) is on the
+//! layout of the `e`-th seed of stream 1 of the ChaCha8 generator keyed by the
+//! run's seed; training draws its episodes' seeds from stream 0 of that key, so
+//! the two streams are independent (an evaluation seed equals one of a run's
+//! training seeds with probability below `n · m / 2^64` for `n` training and `m`
+//! evaluation episodes). On a fixed layout every episode is on it.
+//!
+//! Each episode's layout gets its own planner: tasks covered by the agent's
+//! sub-tasks run on their members; the others are composed with exact exit models
+//! over that layout ([`Composer`] on [`LetterWorld`], the agent's greedy actions
+//! read with the agent placed on each cell, [`AgentGreedy`]).
+
+use std::cell::RefCell;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{ensure, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::{
+    learned_episode, report, AgentGreedy, EvalOptions, Protocol, TaskOutcome, TaskProtocol, Work,
+};
+use crate::algo::{self, Problem};
+use crate::compose::{ComposeConfig, Composer, Outcome, Rule};
+use crate::env::letter::{optimal_path, vocab, Layout, LetterWorld, START, TIME_LIMIT};
+use crate::env::{Env, Model};
+use crate::eval::optimal::value_of_steps;
+use crate::experiment::letter::Letter;
+use crate::experiment::saved::load_agent_in;
+use crate::experiment::transfer::{match_new_tasks_in, Through};
+
+/// The first episode of a task in a letter-world evaluation: its layout and the
+/// cells the agent visited, the start first (for `--render text`).
+#[derive(Clone, Debug)]
+pub struct LetterEpisode {
+    /// The layout.
+    pub layout: Layout,
+    /// The cells `(row, col)` visited, the start first.
+    pub path: Vec<(usize, usize)>,
+}
+
+/// The layout seeds of `episodes` evaluation episodes of a run of seed `seed`:
+/// stream 1 of the ChaCha8 generator keyed by `seed` (training draws from
+/// stream 0).
+pub fn eval_seeds(seed: u64, episodes: u32) -> Vec<u64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(1);
+    (0..episodes).map(|_| rng.random()).collect()
+}
+
+/// Evaluates the LPOPL agent saved in the letter run `dir` on `tasks` by the
+/// protocol of the module doc, on the layouts `map` says if given (`random`,
+/// `random:SEED` or a layout file; else the run's): the report (with its
+/// [`Protocol`] and each task's [`TaskProtocol`]), and each task's first episode.
+pub fn letter_eval(
+    dir: &Path,
+    tasks: &str,
+    map: Option<&str>,
+    opts: EvalOptions,
+) -> Result<(super::ComposeReport, Vec<LetterEpisode>)> {
+    let start = Instant::now();
+    ensure!(opts.episodes >= 1, "--episodes must be at least 1");
+    ensure!(
+        opts.slip.is_none(),
+        "--slip is for craft-world runs: the letter world's moves are deterministic"
+    );
+    let (cfg, mut setup, mut agent) = load_agent_in(&Letter, dir, |cfg| {
+        if let Some(m) = map {
+            cfg.map = m.to_string();
+        }
+    })?;
+    let env0 = setup.problem.env.clone();
+    let labels = env0.labels();
+    let new = match_new_tasks_in(&cfg, &mut setup, &vocab(), &labels, tasks, dir, |_| Ok(()))?;
+    let automaton = new.matching.automaton.clone();
+    let max_steps = (cfg.train.test_steps as u32).min(TIME_LIMIT);
+    let ccfg = ComposeConfig {
+        gamma: cfg.train.gamma,
+        option_steps: max_steps,
+        tolerance: opts.tolerance,
+        rule: opts.rule,
+    };
+    let fixed = env0.fixed_layout().then(|| *env0.layout());
+    let seeds = eval_seeds(cfg.train.seed, opts.episodes);
+    let problem = Problem::new(env0, automaton.clone(), Vec::new());
+    let n = new.matching.new.len();
+    let mut out: Vec<TaskOutcome> = new
+        .set
+        .tasks
+        .iter()
+        .map(|t| TaskOutcome {
+            formula: t.source.clone(),
+            plan: "none",
+            outcome: Outcome::NoPlan,
+            steps: None,
+            score: 0.0,
+            missing: Vec::new(),
+            satisfied: 0,
+            falsified: 0,
+            timeout: 0,
+            optimal_steps: None,
+            planned_score: None,
+            protocol: Some(TaskProtocol::default()),
+        })
+        .collect();
+    let mut first = Vec::with_capacity(n);
+    let mut work = Work::default();
+    let mut features = Vec::new();
+    for (e, &seed) in seeds.iter().enumerate() {
+        let layout = fixed.unwrap_or_else(|| Layout::random(seed));
+        let world = LetterWorld::with_layout(layout);
+        let mut run_env = world.clone();
+        let greedy = AgentGreedy::new(agent.as_mut(), &world);
+        let mut composer = Composer::new(&world, &automaton, &new.matching.learned, greedy, ccfg);
+        let s0 = Model::start_state(&world);
+        for (i, &q0) in new.matching.new.iter().enumerate() {
+            let t = &mut out[i];
+            let optimal = optimal_path(&layout, &automaton, q0).map(|p| p.len() as u32);
+            let best = value_of_steps(optimal, cfg.train.gamma);
+            if e == 0 {
+                t.optimal_steps = optimal;
+            }
+            let mut path = vec![START];
+            let (outcome, steps, reward) = if new.matching.coverage(q0).covered() {
+                t.plan = "learned";
+                let mut through = Through {
+                    agent: &mut *composer.greedy_mut().agent,
+                    state: new.state.clone(),
+                };
+                learned_episode(
+                    &problem,
+                    &mut through,
+                    &cfg.train,
+                    &mut run_env,
+                    &mut features,
+                    new.old.len() + i,
+                    seed,
+                    |w: &LetterWorld| path.push(w.position()),
+                )?
+            } else {
+                let u = problem.advance(q0, Model::state_label(&world, s0));
+                let plannable = match opts.rule {
+                    Rule::Safe => {
+                        let v = composer.plan(u, s0);
+                        if e == 0 {
+                            t.planned_score = Some(algo::normalise(v, best));
+                        }
+                        v > 0.0
+                    }
+                    Rule::Relaxed => composer.relaxed_has_path(u),
+                };
+                if plannable {
+                    t.plan = "composed";
+                    composed_episode(&mut composer, &mut run_env, seed, q0, max_steps, &mut path)?
+                } else {
+                    if optimal.is_none() {
+                        t.missing =
+                            vec!["(the task cannot be satisfied on this layout)".to_string()];
+                    } else if t.plan == "none" && t.missing.is_empty() {
+                        let matching = &new.matching;
+                        t.missing = composer
+                            .missing_edges(u, s0)
+                            .into_iter()
+                            .map(|(a, b)| format!("{} → {}", matching.text(a), matching.text(b)))
+                            .collect();
+                    }
+                    (Outcome::NoPlan, 0, 0.0)
+                }
+            };
+            t.record(e as u32, outcome, steps, reward, best, opts.episodes);
+            let p = t.protocol.as_mut().expect("a letter task has its protocol");
+            if outcome == Outcome::Satisfied {
+                p.steps_sum += u64::from(steps);
+                p.optimal_sum += u64::from(optimal.unwrap_or(steps));
+            }
+            if e == 0 {
+                first.push(LetterEpisode { layout, path });
+            }
+        }
+        work.add(Work::of(&composer));
+    }
+    Ok((finish(opts, out, work, fixed.is_some(), start), first))
+}
+
+/// Runs one composed episode of the task of automaton state `q0` in `env` (reset
+/// with `seed`), pushing the cells it visits onto `path`.
+fn composed_episode<G: crate::compose::Greedy>(
+    composer: &mut Composer<LetterWorld, G>,
+    env: &mut LetterWorld,
+    seed: u64,
+    q0: usize,
+    max_steps: u32,
+    path: &mut Vec<(usize, usize)>,
+) -> Result<(Outcome, u32, f64)> {
+    // The planner reads the state before every choice and every action: the
+    // cells before each step, each move changing the cell (the torus has no
+    // walls), so repeats are the same cell read twice.
+    let seen = RefCell::new(Vec::new());
+    let ep = composer.run(env, seed, q0, max_steps, |w: &LetterWorld| {
+        seen.borrow_mut().push(w.position());
+        w.state_index()
+    })?;
+    let mut cells = seen.into_inner();
+    cells.push(env.position());
+    cells.dedup();
+    path.clear();
+    path.extend(cells);
+    Ok((ep.outcome, ep.steps, ep.reward))
+}
+
+/// The report of the letter evaluation's tasks `out`, with the protocol's totals.
+fn finish(
+    opts: EvalOptions,
+    mut out: Vec<TaskOutcome>,
+    work: Work,
+    fixed: bool,
+    start: Instant,
+) -> super::ComposeReport {
+    let episodes = f64::from(opts.episodes);
+    let (mut steps, mut optimal, mut satisfied) = (0u64, 0u64, 0u64);
+    for t in &mut out {
+        if t.plan != "none" {
+            // The edges missing on some layout: the task was planned for on others.
+            t.missing.clear();
+        }
+        let sat = t.satisfied;
+        let score = t.score;
+        let (falsified, p) = (t.falsified, t.protocol.as_mut().expect("letter"));
+        p.success = f64::from(sat) / episodes;
+        p.violation = f64::from(falsified) / episodes;
+        p.mean_score = score;
+        p.mean_steps = (sat > 0).then(|| p.steps_sum as f64 / f64::from(sat));
+        p.optimal_mean_steps = (sat > 0).then(|| p.optimal_sum as f64 / f64::from(sat));
+        steps += p.steps_sum;
+        optimal += p.optimal_sum;
+        satisfied += u64::from(sat);
+    }
+    let mut r = report(opts, 0.0, out, work, start);
+    r.protocol = Some(Protocol {
+        mean_steps: (satisfied > 0).then(|| steps as f64 / satisfied as f64),
+        optimal_mean_steps: (satisfied > 0).then(|| optimal as f64 / satisfied as f64),
+        layouts: if fixed { "fixed" } else { "random" },
+    });
+    r
+}
