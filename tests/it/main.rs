@@ -11,6 +11,7 @@ mod continuous;
 mod craft;
 mod grid;
 mod learn;
+mod letter;
 mod ltl_props;
 mod ltlf;
 mod ltlf_props;

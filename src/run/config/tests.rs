@@ -52,6 +52,23 @@ fn the_task_set_and_the_learner_follow_the_world_unless_named() {
 }
 
 #[test]
+fn the_letter_world_brings_its_tasks_learner_and_random_layouts() {
+    let letter = resolve(Some("world = \"letter\"\n"), &[]).unwrap();
+    assert_eq!(
+        (letter.tasks.clone(), letter.learner, letter.map.as_str()),
+        ("letter-train".into(), Learner::Dqn, "random")
+    );
+    let fixed = resolve(Some("world = \"letter\"\nmap = \"random:3\"\n"), &[]).unwrap();
+    assert_eq!(fixed.map, "random:3");
+    // The other worlds keep map 0.
+    assert_eq!(resolve(Some("world = \"zones\"\n"), &[]).unwrap().map, "0");
+    // The written settings read back to the same run.
+    let text = letter.to_toml();
+    assert!(text.contains("world = \"letter\""), "{text}");
+    assert_eq!(toml::from_str::<RunConfig>(&text).unwrap(), letter);
+}
+
+#[test]
 fn the_written_config_reads_back_to_itself() {
     let mut cfg = RunConfig::default();
     cfg.dqn.bank.lr = 3e-4;

@@ -1,0 +1,222 @@
+//! The letter world from the command line: a run of its training family on a new
+//! layout every episode, the same run from a settings file, the tabular learner
+//! refused on random layouts, the field's evaluation protocol, and composition on
+//! a fixed layout that is exactly optimal.
+
+use std::fs;
+use std::path::Path;
+
+use crate::common::lpopl;
+
+fn stdout(args: &[&str]) -> String {
+    let out = lpopl(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A layout with one `a` and one `b`: the shortest way to `a`, then `b`, is 3 +
+/// 5 steps, and to `b`, then `a`, 8 + 3.
+const AB_LAYOUT: &str = "\
+.......
+..a....
+.......
+.......
+....b..
+.......
+.......
+";
+
+#[test]
+fn a_letter_run_from_flags_and_from_a_settings_file_is_the_same_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let flags = dir.path().join("flags");
+    stdout(&[
+        "train",
+        "--world",
+        "letter",
+        "--steps",
+        "200",
+        "--test-every",
+        "200",
+        "--save",
+        "--quiet",
+        "--out",
+        path(&flags),
+    ]);
+    let config = fs::read_to_string(flags.join("config.toml")).unwrap();
+    for line in [
+        "world = \"letter\"",
+        "tasks = \"letter-train\"",
+        "learner = \"dqn\"",
+        "map = \"random\"",
+    ] {
+        assert!(config.contains(line), "{line} in\n{config}");
+    }
+    let curve = fs::read_to_string(flags.join("curve.csv")).unwrap();
+    // The header: the step, the 156 training tasks and their mean; then one
+    // test row.
+    assert_eq!(curve.lines().next().unwrap().split(',').count(), 158);
+    assert_eq!(curve.lines().count(), 2);
+
+    let settings = dir.path().join("letter.toml");
+    fs::write(
+        &settings,
+        "world = \"letter\"\n[train]\nsteps = 200\ntest_every = 200\n",
+    )
+    .unwrap();
+    let file = dir.path().join("file");
+    stdout(&[
+        "train",
+        "--config",
+        path(&settings),
+        "--quiet",
+        "--out",
+        path(&file),
+    ]);
+    assert_eq!(
+        fs::read_to_string(file.join("config.toml")).unwrap(),
+        config
+    );
+    assert_eq!(fs::read_to_string(file.join("curve.csv")).unwrap(), curve);
+
+    // The field's protocol: every episode on its own layout.
+    let tasks = dir.path().join("new.ltl");
+    fs::write(&tasks, "F (a & F b)\nF c\n").unwrap();
+    let json = stdout(&[
+        "eval",
+        "--load",
+        path(&flags),
+        "--tasks",
+        path(&tasks),
+        "--episodes",
+        "3",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["layouts"], "random");
+    assert_eq!(v["episodes"], 3);
+    let keys = [
+        "success",
+        "violation",
+        "timeout",
+        "mean_steps",
+        "optimal_mean_steps",
+        "mean_score",
+    ];
+    for k in keys {
+        assert!(v.get(k).is_some(), "no {k} in the totals: {json}");
+    }
+    let t = v["tasks"].as_array().unwrap();
+    assert_eq!(t.len(), 2);
+    for task in t {
+        for k in keys {
+            assert!(task.get(k).is_some(), "no {k} in a task: {json}");
+        }
+        let done = task["satisfied"].as_u64().unwrap()
+            + task["falsified"].as_u64().unwrap()
+            + task["timeout"].as_u64().unwrap();
+        assert_eq!(done, 3);
+    }
+    // `F c` is a training task: it runs on its own member.
+    assert_eq!(t[1]["plan"], "learned");
+}
+
+#[test]
+fn the_tabular_learner_is_refused_on_random_layouts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = lpopl(&[
+        "train",
+        "--world",
+        "letter",
+        "--learner",
+        "tabular",
+        "--steps",
+        "100",
+        "--quiet",
+        "--out",
+        path(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        err.contains("learner = \"tabular\"") && err.contains("map = \"random\""),
+        "{err}"
+    );
+    // Refused before the run folder is touched.
+    assert!(!out.exists());
+}
+
+#[test]
+fn composition_on_a_fixed_layout_is_exactly_optimal() {
+    let dir = tempfile::tempdir().unwrap();
+    let layout = dir.path().join("ab.txt");
+    fs::write(&layout, AB_LAYOUT).unwrap();
+    let train = dir.path().join("prim.ltl");
+    fs::write(&train, "F a\nF b\n").unwrap();
+    let run = dir.path().join("run");
+    // 3000 steps learn both reach tasks exactly on every cell the plans visit
+    // (1000 do not, for the run seeds tried).
+    stdout(&[
+        "train",
+        "--world",
+        "letter",
+        "--map",
+        path(&layout),
+        "--learner",
+        "tabular",
+        "--tasks",
+        path(&train),
+        "--steps",
+        "3000",
+        "--save",
+        "--quiet",
+        "--out",
+        path(&run),
+    ]);
+    let tasks = dir.path().join("new.ltl");
+    fs::write(&tasks, "F (a & F b)\nF (b & F a)\n").unwrap();
+    let json = stdout(&[
+        "eval",
+        "--load",
+        path(&run),
+        "--tasks",
+        path(&tasks),
+        "--episodes",
+        "2",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["layouts"], "fixed");
+    assert_eq!(v["success"], 1.0);
+    for (t, optimum) in v["tasks"].as_array().unwrap().iter().zip([8, 11]) {
+        assert_eq!(t["plan"], "composed", "{json}");
+        assert_eq!(t["steps"], optimum, "{json}");
+        assert_eq!(t["optimal_steps"], optimum, "{json}");
+        assert_eq!(t["mean_steps"], f64::from(optimum), "{json}");
+        assert_eq!(t["optimal_mean_steps"], f64::from(optimum), "{json}");
+        assert_eq!(t["mean_score"], 1.0, "{json}");
+    }
+    // The first episode drawn on its layout.
+    let text = stdout(&[
+        "eval",
+        "--load",
+        path(&run),
+        "--tasks",
+        path(&tasks),
+        "--render",
+        "text",
+    ]);
+    assert!(
+        text.contains("F (a & F b) (first episode, 8 steps)"),
+        "{text}"
+    );
+}
