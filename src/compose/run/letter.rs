@@ -25,14 +25,15 @@ use rand_chacha::ChaCha8Rng;
 use super::{
     learned_episode, report, AgentGreedy, EvalOptions, Protocol, TaskOutcome, TaskProtocol, Work,
 };
-use crate::algo::{self, Problem};
+use crate::algo::{self, Problem, TrainConfig};
 use crate::compose::{ComposeConfig, Composer, Outcome, Rule};
 use crate::env::letter::{optimal_path, vocab, Layout, LetterWorld, START, TIME_LIMIT};
 use crate::env::{Env, Model};
 use crate::eval::optimal::value_of_steps;
 use crate::experiment::letter::Letter;
 use crate::experiment::saved::load_agent_in;
-use crate::experiment::transfer::{match_new_tasks_in, Through};
+use crate::experiment::transfer::{match_new_tasks_in, NewTasks, Through};
+use crate::ltl::Automaton;
 
 /// The first episode of a task in a letter-world evaluation: its layout and the
 /// cells the agent visited, the start first (for `--render text`).
@@ -89,95 +90,26 @@ pub fn letter_eval(
     let seeds = eval_seeds(cfg.train.seed, opts.episodes);
     let problem = Problem::new(env0, automaton.clone(), Vec::new());
     let n = new.matching.new.len();
-    let mut out: Vec<TaskOutcome> = new
-        .set
-        .tasks
-        .iter()
-        .map(|t| TaskOutcome {
-            formula: t.source.clone(),
-            plan: "none",
-            outcome: Outcome::NoPlan,
-            steps: None,
-            score: 0.0,
-            missing: Vec::new(),
-            satisfied: 0,
-            falsified: 0,
-            timeout: 0,
-            optimal_steps: None,
-            planned_score: None,
-            protocol: Some(TaskProtocol::default()),
-        })
-        .collect();
+    let mut out: Vec<TaskOutcome> = new.set.tasks.iter().map(|t| blank(&t.source)).collect();
+    let mut run = Episodes {
+        new: &new,
+        automaton: &automaton,
+        problem,
+        train: &cfg.train,
+        opts,
+        max_steps,
+        features: Vec::new(),
+    };
     let mut first = Vec::with_capacity(n);
     let mut work = Work::default();
-    let mut features = Vec::new();
     for (e, &seed) in seeds.iter().enumerate() {
         let layout = fixed.unwrap_or_else(|| Layout::random(seed));
         let world = LetterWorld::with_layout(layout);
         let mut run_env = world.clone();
         let greedy = AgentGreedy::new(agent.as_mut(), &world);
         let mut composer = Composer::new(&world, &automaton, &new.matching.learned, greedy, ccfg);
-        let s0 = Model::start_state(&world);
-        for (i, &q0) in new.matching.new.iter().enumerate() {
-            let t = &mut out[i];
-            let optimal = optimal_path(&layout, &automaton, q0).map(|p| p.len() as u32);
-            let best = value_of_steps(optimal, cfg.train.gamma);
-            if e == 0 {
-                t.optimal_steps = optimal;
-            }
-            let mut path = vec![START];
-            let (outcome, steps, reward) = if new.matching.coverage(q0).covered() {
-                t.plan = "learned";
-                let mut through = Through {
-                    agent: &mut *composer.greedy_mut().agent,
-                    state: new.state.clone(),
-                };
-                learned_episode(
-                    &problem,
-                    &mut through,
-                    &cfg.train,
-                    &mut run_env,
-                    &mut features,
-                    new.old.len() + i,
-                    seed,
-                    |w: &LetterWorld| path.push(w.position()),
-                )?
-            } else {
-                let u = problem.advance(q0, Model::state_label(&world, s0));
-                let plannable = match opts.rule {
-                    Rule::Safe => {
-                        let v = composer.plan(u, s0);
-                        if e == 0 {
-                            t.planned_score = Some(algo::normalise(v, best));
-                        }
-                        v > 0.0
-                    }
-                    Rule::Relaxed => composer.relaxed_has_path(u),
-                };
-                if plannable {
-                    t.plan = "composed";
-                    composed_episode(&mut composer, &mut run_env, seed, q0, max_steps, &mut path)?
-                } else {
-                    if optimal.is_none() {
-                        t.missing =
-                            vec!["(the task cannot be satisfied on this layout)".to_string()];
-                    } else if t.plan == "none" && t.missing.is_empty() {
-                        let matching = &new.matching;
-                        t.missing = composer
-                            .missing_edges(u, s0)
-                            .into_iter()
-                            .map(|(a, b)| format!("{} → {}", matching.text(a), matching.text(b)))
-                            .collect();
-                    }
-                    (Outcome::NoPlan, 0, 0.0)
-                }
-            };
-            t.record(e as u32, outcome, steps, reward, best, opts.episodes);
-            let p = t.protocol.as_mut().expect("a letter task has its protocol");
-            if outcome == Outcome::Satisfied {
-                p.steps_sum += u64::from(steps);
-                p.optimal_sum += u64::from(optimal.unwrap_or(steps));
-            }
+        for (i, t) in out.iter_mut().enumerate() {
+            let path = run.task(&mut composer, &mut run_env, t, (e as u32, seed), i)?;
             if e == 0 {
                 first.push(LetterEpisode { layout, path });
             }
@@ -185,6 +117,115 @@ pub fn letter_eval(
         work.add(Work::of(&composer));
     }
     Ok((finish(opts, out, work, fixed.is_some(), start), first))
+}
+
+/// A task of a letter evaluation before its first episode.
+fn blank(source: &str) -> TaskOutcome {
+    TaskOutcome {
+        formula: source.to_string(),
+        plan: "none",
+        outcome: Outcome::NoPlan,
+        steps: None,
+        score: 0.0,
+        missing: Vec::new(),
+        satisfied: 0,
+        falsified: 0,
+        timeout: 0,
+        optimal_steps: None,
+        planned_score: None,
+        protocol: Some(TaskProtocol::default()),
+    }
+}
+
+/// The planner of one episode's layout.
+type LayoutComposer<'e, 'g> = Composer<'e, LetterWorld, AgentGreedy<'g, LetterWorld>>;
+
+/// What the episodes of a letter evaluation share.
+struct Episodes<'a> {
+    new: &'a NewTasks,
+    automaton: &'a Automaton,
+    /// The new tasks' automaton, for the learned runs.
+    problem: Problem<LetterWorld>,
+    train: &'a TrainConfig,
+    opts: EvalOptions,
+    max_steps: u32,
+    features: Vec<f32>,
+}
+
+impl Episodes<'_> {
+    /// Runs episode `e` (of layout seed `seed`) of the `i`-th new task on the
+    /// layout of `run_env` (which `composer` plans over) and records it in `t`;
+    /// returns the cells visited, the start first.
+    fn task(
+        &mut self,
+        composer: &mut LayoutComposer,
+        run_env: &mut LetterWorld,
+        t: &mut TaskOutcome,
+        (e, seed): (u32, u64),
+        i: usize,
+    ) -> Result<Vec<(usize, usize)>> {
+        let (new, q0) = (self.new, self.new.matching.new[i]);
+        let layout = *run_env.layout();
+        let optimal = optimal_path(&layout, self.automaton, q0).map(|p| p.len() as u32);
+        let best = value_of_steps(optimal, self.train.gamma);
+        if e == 0 {
+            t.optimal_steps = optimal;
+        }
+        let mut path = vec![START];
+        let s0 = Model::start_state(run_env);
+        let (outcome, steps, reward) = if new.matching.coverage(q0).covered() {
+            t.plan = "learned";
+            let mut through = Through {
+                agent: &mut *composer.greedy_mut().agent,
+                state: new.state.clone(),
+            };
+            learned_episode(
+                &self.problem,
+                &mut through,
+                self.train,
+                run_env,
+                &mut self.features,
+                new.old.len() + i,
+                seed,
+                |w: &LetterWorld| path.push(w.position()),
+            )?
+        } else {
+            let u = self.problem.advance(q0, Model::state_label(run_env, s0));
+            let plannable = match self.opts.rule {
+                Rule::Safe => {
+                    let v = composer.plan(u, s0);
+                    if e == 0 {
+                        t.planned_score = Some(algo::normalise(v, best));
+                    }
+                    v > 0.0
+                }
+                Rule::Relaxed => composer.relaxed_has_path(u),
+            };
+            if plannable {
+                t.plan = "composed";
+                composed_episode(composer, run_env, seed, q0, self.max_steps, &mut path)?
+            } else {
+                if optimal.is_none() {
+                    t.missing = vec!["(the task cannot be satisfied on this layout)".to_string()];
+                } else if t.plan == "none" && t.missing.is_empty() {
+                    let matching = &new.matching;
+                    t.missing = composer
+                        .missing_edges(u, s0)
+                        .into_iter()
+                        .map(|(a, b)| format!("{} → {}", matching.text(a), matching.text(b)))
+                        .collect();
+                }
+                (Outcome::NoPlan, 0, 0.0)
+            }
+        };
+        t.record(e, outcome, steps, reward, best, self.opts.episodes);
+        let p = t.protocol.as_mut().expect("a letter task has its protocol");
+        if outcome == Outcome::Satisfied {
+            p.steps_sum += u64::from(steps);
+            p.optimal_sum += u64::from(optimal.unwrap_or(steps));
+        }
+        Ok(path)
+    }
 }
 
 /// Runs one composed episode of the task of automaton state `q0` in `env` (reset
