@@ -9,6 +9,7 @@ use crate::algo::sac::SacAgent;
 use crate::algo::{Agent, Algo, Problem};
 use crate::env::{ActionSpace, Env};
 use crate::learn::sac::SacConfig;
+use crate::learn::shared::{SharedDqnConfig, SharedDqnQ};
 use crate::learn::{DqnConfig, DqnQ, Members, ProductDqnQ, QFunctions, Successors, TabularQ};
 use crate::ltl::{Alphabet, Automaton, Prop};
 use crate::run::{Learner, RunConfig};
@@ -62,6 +63,9 @@ pub fn written_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -
     }
     if cfg.learner == Learner::Sac {
         written.sac = resolved_sac_config(cfg, env, automaton);
+    }
+    if cfg.learner == Learner::SharedDqn {
+        written.shared_dqn = resolved_shared_dqn_config(cfg);
     }
     written
 }
@@ -125,6 +129,7 @@ pub fn build_agent<W: World>(
             let agent = match cfg.learner {
                 Learner::Tabular => tabular_agent(world, cfg, setup)?,
                 Learner::Dqn => dqn_agent(world, cfg, setup)?,
+                Learner::SharedDqn => shared_dqn_agent(world, cfg, setup)?,
                 Learner::Sac => anyhow::bail!(
                     "the environment's actions are {}: the sac learner takes continuous \
                      actions (a box) only; use --learner dqn or tabular",
@@ -310,6 +315,45 @@ pub fn dqn_agent<W: World>(
         Algo::HrlE | Algo::HrlL => {
             let (props, options) = option_automaton(world, setup)?;
             let q = DqnQ::new(dqn, lpopl_successors(&options), n_features, actions, seed)?;
+            hrl_agent(cfg, &setup.problem, &options, props, q)
+        }
+    })
+}
+
+/// The shared-torso DQN settings of a run: `cfg.shared_dqn` with the run's γ.
+pub fn resolved_shared_dqn_config(cfg: &RunConfig) -> SharedDqnConfig {
+    let mut shared = cfg.shared_dqn.clone();
+    shared.gamma = cfg.train.gamma as f32;
+    shared
+}
+
+/// The agent of `cfg.algo` over a shared-torso DQN learner: LPOPL's sub-tasks or
+/// HRL's options as its heads. DQN-L learns one member at a time from its own
+/// episodes, which a shared torso does not serve: it is refused.
+pub fn shared_dqn_agent<W: World>(
+    world: &W,
+    cfg: &RunConfig,
+    setup: &mut Setup<W::Env>,
+) -> Result<Box<dyn Agent>> {
+    let shared = resolved_shared_dqn_config(cfg);
+    let p = &setup.problem;
+    let n_features = Env::num_features(&p.env);
+    let actions = discrete_actions(&p.env)?;
+    let seed = cfg.train.seed;
+    Ok(match cfg.algo {
+        Algo::Lpopl => {
+            let successors = lpopl_successors(&p.automaton);
+            let q = SharedDqnQ::new(shared, successors, n_features, actions, seed)?;
+            Box::new(FlatAgent::lpopl(q, &p.automaton))
+        }
+        Algo::DqnL => anyhow::bail!(
+            "dqn-l learns each (task, state) pair from its own episodes, which the \
+             shared-dqn learner's one torso does not serve; use --learner dqn"
+        ),
+        Algo::HrlE | Algo::HrlL => {
+            let (props, options) = option_automaton(world, setup)?;
+            let successors = lpopl_successors(&options);
+            let q = SharedDqnQ::new(shared, successors, n_features, actions, seed)?;
             hrl_agent(cfg, &setup.problem, &options, props, q)
         }
     })

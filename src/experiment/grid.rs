@@ -63,6 +63,7 @@ impl FromStr for Learner {
             "tabular" => Ok(Learner::Tabular),
             "dqn" => Ok(Learner::Dqn),
             "sac" => Ok(Learner::Sac),
+            "shared-dqn" => Ok(Learner::SharedDqn),
             _ => Err(GridError::UnknownLearner(s.to_string())),
         }
     }

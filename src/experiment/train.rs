@@ -87,7 +87,7 @@ pub fn run_with(
         // The zones world's actions are continuous: a discrete learner is refused
         // before the run folder is touched.
         WorldKind::Zones => match cfg.learner {
-            Learner::Tabular | Learner::Dqn => Err(refuse_learner(cfg)),
+            Learner::Tabular | Learner::Dqn | Learner::SharedDqn => Err(refuse_learner(cfg)),
             Learner::Sac => run_in(&Zones, cfg, out, opts, progress, &mut None),
         },
         // The tabular learner's states are cells of one layout: refused where

@@ -18,6 +18,7 @@ use thiserror::Error;
 use crate::algo::hrl::HrlConfig;
 use crate::algo::{Algo, Tasks, TrainConfig};
 use crate::learn::sac::SacConfig;
+use crate::learn::shared::SharedDqnConfig;
 use crate::learn::{DqnConfig, TabularConfig};
 
 /// The function approximator of a run.
@@ -31,6 +32,11 @@ pub enum Learner {
     /// Soft actor-critic, for continuous actions (an environment whose actions
     /// are a box).
     Sac,
+    /// Deep Q-networks whose members share one torso, one linear head each: for
+    /// many members over a wide observation (the letter world).
+    #[serde(rename = "shared-dqn")]
+    #[value(name = "shared-dqn")]
+    SharedDqn,
 }
 
 impl Learner {
@@ -40,6 +46,7 @@ impl Learner {
             Learner::Tabular => "tabular",
             Learner::Dqn => "dqn",
             Learner::Sac => "sac",
+            Learner::SharedDqn => "shared-dqn",
         }
     }
 }
@@ -78,7 +85,7 @@ impl WorldKind {
         match self {
             WorldKind::Craft => ("sequence", Learner::Dqn),
             WorldKind::Zones => ("zones-sequence", Learner::Sac),
-            WorldKind::Letter => ("letter-train", Learner::Dqn),
+            WorldKind::Letter => ("letter-train", Learner::SharedDqn),
         }
     }
 
@@ -160,10 +167,18 @@ pub struct RunConfig {
     /// from the defaults, so the settings of other runs read as before).
     #[serde(skip_serializing_if = "is_default_sac")]
     pub sac: SacConfig,
+    /// The shared-torso DQN learner (used with `learner = "shared-dqn"`; written
+    /// only when it differs from the defaults, as `sac`).
+    #[serde(skip_serializing_if = "is_default_shared_dqn")]
+    pub shared_dqn: SharedDqnConfig,
 }
 
 fn is_default_sac(sac: &SacConfig) -> bool {
     *sac == SacConfig::default()
+}
+
+fn is_default_shared_dqn(shared: &SharedDqnConfig) -> bool {
+    *shared == SharedDqnConfig::default()
 }
 
 impl Default for RunConfig {
@@ -182,6 +197,7 @@ impl Default for RunConfig {
             hrl: HrlConfig::default(),
             dqn: DqnConfig::default(),
             sac: SacConfig::default(),
+            shared_dqn: SharedDqnConfig::default(),
         }
     }
 }

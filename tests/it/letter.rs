@@ -55,7 +55,7 @@ fn a_letter_run_from_flags_and_from_a_settings_file_is_the_same_run() {
     for line in [
         "world = \"letter\"",
         "tasks = \"letter-train\"",
-        "learner = \"dqn\"",
+        "learner = \"shared-dqn\"",
         "map = \"random\"",
     ] {
         assert!(config.contains(line), "{line} in\n{config}");

@@ -312,7 +312,7 @@ fn checkpoint_cost() {
         let mut agent = match learner {
             Learner::Dqn => dqn_agent(&Craft, &cfg, &mut su).unwrap(),
             Learner::Tabular => tabular_agent(&Craft, &cfg, &mut su).unwrap(),
-            Learner::Sac => unreachable!("the craft world's actions are discrete"),
+            Learner::Sac | Learner::SharedDqn => unreachable!("not in this list"),
         };
         let mut timer = Timer {
             tested: Instant::now(),

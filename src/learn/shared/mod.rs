@@ -4,7 +4,7 @@
 //! from every transition as in the bank ([`crate::learn::DqnQ`]), but the hidden
 //! layers are learned by all of them together, so a step costs one network of
 //! K·A outputs instead of K networks: for LetterWorld's 637-float observation and
-//! about 150 members, what makes a million steps take minutes rather than hours.
+//! about 150 members, a step costs one network instead of 150.
 //!
 //! # One step
 //!
@@ -29,11 +29,9 @@
 //! the copy compiled for the CPU's vectors with flush-to-zero set, as the bank's.
 //! The input layer of a sparse batch (at most a quarter of its inputs nonzero,
 //! by default: [`FirstLayer`]) is instead the sum of the weight rows of the
-//! nonzero inputs, and its gradient is scattered into those rows: at
-//! LetterWorld's shape (26 ones among 637 inputs, K = 150, A = 4, B = 32, the
-//! default torso) the whole step takes about 1.3 ms of CPU time against the
-//! product's 1.7 ms (`cargo bench --bench shared_dqn`, AMD EPYC, Zen 3), and
-//! on inputs of zeros and ones it gives the same floats. The step runs on the
+//! nonzero inputs, and its gradient is scattered into those rows (faster than
+//! the product on a one-hot observation: `docs/performance.md`); on inputs of
+//! zeros and ones it gives the same floats. The step runs on the
 //! caller's thread.
 //!
 //! # Determinism
@@ -91,10 +89,9 @@ impl FirstLayer {
 #[serde(default, deny_unknown_fields)]
 pub struct SharedDqnConfig {
     /// Widths of the torso's hidden ReLU layers, shared by every member.
-    /// [default: `[256, 256]`: at LetterWorld's shape a step takes about
-    /// 0.6 ms of CPU time with `[128, 128]`, 1.3 ms with `[256, 256]` and 3.5 to
-    /// 5 ms with `[512, 512]`; 256 is the narrowest that is not much narrower
-    /// than the 600 outputs of 150 heads, at about 22 minutes a million steps]
+    /// [default: `[256, 256]`, the narrowest not much narrower than the 600
+    /// outputs of LetterWorld's 150 heads; its cost against other widths:
+    /// `docs/performance.md`]
     pub torso: Vec<usize>,
     /// Adam learning rate. [default: 1e-4, the bank's]
     #[serde(with = "crate::learn::short_f32")]

@@ -56,7 +56,7 @@ fn the_letter_world_brings_its_tasks_learner_and_random_layouts() {
     let letter = resolve(Some("world = \"letter\"\n"), &[]).unwrap();
     assert_eq!(
         (letter.tasks.clone(), letter.learner, letter.map.as_str()),
-        ("letter-train".into(), Learner::Dqn, "random")
+        ("letter-train".into(), Learner::SharedDqn, "random")
     );
     let fixed = resolve(Some("world = \"letter\"\nmap = \"random:3\"\n"), &[]).unwrap();
     assert_eq!(fixed.map, "random:3");
