@@ -2,15 +2,16 @@
 //! by stage, and write the run folder (`config.toml`, `curve.csv` as it goes,
 //! `summary.json` at the end).
 //!
-//! [`run_in`] reads as its steps: the stages of the run ([`Stages::new`]), a run
-//! already done, the folder's lock, the start (a checkpoint restored, or a fresh
-//! or warm-started agent: [`Stages::build`] builds every agent of the run), the
-//! curve, the stages trained, and the summary.
+//! [`run_in`] reads as its steps: the stages of the run ([`Stages::new`]), the
+//! run folder claimed ([`RunFolder::claim`]: a run already done, the folder's
+//! lock, the start — a checkpoint restored, or a fresh or warm-started agent:
+//! [`Stages::build`] builds every agent of the run — and the curve), the stages
+//! trained, writing the folder through its [`RunHooks`], and the folder finished
+//! with the summary ([`RunHooks::finish`]).
 
 use std::fs;
-use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -20,14 +21,11 @@ use crate::algo::{self, Resumed, TestPoint, TrainStats};
 use crate::env::Env;
 use crate::ltl::TaskSet;
 use crate::run::{
-    Learner, RunConfig, Summary, WorldKind, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE,
+    Learner, RunConfig, Summary, WorldKind, CHECKPOINT_FILE, CONFIG_FILE, CURVE_FILE,
 };
 
 use super::agents::{build_agent, written_config};
-use super::run_folder::{
-    curve_prefix, decode_checkpoint, encode_checkpoint, existing_run, lock_run_folder,
-    write_atomic, write_synced, RunProgress,
-};
+use super::run_folder::{curve_prefix, decode_checkpoint, Claim, RunFolder, RunHooks, RunProgress};
 use super::saved::save_agent;
 use super::transfer;
 use super::world::{BoxedAgent, Craft, Setup, World};
@@ -104,27 +102,14 @@ pub fn run_in<W: World>(
 ) -> Result<Summary> {
     let started = Instant::now();
     let mut stages = Stages::new(world, cfg)?;
-    if !opts.fresh {
-        if let Some(done) = existing_run(out, &stages.written)? {
-            eprintln!(
-                "{}: this run is done already (summary.json, same settings); nothing to do",
-                out.display()
-            );
-            return Ok(done);
-        }
-    }
-    fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let _lock = lock_run_folder(out)?;
-    let _ = fs::remove_file(out.join(SUMMARY_FILE));
-    let Start {
-        progress: so_far,
-        mut resumed,
-        mut setup,
-        mut agent,
-    } = start(&mut stages, out, opts.fresh)?;
+    let folder = stages.folder(&opts);
+    let claim = folder.claim(out, progress, || start(&mut stages, out, opts.fresh))?;
+    let (mut hooks, mut resumed, mut setup, mut agent) = match claim {
+        Claim::Done(summary) => return Ok(summary),
+        Claim::Claimed(hooks, s) => (hooks, s.resumed, s.setup, s.agent),
+    };
     // Wall time of the run's earlier processes, up to the checkpoint resumed.
     let earlier = resumed.as_ref().map_or(0.0, Resumed::seconds);
-    let mut hooks = RunHooks::open(&stages, out, resumed.is_some(), so_far, progress, &opts)?;
     let first = hooks.progress.stage;
     let trainee = (&mut setup, &mut agent, &mut resumed);
     let stats = match train_stages(&mut stages, first, trainee, &mut hooks) {
@@ -134,17 +119,14 @@ pub fn run_in<W: World>(
             return Err(e);
         }
     };
-    let so_far = hooks.close()?;
-    let seconds = earlier + started.elapsed().as_secs_f64();
-    let summary = summary_of(cfg, &setup, agent.as_ref(), &stats, so_far, seconds);
-    if opts.save {
-        save_agent(out, &setup.problem.automaton, agent.as_ref())?;
-    }
-    write_atomic(
-        &out.join(SUMMARY_FILE),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    let _ = fs::remove_file(out.join(CHECKPOINT_FILE));
+    let summary = hooks.finish(|so_far, out| {
+        let seconds = earlier + started.elapsed().as_secs_f64();
+        let summary = summary_of(cfg, &setup, agent.as_ref(), &stats, so_far, seconds);
+        if opts.save {
+            save_agent(out, &setup.problem.automaton, agent.as_ref())?;
+        }
+        Ok(summary)
+    })?;
     *trained = Some(agent);
     Ok(summary)
 }
@@ -197,6 +179,19 @@ impl<'w, W: World> Stages<'w, W> {
         })
     }
 
+    /// What the run writes into its folder `out`, treated as `opts` say.
+    fn folder(&self, opts: &RunOptions) -> RunFolder {
+        let tasks = &self.tasks;
+        RunFolder {
+            written: self.written.clone(),
+            config_text: self.config_text.clone(),
+            task_names: (0..tasks.tasks.len()).map(|i| tasks.task_name(i)).collect(),
+            columns: self.total(),
+            fresh: opts.fresh,
+            stop: opts.stop.clone(),
+        }
+    }
+
     /// The number of tasks of the whole run.
     fn total(&self) -> usize {
         *self.present.last().expect("one stage at least")
@@ -220,45 +215,42 @@ impl<'w, W: World> Stages<'w, W> {
     }
 }
 
-/// What a run starts from: its progress so far, the loop state of a checkpoint
-/// resumed, and the problem and agent of its first stage.
+/// What a run starts from: the loop state of a checkpoint resumed, and the
+/// problem and agent of its first stage.
 struct Start<E: Env> {
-    progress: RunProgress,
     resumed: Option<Resumed>,
     setup: Setup<E>,
     agent: BoxedAgent<E>,
 }
 
 /// The start of a run in `out`: its checkpoint unless `fresh` (if there is one and
-/// it is usable), else the agent of the first stage.
-fn start<W: World>(stages: &mut Stages<'_, W>, out: &Path, fresh: bool) -> Result<Start<W::Env>> {
+/// it is usable) and the progress it records, else the agent of the first stage
+/// (and no progress yet).
+fn start<W: World>(
+    stages: &mut Stages<'_, W>,
+    out: &Path,
+    fresh: bool,
+) -> Result<(Option<RunProgress>, Start<W::Env>)> {
     if !fresh && out.join(CHECKPOINT_FILE).exists() {
-        if let Some(restored) = restore_checkpoint(stages, out)? {
-            return Ok(restored);
+        if let Some((progress, restored)) = restore_checkpoint(stages, out)? {
+            return Ok((Some(progress), restored));
         }
     }
     let (setup, agent) = first_agent(stages, out)?;
-    let progress = RunProgress {
-        config: stages.config_text.clone(),
-        rows: 0,
-        steps_to_1: None,
-        last: None,
-        stage: 0,
-    };
-    Ok(Start {
-        progress,
+    let fresh_start = Start {
         resumed: None,
         setup,
         agent,
-    })
+    };
+    Ok((None, fresh_start))
 }
 
-/// Reads the checkpoint of `out`, if it is this run's and whole; else says why not
-/// on stderr and returns None.
+/// Reads the checkpoint of `out` and the progress it records, if it is this run's
+/// and whole; else says why not on stderr and returns None.
 fn restore_checkpoint<W: World>(
     stages: &mut Stages<'_, W>,
     out: &Path,
-) -> Result<Option<Start<W::Env>>> {
+) -> Result<Option<(RunProgress, Start<W::Env>)>> {
     let (ckpt_path, curve_path) = (out.join(CHECKPOINT_FILE), out.join(CURVE_FILE));
     let mut attempt = || -> std::result::Result<_, String> {
         let bytes = fs::read(&ckpt_path).map_err(|e| e.to_string())?;
@@ -286,12 +278,12 @@ fn restore_checkpoint<W: World>(
                 out.display(),
                 r.step()
             );
-            Ok(Some(Start {
-                progress: saved,
+            let restored = Start {
                 resumed: Some(r),
                 setup,
                 agent,
-            }))
+            };
+            Ok(Some((saved, restored)))
         }
         Err(why) => {
             eprintln!(
@@ -327,100 +319,6 @@ fn first_agent<W: World>(stages: &mut Stages<'_, W>, out: &Path) -> Result<Built
         );
     }
     Ok((setup, agent))
-}
-
-/// The run folder's writers, called by the training loop.
-struct RunHooks<P> {
-    curve: std::io::BufWriter<fs::File>,
-    checkpoint: PathBuf,
-    progress: RunProgress,
-    report: P,
-    stop: Option<Arc<AtomicBool>>,
-    /// Task columns of the curve: every task of the run, those that have not
-    /// arrived yet empty.
-    columns: usize,
-}
-
-impl<P: FnMut(&TestPoint)> RunHooks<P> {
-    /// The writers of the run folder `out`, with the run's progress so far;
-    /// `report` is told every test point.
-    fn open<W: World>(
-        stages: &Stages<'_, W>,
-        out: &Path,
-        resumed: bool,
-        progress: RunProgress,
-        report: P,
-        opts: &RunOptions,
-    ) -> Result<Self> {
-        let curve = open_curve(out, resumed, &stages.config_text, &stages.tasks)?;
-        Ok(RunHooks {
-            curve: std::io::BufWriter::new(curve),
-            checkpoint: out.join(CHECKPOINT_FILE),
-            progress,
-            report,
-            stop: opts.stop.clone(),
-            columns: stages.total(),
-        })
-    }
-
-    /// Flushes and closes the curve; the run's progress at its end.
-    fn close(mut self) -> Result<RunProgress> {
-        self.curve.flush()?;
-        Ok(self.progress)
-    }
-}
-
-/// Opens `curve.csv` to append to (a resumed run) or writes `config.toml` and the
-/// curve's header (a fresh one, whose old checkpoint goes).
-fn open_curve(out: &Path, resumed: bool, config_text: &str, tasks: &TaskSet) -> Result<fs::File> {
-    let curve_path = out.join(CURVE_FILE);
-    if resumed {
-        return fs::OpenOptions::new()
-            .append(true)
-            .open(&curve_path)
-            .with_context(|| format!("cannot open {}", curve_path.display()));
-    }
-    let _ = fs::remove_file(out.join(CHECKPOINT_FILE));
-    write_atomic(&out.join(CONFIG_FILE), config_text.as_bytes())?;
-    let mut f = fs::File::create(&curve_path)
-        .with_context(|| format!("cannot create {}", curve_path.display()))?;
-    let names: Vec<String> = (0..tasks.tasks.len()).map(|i| tasks.task_name(i)).collect();
-    writeln!(f, "step,{},mean", names.join(","))?;
-    Ok(f)
-}
-
-impl<P: FnMut(&TestPoint)> algo::Hooks for RunHooks<P> {
-    fn on_test(&mut self, point: &TestPoint) -> Result<()> {
-        let mut cells: Vec<String> = point.rewards.iter().map(|r| format!("{r:.6}")).collect();
-        cells.resize(self.columns.max(cells.len()), String::new());
-        writeln!(
-            self.curve,
-            "{},{},{:.6}",
-            point.step,
-            cells.join(","),
-            point.mean()
-        )?;
-        self.curve.flush()?;
-        self.progress.rows += 1;
-        if self.progress.steps_to_1.is_none() && point.mean() >= 1.0 - 1e-9 {
-            self.progress.steps_to_1 = Some(point.step);
-        }
-        (self.report)(point);
-        self.progress.last = Some((point.step, point.rewards.clone()));
-        Ok(())
-    }
-
-    fn on_checkpoint(&mut self, _step: u64, state: &[u8]) -> Result<()> {
-        // The curve rows the checkpoint counts must survive a power loss too.
-        self.curve.get_ref().sync_data()?;
-        write_synced(&self.checkpoint, &encode_checkpoint(&self.progress, state)?)
-    }
-
-    fn should_stop(&mut self) -> bool {
-        self.stop
-            .as_ref()
-            .is_some_and(|s| s.load(Ordering::Relaxed))
-    }
 }
 
 /// The problem, agent and loop state the stages train, handed on from stage to
