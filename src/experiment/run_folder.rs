@@ -1,5 +1,5 @@
-//! The run folder on disk: its life in a run ([`RunFolder::claim`], then the
-//! training loop's writers [`RunHooks`], then [`RunHooks::finish`]), its checkpoint format, its lock, atomic writes,
+//! The run folder on disk: its life in a run (`RunFolder::claim`, then the
+//! training loop's writers `RunHooks`, then `RunHooks::finish`), its checkpoint format, its lock, atomic writes,
 //! the settings clash check, and the default folder of a configuration.
 
 use std::fs;

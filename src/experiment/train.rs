@@ -2,12 +2,12 @@
 //! by stage, and write the run folder (`config.toml`, `curve.csv` as it goes,
 //! `summary.json` at the end).
 //!
-//! [`run_in`] reads as its steps: the stages of the run ([`Stages::new`]), the
-//! run folder claimed ([`RunFolder::claim`]: a run already done, the folder's
+//! [`run_in`] reads as its steps: the stages of the run (`Stages::new`), the
+//! run folder claimed (`RunFolder::claim`: a run already done, the folder's
 //! lock, the start — a checkpoint restored, or a fresh or warm-started agent:
-//! [`Stages::build`] builds every agent of the run — and the curve), the stages
-//! trained, writing the folder through its [`RunHooks`], and the folder finished
-//! with the summary ([`RunHooks::finish`]).
+//! `Stages::build` builds every agent of the run — and the curve), the stages
+//! trained, writing the folder through its `RunHooks`, and the folder finished
+//! with the summary (`RunHooks::finish`).
 
 use std::fs;
 use std::path::Path;
