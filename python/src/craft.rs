@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use numpy::PyArray1;
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFrozenSet, PyInt, PyString};
 
@@ -14,7 +14,7 @@ use lpopl::env::craft::{
 use lpopl::env::Env;
 use lpopl::ltl::TaskSet;
 
-use crate::episode::{Episode, Playing, Reset, Stepped, WorldInfo};
+use crate::episode::{discrete_action, Episode, Playing, Reset, Stepped, WorldInfo};
 use crate::errors;
 use crate::ltl::{lock, Formula};
 
@@ -154,15 +154,8 @@ impl CraftCore {
     /// Takes `action` (0 up, 1 right, 2 down, 3 left). Returns
     /// `(obs, reward, terminated, truncated, info)`.
     fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<Stepped<'py>> {
-        let a: i64 = action.extract().map_err(|_| {
-            PyTypeError::new_err(format!("an action is an int in 0..4, not {action}"))
-        })?;
-        if !(0..4).contains(&a) {
-            return Err(PyValueError::new_err(format!(
-                "action {a} is not one of 0 (up), 1 (right), 2 (down), 3 (left)"
-            )));
-        }
-        let step = self.play.world.step(&(a as usize));
+        let a = discrete_action(action, &["up", "right", "down", "left"])?;
+        let step = self.play.world.step(&a);
         self.play.stepped(py, step.label)
     }
 

@@ -309,3 +309,25 @@ impl<W: Env + WorldInfo> Playing<W> {
         Ok((obs, info))
     }
 }
+
+/// A discrete action from Python: an int in `0..names.len()`, `names` saying what
+/// each one does (in the error of one out of range).
+pub fn discrete_action(action: &Bound<'_, PyAny>, names: &[&str]) -> PyResult<usize> {
+    let n = names.len();
+    let a: i64 = action.extract().map_err(|_| {
+        PyTypeError::new_err(format!("an action is an int in 0..{n}, not {action}"))
+    })?;
+    if !(0..n as i64).contains(&a) {
+        let each: Vec<String> = names
+            .iter()
+            .enumerate()
+            .map(|(i, m)| format!("{i} ({m})"))
+            .collect();
+        let (last, first) = each.split_last().expect("an action at least");
+        return Err(PyValueError::new_err(format!(
+            "action {a} is not one of {}, {last}",
+            first.join(", ")
+        )));
+    }
+    Ok(a as usize)
+}

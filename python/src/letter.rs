@@ -2,7 +2,7 @@
 //! Python class adds the Gymnasium base class, the spaces, the seeding and the
 //! image rendering).
 
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFrozenSet, PyString};
 
@@ -13,7 +13,7 @@ use lpopl::env::Env;
 use lpopl::ltl::{Alphabet, Automaton};
 
 use crate::craft::load_tasks_over;
-use crate::episode::{Episode, Playing, Reset, Stepped, WorldInfo};
+use crate::episode::{discrete_action, Episode, Playing, Reset, Stepped, WorldInfo};
 use crate::errors;
 use crate::ltl::{lock, Formula};
 
@@ -100,15 +100,8 @@ impl LetterCore {
     /// Takes `action` (0 up, 1 down, 2 left, 3 right). Returns
     /// `(obs, reward, terminated, truncated, info)`.
     fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<Stepped<'py>> {
-        let a: i64 = action.extract().map_err(|_| {
-            PyTypeError::new_err(format!("an action is an int in 0..4, not {action}"))
-        })?;
-        if !(0..4).contains(&a) {
-            return Err(PyValueError::new_err(format!(
-                "action {a} is not one of 0 (up), 1 (down), 2 (left), 3 (right)"
-            )));
-        }
-        let step = self.play.world.step(&(a as usize));
+        let a = discrete_action(action, &["up", "down", "left", "right"])?;
+        let step = self.play.world.step(&a);
         self.play.stepped(py, step.label)
     }
 
