@@ -238,7 +238,9 @@ class LPOPL:
       the state [default: ``info["labels"]``]. A name that no task mentions is
       ignored, unless ``strict=True``.
     - ``learner``: ``"dqn"`` (features: the observation flattened to float32 with
-      ``gymnasium.spaces.flatten``) or ``"tabular"`` (needs a state index: the
+      ``gymnasium.spaces.flatten``), ``"shared-dqn"`` (features as for DQN; one
+      network whose torso all sub-tasks share, one head each: for many sub-tasks
+      over a wide observation) or ``"tabular"`` (needs a state index: the
       observation of a ``Discrete`` space, or ``state``) for ``Discrete``
       actions; ``"sac"`` (features as for DQN; one soft actor-critic per
       sub-task, sharing one replay buffer) for ``Box`` actions [default:
@@ -645,8 +647,10 @@ def _make_adapter(
             "space (learner 'dqn' or 'tabular') or a Box (learner 'sac'); wrap the "
             "environment so that its actions are one of those"
         )
-    if learner not in ("dqn", "tabular", "sac"):
-        raise ValueError(f"learner {learner!r} is not one of 'dqn', 'tabular', 'sac'")
+    if learner not in ("dqn", "shared-dqn", "tabular", "sac"):
+        raise ValueError(
+            f"learner {learner!r} is not one of 'dqn', 'shared-dqn', 'tabular', 'sac'"
+        )
     if isinstance(acts, spaces.Box):
         if learner != "sac":
             raise ValueError(
@@ -674,7 +678,7 @@ def _make_adapter(
             f"{who} needs a state index: the observation space is {space!r}, not "
             "Discrete; pass state=callable(obs, info) -> int"
         )
-    features = learner in ("dqn", "sac")
+    features = learner in ("dqn", "shared-dqn", "sac")
     if features:
         try:
             spaces.flatdim(space)

@@ -292,7 +292,7 @@ model_methods! {
         with_core!(&self.core, c => c.cfg.algo.name())
     }
 
-    /// The learner, `"tabular"`, `"dqn"` or `"sac"`.
+    /// The learner, `"tabular"`, `"dqn"`, `"shared-dqn"` or `"sac"`.
     #[getter]
     fn learner(&self) -> &'static str {
         with_core!(&self.core, c => c.cfg.learner.as_str())

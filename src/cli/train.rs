@@ -55,7 +55,7 @@ pub struct TrainArgs {
     #[arg(long, value_enum)]
     algo: Option<Algo>,
     /// The learner of the Q-functions (`learner`). [default: the world's: dqn, the
-    /// paper's, in the craft world; sac in the zones world; dqn in the letter
+    /// paper's, in the craft world; sac in the zones world; shared-dqn in the letter
     /// world]
     #[arg(long, value_enum)]
     learner: Option<Learner>,

@@ -80,7 +80,7 @@ impl WorldKind {
     /// name none ([`Settings::resolve`]): the craft world's are the paper's
     /// (`sequence`, DQN), the zones world's its own sequence tasks and SAC (its
     /// actions are continuous), the letter world's its training family
-    /// (`letter-train`) and DQN.
+    /// (`letter-train`) and the shared-torso DQN.
     pub fn defaults(self) -> (&'static str, Learner) {
         match self {
             WorldKind::Craft => ("sequence", Learner::Dqn),
@@ -127,7 +127,7 @@ pub struct RunConfig {
     pub algo: Algo,
     /// The learner of the Q-functions. [default: the world's
     /// ([`WorldKind::defaults`]): dqn (the paper) in the craft world, sac in the
-    /// zones world, dqn in the letter world]
+    /// zones world, shared-dqn in the letter world]
     pub learner: Learner,
     /// The task set: a built-in name (`sequence`, `interleaving`, `safety`; in the
     /// zones world `zones-sequence`, `zones-interleaving`, `zones-avoidance`; in
