@@ -216,6 +216,22 @@ fn each_task<E: Env + Clone, P>(
     Ok(())
 }
 
+/// The options of a composed evaluation: `rule` and the flags, the tolerance checked.
+fn eval_options(a: &EvalArgs, rule: Rule) -> Result<EvalOptions> {
+    if !(0.0..=1.0).contains(&a.tolerance) {
+        bail!(
+            "--tolerance takes a probability in [0, 1] (got {})",
+            a.tolerance
+        );
+    }
+    Ok(EvalOptions {
+        rule,
+        slip: a.slip,
+        episodes: a.episodes,
+        tolerance: a.tolerance,
+    })
+}
+
 /// `eval --tasks`: coverage and zero-shot scores on another task set.
 fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
     let rule = match a.compose {
@@ -224,18 +240,7 @@ fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
         ComposeMode::Off => None,
     };
     if let Some(rule) = rule {
-        if !(0.0..=1.0).contains(&a.tolerance) {
-            bail!(
-                "--tolerance takes a probability in [0, 1] (got {})",
-                a.tolerance
-            );
-        }
-        let opts = EvalOptions {
-            rule,
-            slip: a.slip,
-            episodes: a.episodes,
-            tolerance: a.tolerance,
-        };
+        let opts = eval_options(a, rule)?;
         let r = compose_eval(&a.load, tasks, a.map.as_deref(), opts)?;
         if a.json {
             outln!("{}", serde_json::to_string_pretty(&r)?);
@@ -297,18 +302,7 @@ fn letter_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
              protocol, every task run (composed where not covered)"
         ),
     };
-    if !(0.0..=1.0).contains(&a.tolerance) {
-        bail!(
-            "--tolerance takes a probability in [0, 1] (got {})",
-            a.tolerance
-        );
-    }
-    let opts = EvalOptions {
-        rule,
-        slip: a.slip,
-        episodes: a.episodes,
-        tolerance: a.tolerance,
-    };
+    let opts = eval_options(a, rule)?;
     let (r, first) = letter_eval(&a.load, tasks, a.map.as_deref(), opts)?;
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&r)?);
