@@ -1,6 +1,5 @@
 //! `lpopl map`: generate, search adversarial maps, show.
 
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -9,6 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use lpopl::env::craft::{draw, Cell, CraftMap, LEGEND};
 use lpopl::env::generate::generate;
+use lpopl::env::svg::Grid;
 use lpopl::eval::adversarial::search;
 
 #[derive(Subcommand)]
@@ -95,54 +95,23 @@ pub fn run(cmd: MapCommand) -> Result<()> {
 
 /// The map as an SVG drawing: walls dark, objects coloured with their letter.
 fn to_svg(m: &CraftMap) -> String {
-    const S: usize = 24;
-    let (w, h) = (m.width() * S, m.height() * S);
-    let mut out = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" \
-         viewBox=\"0 0 {w} {h}\" font-family=\"monospace\" font-size=\"14\">\n\
-         <rect width=\"{w}\" height=\"{h}\" fill=\"#fafafa\"/>\n"
-    );
-    let text = |out: &mut String, x: usize, y: usize, t: char, colour: &str| {
-        let _ = writeln!(
-            out,
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" fill=\"{colour}\">{t}</text>",
-            x + S / 2,
-            y + S / 2 + 5
-        );
-    };
+    let mut g = Grid::new(m.width(), m.height(), 24, 14);
     for r in 0..m.height() {
         for c in 0..m.width() {
-            let (x, y) = (c * S, r * S);
             match m.cell(r, c) {
-                Cell::Wall => {
-                    let _ = writeln!(
-                        out,
-                        "<rect x=\"{x}\" y=\"{y}\" width=\"{S}\" height=\"{S}\" fill=\"#37474f\"/>"
-                    );
-                }
+                Cell::Wall => g.fill(r, c, "#37474f", false),
                 Cell::Object(l) => {
                     let colour = LEGEND.iter().find(|e| e.0 == l).map_or("#ccc", |e| e.2);
-                    let _ = writeln!(
-                        out,
-                        "<rect x=\"{x}\" y=\"{y}\" width=\"{S}\" height=\"{S}\" fill=\"{colour}\" \
-                         stroke=\"#fff\"/>"
-                    );
-                    text(&mut out, x, y, l, "#000");
+                    g.fill(r, c, colour, true);
+                    g.letter(r, c, l, "#000");
                 }
                 Cell::Empty => {}
             }
             if (r, c) == m.agent() {
-                let _ = writeln!(
-                    out,
-                    "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"#d32f2f\"/>",
-                    x + S / 2,
-                    y + S / 2,
-                    S / 3
-                );
-                text(&mut out, x, y, 'A', "#fff");
+                g.disc(r, c, g.cell() / 3, "#d32f2f");
+                g.letter(r, c, 'A', "#fff");
             }
         }
     }
-    out.push_str("</svg>\n");
-    out
+    g.finish()
 }

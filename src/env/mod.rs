@@ -7,6 +7,7 @@
 pub mod craft;
 pub mod generate;
 pub mod letter;
+pub mod svg;
 pub mod zones;
 
 use crate::ltl::{Label, Vocab};

@@ -1,8 +1,7 @@
 //! Drawing a layout: as text, and as SVG.
 
-use std::fmt::Write as _;
-
 use super::layout::{Layout, LETTERS, SIZE};
+use crate::env::svg::Grid;
 
 /// The SVG fill of each letter's cells, in [`LETTERS`] order.
 pub const COLOURS: [&str; 12] = [
@@ -41,67 +40,35 @@ pub fn draw_path(layout: &Layout, path: &[(usize, usize)]) -> String {
 /// a red disc marked `A`, on its last cell (no agent for an empty path). The
 /// grid's lines are dashed: its edges wrap.
 pub fn svg(layout: &Layout, path: &[(usize, usize)]) -> String {
-    const S: usize = 32;
-    let side = SIZE * S;
-    let mut out = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{side}\" height=\"{side}\" \
-         viewBox=\"0 0 {side} {side}\" font-family=\"monospace\" font-size=\"16\">\n\
-         <rect width=\"{side}\" height=\"{side}\" fill=\"#fafafa\"/>\n"
-    );
-    let text = |out: &mut String, x: usize, y: usize, t: char, colour: &str| {
-        let _ = writeln!(
-            out,
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" fill=\"{colour}\">{t}</text>",
-            x + S / 2,
-            y + S / 2 + 5
-        );
-    };
+    let mut g = Grid::new(SIZE, SIZE, 32, 16);
+    let s = g.cell();
     for r in 0..SIZE {
         for c in 0..SIZE {
-            let (x, y) = (c * S, r * S);
             if let Some(l) = layout.letter(r, c) {
                 let colour = LETTERS
                     .iter()
                     .position(|&k| k == l)
                     .map_or("#ccc", |i| COLOURS[i]);
-                let _ = writeln!(
-                    out,
-                    "<rect x=\"{x}\" y=\"{y}\" width=\"{S}\" height=\"{S}\" fill=\"{colour}\" \
-                     stroke=\"#fff\"/>"
-                );
-                text(&mut out, x, y, l, "#000");
+                g.fill(r, c, colour, true);
+                g.letter(r, c, l, "#000");
             }
         }
     }
+    let side = SIZE * s;
     for i in 1..SIZE {
-        let _ = writeln!(
-            out,
-            "<path d=\"M{p} 0V{side}M0 {p}H{side}\" stroke=\"#cfd8dc\" stroke-dasharray=\"2 3\"/>",
-            p = i * S
-        );
+        let p = i * s;
+        g.raw(&format!(
+            "<path d=\"M{p} 0V{side}M0 {p}H{side}\" stroke=\"#cfd8dc\" stroke-dasharray=\"2 3\"/>"
+        ));
     }
     if let Some((&(ar, ac), before)) = path.split_last() {
         for &(r, c) in before {
-            let _ = writeln!(
-                out,
-                "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"#546e7a\"/>",
-                c * S + S / 2,
-                r * S + S / 2,
-                S / 8
-            );
+            g.disc(r, c, s / 8, "#546e7a");
         }
-        let (x, y) = (ac * S, ar * S);
-        let _ = writeln!(
-            out,
-            "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"#d32f2f\"/>",
-            x + S / 2,
-            y + S / 2,
-            S / 3
-        );
-        text(&mut out, x, y, 'A', "#fff");
+        g.disc(ar, ac, s / 3, "#d32f2f");
+        g.letter(ar, ac, 'A', "#fff");
     }
-    out.push_str("</svg>\n");
-    out
+    g.finish()
 }
 
 #[cfg(test)]
