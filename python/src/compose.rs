@@ -151,6 +151,7 @@ pub(crate) fn compose_config(gamma: f64, test_steps: u64) -> ComposeConfig {
         option_steps: test_steps.min(u64::from(u32::MAX)) as u32,
         tolerance: 0.0,
         rule: Rule::Safe,
+        interrupt: false,
     }
 }
 

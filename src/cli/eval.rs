@@ -54,6 +54,11 @@ pub struct EvalArgs {
     /// option may have to be allowed.
     #[arg(long, default_value_t = 0.0, requires = "tasks")]
     tolerance: f64,
+    /// With --compose safe: interrupt a running option as soon as another is worth
+    /// more from the state reached, choosing again after every step (`on`), or only
+    /// when an option ends (`off`). [default: on for letter runs, off for craft runs]
+    #[arg(long, value_name = "on|off", value_parser = on_off, requires = "tasks")]
+    interrupt: Option<bool>,
     /// The semantics the run must have been trained under (`cosafe` or `ltlf`); the
     /// run's own is used either way, this only checks it (and `--tasks` are read
     /// under it). [default: the run's]
@@ -65,6 +70,15 @@ pub struct EvalArgs {
     /// layout with the path, with --tasks each task's first episode).
     #[arg(long, value_name = "text")]
     render: Option<String>,
+}
+
+/// Reads `on` or `off`.
+fn on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("takes `on` or `off` (got `{s}`)")),
+    }
 }
 
 /// How `eval --tasks` runs uncovered tasks.
@@ -229,6 +243,7 @@ fn eval_options(a: &EvalArgs, rule: Rule) -> Result<EvalOptions> {
         slip: a.slip,
         episodes: a.episodes,
         tolerance: a.tolerance,
+        interrupt: a.interrupt,
     })
 }
 
@@ -249,8 +264,8 @@ fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
         }
         return Ok(());
     }
-    if a.slip.is_some() || a.episodes != 1 || a.tolerance != 0.0 {
-        bail!("--slip, --episodes and --tolerance need composition (--compose safe or relaxed)");
+    if a.slip.is_some() || a.episodes != 1 || a.tolerance != 0.0 || a.interrupt.is_some() {
+        bail!("--slip, --episodes, --tolerance and --interrupt need composition (--compose safe or relaxed)");
     }
     let z = zero_shot(&a.load, tasks, a.map.as_deref())?;
     if a.json {

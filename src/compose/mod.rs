@@ -108,6 +108,13 @@ pub struct ComposeConfig {
     pub tolerance: f64,
     /// The rule that chooses options. [default: safe]
     pub rule: Rule,
+    /// Under the safe rule, whether a running option is interrupted as soon as
+    /// another option is worth more from the state reached (Sutton, Precup and
+    /// Singh's interruption of options, 1999): the planner then chooses again
+    /// after every step, not only when an option ends. With exact exit models an
+    /// interrupted plan is worth at least what the committed one is.
+    /// [default: false]
+    pub interrupt: bool,
 }
 
 impl Default for ComposeConfig {
@@ -117,6 +124,7 @@ impl Default for ComposeConfig {
             option_steps: 100,
             tolerance: 0.0,
             rule: Rule::Safe,
+            interrupt: false,
         }
     }
 }

@@ -75,6 +75,9 @@ pub struct Composer<'a, W: Model, G: Greedy> {
     /// The relaxed rule's probabilities of taking a wanted edge, per (option,
     /// task state), over all world states.
     relaxed: HashMap<(StateId, StateId), Vec<f64>>,
+    /// Per (option, task state) once the task state is solved: the option's
+    /// falsification probabilities and values, for interruption.
+    settled: HashMap<(StateId, StateId), (Vec<f64>, Vec<f64>)>,
     /// Backward option summaries computed.
     summaries: usize,
     /// Seconds spent building exit models.
@@ -142,6 +145,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
             solved: HashMap::new(),
             falsify: HashMap::new(),
             relaxed: HashMap::new(),
+            settled: HashMap::new(),
             summaries: 0,
             exit_seconds: 0.0,
             plan_seconds: 0.0,
@@ -403,6 +407,24 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         }
     }
 
+    /// Whether, at world state `s` in task state `u`, the running option `o` is
+    /// worth less than the plan's choice there (or may falsify the task), so that
+    /// an interrupting run ([`ComposeConfig::interrupt`]) chooses again.
+    fn worth_switching(&mut self, o: StateId, u: StateId, s: usize) -> bool {
+        if self.cfg.rule != Rule::Safe {
+            return false;
+        }
+        let best = self.plan(u, s);
+        if !self.settled.contains_key(&(o, u)) {
+            // `u` and the task states after it are solved: the option's values
+            // there no longer change.
+            let (falsify, value, _) = self.summary_inner(o, u);
+            self.settled.insert((o, u), (falsify, value));
+        }
+        let (falsify, value) = &self.settled[&(o, u)];
+        falsify[s] > self.cfg.tolerance || value[s] + 1e-12 < best
+    }
+
     /// The task's edges (u → v, v not `false`, u ≠ v) reachable from `u0`, by class.
     fn edges(&self, u0: StateId) -> Vec<(StateId, StateId, Vec<usize>)> {
         task_edges(self.automaton, u0)
@@ -644,6 +666,9 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
                 }
                 if step.terminated || step.truncated {
                     return Ok(ep);
+                }
+                if self.cfg.interrupt && self.worth_switching(o, u, state(env)) {
+                    break;
                 }
             }
         }

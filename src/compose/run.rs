@@ -106,6 +106,10 @@ pub struct EvalOptions {
     pub episodes: u32,
     /// The largest falsification probability of an allowed option. [default: 0]
     pub tolerance: f64,
+    /// Whether a running option is interrupted as soon as another is worth more
+    /// ([`ComposeConfig::interrupt`]). [default: the world's: on in the letter
+    /// world, off in the craft world, where the zero-shot studies ran without]
+    pub interrupt: Option<bool>,
 }
 
 /// One task of a composed evaluation.
@@ -163,6 +167,17 @@ pub struct TaskProtocol {
     /// The optimum's steps over the satisfied episodes, summed.
     #[serde(skip)]
     pub optimal_sum: u64,
+    /// The episodes whose path progressed the task at all (so made a first
+    /// choice: the letter it first progressed the task on).
+    pub first_choices: u32,
+    /// Of those, the episodes whose first choice is that of some shortest
+    /// satisfying path on their layout.
+    pub optimal_first_choices: u32,
+    /// Of those, the episodes on a trap layout: every nearest first progression
+    /// from the start makes the whole task longer than its optimum.
+    pub traps: u32,
+    /// Of the trap episodes, those whose first choice was optimal.
+    pub optimal_trap_choices: u32,
 }
 
 /// The totals of a letter-world evaluation beside [`ComposeReport`]'s
@@ -173,6 +188,14 @@ pub struct Protocol {
     pub mean_steps: Option<f64>,
     /// The mean of the exact optimum's steps over the same episodes.
     pub optimal_mean_steps: Option<f64>,
+    /// The tasks' [`TaskProtocol::first_choices`], summed.
+    pub first_choices: u32,
+    /// The tasks' [`TaskProtocol::optimal_first_choices`], summed.
+    pub optimal_first_choices: u32,
+    /// The tasks' [`TaskProtocol::traps`], summed.
+    pub traps: u32,
+    /// The tasks' [`TaskProtocol::optimal_trap_choices`], summed.
+    pub optimal_trap_choices: u32,
     /// Where the episodes' layouts came from: `random` (a new layout every
     /// episode, from seeds no training episode drew) or `fixed` (the run's).
     pub layouts: &'static str,
@@ -185,6 +208,8 @@ pub struct ComposeReport {
     pub rule: Rule,
     /// The slip probability evaluated under.
     pub slip: f64,
+    /// Whether options were interrupted ([`EvalOptions::interrupt`]).
+    pub interrupt: bool,
     /// Episodes per task.
     pub episodes: u32,
     /// Every task, in file order.
@@ -234,6 +259,10 @@ pub fn compose_eval(
 ) -> Result<ComposeReport> {
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
+    let opts = EvalOptions {
+        interrupt: Some(opts.interrupt.unwrap_or(false)),
+        ..opts
+    };
     let (cfg, mut setup, mut agent) = load_agent(dir, map)?;
     let env = with_slip(setup.problem.env.clone(), opts.slip)?;
     let new = match_new_tasks(&cfg, &mut setup, &env, tasks, dir)?;
@@ -243,6 +272,7 @@ pub fn compose_eval(
         option_steps: cfg.train.test_steps as u32,
         tolerance: opts.tolerance,
         rule: opts.rule,
+        interrupt: opts.interrupt == Some(true),
     };
     let greedy = AgentGreedy::new(agent.as_mut(), &env);
     let mut composer = Composer::new(&env, &automaton, &new.matching.learned, greedy, ccfg);
@@ -532,6 +562,7 @@ fn report(
     ComposeReport {
         rule: opts.rule,
         slip,
+        interrupt: opts.interrupt.unwrap_or(false),
         episodes: opts.episodes,
         satisfied,
         falsified: sum(|t| t.falsified),

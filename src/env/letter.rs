@@ -81,7 +81,7 @@ pub use layout::{
     letter_prop, moved, path_of, Layout, LayoutError, ACTION_NAMES, CELLS, COPIES, DOWN, LEFT,
     LETTERS, RIGHT, SIZE, START, UP,
 };
-pub use optimum::optimal_path;
+pub use optimum::{first_choice, optimal_path, FirstChoice};
 pub use render::{draw, draw_path, svg, COLOURS};
 
 use super::{ActionSpace, Env, Model, Step};

@@ -27,7 +27,9 @@ use super::{
 };
 use crate::algo::{self, Problem, TrainConfig};
 use crate::compose::{ComposeConfig, Composer, Outcome, Rule};
-use crate::env::letter::{optimal_path, vocab, Layout, LetterWorld, START, TIME_LIMIT};
+use crate::env::letter::{
+    first_choice, optimal_path, vocab, Layout, LetterWorld, START, TIME_LIMIT,
+};
 use crate::env::{Env, Model};
 use crate::eval::optimal::value_of_steps;
 use crate::experiment::letter::Letter;
@@ -66,6 +68,10 @@ pub fn letter_eval(
 ) -> Result<(super::ComposeReport, Vec<LetterEpisode>)> {
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
+    let opts = EvalOptions {
+        interrupt: Some(opts.interrupt.unwrap_or(true)),
+        ..opts
+    };
     ensure!(
         opts.slip.is_none(),
         "--slip is for craft-world runs: the letter world's moves are deterministic"
@@ -85,6 +91,7 @@ pub fn letter_eval(
         option_steps: max_steps,
         tolerance: opts.tolerance,
         rule: opts.rule,
+        interrupt: opts.interrupt == Some(true),
     };
     let fixed = env0.fixed_layout().then(|| *env0.layout());
     let seeds = eval_seeds(cfg.train.seed, opts.episodes);
@@ -224,6 +231,12 @@ impl Episodes<'_> {
             p.steps_sum += u64::from(steps);
             p.optimal_sum += u64::from(optimal.unwrap_or(steps));
         }
+        if let Some(c) = first_choice(&layout, self.automaton, q0, &path) {
+            p.first_choices += 1;
+            p.optimal_first_choices += u32::from(c.optimal);
+            p.traps += u32::from(c.trap);
+            p.optimal_trap_choices += u32::from(c.trap && c.optimal);
+        }
         Ok(path)
     }
 }
@@ -264,6 +277,7 @@ fn finish(
 ) -> super::ComposeReport {
     let episodes = f64::from(opts.episodes);
     let (mut steps, mut optimal, mut satisfied) = (0u64, 0u64, 0u64);
+    let mut choices = [0u32; 4];
     for t in &mut out {
         if t.plan != "none" {
             // The edges missing on some layout: the task was planned for on others.
@@ -280,11 +294,24 @@ fn finish(
         steps += p.steps_sum;
         optimal += p.optimal_sum;
         satisfied += u64::from(sat);
+        let these = [
+            p.first_choices,
+            p.optimal_first_choices,
+            p.traps,
+            p.optimal_trap_choices,
+        ];
+        for (sum, x) in choices.iter_mut().zip(these) {
+            *sum += x;
+        }
     }
     let mut r = report(opts, 0.0, out, work, start);
     r.protocol = Some(Protocol {
         mean_steps: (satisfied > 0).then(|| steps as f64 / satisfied as f64),
         optimal_mean_steps: (satisfied > 0).then(|| optimal as f64 / satisfied as f64),
+        first_choices: choices[0],
+        optimal_first_choices: choices[1],
+        traps: choices[2],
+        optimal_trap_choices: choices[3],
         layouts: if fixed { "fixed" } else { "random" },
     });
     r

@@ -347,3 +347,33 @@ fn the_bfs_path_and_optimal_steps_agree_over_many_layouts() {
         }
     }
 }
+
+#[test]
+fn the_first_choice_is_the_letter_entered_and_a_trap_is_seen() {
+    // `a` is one step away, `b` two; `c` is one step past `b` but three past `a`.
+    let l = grid([
+        ".a.....", ".......", "b......", "c......", ".......", ".......", ".......",
+    ]);
+    let (a, ts) = tasks(&["F (a & F c) | F (b & F c)", "F c"]);
+    assert_eq!(optimal_path(&l, &a, ts[0]).map(|p| p.len()), Some(3));
+    let via_b = [(0, 0), (1, 0), (2, 0), (3, 0)];
+    let via_a = [(0, 0), (0, 1), (1, 1), (2, 1), (3, 1), (3, 0)];
+    let chosen = |cells: &[(usize, usize)]| first_choice(&l, &a, ts[0], cells);
+    let best = FirstChoice {
+        optimal: true,
+        trap: true,
+    };
+    assert_eq!(chosen(&via_b), Some(best));
+    assert_eq!(
+        chosen(&via_a),
+        Some(FirstChoice {
+            optimal: false,
+            ..best
+        })
+    );
+    // A path that never progresses the task has no choice.
+    assert_eq!(chosen(&[(0, 0), (1, 0)]), None);
+    // `F c` alone: the nearest `c` is the optimal choice, no trap.
+    let only = first_choice(&l, &a, ts[1], &via_b).unwrap();
+    assert_eq!((only.optimal, only.trap), (true, false));
+}
