@@ -189,6 +189,10 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
         self.q.export_weights(dir)
     }
 
+    fn import_weights(&mut self, dir: &std::path::Path) -> std::io::Result<()> {
+        self.q.import_weights(dir)
+    }
+
     fn lpopl_learner(&mut self) -> Option<&mut dyn std::any::Any> {
         match self.kind {
             Kind::Lpopl => self.q.as_any(),

@@ -264,6 +264,15 @@ pub trait Agent<A = usize>: Send {
     fn export_weights(&self, _dir: &std::path::Path) -> io::Result<()> {
         Ok(())
     }
+    /// Reads the weights [`Agent::export_weights`] wrote into `dir` back, for an
+    /// agent that acts greedily as the saved one did (its training state is not
+    /// restored). [default: not supported]
+    fn import_weights(&mut self, _dir: &std::path::Path) -> io::Result<()> {
+        Err(io::Error::new(
+            io::ErrorKind::Unsupported,
+            "this agent is read back from its full state (agent.bin) only",
+        ))
+    }
 }
 
 /// One test point: the training step and each task's normalised reward.

@@ -32,7 +32,7 @@ pub fn save_agent<A>(out: &Path, automaton: &Automaton, agent: &dyn Agent<A>) ->
 }
 
 /// Rebuilds the agent saved in the run folder `dir` (by a run with `RunOptions::save`,
-/// `lpopl train --save`), on the map `map` if given (it must have the same objects'
+/// `lpopl train --save`; or a folder with only its weights, see [`load_agent_in`]), on the map `map` if given (it must have the same objects'
 /// layout size for a DQN agent, and the same size for a tabular one).
 pub fn load_agent(dir: &Path, map: Option<&str>) -> Result<(RunConfig, Setup, Box<dyn Agent>)> {
     load_agent_in(&Craft, dir, |cfg| {
@@ -46,7 +46,11 @@ pub fn load_agent(dir: &Path, map: Option<&str>) -> Result<(RunConfig, Setup, Bo
 pub type Loaded<E> = (RunConfig, Setup<E>, BoxedAgent<E>);
 
 /// Like [`load_agent`], in any world; `adjust` may change the configuration read
-/// from the folder before the problem is built.
+/// from the folder before the problem is built. The agent's full state comes from
+/// `agent.bin`; a folder without it but with the network weights
+/// (`weights*.safetensors`, a shipped model) gives an agent that acts greedily as
+/// the saved one did (for the learners that read their weights back:
+/// `shared-dqn`).
 pub fn load_agent_in<W: World>(
     world: &W,
     dir: &Path,
@@ -61,13 +65,6 @@ pub fn load_agent_in<W: World>(
     let n = *present.last().expect("one stage at least");
     let mut su = world.setup(&cfg, tasks, n)?;
     let mut agent = build_agent(world, &cfg, &mut su)?;
-    let path = dir.join(AGENT_FILE);
-    let bytes = fs::read(&path).with_context(|| {
-        format!(
-            "cannot read {} (train with --save to keep the agent)",
-            path.display()
-        )
-    })?;
     // The run names its tasks by file: the sub-tasks the agent was saved with must
     // be the ones that file gives now.
     if let Ok(text) = fs::read_to_string(dir.join(SUBTASKS_FILE)) {
@@ -89,8 +86,38 @@ pub fn load_agent_in<W: World>(
             now.len()
         );
     }
-    agent
-        .load(&mut bytes.as_slice())
-        .with_context(|| format!("{} does not fit this configuration and map", path.display()))?;
+    read_agent(dir, agent.as_mut())?;
     Ok((cfg, su, agent))
+}
+
+/// Reads the agent saved in `dir` into `agent`: its full state from `agent.bin`,
+/// or, in a folder that has only the network weights (a shipped model, such as
+/// `models/letter`), those weights, which is all a greedy evaluation needs.
+fn read_agent<A>(dir: &Path, agent: &mut dyn Agent<A>) -> Result<()> {
+    let path = dir.join(AGENT_FILE);
+    match fs::read(&path) {
+        Ok(bytes) => agent
+            .load(&mut bytes.as_slice())
+            .with_context(|| format!("{} does not fit this configuration and map", path.display())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound && has_weights(dir) => agent
+            .import_weights(dir)
+            .with_context(|| format!("cannot read the network weights in {}", dir.display())),
+        Err(e) => Err(e).with_context(|| {
+            format!(
+                "cannot read {} (train with --save to keep the agent)",
+                path.display()
+            )
+        }),
+    }
+}
+
+/// Whether `dir` holds network weights (`weights*.safetensors`).
+fn has_weights(dir: &Path) -> bool {
+    fs::read_dir(dir).is_ok_and(|entries| {
+        entries.flatten().any(|e| {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            name.starts_with("weights") && name.ends_with(".safetensors")
+        })
+    })
 }

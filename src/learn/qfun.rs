@@ -156,6 +156,16 @@ pub trait QFunctions: Send {
     /// Restores a state written by [`QFunctions::save`] into a learner built with
     /// the same settings.
     fn load(&mut self, r: &mut dyn Read) -> io::Result<()>;
+    /// Reads the network weights written by [`QFunctions::export_weights`] into
+    /// `dir` back into a learner built with the same settings: it then acts as
+    /// the saved one did, without the rest of its training state.
+    /// [default: not supported]
+    fn import_weights(&mut self, _dir: &std::path::Path) -> io::Result<()> {
+        Err(io::Error::new(
+            io::ErrorKind::Unsupported,
+            "this learner is read back from its full state (agent.bin) only",
+        ))
+    }
     /// The learner itself, for a warm start that hands its members to another
     /// learner of the same type, which reads it back by downcasting (the learners
     /// with members to hand over: [`TabularQ`] and [`crate::learn::DqnQ`]).

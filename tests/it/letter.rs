@@ -1,7 +1,8 @@
 //! The letter world from the command line: a run of its training family on a new
 //! layout every episode, the same run from a settings file, the tabular learner
-//! refused on random layouts, the field's evaluation protocol, and composition on
-//! a fixed layout that is exactly optimal.
+//! refused on random layouts, the field's evaluation protocol, composition on
+//! a fixed layout that is exactly optimal, a run read back from its weights alone,
+//! and the shipped agent (`models/letter`) answering new tasks.
 
 use std::fs;
 use std::path::Path;
@@ -218,5 +219,124 @@ fn composition_on_a_fixed_layout_is_exactly_optimal() {
     assert!(
         text.contains("F (a & F b) (first episode, 8 steps)"),
         "{text}"
+    );
+}
+
+/// The shipped agent: the weights, settings and sub-tasks of a training run.
+fn shipped() -> String {
+    format!("{}/models/letter", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn the_shipped_agent_composes_new_tasks_on_layouts_it_never_saw() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = dir.path().join("new.ltl");
+    // None is a training task: all four are composed from its primitives.
+    fs::write(
+        &tasks,
+        "F (a & F b)\n!c U (d & F e)\nF f & F g\nF (h & (!i U j))\n",
+    )
+    .unwrap();
+    let eval = |interrupt: &str| {
+        let json = stdout(&[
+            "eval",
+            "--load",
+            &shipped(),
+            "--tasks",
+            path(&tasks),
+            "--episodes",
+            "10",
+            "--interrupt",
+            interrupt,
+            "--json",
+        ]);
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        (json, v)
+    };
+    let (json, v) = eval("on");
+    // Every episode on a layout from the evaluation stream, which no training
+    // episode drew from.
+    assert_eq!(v["layouts"], "random");
+    assert_eq!(v["interrupt"], true);
+    assert_eq!(v["success"], 1.0, "{json}");
+    assert_eq!(v["violation"], 0.0, "{json}");
+    let (_, committed) = eval("off");
+    assert_eq!(committed["interrupt"], false);
+    let steps = |t: &serde_json::Value, key: &str| t[key].as_f64().unwrap();
+    for (t, c) in v["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(committed["tasks"].as_array().unwrap())
+    {
+        assert_eq!(t["plan"], "composed", "{json}");
+        // The first episode, exactly optimal on its layout.
+        assert_eq!(t["steps"], t["optimal_steps"], "{json}");
+        assert!(
+            steps(t, "mean_steps") <= 1.15 * steps(t, "optimal_mean_steps"),
+            "{json}"
+        );
+        assert_eq!(t["first_choices"], 10, "{json}");
+        // In a deterministic world, an episode run with interruption is never
+        // longer than the committed plan's.
+        assert!(steps(t, "mean_steps") <= steps(c, "mean_steps"), "{json}");
+    }
+}
+
+#[test]
+fn a_run_reads_back_from_its_weights_alone_as_from_its_whole_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = dir.path().join("prim.ltl");
+    fs::write(&train, "F a\nF b\n!a U b\n").unwrap();
+    let run = dir.path().join("run");
+    stdout(&[
+        "train",
+        "--world",
+        "letter",
+        "--tasks",
+        path(&train),
+        "--steps",
+        "300",
+        "--test-every",
+        "300",
+        "--save",
+        "--quiet",
+        "--out",
+        path(&run),
+    ]);
+    let weights = dir.path().join("weights");
+    fs::create_dir(&weights).unwrap();
+    for f in ["config.toml", "subtasks.json", "weights.safetensors"] {
+        fs::copy(run.join(f), weights.join(f)).unwrap();
+    }
+    let tasks = dir.path().join("new.ltl");
+    fs::write(&tasks, "F (a & F b)\nF b\n").unwrap();
+    let answer = |d: &Path| {
+        let json = stdout(&[
+            "eval",
+            "--load",
+            path(d),
+            "--tasks",
+            path(&tasks),
+            "--episodes",
+            "3",
+            "--json",
+        ]);
+        let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        let o = v.as_object_mut().unwrap();
+        o.retain(|k, _| !k.ends_with("seconds"));
+        v
+    };
+    assert_eq!(answer(&run), answer(&weights));
+    // Weights of another network are refused, saying which key differs.
+    let mut other = fs::read_to_string(run.join("config.toml")).unwrap();
+    other.push_str("\n[shared_dqn]\ntorso = [32, 32]\n");
+    fs::write(weights.join("config.toml"), other).unwrap();
+    let out = crate::common::lpopl(&["eval", "--load", path(&weights), "--tasks", path(&tasks)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("cannot read the network weights") && err.contains("torso"),
+        "{err}"
     );
 }

@@ -1,8 +1,10 @@
 //! The learner's checkpoint (both networks, Adam's moments, the replay buffer,
-//! the random stream and the counters) and its weights in safetensors format.
+//! the random stream and the counters) and its weights in safetensors format,
+//! written and read back.
 
 use std::collections::HashMap;
 use std::io::{self, Read, Write};
+use std::ops::Range;
 use std::path::Path;
 
 use safetensors::tensor::{Dtype, TensorView};
@@ -72,26 +74,23 @@ impl SharedDqnQ {
         Ok(())
     }
 
-    /// The online network's weights, as named tensors: `layer{l}.weight`
+    /// Where the online network's weights lie, as named tensors: `layer{l}.weight`
     /// `[in, out]` and `layer{l}.bias` `[out]` for the torso's layers, and for
     /// the heads `layer{L}.weight` `[torso_last, K, A]` and `layer{L}.bias`
-    /// `[K, A]` (member k's values are `x · weight[:, k, :] + bias[k]`).
-    fn named_weights(&self) -> Vec<(String, Vec<usize>, &[f32])> {
+    /// `[K, A]` (member k's values are `x · weight[:, k, :] + bias[k]`); each
+    /// with the block that holds it (`true`: the input layer's parameters, else
+    /// the upper layers') and its range there.
+    fn weight_layout(&self) -> Vec<(String, Vec<usize>, bool, Range<usize>)> {
         let net = &self.online;
         let (n, h) = (net.input.n_in, net.input.width);
-        let p = &net.input.params;
         let mut named = vec![
-            ("layer0.weight".to_string(), vec![n, h], &p[..n * h]),
-            ("layer0.bias".to_string(), vec![h], &p[n * h..]),
+            ("layer0.weight".to_string(), vec![n, h], true, 0..n * h),
+            ("layer0.bias".to_string(), vec![h], true, n * h..n * h + h),
         ];
         let widths = &net.upper.widths;
         let (mut at, last) = (0, widths.len() - 2);
         for l in 0..widths.len() - 1 {
             let (i, o) = (widths[l], widths[l + 1]);
-            let (w, b) = (
-                &net.upper.params[at..at + i * o],
-                &net.upper.params[at + i * o..],
-            );
             let (ws, bs) = if l == last {
                 (
                     vec![i, self.k, self.n_actions],
@@ -100,11 +99,95 @@ impl SharedDqnQ {
             } else {
                 (vec![i, o], vec![o])
             };
-            named.push((format!("layer{}.weight", l + 1), ws, w));
-            named.push((format!("layer{}.bias", l + 1), bs, &b[..o]));
+            named.push((format!("layer{}.weight", l + 1), ws, false, at..at + i * o));
+            named.push((
+                format!("layer{}.bias", l + 1),
+                bs,
+                false,
+                at + i * o..at + i * o + o,
+            ));
             at += i * o + o;
         }
         named
+    }
+
+    /// The online network's weights, as named tensors ([`SharedDqnQ::weight_layout`]).
+    fn named_weights(&self) -> Vec<(String, Vec<usize>, &[f32])> {
+        let net = &self.online;
+        self.weight_layout()
+            .into_iter()
+            .map(|(name, shape, input, r)| {
+                let block = if input {
+                    &net.input.params
+                } else {
+                    &net.upper.params
+                };
+                (name, shape, &block[r])
+            })
+            .collect()
+    }
+
+    /// The metadata of the weights file: `format`, `k`, `n_in`, `n_out` (actions)
+    /// and `torso` (comma-separated widths).
+    fn metadata(&self) -> HashMap<String, String> {
+        let torso: Vec<String> = self.cfg.torso.iter().map(|w| w.to_string()).collect();
+        [
+            ("format", FORMAT.to_string()),
+            ("k", self.k.to_string()),
+            ("n_in", self.online.input.n_in.to_string()),
+            ("n_out", self.n_actions.to_string()),
+            ("torso", torso.join(",")),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    /// Reads weights written by [`SharedDqnQ::export`] into the online and target
+    /// networks of a learner of the same shape (its Adam moments, replay buffer
+    /// and counters stay as they are: a learner read this way acts greedily as
+    /// the saved one did, but does not resume its training). On an error the
+    /// learner is left as it was.
+    pub(super) fn import(&mut self, path: &Path) -> io::Result<()> {
+        let bytes = std::fs::read(path)?;
+        let (_, md) =
+            safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| invalid(e.to_string()))?;
+        let theirs = md.metadata().clone().unwrap_or_default();
+        for (key, ours) in self.metadata() {
+            let got = theirs.get(&key).map_or("(none)", String::as_str);
+            if got != ours {
+                return Err(invalid(format!(
+                    "weights of another network: {key} is {got}, this learner's is {ours}"
+                )));
+            }
+        }
+        let tensors =
+            safetensors::SafeTensors::deserialize(&bytes).map_err(|e| invalid(e.to_string()))?;
+        let mut online = self.online.clone();
+        for (name, shape, input, r) in self.weight_layout() {
+            let t = tensors
+                .tensor(&name)
+                .map_err(|_| invalid(format!("no tensor `{name}`")))?;
+            if t.dtype() != Dtype::F32 || t.shape() != shape.as_slice() {
+                return Err(invalid(format!(
+                    "tensor `{name}` is {:?} {:?}, not F32 {shape:?}",
+                    t.dtype(),
+                    t.shape()
+                )));
+            }
+            let block = if input {
+                &mut online.input.params
+            } else {
+                &mut online.upper.params
+            };
+            for (x, b) in block[r].iter_mut().zip(t.data().chunks_exact(4)) {
+                *x = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            }
+        }
+        self.target.copy_params(&online);
+        self.online = online;
+        self.q_valid = false;
+        Ok(())
     }
 
     /// Writes the online network's weights to `path` in safetensors format
@@ -121,17 +204,7 @@ impl SharedDqnQ {
             let view = TensorView::new(Dtype::F32, shape.clone(), b).map_err(io::Error::other)?;
             views.push((name.clone(), view));
         }
-        let torso: Vec<String> = self.cfg.torso.iter().map(|w| w.to_string()).collect();
-        let md: HashMap<String, String> = [
-            ("format", FORMAT.to_string()),
-            ("k", self.k.to_string()),
-            ("n_in", self.online.input.n_in.to_string()),
-            ("n_out", self.n_actions.to_string()),
-            ("torso", torso.join(",")),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect();
-        safetensors::serialize_to_file(views, &Some(md), path).map_err(io::Error::other)
+        safetensors::serialize_to_file(views, &Some(self.metadata()), path)
+            .map_err(io::Error::other)
     }
 }

@@ -60,6 +60,9 @@ use super::qfun::{Member, Next, Obs, QFunctions, Successors};
 use super::replay::{Minibatch, Replay};
 use input::Input;
 
+/// The file of a run folder that holds the shared network's weights.
+const WEIGHTS_FILE: &str = "weights.safetensors";
+
 /// How the torso's input layer runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -557,6 +560,10 @@ impl QFunctions for SharedDqnQ {
     }
 
     fn export_weights(&self, dir: &std::path::Path) -> std::io::Result<()> {
-        self.export(&dir.join("weights.safetensors"))
+        self.export(&dir.join(WEIGHTS_FILE))
+    }
+
+    fn import_weights(&mut self, dir: &std::path::Path) -> std::io::Result<()> {
+        self.import(&dir.join(WEIGHTS_FILE))
     }
 }
