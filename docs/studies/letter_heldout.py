@@ -1,30 +1,57 @@
 #!/usr/bin/env python3
-"""The letter world's held-out sets: one row per `lpopl eval --json` output.
+"""The letter world's held-out sets: one row per set, over the `lpopl eval --json`
+outputs given (one per set and training seed, named heldout-SET.json).
 
-    python3 docs/studies/letter_heldout.py docs/data/letter-seed0/heldout-*.json
+    python3 docs/studies/letter_heldout.py runs-letter/eval/seed*/heldout-*.json
 
-Per file: its tasks, the success and violation rates over all their episodes, the
-worst task's success, the mean steps of the successful episodes against the exact
-optimum's over the same episodes, and how many tasks are within 5 % of it.
+Per set: its tasks, the seeds, the success and violation rates over all their
+episodes, the worst task's success in any seed, the mean steps of the successful
+episodes against the exact optimum's over the same episodes, and how many tasks
+are within 5 % of it (mean steps over the seeds). Then, for the sets whose
+episodes made first choices, the share of first choices that were optimal, over
+all episodes and over those on trap layouts (where every nearest first
+progression makes the whole task longer).
 """
 import json
 import os
 import sys
+from collections import defaultdict
 
 
 def main(paths):
-    print("| set | tasks | success (worst task) | violation | steps / optimum's | tasks within 5 % |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    sets = defaultdict(list)
     for p in paths:
-        b = json.load(open(p))
-        ts = b["tasks"]
-        worst = min(t["success"] for t in ts)
-        within = sum(t["mean_steps"] <= 1.05 * t["optimal_mean_steps"] for t in ts)
-        over = 100 * (b["mean_steps"] / b["optimal_mean_steps"] - 1)
         name = os.path.basename(p).removesuffix(".json").removeprefix("heldout-")
-        print(f"| {name} | {len(ts)} | {b['success']:.4f} ({worst:.2f}) | {b['violation']:.3f} | "
-              f"{b['mean_steps']:.2f} / {b['optimal_mean_steps']:.2f} ({over:+.1f} %) | {within} |")
-    print(f"\n{b['episodes']} episodes per task.")
+        sets[name].append(json.load(open(p)))
+    print("| set | tasks | seeds | success (worst task) | violation | steps / optimum's | tasks within 5 % |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for name, runs in sets.items():
+        n = len(runs)
+        ts = runs[0]["tasks"]
+        success = sum(r["success"] for r in runs) / n
+        violation = sum(r["violation"] for r in runs) / n
+        worst = min(t["success"] for r in runs for t in r["tasks"])
+        steps = sum(r["mean_steps"] for r in runs) / n
+        opt = sum(r["optimal_mean_steps"] for r in runs) / n
+        within = sum(
+            sum(r["tasks"][i]["mean_steps"] for r in runs)
+            <= 1.05 * sum(r["tasks"][i]["optimal_mean_steps"] for r in runs)
+            for i in range(len(ts))
+        )
+        print(f"| {name} | {len(ts)} | {n} | {success:.4f} ({worst:.2f}) | {violation:.3f} | "
+              f"{steps:.2f} / {opt:.2f} ({100 * (steps / opt - 1):+.1f} %) | {within} |")
+    print(f"\n{runs[0]['episodes']} episodes per task and seed.\n")
+    print("| set | first choices | optimal | trap layouts | optimal on traps |")
+    print("| --- | --- | --- | --- | --- |")
+    for name, runs in sets.items():
+        if "traps" not in runs[0]:
+            continue
+        c = sum(r["first_choices"] for r in runs)
+        o = sum(r["optimal_first_choices"] for r in runs)
+        t = sum(r["traps"] for r in runs)
+        ot = sum(r["optimal_trap_choices"] for r in runs)
+        share = f"{ot / t:.3f}" if t else "—"
+        print(f"| {name} | {c} | {o / c:.3f} | {t} | {share} |")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """lpopl.LetterEnv: the letter world as a Gymnasium environment."""
 
 import copy
+import pathlib
 import warnings
 from collections import deque
 
@@ -277,3 +278,24 @@ def test_deepcopy_is_independent():
     other = copy.deepcopy(env)
     env.step(1)
     assert other.position == (0, 1) and other.elapsed_steps == 1
+
+
+def test_the_shipped_agent_composes_a_new_task_optimally():
+    # models/letter holds the weights of a training run over the 156 primitives;
+    # `F (a & F b)` is none of them, so every action comes from composition, run
+    # by rollouts in copies of the environment (exact: the world is deterministic).
+    root = pathlib.Path(__file__).resolve().parents[2]
+    task = "F (a & F b)"
+    env = lpopl.LetterEnv(task=task)
+    model = lpopl.LPOPL.load(root / "models" / "letter", env=env)
+    assert task not in model.tasks and len(model.subtasks) == 156
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        optimum = env.unwrapped.optimal_steps()
+        model.new_episode()
+        steps, reward, done = 0, 0.0, False
+        while not done:
+            action = model.predict(obs, info["formula"], info=info, env=env)
+            obs, reward, terminated, truncated, info = env.step(action)
+            steps, done = steps + 1, terminated or truncated
+        assert (reward, steps) == (1.0, optimum), seed

@@ -1,0 +1,65 @@
+#!/bin/sh
+# The letter-world benchmark (docs/benchmarks.md): the field's protocol on the
+# runs of `lpopl train --world letter`, one per seed.
+#
+#   sh docs/studies/letter.sh train     # SEEDS (default 0 1 2 3 4), STEPS each (400000)
+#   sh docs/studies/letter.sh eval      # each seed: the five benchmark tasks (EPISODES, 500),
+#                                       # the held-out sets and the non-myopic set (HELDOUT, 100)
+#   sh docs/studies/letter.sh curve     # seed 0 again at CURVE_STEPS (20000 40000 100000
+#                                       # 200000), the benchmark tasks at HELDOUT episodes
+#   sh docs/studies/letter.sh table     # the tables of docs/benchmarks.md, and its figure
+#
+# A run of fewer steps is the beginning of a longer run of the same seed (the
+# same random streams, step for step), so `curve` measures seed 0's agent as it
+# was after those steps. Every run and every evaluation is skipped when its
+# result exists, so the script can be stopped and started again; a run folder is
+# never overwritten. OUT (default runs-letter) holds runs/seedS and eval/seedS.
+set -e
+L=${LPOPL:-target/release/lpopl}
+OUT=${OUT:-runs-letter}
+SEEDS=${SEEDS:-0 1 2 3 4}
+STEPS=${STEPS:-400000}
+EPISODES=${EPISODES:-500}
+HELDOUT=${HELDOUT:-100}
+CURVE_STEPS=${CURVE_STEPS:-20000 40000 100000 200000}
+SETS="reach avoid disjunction nested"
+T=tasks/letter
+
+# train DIR SEED STEPS: one run, unless DIR holds a finished one.
+train() {
+    [ -s "$1/summary.json" ] && return
+    $L train --world letter --steps "$3" --test-every 20000 --seed "$2" --save --quiet --out "$1"
+}
+
+# evaluate RUN FILE EPISODES OUT.json, unless OUT.json exists.
+evaluate() {
+    [ -s "$4" ] && return
+    $L eval --load "$1" --tasks "$2" --episodes "$3" --json > "$4.tmp" && mv "$4.tmp" "$4"
+}
+
+case "$1" in
+train)
+    for s in $SEEDS; do train "$OUT/runs/seed$s" "$s" "$STEPS"; done ;;
+eval)
+    for s in $SEEDS; do
+        r=$OUT/runs/seed$s e=$OUT/eval/seed$s
+        mkdir -p "$e"
+        evaluate "$r" tasks/letter-bench.ltl "$EPISODES" "$e/bench.json"
+        for set in $SETS; do
+            evaluate "$r" "$T/heldout-$set.ltl" "$HELDOUT" "$e/heldout-$set.json"
+        done
+        evaluate "$r" "$T/nonmyopic.ltl" "$HELDOUT" "$e/heldout-nonmyopic.json"
+    done ;;
+curve)
+    for n in $CURVE_STEPS; do
+        train "$OUT/runs/curve$n" 0 "$n"
+        mkdir -p "$OUT/eval/curve"
+        evaluate "$OUT/runs/curve$n" tasks/letter-bench.ltl "$HELDOUT" "$OUT/eval/curve/bench$n.json"
+    done ;;
+table)
+    python3 docs/studies/letter_table.py --runs "$OUT"/runs/seed* -- "$OUT"/eval/seed*/bench.json
+    python3 docs/studies/letter_heldout.py "$OUT"/eval/seed*/heldout-*.json
+    python3 docs/studies/letter_figure.py "$OUT" docs/letter-steps.svg ;;
+*)
+    sed -n '2,15p' "$0"; exit 2 ;;
+esac
