@@ -153,7 +153,7 @@ pub fn first_choice(
 /// keep it.
 fn nearest_progressions(q0: usize, advance: impl Fn(usize, usize) -> usize) -> Vec<usize> {
     let mut nearest = Vec::new();
-    let mut seen = vec![false; CELLS];
+    let mut seen = [false; CELLS];
     let mut frontier = vec![START_CELL];
     seen[START_CELL] = true;
     while nearest.is_empty() && !frontier.is_empty() {
