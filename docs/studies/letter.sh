@@ -5,8 +5,10 @@
 #   sh docs/studies/letter.sh train     # SEEDS (default 0 1 2 3 4), STEPS each (400000)
 #   sh docs/studies/letter.sh eval      # each seed: the five benchmark tasks (EPISODES, 500),
 #                                       # the held-out sets and the non-myopic set (HELDOUT, 100)
-#   sh docs/studies/letter.sh curve     # seed 0 again at CURVE_STEPS (20000 40000 100000
-#                                       # 200000), the benchmark tasks at HELDOUT episodes
+#   sh docs/studies/letter.sh curve     # seed 0 again at CURVE_STEPS (5000 10000 20000 40000
+#                                       # 100000 200000), the benchmark tasks at HELDOUT episodes
+#   sh docs/studies/letter.sh short     # every seed again at SHORT steps (20000), the
+#                                       # benchmark tasks at EPISODES
 #   sh docs/studies/letter.sh table     # the tables of docs/benchmarks.md, and its figure
 #
 # A run of fewer steps is the beginning of a longer run of the same seed (the
@@ -21,7 +23,8 @@ SEEDS=${SEEDS:-0 1 2 3 4}
 STEPS=${STEPS:-400000}
 EPISODES=${EPISODES:-500}
 HELDOUT=${HELDOUT:-100}
-CURVE_STEPS=${CURVE_STEPS:-20000 40000 100000 200000}
+CURVE_STEPS=${CURVE_STEPS:-5000 10000 20000 40000 100000 200000}
+SHORT=${SHORT:-20000}
 SETS="reach avoid disjunction nested"
 T=tasks/letter
 
@@ -56,10 +59,19 @@ curve)
         mkdir -p "$OUT/eval/curve"
         evaluate "$OUT/runs/curve$n" tasks/letter-bench.ltl "$HELDOUT" "$OUT/eval/curve/bench$n.json"
     done ;;
+short)
+    for s in $SEEDS; do
+        train "$OUT/runs/short$s" "$s" "$SHORT"
+        mkdir -p "$OUT/eval/short$s"
+        evaluate "$OUT/runs/short$s" tasks/letter-bench.ltl "$EPISODES" "$OUT/eval/short$s/bench.json"
+    done ;;
 table)
     python3 docs/studies/letter_table.py --runs "$OUT"/runs/seed* -- "$OUT"/eval/seed*/bench.json
+    if [ -d "$OUT/runs/short0" ]; then
+        python3 docs/studies/letter_table.py --runs "$OUT"/runs/short* -- "$OUT"/eval/short*/bench.json
+    fi
     python3 docs/studies/letter_heldout.py "$OUT"/eval/seed*/heldout-*.json
     python3 docs/studies/letter_figure.py "$OUT" docs/letter-steps.svg ;;
 *)
-    sed -n '2,15p' "$0"; exit 2 ;;
+    sed -n '2,17p' "$0"; exit 2 ;;
 esac

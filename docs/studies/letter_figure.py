@@ -7,12 +7,13 @@ steps over the exact optimum against the training steps.
 OUT as docs/studies/letter.sh writes it: the line is seed 0 at the steps of
 OUT/eval/curve/benchN.json (the agent of seed 0's run after N steps) and at its
 full run (OUT/eval/seed0/bench.json); the dots are every seed's full run
-(OUT/eval/seedS/bench.json). The dashed line is DeepLTL's mean over the same
+(OUT/eval/seedS/bench.json), on a log scale of steps. The dashed line is DeepLTL's mean over the same
 tasks (docs/data/published-letter.csv), after 15 M steps, off the scale. No
 dependencies: the SVG is written directly.
 """
 import glob
 import json
+import math
 import os
 import re
 import sys
@@ -37,21 +38,23 @@ def steps_of(run):
     return json.load(open(os.path.join(run, "summary.json")))["steps"]
 
 
-def panel(x0, title, ylo, yhi, ticks, line, dots, ref, xmax):
+def panel(x0, title, ylo, yhi, ticks, line, dots, ref, xs):
+    """One panel at x0; the training steps on a log scale over xs's range."""
     pw, ph = W - ML - MR, H - MT - MB
-    sx = lambda s: x0 + ML + pw * s / xmax  # noqa: E731
+    lo, hi = math.log(min(xs)), math.log(max(xs))
+    sx = lambda s: x0 + ML + pw * (math.log(s) - lo) / (hi - lo)  # noqa: E731
     sy = lambda v: MT + ph * (1 - (v - ylo) / (yhi - ylo))  # noqa: E731
     p = [f'<text x="{x0 + ML + pw / 2}" y="18" text-anchor="middle" font-size="12">{title}</text>',
          f'<rect x="{x0 + ML}" y="{MT}" width="{pw}" height="{ph}" fill="none" stroke="#999"/>']
     for v in ticks:
         p.append(f'<line x1="{x0 + ML}" x2="{x0 + ML + pw}" y1="{sy(v)}" y2="{sy(v)}" stroke="#eee"/>')
         p.append(f'<text x="{x0 + ML - 4}" y="{sy(v) + 4}" text-anchor="end" font-size="10">{v:g}</text>')
-    for s in (0, xmax / 2, xmax):
-        p.append(f'<text x="{sx(s)}" y="{MT + ph + 14}" text-anchor="middle" font-size="10">{s / 1000:g}k</text>')
-    p.append(f'<text x="{x0 + ML + pw / 2}" y="{H - 6}" text-anchor="middle" font-size="10">training steps</text>')
+    for s in xs:
+        p.append(f'<text x="{sx(s)}" y="{MT + ph + 14}" text-anchor="middle" font-size="9">{s / 1000:g}k</text>')
+    p.append(f'<text x="{x0 + ML + pw / 2}" y="{H - 6}" text-anchor="middle" font-size="10">training steps (log scale)</text>')
     if ref is not None and ylo <= ref <= yhi:
         p.append(f'<line x1="{x0 + ML}" x2="{x0 + ML + pw}" y1="{sy(ref)}" y2="{sy(ref)}" stroke="{GREY}" stroke-dasharray="4,3"/>')
-        p.append(f'<text x="{x0 + ML + 4}" y="{sy(ref) - 4}" font-size="9" fill="{GREY}">DeepLTL, 15 M steps</text>')
+        p.append(f'<text x="{x0 + ML + 4}" y="{sy(ref) + 11}" font-size="9" fill="{GREY}">DeepLTL, 15 M steps</text>')
     clip = lambda v: min(max(v, ylo), yhi)  # noqa: E731
     pts = " ".join(f"{sx(s):.1f},{sy(clip(v)):.1f}" for s, v in line)
     p.append(f'<polyline points="{pts}" fill="none" stroke="{BLUE}" stroke-width="1.5"/>')
@@ -73,17 +76,18 @@ def main(out, figure):
         seeds.append((s, steps_of(os.path.join(out, "runs", s)), point(f)))
     curve += [(n, p) for s, n, p in seeds if s == "seed0"]
     curve.sort()
-    xmax = max(n for n, _ in curve)
+    xs = sorted({n for n, _ in curve})
+    xs = [x for i, x in enumerate(xs) if i in (0, len(xs) - 1) or x in (20000, 100000)]
     pub = published()
-    ref = [float(m["DeepLTL"]["success"]) for m in pub.values() if "DeepLTL" in m]
+    ref = [float(m["DeepLTL"]["success"]) for m in pub.values() if "success" in m.get("DeepLTL", {})]
     ref_over = None  # the published methods report no optimum
     svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{2 * W}" height="{H}" font-family="sans-serif">',
            f'<rect width="{2 * W}" height="{H}" fill="white"/>']
-    svg += panel(0, "success (mean of the five tasks)", 0.9, 1.0, (0.9, 0.95, 1.0),
+    svg += panel(0, "success (mean of the five tasks)", 0.7, 1.0, (0.7, 0.8, 0.9, 1.0),
                  [(n, p[0]) for n, p in curve], [(n, p[0]) for _, n, p in seeds],
-                 sum(ref) / len(ref), xmax)
-    svg += panel(W, "mean steps over the optimum (%)", 0, 20, (0, 5, 10, 15, 20),
-                 [(n, p[1]) for n, p in curve], [(n, p[1]) for _, n, p in seeds], ref_over, xmax)
+                 sum(ref) / len(ref), xs)
+    svg += panel(W, "mean steps over the optimum (%)", 0, 25, (0, 5, 10, 15, 20, 25),
+                 [(n, p[1]) for n, p in curve], [(n, p[1]) for _, n, p in seeds], ref_over, xs)
     svg.append("</svg>")
     open(figure, "w").write("\n".join(svg) + "\n")
     for n, (succ, over) in curve:

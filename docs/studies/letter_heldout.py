@@ -44,8 +44,8 @@ def main(paths):
     print("| set | first choices | optimal | trap layouts | optimal on traps |")
     print("| --- | --- | --- | --- | --- |")
     for name, runs in sets.items():
-        if "traps" not in runs[0]:
-            continue
+        if "traps" not in runs[0] or not sum(r["traps"] for r in runs):
+            continue  # one first letter per task: no choice to make
         c = sum(r["first_choices"] for r in runs)
         o = sum(r["optimal_first_choices"] for r in runs)
         t = sum(r["traps"] for r in runs)
