@@ -72,9 +72,10 @@ pub struct TrainArgs {
     #[arg(long, value_enum)]
     world: Option<lpopl::run::WorldKind>,
     /// The map (`map`): `0`..`9` (the paper's) or a map file; with `--world zones`
-    /// the layout, `0`..`3`, `random:SEED` or a layout file (`--layout` says the
-    /// same); with `--world letter` the layout, `random` (a new one every episode),
-    /// `random:SEED` or a layout file. [default: 0; random with --world letter]
+    /// the layout, `random` (a new one every episode), `0`..`3`, `random:SEED`,
+    /// `field:SEED` or a layout file (`--layout` says the same); with `--world
+    /// letter` the layout, `random` (a new one every episode), `random:SEED` or a
+    /// layout file. [default: 0; random with --world letter]
     #[arg(long, visible_alias = "layout")]
     map: Option<String>,
     /// The seed of the run (`train.seed`). [default: 0]

@@ -24,7 +24,7 @@ pub enum ZonesCommand {
 
 #[derive(Args)]
 pub struct ShowArgs {
-    /// `0`..`3`, `random:SEED` or a layout file.
+    /// `0`..`3`, `random:SEED`, `field:SEED` or a layout file.
     layout: String,
 }
 
@@ -33,7 +33,7 @@ pub struct ReferenceArgs {
     /// A task file, or `zones-sequence`, `zones-interleaving`, `zones-avoidance`.
     #[arg(long)]
     tasks: String,
-    /// `0`..`3`, `random:SEED` or a layout file.
+    /// `0`..`3`, `random:SEED`, `field:SEED` or a layout file.
     #[arg(long, visible_alias = "map", default_value = "0")]
     layout: String,
     /// The discount of the values printed.

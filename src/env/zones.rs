@@ -8,6 +8,11 @@
 //! state; the task, a co-safe LTL formula over the colours, says which zones to
 //! reach, in which order, and which to avoid.
 //!
+//! [`ZonesWorld::new`] keeps one layout for every episode;
+//! [`ZonesWorld::with_random_layouts`] draws a new one at every episode from the
+//! episode's seed ([`Layout::field`]: the field's eight zones, scaled to this
+//! plane).
+//!
 //! ## Actions
 //! A velocity command `a ∈ [-1, 1]²` (two `f32`), in units of [`MAX_SPEED`]. A
 //! command longer than 1 is scaled to length 1 (so the robot is no faster on a
@@ -25,17 +30,21 @@
 //!
 //! ## Observation
 //! The label: the colours of the zones whose interior holds the robot. Features
-//! (`f32`, [`ZonesWorld::num_features`] = `4 + 2 · zones`): the position `x, y`
-//! (in `[-1, 1]`), the velocity over [`MAX_SPEED`] (in `[-1, 1]`; clamped there
-//! against rounding), then for each
-//! zone in the layout's order the offset of its centre from the robot, `cx − x`,
-//! `cy − y` (in `[-2, 2]`). Offsets rather than a lidar of the colours: the layout
-//! is fixed for a run, so the zone of each feature pair never changes and its
-//! colour is known from its index; the offsets are exact and cost four flops a
-//! zone, where a lidar is a coarse, sampled picture of the same facts.
+//! (`f32`, [`ZonesWorld::num_features`]): the position `x, y` (in `[-1, 1]`), the
+//! velocity over [`MAX_SPEED`] (in `[-1, 1]`; clamped there against rounding),
+//! then the zones as the world's [`Observation`] shows them. By default
+//! ([`Observation::default_for`]), on a fixed layout, for each zone in the
+//! layout's order the offset of its centre from the robot, `cx − x`, `cy − y`
+//! (in `[-2, 2]`; `4 + 2 · zones` features): the zone of each feature pair never
+//! changes and its colour is known from its index, and the offsets are exact and
+//! cost four flops a zone. With a new layout every episode the layout's order
+//! means nothing, so the default there is [`Observation::Sorted`]: for each
+//! colour its zones by distance, nearest first, the same for any order of the
+//! zones ([`Observation::Lidar`], 16 directions a colour, is the other choice).
 //!
 //! ## Starting state
-//! The layout's start, at rest.
+//! The layout's start, at rest; with a new layout every episode, the start of
+//! the layout of the episode's seed.
 //!
 //! ## Reward
 //! None from the environment: the reward comes from the task.
@@ -60,13 +69,17 @@
 //! ```
 
 mod layout;
+mod observe;
 pub mod optimum;
 pub mod reference;
 mod render;
 
 use thiserror::Error;
 
-pub use layout::{Layout, LayoutError, Zone, BUILTIN, MAX_ZONES};
+pub use layout::{
+    Layout, LayoutError, Zone, BUILTIN, FIELD_EXTENT, FIELD_RADIUS, FIELD_SCALE, MAX_ZONES,
+};
+pub use observe::{Observation, ZonesConfig, LIDAR_BINS, LIDAR_RANGE};
 pub use render::{draw, draw_path};
 
 use super::{ActionSpace, Env, Step};
@@ -144,10 +157,21 @@ pub enum ActionError {
     },
 }
 
-/// The zones world on one layout.
+/// `Observation::Layout` asked of a world whose layout changes every episode.
+#[derive(Clone, Debug, Error, PartialEq)]
+#[error(
+    "observation \"layout\" lists the zones in the layout's order, which means nothing when \
+     the layout changes every episode: use \"sorted\" or \"lidar\""
+)]
+pub struct LayoutOrderError;
+
+/// The zones world on one layout, or on a new one every episode.
 #[derive(Clone, Debug)]
 pub struct ZonesWorld {
     layout: Layout,
+    /// Whether the layout stays for every episode.
+    fixed: bool,
+    observation: Observation,
     vocab: Vocab,
     pos: [f64; 2],
     vel: [f64; 2],
@@ -156,11 +180,14 @@ pub struct ZonesWorld {
 }
 
 impl ZonesWorld {
-    /// The world on `layout`, the robot at its start, at rest.
+    /// The world on `layout` for every episode, the robot at its start, at rest;
+    /// the features of [`Observation::Layout`].
     pub fn new(layout: Layout) -> ZonesWorld {
         let (x, y) = layout.start;
         ZonesWorld {
             layout,
+            fixed: true,
+            observation: Observation::Layout,
             vocab: vocab(),
             pos: [x, y],
             vel: [0.0; 2],
@@ -168,9 +195,46 @@ impl ZonesWorld {
         }
     }
 
-    /// The layout.
+    /// The world with a new layout at every episode: a reset with seed `s` puts
+    /// the robot at the start of [`Layout::field`]`(s)`, at rest. Before the
+    /// first reset the layout is that of seed 0. The features of
+    /// [`Observation::Sorted`].
+    pub fn with_random_layouts() -> ZonesWorld {
+        ZonesWorld {
+            fixed: false,
+            observation: Observation::Sorted,
+            ..ZonesWorld::new(Layout::field(0))
+        }
+    }
+
+    /// The world with the features of `observation`; refuses
+    /// [`Observation::Layout`] when the layout changes every episode.
+    pub fn with_observation(
+        self,
+        observation: Observation,
+    ) -> Result<ZonesWorld, LayoutOrderError> {
+        if !self.fixed && observation == Observation::Layout {
+            return Err(LayoutOrderError);
+        }
+        Ok(ZonesWorld {
+            observation,
+            ..self
+        })
+    }
+
+    /// The layout (with a new one every episode, the last reset's).
     pub fn layout(&self) -> &Layout {
         &self.layout
+    }
+
+    /// Whether the layout is the same at every episode ([`ZonesWorld::new`]).
+    pub fn fixed_layout(&self) -> bool {
+        self.fixed
+    }
+
+    /// How the features show the zones.
+    pub fn observation(&self) -> Observation {
+        self.observation
     }
 
     /// The propositions.
@@ -193,10 +257,14 @@ impl ZonesWorld {
         ([-1.0; ACTION_DIM], [1.0; ACTION_DIM])
     }
 
-    /// The robot back at the start, at rest. There is no randomness in the world,
-    /// so `_seed` changes nothing (it is there for the `Env` contract). Returns
-    /// the start's label.
-    pub fn reset(&mut self, _seed: u64) -> Label {
+    /// The robot back at the start, at rest; with a new layout every episode, on
+    /// the layout of `seed` ([`Layout::field`]). On a fixed layout there is no
+    /// randomness in the world, so `seed` changes nothing (it is there for the
+    /// `Env` contract). Returns the start's label.
+    pub fn reset(&mut self, seed: u64) -> Label {
+        if !self.fixed {
+            self.layout = Layout::field(seed);
+        }
         let (x, y) = self.layout.start;
         self.pos = [x, y];
         self.vel = [0.0; 2];
@@ -246,45 +314,24 @@ impl ZonesWorld {
         label_at(&self.layout, self.pos[0], self.pos[1])
     }
 
-    /// The length of the feature vector: `4 + 2 · zones`.
+    /// The length of the feature vector: `4 + 2 · zones`, or `4 + 64` with
+    /// [`Observation::Lidar`] (the same for every layout of
+    /// [`Layout::field`]: 20 or 68).
     pub fn num_features(&self) -> usize {
-        4 + 2 * self.layout.zones.len()
+        self.observation.num_features(&self.layout)
     }
 
     /// Writes the features (see the module's doc) into `out`, as many as it holds
     /// room for.
     #[inline]
     pub fn features(&self, out: &mut [f32]) {
-        let (x, y) = (self.pos[0], self.pos[1]);
-        let head = [
-            x as f32,
-            y as f32,
-            (self.vel[0] / MAX_SPEED).clamp(-1.0, 1.0) as f32,
-            (self.vel[1] / MAX_SPEED).clamp(-1.0, 1.0) as f32,
-        ];
-        for (o, v) in out.iter_mut().zip(head) {
-            *o = v;
-        }
-        let rest = out.get_mut(4..).unwrap_or(&mut []);
-        for (pair, z) in rest.chunks_mut(2).zip(&self.layout.zones) {
-            pair[0] = (z.x - x) as f32;
-            if let Some(o) = pair.get_mut(1) {
-                *o = (z.y - y) as f32;
-            }
-        }
+        observe::write(self.observation, &self.layout, self.pos, self.vel, out);
     }
 
-    /// The exact range of each feature: `(low, high)`.
+    /// The exact range of each feature: `(low, high)`; with a new layout every
+    /// episode, the range over every layout of [`Layout::field`].
     pub fn feature_bounds(&self) -> (Vec<f32>, Vec<f32>) {
-        let mut low = vec![-1.0f32; 4];
-        let mut high = vec![1.0f32; 4];
-        for z in &self.layout.zones {
-            for c in [z.x, z.y] {
-                low.push((c - HALF) as f32);
-                high.push((c + HALF) as f32);
-            }
-        }
-        (low, high)
+        observe::bounds(self.observation, &self.layout, self.fixed)
     }
 
     /// A second world like this one, in the same state.
@@ -316,9 +363,14 @@ impl ZonesWorld {
         ls
     }
 
-    /// Writes the robot's state (position and velocity, bit for bit).
+    /// Writes the robot's state (position and velocity, bit for bit); with a new
+    /// layout every episode, then the layout (in the file format).
     pub fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
-        crate::checkpoint::put_f64s(w, &[self.pos[0], self.pos[1], self.vel[0], self.vel[1]])
+        crate::checkpoint::put_f64s(w, &[self.pos[0], self.pos[1], self.vel[0], self.vel[1]])?;
+        if !self.fixed {
+            crate::checkpoint::put_json(w, &self.layout.to_string())?;
+        }
+        Ok(())
     }
 
     /// Restores a state written by [`ZonesWorld::save_state`]; refuses one off the
@@ -326,12 +378,23 @@ impl ZonesWorld {
     pub fn load_state(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<bool> {
         let mut s = [0.0f64; 4];
         crate::checkpoint::get_f64s_into(r, &mut s)?;
+        let layout = if self.fixed {
+            None
+        } else {
+            let text: String = crate::checkpoint::get_json(r)?;
+            let l = Layout::parse("saved state", &text)
+                .map_err(|e| crate::checkpoint::invalid(format!("zones world state: {e}")))?;
+            Some(l)
+        };
         let on_plane = s[..2].iter().all(|p| (-HALF..=HALF).contains(p));
         let speed_ok = s[2].hypot(s[3]) <= MAX_SPEED * (1.0 + 1e-9);
         if !on_plane || !speed_ok {
             return Err(crate::checkpoint::invalid(
                 "zones world state off the plane or too fast",
             ));
+        }
+        if let Some(l) = layout {
+            self.layout = l;
         }
         self.pos = [s[0], s[1]];
         self.vel = [s[2], s[3]];

@@ -1,8 +1,18 @@
 //! The zones world as a source of problems: its tasks (over the colours), its
-//! layout (the run's `map` key: `0`..`3`, `random:SEED` or a layout file), and the
+//! layout (the run's `map` key), its features (`[zones] observation`), and the
 //! value each task's test scores are divided by: the best run known of it
 //! ([`crate::env::zones::optimum`]), the exact optimum wherever the bounds meet,
 //! as the craft world's scores are divided by its exact optimum.
+//!
+//! The `map` key says where the zones lie:
+//! - `random`: a new layout at every episode. Training resets the world with a
+//!   fresh seed from the run's random stream at every episode, so each episode
+//!   draws its own layout ([`Layout::field`] of that seed). The periodic greedy
+//!   test (`curve.csv`) resets every task with the run's seed (`train.seed`), so
+//!   it runs on one fixed *test layout*, `Layout::field` of `train.seed`
+//!   ([`test_layout`]), and is scored against that layout's optimum.
+//! - `0`..`3`, `random:SEED`, `field:SEED` or a layout file
+//!   ([`Layout::load`]): that layout at every episode.
 
 use anyhow::{bail, Context, Result};
 
@@ -10,12 +20,13 @@ use super::world::{load_run_tasks, Setup, World};
 use crate::algo::Problem;
 use crate::env::zones::optimum::{bounds, Bounds};
 use crate::env::zones::reference::value_of;
-use crate::env::zones::{vocab, Layout, ZonesWorld};
+use crate::env::zones::{vocab, Layout, Observation, ZonesWorld};
 use crate::ltl::{Alphabet, Automaton, Label, TaskSet};
 use crate::run::RunConfig;
 
 /// The zones world: tasks by name (`zones-sequence`, `zones-interleaving`,
-/// `zones-avoidance`) or file, layouts by number, seed or file.
+/// `zones-avoidance`) or file, layouts drawn at every episode (`random`) or
+/// fixed, by number, seed or file.
 pub struct Zones;
 
 impl World for Zones {
@@ -35,9 +46,15 @@ impl World for Zones {
         Ok(Some(env.labels()))
     }
 
-    /// The same layout: the same dynamics and labels.
+    /// The same features, and both with a new layout every episode or both on
+    /// the same fixed layout: the same dynamics and labels.
     fn same_env(&self, old: &ZonesWorld, new: &ZonesWorld) -> bool {
-        old.layout() == new.layout()
+        let layouts = match (old.fixed_layout(), new.fixed_layout()) {
+            (false, false) => true,
+            (true, true) => old.layout() == new.layout(),
+            _ => false,
+        };
+        layouts && old.observation() == new.observation()
     }
 }
 
@@ -59,19 +76,53 @@ pub fn run_tasks(cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
     load_run_tasks(cfg, Some(&vocab()))
 }
 
-/// The layout of a run: its `map` key.
-pub fn layout(cfg: &RunConfig) -> Result<Layout> {
-    Layout::load(&cfg.map).with_context(|| format!("cannot load zones layout `{}`", cfg.map))
+/// Whether the run's `map` is `random`: a new layout at every episode.
+pub fn random_layouts(cfg: &RunConfig) -> bool {
+    cfg.map == "random"
+}
+
+/// The fixed layout of a run, its `map` key (None for `random`).
+pub fn fixed_layout(cfg: &RunConfig) -> Result<Option<Layout>> {
+    if random_layouts(cfg) {
+        return Ok(None);
+    }
+    Layout::load(&cfg.map)
+        .map(Some)
+        .with_context(|| format!("cannot load zones layout `{}`", cfg.map))
+}
+
+/// The layout the periodic greedy test runs on: the fixed layout, or with
+/// `map = "random"` the layout of the run's seed (`train.seed`), which every
+/// test episode is reset with.
+pub fn test_layout(cfg: &RunConfig) -> Result<Layout> {
+    Ok(fixed_layout(cfg)?.unwrap_or_else(|| Layout::field(cfg.train.seed)))
+}
+
+/// The environment of a run: [`ZonesWorld::with_random_layouts`] with
+/// `map = "random"`, else the world on the fixed layout; with the features of
+/// `zones.observation` (by default [`Observation::default_for`] the layout).
+pub fn zones_env(cfg: &RunConfig) -> Result<ZonesWorld> {
+    let world = match fixed_layout(cfg)? {
+        None => ZonesWorld::with_random_layouts(),
+        Some(l) => ZonesWorld::new(l),
+    };
+    let fixed = world.fixed_layout();
+    let observation = cfg
+        .zones
+        .observation
+        .unwrap_or(Observation::default_for(fixed));
+    Ok(world.with_observation(observation)?)
 }
 
 /// The zones world, the automaton of the first `present` tasks of `tasks` (which
-/// keeps only those), and each task's bounds within a test episode's steps.
+/// keeps only those), and each task's bounds on the test layout ([`test_layout`])
+/// within a test episode's steps.
 pub fn zones_problem(
     cfg: &RunConfig,
     tasks: &mut TaskSet,
     present: usize,
 ) -> Result<(ZonesWorld, Automaton, Vec<Bounds>)> {
-    let world = ZonesWorld::new(layout(cfg)?);
+    let world = zones_env(cfg)?;
     tasks.tasks.truncate(present);
     let formulas = tasks.formulas();
     let automaton = Automaton::build(
@@ -81,7 +132,13 @@ pub fn zones_problem(
         &Alphabet::AllLabels,
     )?;
     let max_steps = u32::try_from(cfg.train.test_steps).unwrap_or(u32::MAX);
-    let b = bounds(world.layout(), &automaton, max_steps);
+    // The test layout: the world's fixed one, or that of the run's seed.
+    let on_test = if world.fixed_layout() {
+        world.layout().clone()
+    } else {
+        Layout::field(cfg.train.seed)
+    };
+    let b = bounds(&on_test, &automaton, max_steps);
     Ok((world, automaton, b))
 }
 
@@ -166,7 +223,7 @@ mod tests {
         );
         let e = run_tasks(&cfg("F got_wood", "0")).map(drop);
         assert!(e.is_err());
-        let e = layout(&cfg("zones-sequence", "7")).unwrap_err();
+        let e = fixed_layout(&cfg("zones-sequence", "7")).unwrap_err();
         assert!(
             format!("{e:#}").contains("cannot load zones layout `7`"),
             "{e:#}"

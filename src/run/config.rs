@@ -17,6 +17,7 @@ use thiserror::Error;
 
 use crate::algo::hrl::HrlConfig;
 use crate::algo::{Algo, Tasks, TrainConfig};
+use crate::env::zones::{Observation, ZonesConfig};
 use crate::learn::sac::SacConfig;
 use crate::learn::shared::SharedDqnConfig;
 use crate::learn::{DqnConfig, TabularConfig};
@@ -60,8 +61,9 @@ pub enum WorldKind {
     /// The paper's craft world (`map`: `0`..`9` or a map file).
     #[default]
     Craft,
-    /// The continuous zones world (`map`: a layout, `0`..`3`, `random:SEED` or a
-    /// layout file); see `docs/zones.md`.
+    /// The continuous zones world (`map`: `random`, a new layout every episode,
+    /// or one layout for every episode, `0`..`3`, `random:SEED`, `field:SEED` or
+    /// a layout file); see `docs/zones.md`.
     Zones,
     /// The letter world, a 7×7 torus of letters (`map`: `random`, a new layout
     /// every episode, `random:SEED` or a layout file, one layout for every
@@ -140,7 +142,8 @@ pub struct RunConfig {
     #[serde(skip_serializing_if = "WorldKind::is_craft")]
     pub world: WorldKind,
     /// The map: `0`..`9` (the paper's) or a file; in the zones world the layout,
-    /// `0`..`3`, `random:SEED` or a layout file; in the letter world the layout,
+    /// `random` (a new one every episode), `0`..`3`, `random:SEED`, `field:SEED`
+    /// or a layout file; in the letter world the layout,
     /// `random` (a new one every episode), `random:SEED` or a layout file.
     /// [default: the world's ([`WorldKind::default_map`]): 0; random in the
     /// letter world]
@@ -171,6 +174,14 @@ pub struct RunConfig {
     /// only when it differs from the defaults, as `sac`).
     #[serde(skip_serializing_if = "is_default_shared_dqn")]
     pub shared_dqn: SharedDqnConfig,
+    /// The zones world's settings (used with `world = "zones"`; written only when
+    /// one is set, as `sac`).
+    #[serde(skip_serializing_if = "is_default_zones")]
+    pub zones: ZonesConfig,
+}
+
+fn is_default_zones(zones: &ZonesConfig) -> bool {
+    *zones == ZonesConfig::default()
 }
 
 fn is_default_sac(sac: &SacConfig) -> bool {
@@ -198,6 +209,7 @@ impl Default for RunConfig {
             dqn: DqnConfig::default(),
             sac: SacConfig::default(),
             shared_dqn: SharedDqnConfig::default(),
+            zones: ZonesConfig::default(),
         }
     }
 }
@@ -298,6 +310,14 @@ impl RunConfig {
         }
         if let Err(why) = self.sac.check() {
             return bad("sac", &why);
+        }
+        let layout_order = self.zones.observation == Some(Observation::Layout);
+        if self.world == WorldKind::Zones && self.map == "random" && layout_order {
+            return bad(
+                "zones.observation",
+                "= \"layout\" lists the zones in the layout's order, which means nothing \
+                 with map = \"random\" (a new layout every episode): use \"sorted\" or \"lidar\"",
+            );
         }
         Ok(())
     }

@@ -1,4 +1,5 @@
-//! Layouts of the zones world: the built-in ones, random ones by seed, and the
+//! Layouts of the zones world: the built-in ones, random ones by seed (two
+//! generators: [`Layout::random`] and the field's, [`Layout::field`]), and the
 //! layout file format.
 //!
 //! A layout file holds one item a line; `#` starts a comment, blank lines are
@@ -32,6 +33,15 @@ pub const BUILTIN: [&str; 4] = [
 
 /// The most zones a layout may hold.
 pub const MAX_ZONES: usize = 64;
+
+/// The field's zone world in this plane's units: its walls, at `±3.3`, are the
+/// plane's edges at `±1`, so a length of the field's is this many plane units.
+pub const FIELD_SCALE: f64 = 1.0 / 3.3;
+/// The radius of a zone of [`Layout::field`]: the field's 0.4, scaled.
+pub const FIELD_RADIUS: f64 = 0.4 * FIELD_SCALE;
+/// Half the side of the square the zones' centres and the start of
+/// [`Layout::field`] are drawn in: the field's 2.5, scaled.
+pub const FIELD_EXTENT: f64 = 2.5 * FIELD_SCALE;
 
 /// One circular zone.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -68,8 +78,8 @@ pub struct Layout {
 /// An error in reading a layout.
 #[derive(Debug, Error)]
 pub enum LayoutError {
-    /// Neither a built-in layout, `random:SEED`, nor a readable file.
-    #[error("cannot read layout file {path} (a layout is 0-{last}, random:SEED or a file)", last = BUILTIN.len() - 1)]
+    /// Neither a built-in layout, `random:SEED`, `field:SEED`, nor a readable file.
+    #[error("cannot read layout file {path} (a layout is 0-{last}, random:SEED, field:SEED or a file)", last = BUILTIN.len() - 1)]
     Io {
         /// The path.
         path: String,
@@ -97,11 +107,15 @@ pub enum LayoutError {
     /// `random:` followed by something that is not a seed.
     #[error("layout `{0}`: after `random:` comes a seed, a non-negative integer")]
     Seed(String),
+    /// `field:` followed by something that is not a seed.
+    #[error("layout `{0}`: after `field:` comes a seed, a non-negative integer")]
+    FieldSeed(String),
 }
 
 impl Layout {
     /// Reads a layout: `0`..`3` (built in), `random:SEED` (a random layout, see
-    /// [`Layout::random`]), or a file in the format of the module's doc.
+    /// [`Layout::random`]), `field:SEED` (a layout of the field's kind, see
+    /// [`Layout::field`]), or a file in the format of the module's doc.
     pub fn load(spec: &str) -> Result<Layout, LayoutError> {
         if let Ok(i) = spec.parse::<usize>() {
             if let Some(text) = BUILTIN.get(i) {
@@ -113,6 +127,12 @@ impl Layout {
                 .parse()
                 .map_err(|_| LayoutError::Seed(spec.to_string()))?;
             return Ok(Layout::random(seed));
+        }
+        if let Some(seed) = spec.strip_prefix("field:") {
+            let seed: u64 = seed
+                .parse()
+                .map_err(|_| LayoutError::FieldSeed(spec.to_string()))?;
+            return Ok(Layout::field(seed));
         }
         let text = std::fs::read_to_string(spec).map_err(|source| LayoutError::Io {
             path: spec.to_string(),
@@ -242,6 +262,53 @@ impl Layout {
                 let x = rng.random_range(-0.9..=0.9);
                 let y = rng.random_range(-0.9..=0.9);
                 if zones.iter().all(|z| (z.x - x).hypot(z.y - y) >= z.r + GAP) {
+                    return Layout {
+                        start: (x, y),
+                        zones,
+                    };
+                }
+            }
+        }
+    }
+
+    /// A layout of the field's zone world, scaled to this plane
+    /// ([`FIELD_SCALE`]): two zones of each colour (red, green, blue, yellow, in
+    /// that order), every radius [`FIELD_RADIUS`], the centres uniform in
+    /// `[-FIELD_EXTENT, FIELD_EXTENT]²` (the field's `[-2.5, 2.5]²`) and no two
+    /// zones overlapping, then the start uniform in the same square, at least a
+    /// radius outside every zone. Each zone is redrawn until it fits (the whole
+    /// layout after 1000 failed draws of one). The same seed gives the same layout
+    /// (ChaCha8 seeded with it); every zone lies inside the walls, at least
+    /// `1 − FIELD_EXTENT − FIELD_RADIUS` (0.12) from them.
+    pub fn field(seed: u64) -> Layout {
+        const TRIES: usize = 1000;
+        let (r, e) = (FIELD_RADIUS, FIELD_EXTENT);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        'attempt: loop {
+            let mut zones: Vec<Zone> = Vec::with_capacity(2 * COLOURS.len());
+            for c in 0..COLOURS.len() {
+                for _ in 0..2 {
+                    let drawn = (0..TRIES).find_map(|_| {
+                        let x = rng.random_range(-e..=e);
+                        let y = rng.random_range(-e..=e);
+                        let clear = zones.iter().all(|z| (z.x - x).hypot(z.y - y) >= z.r + r);
+                        clear.then_some(Zone {
+                            colour: Colour(c as u8),
+                            x,
+                            y,
+                            r,
+                        })
+                    });
+                    match drawn {
+                        Some(z) => zones.push(z),
+                        None => continue 'attempt,
+                    }
+                }
+            }
+            for _ in 0..TRIES {
+                let x = rng.random_range(-e..=e);
+                let y = rng.random_range(-e..=e);
+                if zones.iter().all(|z| (z.x - x).hypot(z.y - y) >= 2.0 * z.r) {
                     return Layout {
                         start: (x, y),
                         zones,

@@ -505,3 +505,201 @@ fn through_env_a_bad_action_ends_the_episode_with_its_error() {
     Env::step(&mut f, &vec![0.0, 1.0]);
     assert_ne!(f.position(), w.position());
 }
+
+#[test]
+fn field_layouts_of_ten_thousand_seeds_are_valid() {
+    // Eight zones, two of each colour, of the field's radius; centres in the
+    // placement square, every zone inside the walls; no two overlapping; the
+    // start in the square, a radius outside every zone; a seed's layout again
+    // from `field:SEED`.
+    let (e, r) = (FIELD_EXTENT, FIELD_RADIUS);
+    let mut starts = std::collections::HashSet::new();
+    for seed in 0..10_000u64 {
+        let l = Layout::field(seed);
+        assert_eq!(l.zones.len(), 8, "seed {seed}");
+        for c in 0..4u8 {
+            let n = l.zones.iter().filter(|z| z.colour == Colour(c)).count();
+            assert_eq!(n, 2, "seed {seed}: colour {c}");
+        }
+        for (i, a) in l.zones.iter().enumerate() {
+            assert_eq!(a.r, r);
+            assert!(a.x.abs() <= e && a.y.abs() <= e, "seed {seed}: {a:?}");
+            assert!(a.x.abs() + a.r < HALF && a.y.abs() + a.r < HALF);
+            for b in &l.zones[i + 1..] {
+                assert!((a.x - b.x).hypot(a.y - b.y) >= a.r + b.r, "seed {seed}");
+            }
+            assert!((a.x - l.start.0).hypot(a.y - l.start.1) >= 2.0 * a.r);
+        }
+        assert!(!l.overlaps(), "seed {seed}");
+        assert!(l.start.0.abs() <= e && l.start.1.abs() <= e);
+        assert_eq!(label_at(&l, l.start.0, l.start.1), Label::EMPTY);
+        if seed % 100 == 0 {
+            assert_eq!(l, Layout::load(&format!("field:{seed}")).unwrap());
+            assert_eq!(Layout::parse("again", &l.to_string()).unwrap(), l);
+        }
+        starts.insert((l.start.0.to_bits(), l.start.1.to_bits()));
+    }
+    assert_eq!(starts.len(), 10_000, "every seed its own layout");
+    let e = Layout::load("field:x").unwrap_err().to_string();
+    assert!(e.contains("after `field:` comes a seed"), "{e}");
+}
+
+/// `layout` with its zones in another order: reversed, then each pair swapped.
+fn reordered(layout: &Layout) -> Layout {
+    let mut zones = layout.zones.clone();
+    zones.reverse();
+    for pair in zones.chunks_mut(2) {
+        pair.reverse();
+    }
+    zones.rotate_left(3);
+    Layout {
+        start: layout.start,
+        zones,
+    }
+}
+
+#[test]
+fn sorted_and_lidar_features_do_not_depend_on_the_zones_order() {
+    for seed in [0, 1, 7, 123] {
+        let l = Layout::field(seed);
+        let other = reordered(&l);
+        assert_ne!(l.zones, other.zones);
+        for obs in [Observation::Sorted, Observation::Lidar] {
+            let mut a = ZonesWorld::new(l.clone()).with_observation(obs).unwrap();
+            let mut b = ZonesWorld::new(other.clone())
+                .with_observation(obs)
+                .unwrap();
+            assert_eq!(a.num_features(), b.num_features());
+            assert_eq!(a.feature_bounds(), b.feature_bounds());
+            let (mut fa, mut fb) = (vec![0.0; a.num_features()], vec![0.0; b.num_features()]);
+            a.reset(0);
+            b.reset(0);
+            for k in 0..60 {
+                a.features(&mut fa);
+                b.features(&mut fb);
+                assert_eq!(fa, fb, "{obs:?} on field:{seed} at step {k}");
+                let act = [(k as f32 * 0.41).sin(), (k as f32 * 0.23).cos()];
+                assert_eq!(a.step(&act).unwrap(), b.step(&act).unwrap());
+            }
+        }
+        // The layout's order is what the default features of a fixed layout show.
+        let (a, b) = (ZonesWorld::new(l.clone()), ZonesWorld::new(other));
+        let (mut fa, mut fb) = (vec![0.0; 20], vec![0.0; 20]);
+        a.features(&mut fa);
+        b.features(&mut fb);
+        assert_ne!(fa, fb);
+    }
+}
+
+#[test]
+fn sorted_features_list_each_colour_nearest_first_and_lidar_bins_by_direction() {
+    let w = world("start 0 0\nzone red 0.5 0 0.1\nzone red -0.2 0 0.1\nzone blue 0 0.3 0.1\n");
+    let w = w.with_observation(Observation::Sorted).unwrap();
+    let mut f = vec![0.0; w.num_features()];
+    w.features(&mut f);
+    assert_eq!(f, [0.0, 0.0, 0.0, 0.0, -0.2, 0.0, 0.5, 0.0, 0.0, 0.3]);
+    let (low, high) = w.feature_bounds();
+    assert_eq!(
+        &low[4..],
+        [-1.2, -1.0, -1.2, -1.0, -1.0, -0.7].map(|v: f64| v as f32)
+    );
+    assert_eq!(
+        &high[4..],
+        [1.5, 1.0, 1.5, 1.0, 1.0, 1.3].map(|v: f64| v as f32)
+    );
+    let w = w.with_observation(Observation::Lidar).unwrap();
+    let mut f = vec![0.0; w.num_features()];
+    w.features(&mut f);
+    assert_eq!(f.len(), 4 + 64);
+    let seen = |d: f64| (1.0 - d / LIDAR_RANGE) as f32;
+    // Red: east (bin 0) at 0.5, west (bin 8) at 0.2; blue: north (bin 4).
+    let mut want = vec![0.0f32; 68];
+    want[4] = seen(0.5);
+    want[4 + 8] = seen(0.2);
+    want[4 + 2 * LIDAR_BINS + 4] = seen(0.3);
+    assert_eq!(f, want);
+}
+
+#[test]
+fn a_world_with_random_layouts_draws_the_layout_of_each_seed() {
+    let mut w = ZonesWorld::with_random_layouts();
+    assert!(!w.fixed_layout());
+    assert_eq!(w.observation(), Observation::Sorted);
+    assert_eq!(*w.layout(), Layout::field(0));
+    let bounds = w.feature_bounds();
+    let mut f = vec![0.0; w.num_features()];
+    for seed in [5, 9, 5] {
+        let label = w.reset(seed);
+        assert_eq!(*w.layout(), Layout::field(seed));
+        assert_eq!(w.position(), Layout::field(seed).start);
+        assert_eq!(label, Label::EMPTY);
+        assert_eq!(w.num_features(), 20);
+        assert_eq!(
+            w.feature_bounds(),
+            bounds,
+            "the same bounds on every layout"
+        );
+        assert_eq!(w.labels().len(), 5);
+        for k in 0..50 {
+            w.step(&[(k as f32 * 0.3).cos(), (k as f32 * 0.17).sin()])
+                .unwrap();
+            w.features(&mut f);
+            for (v, (lo, hi)) in f.iter().zip(bounds.0.iter().zip(&bounds.1)) {
+                assert!(lo <= v && v <= hi, "{v} not in [{lo}, {hi}]");
+            }
+        }
+    }
+    // Through `Env` the same.
+    Env::reset(&mut w, 11);
+    assert_eq!(*w.layout(), Layout::field(11));
+    // The layout's order is refused; a saved state brings its layout back.
+    let e = ZonesWorld::with_random_layouts()
+        .with_observation(Observation::Layout)
+        .unwrap_err();
+    assert!(e.to_string().contains("use \"sorted\" or \"lidar\""), "{e}");
+    w.step(&[0.3, -0.2]).unwrap();
+    let mut buf = Vec::new();
+    w.save_state(&mut buf).unwrap();
+    let mut back = ZonesWorld::with_random_layouts();
+    assert!(back.load_state(&mut buf.as_slice()).unwrap());
+    assert_eq!(back.layout(), w.layout());
+    assert_eq!(back.position(), w.position());
+    assert_eq!(back.velocity(), w.velocity());
+}
+
+#[test]
+fn optima_of_the_task_sets_on_field_layouts() {
+    // As on the built-in layouts: between the reference and the pursuit, exact on
+    // every sequence and interleaving task, the witnesses replayed; and on the
+    // field's six tasks every bound found.
+    for set in [
+        "zones-sequence",
+        "zones-interleaving",
+        "zones-avoidance",
+        "tasks/zones-bench.ltl",
+    ] {
+        let v = vocab();
+        let mut tasks = crate::ltl::TaskSet::load(set, Some(&v)).unwrap();
+        let fs = tasks.formulas();
+        let a = Automaton::build(&mut tasks.store, &v, &fs, &Alphabet::AllLabels).unwrap();
+        for seed in 0..6 {
+            let l = Layout::field(seed);
+            for &t in a.tasks() {
+                let r = reference(&l, &a, t);
+                let p = pursuit(&l, &a, t, &r, 100);
+                let o = optimum(&l, &a, t, p, 100);
+                let upper = o.upper.expect("a run within 100 steps");
+                assert!(o.lower <= upper && Some(upper) <= p, "{set} {seed}: {o:?}");
+                if !r.detour {
+                    assert!(o.lower >= r.steps.unwrap(), "{set} {seed}: {o:?} {r:?}");
+                }
+                if !set.starts_with("zones-a") && !set.ends_with(".ltl") {
+                    assert_eq!(o.exact(), Some(upper), "{set} on field:{seed}");
+                }
+                if !o.actions.is_empty() {
+                    assert_eq!(replay(&l, &a, t, &o.actions), Some(upper), "{set} {seed}");
+                }
+            }
+        }
+    }
+}
