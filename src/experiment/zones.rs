@@ -202,6 +202,59 @@ mod tests {
     }
 
     #[test]
+    fn random_layouts_train_on_a_new_layout_and_test_on_the_seeds() {
+        let mut c = cfg("zones-sequence", "random");
+        c.world = crate::run::WorldKind::Zones;
+        c.train.seed = 4;
+        let (tasks, _) = run_tasks(&c).unwrap();
+        let s = setup_of(&c, tasks, 10).unwrap();
+        let env = &s.problem.env;
+        assert!(!env.fixed_layout());
+        assert_eq!(env.observation(), Observation::Sorted);
+        assert_eq!(test_layout(&c).unwrap(), Layout::field(4));
+        // Scored against the exact optima on the test layout.
+        let mut tasks = run_tasks(&c).unwrap().0;
+        let (_, _, bounds) = zones_problem(&c, &mut tasks, 10).unwrap();
+        let on_test = crate::env::zones::optimum::bounds(
+            &Layout::field(4),
+            &s.problem.automaton,
+            u32::try_from(c.train.test_steps).unwrap(),
+        );
+        assert_eq!(bounds, on_test);
+        for (t, b) in s.optimal_steps.iter().zip(&bounds) {
+            assert_eq!(*t, b.optimum.exact());
+        }
+        // The periodic test's reset puts the world on the test layout.
+        let mut env = env.clone();
+        crate::env::Env::reset(&mut env, c.train.seed);
+        assert_eq!(*env.layout(), Layout::field(4));
+        // The observation setting, and the layout's order refused.
+        c.zones.observation = Some(Observation::Lidar);
+        assert_eq!(zones_env(&c).unwrap().num_features(), 68);
+        c.zones.observation = Some(Observation::Layout);
+        let e = format!("{:#}", zones_env(&c).unwrap_err());
+        assert!(e.contains("use \"sorted\" or \"lidar\""), "{e}");
+        // A fixed layout keeps the layout's order unless told.
+        let f = cfg("zones-sequence", "field:4");
+        let w = zones_env(&f).unwrap();
+        assert!(w.fixed_layout() && w.observation() == Observation::Layout);
+        assert_eq!(*w.layout(), Layout::field(4));
+        let z = Zones;
+        let sorted = ZonesWorld::new(Layout::field(4))
+            .with_observation(Observation::Sorted)
+            .unwrap();
+        assert!(World::same_env(&z, &w, &w.clone()));
+        assert!(!World::same_env(&z, &w, &sorted));
+        assert!(!World::same_env(
+            &z,
+            &sorted,
+            &ZonesWorld::with_random_layouts()
+        ));
+        let r = ZonesWorld::with_random_layouts();
+        assert!(World::same_env(&z, &r, &r.clone()));
+    }
+
+    #[test]
     fn the_world_key_is_written_for_zones_only() {
         assert!(!RunConfig::default().to_toml().contains("world"));
         let z = RunConfig {

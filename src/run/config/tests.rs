@@ -225,3 +225,44 @@ fn the_public_code_preset_sets_its_network() {
         "{d:?}"
     );
 }
+
+#[test]
+fn the_zones_observation_is_written_only_when_set_and_checked_against_the_map() {
+    let zones = resolve(Some("world = \"zones\"\n"), &[]).unwrap();
+    assert_eq!(zones.zones.observation, None);
+    assert!(!zones.to_toml().contains("[zones]"), "{}", zones.to_toml());
+    let random = resolve(
+        Some("world = \"zones\"\nmap = \"random\"\n"),
+        &["zones.observation=\"lidar\""],
+    )
+    .unwrap();
+    assert_eq!(random.zones.observation, Some(Observation::Lidar));
+    let text = random.to_toml();
+    assert!(
+        text.contains("[zones]\nobservation = \"lidar\"\n"),
+        "{text}"
+    );
+    assert_eq!(resolve(Some(&text), &[]).unwrap(), random);
+    let e = resolve(
+        Some("world = \"zones\"\nmap = \"random\"\n[zones]\nobservation = \"layout\"\n"),
+        &[],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("`zones.observation` = \"layout\" lists"),
+        "{e}"
+    );
+    assert!(e.contains("use \"sorted\" or \"lidar\""), "{e}");
+    // On a fixed layout any observation goes.
+    let fixed = resolve(
+        Some("world = \"zones\"\n"),
+        &["zones.observation=\"layout\""],
+    );
+    assert!(fixed.is_ok());
+    let e = resolve(None, &["zones.observation=\"radar\""])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("zones.observation"), "{e}");
+    assert!(e.contains("`layout`, `sorted`, `lidar`"), "{e}");
+}
