@@ -184,6 +184,7 @@ class ZonesCore:
         tasks: Tasks,
         max_episode_steps: Optional[int],
         semantics: Optional[str] = None,
+        observation: Optional[str] = None,
     ) -> None: ...
     def reset(
         self, seed: int, task: Union[None, int, str, Formula] = None
@@ -206,6 +207,8 @@ class ZonesCore:
     max_episode_steps: Optional[int]
     propositions: list[str]
     layout_text: str
+    fixed_layout: bool
+    observation: str
 
 #: The fill of each letter's cells, ``a`` to ``l`` (the Rust ``letter::COLOURS``).
 LETTER_COLOURS: list[str]

@@ -26,8 +26,17 @@ class ZonesEnv(TaskEnv):
     avoid; it is progressed over the label of every state the robot visits.
 
     ## Arguments
-    - ``layout``: ``0``-``3`` (the built-in layouts), ``"random:SEED"`` (a random
-      layout: two zones of each colour) or a layout file [default: 0].
+    - ``layout``: ``"random"`` (a new layout at every reset, drawn from the reset's
+      seed: the field's eight zones, two of each colour, scaled to this plane, the
+      Rust ``Layout::field``), or one layout for every episode: ``0``-``3`` (the
+      built-in layouts), ``"random:SEED"`` (a random layout: two zones of each
+      colour, radii 0.15-0.25), ``"field:SEED"`` (the layout ``"random"`` draws
+      for the seed ``SEED``) or a layout file [default: 0].
+    - ``observation``: how the features show the zones: ``"layout"`` (each zone's
+      offset in the layout's order; refused with ``layout="random"``),
+      ``"sorted"`` (each colour's zones by distance, nearest first) or
+      ``"lidar"`` (16 direction bins a colour) [default: None, ``"layout"`` on a
+      fixed layout, ``"sorted"`` with ``layout="random"``].
     - ``task``: an index into ``tasks``, a formula string (colour names or their
       aliases ``r``, ``g``, ``b``, ``y``) or a :class:`Formula` [default: 0]; or
       None, no task of its own (never terminates, reward 0).
@@ -53,13 +62,21 @@ class ZonesEnv(TaskEnv):
     component becomes 0). No noise.
 
     ## Observation
-    ``Box(float32)`` of ``4 + 2 * len(zones)``: the position ``x, y``, the velocity
-    over the top speed (both in ``[-1, 1]``), then for each zone of :attr:`zones`
-    in order the offset of its centre from the robot (``cx - x, cy - y``). The
-    bounds are exact.
+    ``Box(float32)``: the position ``x, y``, the velocity over the top speed (both
+    in ``[-1, 1]``), then the zones. With ``observation="layout"`` (``4 + 2 *
+    len(zones)`` numbers), for each zone of :attr:`zones` in order the offset of
+    its centre from the robot (``cx - x, cy - y``); with ``"sorted"`` (as many),
+    for each colour in the order of :attr:`propositions` its zones' offsets,
+    nearest first; with ``"lidar"`` (``4 + 64``), for each colour 16 bins of
+    direction (bin ``k`` the angles ``[k, k + 1) * 2 pi / 16`` from the ``x``
+    axis), each ``1 - d / (2 sqrt 2)`` for the nearest of the colour's zone
+    centres there at distance ``d``, else 0. ``"sorted"`` and ``"lidar"`` are the
+    same for any order of the zones. The bounds are exact (with a random layout,
+    over every layout).
 
     ## Starting state
-    The layout's start, at rest. The start's label is progressed before any action.
+    The layout's start, at rest (with ``layout="random"``, the start of the
+    reset's layout). The start's label is progressed before any action.
 
     ## Reward
     1.0 on the step where the task becomes true, else 0.0.
@@ -73,9 +90,10 @@ class ZonesEnv(TaskEnv):
     ``info["formula"]``: the progressed task, a :class:`Formula`.
 
     ## Seeding
-    The world has no randomness: ``reset(seed=s)`` seeds ``self.np_random`` (for
-    Gymnasium's contract), and every episode from the same layout and actions is
-    the same.
+    ``reset(seed=s)`` seeds ``self.np_random``; each reset draws the world's seed
+    from it, which with ``layout="random"`` decides the layout, so the same seed
+    gives the same layout and episodes bit for bit. On a fixed layout the world
+    has no randomness: every episode from the same actions is the same.
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 10}
@@ -88,12 +106,15 @@ class ZonesEnv(TaskEnv):
         max_episode_steps: Optional[int] = None,
         render_mode: Optional[str] = None,
         semantics: str = "cosafe",
+        observation: Optional[str] = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}"
             )
-        self._core = ZonesCore(layout, task, tasks, max_episode_steps, semantics)
+        self._core = ZonesCore(
+            layout, task, tasks, max_episode_steps, semantics, observation
+        )
         self.render_mode = render_mode
         self.observation_space = spaces.Box(
             low=self._core.low, high=self._core.high, dtype=np.float32
@@ -125,11 +146,24 @@ class ZonesEnv(TaskEnv):
 
     @property
     def zones(self) -> list[tuple[str, float, float, float]]:
-        """The zones ``(colour, x, y, radius)``, in the order of the offset
-        features."""
+        """The zones ``(colour, x, y, radius)`` of the current layout, in the
+        layout's order (the order of the offset features with
+        ``observation="layout"``)."""
         return self._core.zones
 
     @property
     def layout_text(self) -> str:
-        """The layout in the file syntax."""
+        """The current layout in the file syntax (with a random layout, the last
+        reset's)."""
         return self._core.layout_text
+
+    @property
+    def fixed_layout(self) -> bool:
+        """Whether the layout is the same at every episode."""
+        return self._core.fixed_layout
+
+    @property
+    def observation(self) -> str:
+        """How the features show the zones: ``"layout"``, ``"sorted"`` or
+        ``"lidar"``."""
+        return self._core.observation

@@ -8,28 +8,34 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFrozenSet, PyInt};
 
-use lpopl::env::zones::{draw, vocab, Layout, LayoutError, ZonesWorld, ACTION_DIM};
+use lpopl::env::zones::{
+    draw, vocab, Layout, LayoutError, Observation, ZonesWorld, ACTION_DIM,
+};
 
 use crate::craft::load_tasks_over;
 use crate::episode::{Episode, Playing, Reset, Stepped, WorldInfo};
 use crate::errors;
 use crate::ltl::Formula;
 
-/// Reads a layout argument: `0`–`3` (an int or a digit string), `"random:SEED"`,
-/// or a path (a string or an `os.PathLike`). A missing file is a
-/// `FileNotFoundError`, a malformed one a `MapError` naming the line.
-fn load_layout(layout: &Bound<'_, PyAny>) -> PyResult<Layout> {
+/// Reads a layout argument: `"random"` (a new layout every episode: None), `0`–`3`
+/// (an int or a digit string), `"random:SEED"`, `"field:SEED"`, or a path (a
+/// string or an `os.PathLike`). A missing file is a `FileNotFoundError`, a
+/// malformed one a `MapError` naming the line.
+fn load_layout(layout: &Bound<'_, PyAny>) -> PyResult<Option<Layout>> {
     let spec = if let Ok(i) = layout.cast::<PyInt>() {
         i.extract::<i64>()?.to_string()
     } else if let Ok(p) = layout.extract::<PathBuf>() {
         p.to_string_lossy().into_owned()
     } else {
         return Err(PyTypeError::new_err(format!(
-            "a layout is 0-3, \"random:SEED\" or a path, not {}",
+            "a layout is \"random\", 0-3, \"random:SEED\", \"field:SEED\" or a path, not {}",
             layout.get_type().name()?
         )));
     };
-    Layout::load(&spec).map_err(|e| match &e {
+    if spec == "random" {
+        return Ok(None);
+    }
+    Layout::load(&spec).map(Some).map_err(|e| match &e {
         LayoutError::Io { source, .. } => errors::io_error(&format!("{e}: {source}"), source),
         _ => PyErr::new::<errors::MapError, _>(e.to_string()),
     })
@@ -77,7 +83,7 @@ fn read_action(action: &Bound<'_, PyAny>) -> PyResult<[f32; ACTION_DIM]> {
 #[pymethods]
 impl ZonesCore {
     #[new]
-    #[pyo3(signature = (layout, task, tasks, max_episode_steps, semantics=None))]
+    #[pyo3(signature = (layout, task, tasks, max_episode_steps, semantics=None, observation=None))]
     fn py_new(
         py: Python<'_>,
         layout: &Bound<'_, PyAny>,
@@ -85,19 +91,36 @@ impl ZonesCore {
         tasks: &Bound<'_, PyAny>,
         max_episode_steps: Option<u64>,
         semantics: Option<&str>,
+        observation: Option<&str>,
     ) -> PyResult<ZonesCore> {
-        let layout = load_layout(layout)?;
+        let world = match load_layout(layout)? {
+            None => ZonesWorld::with_random_layouts(),
+            Some(l) => ZonesWorld::new(l),
+        };
+        let world = match observation {
+            None => world,
+            Some(name) => {
+                let o = Observation::from_name(name).ok_or_else(|| {
+                    PyValueError::new_err(format!(
+                        "observation {name:?} is not one of \"layout\", \"sorted\", \"lidar\""
+                    ))
+                })?;
+                world
+                    .with_observation(o)
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?
+            }
+        };
         let set = load_tasks_over(py, tasks, semantics, &vocab())?;
         let ep = Episode::new(py, set, task, max_episode_steps)?;
-        let world = ZonesWorld::new(layout);
         let core = ZonesCore {
             play: Playing::new(world, ep),
         };
         Ok(core)
     }
 
-    /// Starts an episode: the robot at the layout's start, at rest; the initial
-    /// state's label is progressed. Optionally switches to `task` first. Returns
+    /// Starts an episode: with a new layout every episode, the layout of `seed`;
+    /// the robot at the layout's start, at rest; the initial state's label is
+    /// progressed. Optionally switches to `task` first. Returns
     /// `(obs, info)`.
     #[pyo3(signature = (seed, task=None))]
     fn reset<'py>(
@@ -193,8 +216,8 @@ impl ZonesCore {
         self.play.labels(py)
     }
 
-    /// The zones, in the layout's order (the order of the offset features), as
-    /// `(colour, x, y, radius)`.
+    /// The zones of the current layout, in the layout's order (the order of the
+    /// offset features with `observation="layout"`), as `(colour, x, y, radius)`.
     #[getter]
     fn zones(&self) -> Vec<(&'static str, f64, f64, f64)> {
         self.play
@@ -219,10 +242,22 @@ impl ZonesCore {
         v.props().map(|p| v.name(p).to_string()).collect()
     }
 
-    /// The layout in the file syntax.
+    /// The current layout in the file syntax.
     #[getter]
     fn layout_text(&self) -> String {
         self.play.world.layout().to_string()
+    }
+
+    /// Whether the layout is the same at every episode.
+    #[getter]
+    fn fixed_layout(&self) -> bool {
+        self.play.world.fixed_layout()
+    }
+
+    /// How the features show the zones: `"layout"`, `"sorted"` or `"lidar"`.
+    #[getter]
+    fn observation(&self) -> &'static str {
+        self.play.world.observation().name()
     }
 }
 

@@ -50,7 +50,10 @@
 //! None from the environment: the reward comes from the task.
 //!
 //! ## Episode end
-//! The world never terminates nor truncates by itself.
+//! The world never terminates by itself. On a fixed layout it never truncates
+//! either; with a new layout every episode it truncates the episode on its
+//! [`RANDOM_TIME_LIMIT`]th step (100), so that training sees a new layout at
+//! least that often.
 //!
 //! ```
 //! use lpopl::env::zones::{Layout, ZonesWorld, RED};
@@ -93,6 +96,10 @@ pub const MAX_SPEED: f64 = 0.1;
 pub const RESPONSE: f64 = 0.75;
 /// The number of action components.
 pub const ACTION_DIM: usize = 2;
+/// The step on which a world with a new layout every episode truncates the
+/// episode: a test episode's default limit (`train.test_steps`), four times the
+/// longest optimum of the field's tasks on its layouts.
+pub const RANDOM_TIME_LIMIT: u32 = 100;
 
 /// The colour names, in proposition order.
 pub const COLOURS: [&str; 4] = ["red", "green", "blue", "yellow"];
@@ -175,6 +182,8 @@ pub struct ZonesWorld {
     vocab: Vocab,
     pos: [f64; 2],
     vel: [f64; 2],
+    /// The steps taken in the episode (counted with a new layout every episode).
+    steps: u32,
     /// The error of the last step through [`crate::env::Env`], if it failed.
     error: Option<ActionError>,
 }
@@ -191,6 +200,7 @@ impl ZonesWorld {
             vocab: vocab(),
             pos: [x, y],
             vel: [0.0; 2],
+            steps: 0,
             error: None,
         }
     }
@@ -268,12 +278,14 @@ impl ZonesWorld {
         let (x, y) = self.layout.start;
         self.pos = [x, y];
         self.vel = [0.0; 2];
+        self.steps = 0;
         self.error = None;
         self.label()
     }
 
     /// One step with the velocity command `action` (see the module's doc). On a bad
-    /// action nothing moves.
+    /// action nothing moves. With a new layout every episode, the step is
+    /// truncated from the [`RANDOM_TIME_LIMIT`]th of the episode on.
     #[inline]
     pub fn step(&mut self, action: &[f32]) -> Result<Step, ActionError> {
         if action.len() != ACTION_DIM {
@@ -301,10 +313,14 @@ impl ZonesWorld {
                 self.pos[i] = p;
             }
         }
+        let truncated = !self.fixed && {
+            self.steps = self.steps.saturating_add(1);
+            self.steps >= RANDOM_TIME_LIMIT
+        };
         Ok(Step {
             label: self.label(),
             terminated: false,
-            truncated: false,
+            truncated,
         })
     }
 
@@ -364,11 +380,12 @@ impl ZonesWorld {
     }
 
     /// Writes the robot's state (position and velocity, bit for bit); with a new
-    /// layout every episode, then the layout (in the file format).
+    /// layout every episode, then the layout (in the file format) and the steps
+    /// of the episode.
     pub fn save_state(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
         crate::checkpoint::put_f64s(w, &[self.pos[0], self.pos[1], self.vel[0], self.vel[1]])?;
         if !self.fixed {
-            crate::checkpoint::put_json(w, &self.layout.to_string())?;
+            crate::checkpoint::put_json(w, &(self.layout.to_string(), self.steps))?;
         }
         Ok(())
     }
@@ -381,10 +398,10 @@ impl ZonesWorld {
         let layout = if self.fixed {
             None
         } else {
-            let text: String = crate::checkpoint::get_json(r)?;
+            let (text, steps): (String, u32) = crate::checkpoint::get_json(r)?;
             let l = Layout::parse("saved state", &text)
                 .map_err(|e| crate::checkpoint::invalid(format!("zones world state: {e}")))?;
-            Some(l)
+            Some((l, steps))
         };
         let on_plane = s[..2].iter().all(|p| (-HALF..=HALF).contains(p));
         let speed_ok = s[2].hypot(s[3]) <= MAX_SPEED * (1.0 + 1e-9);
@@ -393,8 +410,8 @@ impl ZonesWorld {
                 "zones world state off the plane or too fast",
             ));
         }
-        if let Some(l) = layout {
-            self.layout = l;
+        if let Some((l, steps)) = layout {
+            (self.layout, self.steps) = (l, steps);
         }
         self.pos = [s[0], s[1]];
         self.vel = [s[2], s[3]];

@@ -649,9 +649,15 @@ fn a_world_with_random_layouts_draws_the_layout_of_each_seed() {
             }
         }
     }
-    // Through `Env` the same.
+    // Through `Env` the same; the episode truncates on its 100th step.
     Env::reset(&mut w, 11);
     assert_eq!(*w.layout(), Layout::field(11));
+    for k in 1..=RANDOM_TIME_LIMIT + 1 {
+        let s = Env::step(&mut w, &vec![0.0, 0.0]);
+        assert_eq!(s.truncated, k >= RANDOM_TIME_LIMIT, "step {k}");
+    }
+    Env::reset(&mut w, 11);
+    assert!(!Env::step(&mut w, &vec![0.0, 0.0]).truncated);
     // The layout's order is refused; a saved state brings its layout back.
     let e = ZonesWorld::with_random_layouts()
         .with_observation(Observation::Layout)
@@ -665,6 +671,10 @@ fn a_world_with_random_layouts_draws_the_layout_of_each_seed() {
     assert_eq!(back.layout(), w.layout());
     assert_eq!(back.position(), w.position());
     assert_eq!(back.velocity(), w.velocity());
+    assert_eq!(back.step(&[0.0, 0.0]), w.step(&[0.0, 0.0]));
+    // A fixed layout never truncates.
+    let mut f = ZonesWorld::new(Layout::field(11));
+    assert!((0..300).all(|_| !f.step(&[0.0, 0.0]).unwrap().truncated));
 }
 
 #[test]
