@@ -8,9 +8,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFrozenSet, PyInt};
 
-use lpopl::env::zones::{
-    draw, vocab, Layout, LayoutError, Observation, ZonesWorld, ACTION_DIM,
-};
+use lpopl::env::zones::{draw, vocab, Layout, LayoutError, Observation, ZonesWorld, ACTION_DIM};
 
 use crate::craft::load_tasks_over;
 use crate::episode::{Episode, Playing, Reset, Stepped, WorldInfo};

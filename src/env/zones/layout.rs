@@ -107,6 +107,13 @@ pub enum LayoutError {
     /// `random:` followed by something that is not a seed.
     #[error("layout `{0}`: after `random:` comes a seed, a non-negative integer")]
     Seed(String),
+    /// `random`, which is a new layout every episode, where one layout is read.
+    #[error(
+        "layout `random` is a new layout every episode (`--layout random` in a run, \
+         `ZonesEnv(layout=\"random\")`), not one layout: `field:SEED` is the layout it \
+         draws for the seed SEED"
+    )]
+    PerEpisode,
     /// `field:` followed by something that is not a seed.
     #[error("layout `{0}`: after `field:` comes a seed, a non-negative integer")]
     FieldSeed(String),
@@ -121,6 +128,9 @@ impl Layout {
             if let Some(text) = BUILTIN.get(i) {
                 return Layout::parse(&format!("layout {i}"), text);
             }
+        }
+        if spec == "random" {
+            return Err(LayoutError::PerEpisode);
         }
         if let Some(seed) = spec.strip_prefix("random:") {
             let seed: u64 = seed

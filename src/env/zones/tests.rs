@@ -542,6 +542,8 @@ fn field_layouts_of_ten_thousand_seeds_are_valid() {
     assert_eq!(starts.len(), 10_000, "every seed its own layout");
     let e = Layout::load("field:x").unwrap_err().to_string();
     assert!(e.contains("after `field:` comes a seed"), "{e}");
+    let e = Layout::load("random").unwrap_err().to_string();
+    assert!(e.contains("`field:SEED` is the layout it draws"), "{e}");
 }
 
 /// `layout` with its zones in another order: reversed, then each pair swapped.
