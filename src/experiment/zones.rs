@@ -10,7 +10,10 @@
 //!   draws its own layout ([`Layout::field`] of that seed). The periodic greedy
 //!   test (`curve.csv`) resets every task with the run's seed (`train.seed`), so
 //!   it runs on one fixed *test layout*, `Layout::field` of `train.seed`
-//!   ([`test_layout`]), and is scored against that layout's optimum.
+//!   ([`test_layout`]), and is scored against that layout's optimum. The world
+//!   truncates a training episode on its 100th step
+//!   ([`crate::env::zones::RANDOM_TIME_LIMIT`]), so that training meets a new
+//!   layout at least that often.
 //! - `0`..`3`, `random:SEED`, `field:SEED` or a layout file
 //!   ([`Layout::load`]): that layout at every episode.
 
