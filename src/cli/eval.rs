@@ -10,13 +10,13 @@ use lpopl::compose::run::{compose_eval, letter_eval, ComposeReport, EvalOptions}
 use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::letter::{self, LetterWorld};
-use lpopl::env::zones::{draw_path, ZonesWorld};
+use lpopl::env::zones::{draw_path, Observation, ZonesWorld};
 use lpopl::env::Env;
 use lpopl::experiment::letter::Letter;
 use lpopl::experiment::saved::{load_agent, load_agent_in};
 use lpopl::experiment::transfer::zero_shot;
 use lpopl::experiment::world::{BoxedAgent, Setup};
-use lpopl::experiment::zones::Zones;
+use lpopl::experiment::zones::{random_layouts, Zones};
 use lpopl::run::{RunConfig, WorldKind};
 
 #[derive(Args)]
@@ -24,7 +24,8 @@ pub struct EvalArgs {
     /// A run folder trained with `--save`.
     #[arg(long)]
     load: PathBuf,
-    /// The map to evaluate on [default: the run's].
+    /// The map to evaluate on [default: the run's]; in the zones world the agent
+    /// keeps the features it learned on (`zones.observation`).
     #[arg(long)]
     map: Option<String>,
     /// Evaluate on these tasks instead of the training ones (a built-in set or a
@@ -118,6 +119,10 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if run.world == WorldKind::Zones {
         let (cfg, setup, agent) = load_agent_in(&Zones, &a.load, |cfg| {
             if let Some(m) = &a.map {
+                // The features the agent learned on, whichever layout it meets.
+                let fixed = !random_layouts(cfg);
+                let learned = cfg.zones.observation;
+                cfg.zones.observation = Some(learned.unwrap_or(Observation::default_for(fixed)));
                 cfg.map = m.clone();
             }
         })?;

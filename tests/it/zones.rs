@@ -350,3 +350,80 @@ fn an_interrupted_zones_run_resumes_bit_for_bit() {
         );
     }
 }
+
+#[test]
+fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
+    use crate::common::whole_and_resumed;
+    use lpopl::experiment::zones::Zones;
+    use lpopl::run::{Learner, RunConfig, WorldKind};
+
+    let mut cfg = RunConfig {
+        learner: Learner::Sac,
+        world: WorldKind::Zones,
+        tasks: "zones-sequence".into(),
+        map: "random".into(),
+        ..RunConfig::default()
+    };
+    cfg.train.steps = 900;
+    cfg.train.test_every = 300;
+    cfg.train.checkpoint_every = 300;
+    cfg.sac.hidden = vec![16];
+    cfg.sac.batch = 16;
+    cfg.sac.learning_starts = 100;
+    cfg.sac.threads = 1;
+    let (whole, cut, _) = whole_and_resumed(&Zones, &cfg, 300, |cut| {
+        assert!(cut.join("checkpoint.bin").is_file());
+    });
+    assert_eq!(
+        std::fs::read(whole.path().join("curve.csv")).unwrap(),
+        std::fs::read(cut.path().join("curve.csv")).unwrap(),
+    );
+    // A saved agent of random layouts, tested on a layout of its own: it keeps
+    // the features it learned on (sorted), where a fixed layout's default is the
+    // layout's order.
+    let dir = tempfile::tempdir().unwrap();
+    let small = dir.path().join("small.toml");
+    std::fs::write(&small, SMALL_SAC).unwrap();
+    let run = dir.path().join("run");
+    let run_s = run.to_str().unwrap();
+    stdout(&[
+        "train",
+        "--world",
+        "zones",
+        "--layout",
+        "random",
+        "--steps",
+        "600",
+        "--test-every",
+        "300",
+        "--config",
+        small.to_str().unwrap(),
+        "--save",
+        "--quiet",
+        "--out",
+        run_s,
+    ]);
+    let text = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(
+        text.contains("map = \"random\"") && !text.contains("[zones]"),
+        "{text}"
+    );
+    let out = stdout(&["eval", "--load", run_s, "--map", "field:3"]);
+    assert!(out.contains("mean normalised reward"), "{out}");
+    // The test layout is that of the run's seed, 0: the same runs named by seed.
+    let test = stdout(&["eval", "--load", run_s, "--render", "text"]);
+    let named = stdout(&[
+        "eval", "--load", run_s, "--map", "field:0", "--render", "text",
+    ]);
+    assert_eq!(test, named);
+    let err = stderr_of_failure(&[
+        "train",
+        "--world",
+        "zones",
+        "--layout",
+        "random",
+        "--set",
+        "zones.observation=layout",
+    ]);
+    assert!(err.contains("use \"sorted\" or \"lidar\""), "{err}");
+}
