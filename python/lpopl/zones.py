@@ -36,7 +36,7 @@ class ZonesEnv(TaskEnv):
       offset in the layout's order; refused with ``layout="random"``),
       ``"sorted"`` (each colour's zones by distance, nearest first) or
       ``"lidar"`` (16 direction bins a colour) [default: None, ``"layout"`` on a
-      fixed layout, ``"sorted"`` with ``layout="random"``].
+      fixed layout, ``"lidar"`` with ``layout="random"``].
     - ``task``: an index into ``tasks``, a formula string (colour names or their
       aliases ``r``, ``g``, ``b``, ``y``) or a :class:`Formula` [default: 0]; or
       None, no task of its own (never terminates, reward 0).

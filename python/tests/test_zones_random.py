@@ -41,7 +41,7 @@ def test_a_seed_reproduces_its_layout_and_its_episode():
     assert a[0] == b[0] and np.array_equal(a[1], b[1])
     assert a[0] != c[0]
     env = ZonesEnv(layout="random")
-    assert not env.fixed_layout and env.observation == "sorted"
+    assert not env.fixed_layout and env.observation == "lidar"
     env.reset(seed=5)
     first = env.layout_text
     env.reset()
@@ -49,7 +49,7 @@ def test_a_seed_reproduces_its_layout_and_its_episode():
 
 
 def test_random_layouts_hold_two_zones_of_each_colour_and_fixed_bounds():
-    env = ZonesEnv(layout="random", task=None)
+    env = ZonesEnv(layout="random", task=None, observation="sorted")
     assert env.observation_space.shape == (20,)
     for seed in range(20):
         obs, _ = env.reset(seed=seed)
@@ -66,8 +66,8 @@ def test_random_layouts_hold_two_zones_of_each_colour_and_fixed_bounds():
             )
             got = obs[4 + 4 * i : 8 + 4 * i].tolist()
             assert got == pytest.approx([v for pair in want for v in pair])
-    lidar = ZonesEnv(layout="random", observation="lidar")
-    assert lidar.observation_space.shape == (68,)
+    lidar = ZonesEnv(layout="random")
+    assert lidar.observation == "lidar" and lidar.observation_space.shape == (68,)
 
 
 def test_the_default_observation_of_a_fixed_layout_is_unchanged():

@@ -38,9 +38,10 @@
 //! (in `[-2, 2]`; `4 + 2 · zones` features): the zone of each feature pair never
 //! changes and its colour is known from its index, and the offsets are exact and
 //! cost four flops a zone. With a new layout every episode the layout's order
-//! means nothing, so the default there is [`Observation::Sorted`]: for each
-//! colour its zones by distance, nearest first, the same for any order of the
-//! zones ([`Observation::Lidar`], 16 directions a colour, is the other choice).
+//! means nothing, so the default there is [`Observation::Lidar`]: for each colour
+//! 16 bins of direction, the same for any order of the zones
+//! ([`Observation::Sorted`], each colour's zones by distance, is the other
+//! choice).
 //!
 //! ## Starting state
 //! The layout's start, at rest; with a new layout every episode, the start of
@@ -208,11 +209,11 @@ impl ZonesWorld {
     /// The world with a new layout at every episode: a reset with seed `s` puts
     /// the robot at the start of [`Layout::field`]`(s)`, at rest. Before the
     /// first reset the layout is that of seed 0. The features of
-    /// [`Observation::Sorted`].
+    /// [`Observation::Lidar`].
     pub fn with_random_layouts() -> ZonesWorld {
         ZonesWorld {
             fixed: false,
-            observation: Observation::Sorted,
+            observation: Observation::Lidar,
             ..ZonesWorld::new(Layout::field(0))
         }
     }

@@ -213,7 +213,7 @@ mod tests {
         let s = setup_of(&c, tasks, 10).unwrap();
         let env = &s.problem.env;
         assert!(!env.fixed_layout());
-        assert_eq!(env.observation(), Observation::Sorted);
+        assert_eq!(env.observation(), Observation::Lidar);
         assert_eq!(test_layout(&c).unwrap(), Layout::field(4));
         // Scored against the exact optima on the test layout.
         let mut tasks = run_tasks(&c).unwrap().0;
@@ -232,8 +232,8 @@ mod tests {
         crate::env::Env::reset(&mut env, c.train.seed);
         assert_eq!(*env.layout(), Layout::field(4));
         // The observation setting, and the layout's order refused.
-        c.zones.observation = Some(Observation::Lidar);
-        assert_eq!(zones_env(&c).unwrap().num_features(), 68);
+        c.zones.observation = Some(Observation::Sorted);
+        assert_eq!(zones_env(&c).unwrap().num_features(), 20);
         c.zones.observation = Some(Observation::Layout);
         let e = format!("{:#}", zones_env(&c).unwrap_err());
         assert!(e.contains("use \"sorted\" or \"lidar\""), "{e}");

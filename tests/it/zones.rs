@@ -379,7 +379,7 @@ fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
         std::fs::read(cut.path().join("curve.csv")).unwrap(),
     );
     // A saved agent of random layouts, tested on a layout of its own: it keeps
-    // the features it learned on (sorted), where a fixed layout's default is the
+    // the features it learned on (lidar), where a fixed layout's default is the
     // layout's order.
     let dir = tempfile::tempdir().unwrap();
     let small = dir.path().join("small.toml");

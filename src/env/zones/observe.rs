@@ -51,12 +51,13 @@ impl Observation {
 
     /// The observation a world takes where none is named: the layout's order on
     /// a fixed layout (the zones world's features as they always were), the
-    /// zones sorted by distance with a new layout every episode.
+    /// lidar with a new layout every episode (in a first trial it carried over to
+    /// new layouts better than the sorted offsets; see `docs/zones.md`).
     pub fn default_for(fixed_layout: bool) -> Observation {
         if fixed_layout {
             Observation::Layout
         } else {
-            Observation::Sorted
+            Observation::Lidar
         }
     }
 
@@ -75,7 +76,7 @@ impl Observation {
 pub struct ZonesConfig {
     /// How the features show the zones: `layout`, `sorted` or `lidar`
     /// ([`Observation`]). [default: [`Observation::default_for`] the run's
-    /// layout: `layout` on a fixed layout, `sorted` with `map = "random"`]
+    /// layout: `layout` on a fixed layout, `lidar` with `map = "random"`]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub observation: Option<Observation>,
 }

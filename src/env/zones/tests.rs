@@ -626,7 +626,7 @@ fn sorted_features_list_each_colour_nearest_first_and_lidar_bins_by_direction() 
 fn a_world_with_random_layouts_draws_the_layout_of_each_seed() {
     let mut w = ZonesWorld::with_random_layouts();
     assert!(!w.fixed_layout());
-    assert_eq!(w.observation(), Observation::Sorted);
+    assert_eq!(w.observation(), Observation::Lidar);
     assert_eq!(*w.layout(), Layout::field(0));
     let bounds = w.feature_bounds();
     let mut f = vec![0.0; w.num_features()];
@@ -635,7 +635,7 @@ fn a_world_with_random_layouts_draws_the_layout_of_each_seed() {
         assert_eq!(*w.layout(), Layout::field(seed));
         assert_eq!(w.position(), Layout::field(seed).start);
         assert_eq!(label, Label::EMPTY);
-        assert_eq!(w.num_features(), 20);
+        assert_eq!(w.num_features(), 68);
         assert_eq!(
             w.feature_bounds(),
             bounds,
