@@ -88,6 +88,12 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let run = lpopl::run::Settings::from_file(&path)
         .resolve()
         .with_context(|| format!("{} is not a run configuration", a.load.display()))?;
+    if a.semantics == Some(lpopl::ltl::Semantics::Ltl) {
+        bail!(
+            "--semantics ltl: infinite-trace tasks cannot be learned yet, so no run was \
+             trained under it (decide them with `lpopl ltl check --semantics ltl --loop`)"
+        );
+    }
     if let Some(want) = a.semantics {
         if run.train.semantics != want {
             bail!(

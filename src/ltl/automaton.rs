@@ -52,6 +52,15 @@ pub enum AutomatonError {
     /// No tasks.
     #[error("the task set is empty")]
     NoTasks,
+    /// Tasks over infinite traces ([`Semantics::Ltl`]), which have no automaton of
+    /// sub-tasks: their automaton is a limit-deterministic one
+    /// ([`crate::ltl::Ldba`]).
+    #[error(
+        "infinite-trace tasks (--semantics ltl) cannot be learned yet: they have no \
+         automaton of sub-tasks (see their limit-deterministic automaton with \
+         `lpopl ltl automaton FORMULA --semantics ltl`)"
+    )]
+    InfiniteTraces,
     /// Extraction found more formulas (or transitions) than the bound.
     #[error(
         "sub-task extraction stopped after {formulas} formulas over {labels} labels: \
@@ -311,7 +320,8 @@ impl Automaton {
     /// Extracts the sub-tasks of `tasks` and builds the minimised automaton.
     ///
     /// Fails with [`AutomatonError::TooManyStates`] rather than run on when more
-    /// than [`MAX_FORMULAS`] formulas or [`MAX_TRANSITIONS`] transitions appear.
+    /// than [`MAX_FORMULAS`] formulas or [`MAX_TRANSITIONS`] transitions appear, and
+    /// with [`AutomatonError::InfiniteTraces`] on a store of [`Semantics::Ltl`].
     pub fn build(
         store: &mut Store,
         vocab: &Vocab,
@@ -320,6 +330,9 @@ impl Automaton {
     ) -> Result<Automaton, AutomatonError> {
         if tasks.is_empty() {
             return Err(AutomatonError::NoTasks);
+        }
+        if store.semantics() == Semantics::Ltl {
+            return Err(AutomatonError::InfiniteTraces);
         }
         let mask = Label(tasks.iter().fold(0, |m, &t| m | store.props(t).0));
         let classes = label_classes(mask, alphabet)?;

@@ -6,6 +6,10 @@
 //! trace. Negations are pushed down to the propositions with the dualities of LTLf:
 //! `!X a = WX !a`, `!WX a = X !a`, `!(a U b) = !a R !b`, `!(a R b) = !a U !b`;
 //! `a W b` is `b R (a | b)` and `a M b` is `b U (a & b)`.
+//!
+//! The same conversion reads full LTL over infinite traces (a store of
+//! [`Semantics::Ltl`]): there every step has a next one, so the store builds `WX a`
+//! as `X a` and `!X a` is `X !a`.
 
 use super::cosafe::{bool_id, connective};
 use super::error::LtlError;
@@ -13,14 +17,14 @@ use super::formula::{FormulaId, Semantics, Store};
 use super::parse::{Ast, BinOp, Spanned, UnOp};
 use super::Names;
 
-/// Converts a parsed formula into `store` (a store of LTLf formulas).
+/// Converts a parsed formula into `store` (a store of LTLf or of LTL formulas).
 pub fn to_store(
     f: &Spanned,
     input: &str,
     names: &mut Names<'_>,
     store: &mut Store,
 ) -> Result<FormulaId, LtlError> {
-    debug_assert_eq!(store.semantics(), Semantics::Ltlf);
+    debug_assert_ne!(store.semantics(), Semantics::Cosafe);
     convert(f, false, input, names, store)
 }
 

@@ -1,11 +1,16 @@
-//! Co-safe LTL and LTLf: vocabulary, parser, co-safe check, interning store,
-//! progression and the minimised automaton of sub-tasks.
+//! Co-safe LTL, LTLf and LTL over infinite traces: vocabulary, parser, co-safe
+//! check, interning store, progression, the minimised automaton of sub-tasks, and
+//! the limit-deterministic automaton of an infinite-trace formula.
 //!
 //! The pipeline: [`parse()`] turns text into a syntax tree with spans;
 //! [`parse_formula`] checks that it is co-safe and builds the simplified formula in
 //! a [`Store`] (`cosafe.rs`; or, in a store of [`Semantics::Ltlf`], `ltlf.rs` reads
 //! it over finite traces); [`Store::progress`] is LTL progression; [`Automaton::build`]
-//! extracts the sub-tasks of a task set and merges equivalent ones.
+//! extracts the sub-tasks of a task set and merges equivalent ones. Over infinite
+//! traces ([`Semantics::Ltl`], `omega/`), [`lasso_satisfies`] decides a lasso word
+//! `u · v^ω` directly and [`Ldba::build`] builds the limit-deterministic Büchi
+//! automaton of a formula, written and read in the HOA format ([`Ldba::to_hoa`],
+//! [`Ldba::from_hoa`]).
 //!
 //! ```
 //! use lpopl::ltl::{parse_formula, Alphabet, Automaton, Names, Store, Vocab};
@@ -24,6 +29,7 @@ mod cosafe;
 mod error;
 mod formula;
 mod ltlf;
+mod omega;
 mod parse;
 mod tasks;
 mod vocab;
@@ -35,6 +41,10 @@ pub use automaton::{
 pub use cosafe::Names;
 pub use error::{ErrorKind, LtlError};
 pub use formula::{Display, FormulaId, Node, Semantics, Store, TraceStatus};
+pub use omega::{
+    lasso_satisfies, HoaError, Lasso, Ldba, LdbaEdge, LdbaError, LdbaState, MAX_GUESSED,
+    MAX_LDBA_PROPS, MAX_LDBA_STATES,
+};
 pub use parse::{parse, Ast, BinOp, Spanned, UnOp, MAX_DEPTH, MAX_PARENS};
 pub use tasks::{Task, TaskError, TaskSet, BUILTIN};
 pub use vocab::{is_valid_name, Label, Prop, Vocab, VocabError, MAX_PROPS};
@@ -45,7 +55,7 @@ pub use vocab::{is_valid_name, Label, Prop, Vocab, VocabError, MAX_PROPS};
 pub const SAT_BUDGET: usize = 1 << 20;
 
 /// Parses `input` and builds it in `store` under the store's semantics: co-safe (it
-/// must be co-safe) or LTLf (some finite trace must satisfy it).
+/// must be co-safe), LTLf (some finite trace must satisfy it) or LTL (any formula).
 pub fn parse_formula(
     input: &str,
     names: &mut Names<'_>,
@@ -65,5 +75,6 @@ pub fn parse_formula(
             }
             Ok(f)
         }
+        Semantics::Ltl => ltlf::to_store(&ast, input, names, store),
     }
 }

@@ -239,6 +239,14 @@ impl RunConfig {
         if t.test_every == 0 {
             return bad("train.test_every", "must be at least 1");
         }
+        if t.semantics == crate::ltl::Semantics::Ltl {
+            return bad(
+                "train.semantics",
+                "is `ltl`: infinite-trace tasks cannot be learned yet (lpopl decides \
+                 them on lasso words and builds their limit-deterministic automaton: \
+                 `lpopl ltl check --loop`, `lpopl ltl automaton`)",
+            );
+        }
         if !(t.gamma > 0.0 && t.gamma <= 1.0) {
             return bad("train.gamma", "must be in (0, 1]");
         }

@@ -55,6 +55,11 @@ pub enum Semantics {
     /// LTL over finite traces: a task is satisfied when the trace so far, taken as
     /// a whole finite trace, satisfies it. `X` is strong next, `WX` weak next.
     Ltlf,
+    /// Full LTL over infinite traces: every operator (`G F a`, `F G a`,
+    /// `G (a -> F b)`), `WX` being `X`. No finite trace settles such a task in
+    /// general: it is decided on lasso words and built into a limit-deterministic
+    /// Büchi automaton ([`crate::ltl::Ldba`]); it cannot be learned yet.
+    Ltl,
 }
 
 impl Semantics {
@@ -63,6 +68,7 @@ impl Semantics {
         match self {
             Semantics::Cosafe => "cosafe",
             Semantics::Ltlf => "ltlf",
+            Semantics::Ltl => "ltl",
         }
     }
 }
@@ -79,8 +85,9 @@ impl std::str::FromStr for Semantics {
         match s {
             "cosafe" => Ok(Semantics::Cosafe),
             "ltlf" => Ok(Semantics::Ltlf),
+            "ltl" => Ok(Semantics::Ltl),
             other => Err(format!(
-                "unknown semantics `{other}` (expected `cosafe` or `ltlf`)"
+                "unknown semantics `{other}` (expected `cosafe`, `ltlf` or `ltl`)"
             )),
         }
     }
@@ -107,7 +114,7 @@ pub enum Node {
     Until(FormulaId, FormulaId),
     /// `WX φ`, weak next: true at the last step of a finite trace (LTLf only).
     WeakNext(FormulaId),
-    /// `φ R ψ`; `G ψ` is `false R ψ` (LTLf only).
+    /// `φ R ψ`; `G ψ` is `false R ψ` (LTLf and LTL).
     Release(FormulaId, FormulaId),
 }
 
@@ -252,18 +259,23 @@ impl Store {
         self.intern(Node::NotProp(p))
     }
 
-    /// `X a`, with `X false = false`, and `X true = true` under co-safe semantics
-    /// (under LTLf, `X true` says that the trace goes on, and stays).
+    /// `X a`, with `X false = false`, and `X true = true` over infinite traces
+    /// (co-safe and LTL; under LTLf, `X true` says that the trace goes on, and
+    /// stays).
     pub fn next(&mut self, a: FormulaId) -> FormulaId {
-        if a == Store::FALSE || (a == Store::TRUE && self.semantics == Semantics::Cosafe) {
+        if a == Store::FALSE || (a == Store::TRUE && self.semantics != Semantics::Ltlf) {
             return a;
         }
         self.intern(Node::Next(a))
     }
 
     /// `WX a` (weak next), with `WX true = true`; `WX false` says that this is the
-    /// last step, and stays.
+    /// last step, and stays. Over infinite traces (LTL) there is no last step and
+    /// `WX a` is `X a`.
     pub fn weak_next(&mut self, a: FormulaId) -> FormulaId {
+        if self.semantics == Semantics::Ltl {
+            return self.next(a);
+        }
         if a == Store::TRUE {
             return a;
         }

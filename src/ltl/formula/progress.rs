@@ -168,9 +168,10 @@ impl Store {
     /// the task is satisfied at this step, `false` when it is falsified (under
     /// LTLf: by [`Store::satisfiable_finite`] with `budget`; co-safe: when it
     /// progresses to `false`), else the task still to do (progression, with
-    /// [`Store::pending`]). Co-safe, this is [`Store::progress`].
+    /// [`Store::pending`]). Co-safe (and over infinite traces, LTL), this is
+    /// [`Store::progress`].
     pub fn advance(&mut self, f: FormulaId, label: Label, budget: usize) -> FormulaId {
-        if self.semantics == Semantics::Cosafe {
+        if self.semantics != Semantics::Ltlf {
             return self.progress(f, label);
         }
         if self.accepts_last(f, label) {

@@ -1,0 +1,596 @@
+//! The HOA format (v1, <https://adl.github.io/hoaf/>) for [`Ldba`]: written with
+//! transition-based Büchi acceptance and explicit labels, and read back.
+//!
+//! The reader takes what Spot (`ltl2tgba -B`, `autfilt`), Owl and Rabinizer
+//! write for a Büchi automaton: explicit labels on transitions (Boolean formulas
+//! over proposition numbers with `t`, `f`, `!`, `&`, `|` and parentheses),
+//! acceptance `Inf(0)` (or `t`), marks on transitions or on states. It refuses,
+//! with the line and what is wrong: alternation, implicit or state labels,
+//! aliases, other acceptance conditions, propositions outside a known vocabulary,
+//! and automata that are not limit-deterministic.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use thiserror::Error;
+
+use super::{Ldba, LdbaEdge, LdbaState, MAX_LDBA_PROPS};
+use crate::ltl::vocab::Vocab;
+
+/// An error in an HOA file: its line (from 1) and what is wrong.
+#[derive(Debug, Error, PartialEq, Eq)]
+#[error("line {line}: {message}")]
+pub struct HoaError {
+    /// The line of the file, from 1.
+    pub line: usize,
+    /// What is wrong there.
+    pub message: String,
+}
+
+impl Ldba {
+    /// The automaton in the HOA format (v1): transition-based Büchi acceptance
+    /// (`Acceptance: 1 Inf(0)`), one transition per state, successor and
+    /// acceptance, labelled with the letters that take it.
+    pub fn to_hoa(&self, name: &str) -> String {
+        let mut out = String::new();
+        let quoted: Vec<String> = self.props.iter().map(|p| quote(p)).collect();
+        let _ = writeln!(out, "HOA: v1");
+        let _ = writeln!(out, "name: {}", quote(name));
+        let _ = writeln!(out, "tool: \"lpopl\"");
+        let _ = writeln!(out, "States: {}", self.states.len());
+        for q in &self.initial {
+            let _ = writeln!(out, "Start: {q}");
+        }
+        let _ = writeln!(out, "AP: {} {}", self.props.len(), quoted.join(" "));
+        let _ = writeln!(out, "acc-name: Buchi");
+        let _ = writeln!(out, "Acceptance: 1 Inf(0)");
+        let _ = writeln!(out, "properties: trans-labels explicit-labels trans-acc");
+        let _ = writeln!(out, "--BODY--");
+        for (q, s) in self.states.iter().enumerate() {
+            let _ = writeln!(out, "State: {q} {}", quote(&s.name));
+            // The letters of each (successor, acceptance), in order.
+            let mut groups: BTreeMap<LdbaEdge, Vec<usize>> = BTreeMap::new();
+            for (l, es) in self.delta[q].iter().enumerate() {
+                for &e in es {
+                    groups.entry(e).or_default().push(l);
+                }
+            }
+            for (e, letters) in groups {
+                let acc = if e.accepting { " {0}" } else { "" };
+                let _ = writeln!(out, "[{}] {}{acc}", self.label_text(&letters), e.to);
+            }
+        }
+        let _ = writeln!(out, "--END--");
+        out
+    }
+
+    /// A label that holds exactly on `letters`: `t`, or a disjunction of minterms.
+    fn label_text(&self, letters: &[usize]) -> String {
+        let k = self.props.len();
+        if letters.len() == self.num_letters() {
+            return "t".to_string();
+        }
+        let minterm = |l: usize| {
+            (0..k)
+                .map(|i| {
+                    if l >> i & 1 == 1 {
+                        i.to_string()
+                    } else {
+                        format!("!{i}")
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("&")
+        };
+        letters
+            .iter()
+            .map(|&l| minterm(l))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    }
+
+    /// Reads an automaton in the HOA format (v1) with Büchi acceptance; with
+    /// `known`, its propositions must be names of that vocabulary. The automaton
+    /// must be limit-deterministic ([`Ldba::check_limit_deterministic`]).
+    pub fn from_hoa(text: &str, known: Option<&Vocab>) -> Result<Ldba, HoaError> {
+        let toks = tokenize(text)?;
+        let mut r = Reader {
+            toks,
+            pos: 0,
+            end_line: text.lines().count().max(1),
+        };
+        let header = r.header(known)?;
+        r.body(header)
+    }
+}
+
+/// `s` as an HOA string.
+fn quote(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum Tok {
+    /// `name:`
+    Header(String),
+    Str(String),
+    Int(usize),
+    Ident(String),
+    /// `@name`
+    Alias,
+    Punct(char),
+    Body,
+    End,
+    Abort,
+}
+
+/// The tokens of `text`, each with its line.
+fn tokenize(text: &str) -> Result<Vec<(Tok, usize)>, HoaError> {
+    let mut toks = Vec::new();
+    let mut chars = text.char_indices().peekable();
+    let mut line = 1;
+    let err = |line, message: String| Err(HoaError { line, message });
+    while let Some(&(i, c)) = chars.peek() {
+        if c == '\n' {
+            line += 1;
+            chars.next();
+        } else if c.is_whitespace() {
+            chars.next();
+        } else if c == '/' && text[i..].starts_with("/*") {
+            match text[i + 2..].find("*/") {
+                Some(j) => {
+                    line += text[i..i + 2 + j].matches('\n').count();
+                    let stop = i + 4 + j;
+                    while chars.peek().is_some_and(|&(k, _)| k < stop) {
+                        chars.next();
+                    }
+                }
+                None => return err(line, "a comment `/*` is never closed".into()),
+            }
+        } else if c == '"' {
+            chars.next();
+            let mut s = String::new();
+            let start = line;
+            loop {
+                match chars.next() {
+                    None => return err(start, "a string is never closed".into()),
+                    Some((_, '\\')) => match chars.next() {
+                        Some((_, c)) => s.push(c),
+                        None => return err(start, "a string is never closed".into()),
+                    },
+                    Some((_, '"')) => break,
+                    Some((_, c)) => {
+                        if c == '\n' {
+                            line += 1;
+                        }
+                        s.push(c)
+                    }
+                }
+            }
+            toks.push((Tok::Str(s), start));
+        } else if c.is_ascii_digit() {
+            let mut n = 0usize;
+            while let Some(&(_, d)) = chars.peek() {
+                let Some(v) = d.to_digit(10) else { break };
+                n = n.saturating_mul(10).saturating_add(v as usize);
+                chars.next();
+            }
+            toks.push((Tok::Int(n), line));
+        } else if c.is_alphabetic() || c == '_' || c == '-' || c == '@' {
+            let mut w = String::new();
+            while let Some(&(_, d)) = chars.peek() {
+                if d.is_alphanumeric() || d == '_' || d == '-' || d == '@' {
+                    w.push(d);
+                    chars.next();
+                } else {
+                    break;
+                }
+            }
+            let tok = match w.as_str() {
+                "--BODY--" => Tok::Body,
+                "--END--" => Tok::End,
+                "--ABORT--" => Tok::Abort,
+                _ if w.starts_with('@') => Tok::Alias,
+                _ if chars.peek().is_some_and(|&(_, d)| d == ':') => {
+                    chars.next();
+                    Tok::Header(w)
+                }
+                _ => Tok::Ident(w),
+            };
+            toks.push((tok, line));
+        } else if "[]{}()!&|".contains(c) {
+            toks.push((Tok::Punct(c), line));
+            chars.next();
+        } else {
+            return err(line, format!("unexpected character `{c}`"));
+        }
+    }
+    Ok(toks)
+}
+
+/// What the header says.
+struct Header {
+    states: Option<usize>,
+    start: Vec<(usize, usize)>,
+    props: Vec<String>,
+    /// Every transition is accepting (`Acceptance: 0 t`).
+    all_accepting: bool,
+    body_line: usize,
+}
+
+/// A label: a Boolean formula over proposition numbers.
+enum Expr {
+    Const(bool),
+    Prop(usize),
+    Not(Box<Expr>),
+    And(Box<Expr>, Box<Expr>),
+    Or(Box<Expr>, Box<Expr>),
+}
+
+impl Expr {
+    fn eval(&self, letter: usize) -> bool {
+        match self {
+            Expr::Const(b) => *b,
+            Expr::Prop(i) => letter >> i & 1 == 1,
+            Expr::Not(a) => !a.eval(letter),
+            Expr::And(a, b) => a.eval(letter) && b.eval(letter),
+            Expr::Or(a, b) => a.eval(letter) || b.eval(letter),
+        }
+    }
+}
+
+struct Reader {
+    toks: Vec<(Tok, usize)>,
+    pos: usize,
+    end_line: usize,
+}
+
+impl Reader {
+    fn peek(&self) -> Option<&Tok> {
+        self.toks.get(self.pos).map(|(t, _)| t)
+    }
+
+    fn line(&self) -> usize {
+        self.toks.get(self.pos).map_or(self.end_line, |&(_, l)| l)
+    }
+
+    fn fail<T>(&self, line: usize, message: impl Into<String>) -> Result<T, HoaError> {
+        Err(HoaError {
+            line,
+            message: message.into(),
+        })
+    }
+
+    fn next(&mut self) -> Option<Tok> {
+        let t = self.toks.get(self.pos).map(|(t, _)| t.clone());
+        self.pos += 1;
+        t
+    }
+
+    fn int(&mut self, what: &str) -> Result<usize, HoaError> {
+        let line = self.line();
+        match self.next() {
+            Some(Tok::Int(n)) => Ok(n),
+            _ => self.fail(line, format!("expected {what} (a number)")),
+        }
+    }
+
+    /// Skips the arguments of a header item, up to the next item or `--BODY--`.
+    fn skip_args(&mut self) {
+        while !matches!(self.peek(), None | Some(Tok::Header(_) | Tok::Body)) {
+            self.pos += 1;
+        }
+    }
+
+    fn header(&mut self, known: Option<&Vocab>) -> Result<Header, HoaError> {
+        let mut h = Header {
+            states: None,
+            start: Vec::new(),
+            props: Vec::new(),
+            all_accepting: false,
+            body_line: 1,
+        };
+        let mut version = false;
+        let mut acceptance = false;
+        loop {
+            let line = self.line();
+            match self.next() {
+                Some(Tok::Body) => {
+                    h.body_line = line;
+                    break;
+                }
+                Some(Tok::Header(name)) => match name.as_str() {
+                    "HOA" => {
+                        match self.next() {
+                            Some(Tok::Ident(v)) if v == "v1" => {}
+                            _ => return self.fail(line, "this reader knows HOA v1 only"),
+                        }
+                        version = true;
+                    }
+                    "States" => h.states = Some(self.int("the number of states")?),
+                    "Start" => {
+                        h.start.push((self.int("an initial state")?, line));
+                        if self.peek() == Some(&Tok::Punct('&')) {
+                            return self.fail(
+                                line,
+                                "a conjunction of initial states is alternation, \
+                                 which an LDBA does not have",
+                            );
+                        }
+                    }
+                    "AP" => h.props = self.props(line, known)?,
+                    "Acceptance" => {
+                        h.all_accepting = self.acceptance(line)?;
+                        acceptance = true;
+                    }
+                    "Alias" => {
+                        return self.fail(line, "aliases (`Alias: @name`) are not supported")
+                    }
+                    _ => self.skip_args(),
+                },
+                Some(t) => return self.fail(line, format!("unexpected {t:?} in the header")),
+                None => return self.fail(line, "the file ends before `--BODY--`"),
+            }
+        }
+        if !version {
+            return self.fail(1, "not an HOA file: it must start with `HOA: v1`");
+        }
+        if !acceptance {
+            return self.fail(h.body_line, "the header has no `Acceptance:`");
+        }
+        if h.start.is_empty() {
+            return self.fail(h.body_line, "the header has no `Start:` (initial state)");
+        }
+        Ok(h)
+    }
+
+    /// `AP: n "p0" "p1" …`, checked against `known`.
+    fn props(&mut self, line: usize, known: Option<&Vocab>) -> Result<Vec<String>, HoaError> {
+        let n = self.int("the number of propositions")?;
+        if n > MAX_LDBA_PROPS {
+            return self.fail(
+                line,
+                format!("{n} propositions: too many (at most {MAX_LDBA_PROPS})"),
+            );
+        }
+        let mut props = Vec::with_capacity(n);
+        for _ in 0..n {
+            let l = self.line();
+            let p = match self.next() {
+                Some(Tok::Str(s)) => s,
+                _ => return self.fail(l, format!("`AP:` announces {n} propositions")),
+            };
+            if let Some(v) = known {
+                if v.lookup(&p).is_none() {
+                    let names: Vec<&str> = v.props().map(|q| v.name(q)).collect();
+                    return self.fail(
+                        l,
+                        format!(
+                            "unknown proposition `{p}` (the known ones: {})",
+                            names.join(", ")
+                        ),
+                    );
+                }
+            }
+            if props.contains(&p) {
+                return self.fail(l, format!("proposition `{p}` is listed twice"));
+            }
+            props.push(p);
+        }
+        if matches!(self.peek(), Some(Tok::Str(_))) {
+            return self.fail(
+                line,
+                format!("`AP:` announces {n} propositions but lists more"),
+            );
+        }
+        Ok(props)
+    }
+
+    /// `Acceptance: 1 Inf(0)` (false) or `Acceptance: 0 t` (true: all accepting).
+    fn acceptance(&mut self, line: usize) -> Result<bool, HoaError> {
+        let start = self.pos;
+        self.skip_args();
+        let words: Vec<String> = self.toks[start..self.pos]
+            .iter()
+            .map(|(t, _)| match t {
+                Tok::Int(n) => n.to_string(),
+                Tok::Ident(s) => s.clone(),
+                Tok::Punct(c) => c.to_string(),
+                t => format!("{t:?}"),
+            })
+            .collect();
+        match words.concat().as_str() {
+            "1Inf(0)" => Ok(false),
+            "0t" => Ok(true),
+            _ => self.fail(
+                line,
+                format!(
+                    "acceptance `{}` is not Büchi (`1 Inf(0)`): lpopl reads Büchi automata \
+                     (`autfilt -B` turns others into one)",
+                    words.join(" ")
+                ),
+            ),
+        }
+    }
+
+    /// `{0}` or `{}` or nothing: whether the mark 0 is there.
+    fn marks(&mut self) -> Result<bool, HoaError> {
+        if self.peek() != Some(&Tok::Punct('{')) {
+            return Ok(false);
+        }
+        self.pos += 1;
+        let mut marked = false;
+        loop {
+            let line = self.line();
+            match self.next() {
+                Some(Tok::Punct('}')) => return Ok(marked),
+                Some(Tok::Int(0)) => marked = true,
+                _ => return self.fail(line, "expected acceptance marks `{0}`"),
+            }
+        }
+    }
+
+    fn label(&mut self, k: usize) -> Result<Expr, HoaError> {
+        let mut a = self.conj(k)?;
+        while self.peek() == Some(&Tok::Punct('|')) {
+            self.pos += 1;
+            a = Expr::Or(Box::new(a), Box::new(self.conj(k)?));
+        }
+        Ok(a)
+    }
+
+    fn conj(&mut self, k: usize) -> Result<Expr, HoaError> {
+        let mut a = self.atom(k)?;
+        while self.peek() == Some(&Tok::Punct('&')) {
+            self.pos += 1;
+            a = Expr::And(Box::new(a), Box::new(self.atom(k)?));
+        }
+        Ok(a)
+    }
+
+    fn atom(&mut self, k: usize) -> Result<Expr, HoaError> {
+        let line = self.line();
+        match self.next() {
+            Some(Tok::Punct('!')) => Ok(Expr::Not(Box::new(self.atom(k)?))),
+            Some(Tok::Punct('(')) => {
+                let a = self.label(k)?;
+                match self.next() {
+                    Some(Tok::Punct(')')) => Ok(a),
+                    _ => self.fail(line, "a `(` in a label is never closed"),
+                }
+            }
+            Some(Tok::Ident(w)) if w == "t" => Ok(Expr::Const(true)),
+            Some(Tok::Ident(w)) if w == "f" => Ok(Expr::Const(false)),
+            Some(Tok::Int(i)) if i < k => Ok(Expr::Prop(i)),
+            Some(Tok::Int(i)) => self.fail(
+                line,
+                format!("proposition {i} in a label, but `AP:` lists {k}"),
+            ),
+            Some(Tok::Alias) => self.fail(line, "aliases (`@name`) are not supported"),
+            _ => self.fail(line, "expected a label (`t`, `f`, a number, `!`, `(`)"),
+        }
+    }
+
+    fn body(&mut self, h: Header) -> Result<Ldba, HoaError> {
+        let k = h.props.len();
+        let letters = 1usize << k;
+        let mut delta: Vec<Vec<Vec<LdbaEdge>>> = Vec::new();
+        let mut names: Vec<Option<String>> = Vec::new();
+        let mut lines: Vec<usize> = Vec::new();
+        let bound = h.states;
+        let check = |q: usize, line: usize| match bound {
+            Some(n) if q >= n => Err(HoaError {
+                line,
+                message: format!("state {q}, but `States:` says {n}"),
+            }),
+            _ => Ok(()),
+        };
+        let grow = |delta: &mut Vec<Vec<Vec<LdbaEdge>>>,
+                    names: &mut Vec<Option<String>>,
+                    lines: &mut Vec<usize>,
+                    q: usize| {
+            while delta.len() <= q {
+                delta.push(vec![Vec::new(); letters]);
+                names.push(None);
+                lines.push(h.body_line);
+            }
+        };
+        for &(q, line) in &h.start {
+            check(q, line)?;
+            grow(&mut delta, &mut names, &mut lines, q);
+        }
+        let mut current: Option<(usize, bool)> = None;
+        loop {
+            let line = self.line();
+            match self.next() {
+                Some(Tok::End) => break,
+                Some(Tok::Abort) => {
+                    return self.fail(line, "the automaton was aborted (`--ABORT--`)")
+                }
+                Some(Tok::Header(w)) if w == "State" => {
+                    if self.peek() == Some(&Tok::Punct('[')) {
+                        return self.fail(
+                            line,
+                            "state labels are not supported (label the transitions)",
+                        );
+                    }
+                    let q = self.int("a state number")?;
+                    check(q, line)?;
+                    grow(&mut delta, &mut names, &mut lines, q);
+                    if let Some(Tok::Str(s)) = self.peek() {
+                        names[q] = Some(s.clone());
+                        self.pos += 1;
+                    }
+                    lines[q] = line;
+                    let marked = self.marks()? || h.all_accepting;
+                    current = Some((q, marked));
+                }
+                Some(Tok::Punct('[')) => {
+                    let Some((q, marked)) = current else {
+                        return self.fail(line, "a transition before any `State:`");
+                    };
+                    let label = self.label(k)?;
+                    if self.next() != Some(Tok::Punct(']')) {
+                        return self.fail(line, "a label `[` is never closed");
+                    }
+                    let to = self.int("the state a transition leads to")?;
+                    check(to, line)?;
+                    if self.peek() == Some(&Tok::Punct('&')) {
+                        return self.fail(line, "a conjunction of successors is alternation, which an LDBA does not have");
+                    }
+                    grow(&mut delta, &mut names, &mut lines, to);
+                    let accepting = self.marks()? || marked;
+                    for l in (0..letters).filter(|&l| label.eval(l)) {
+                        let es = &mut delta[q][l];
+                        let e = LdbaEdge { to, accepting };
+                        if !es.contains(&e) {
+                            es.push(e);
+                            es.sort_unstable();
+                        }
+                    }
+                }
+                Some(Tok::Int(_)) => {
+                    return self.fail(
+                        line,
+                        "implicit labels are not supported (write the labels: `[0&!1] 2`)",
+                    )
+                }
+                Some(t) => return self.fail(line, format!("unexpected {t:?} in the body")),
+                None => return self.fail(line, "the file ends before `--END--`"),
+            }
+        }
+        let n = h.states.unwrap_or(delta.len()).max(1);
+        grow(&mut delta, &mut names, &mut lines, n - 1);
+        let mut ldba = Ldba {
+            props: h.props,
+            states: names
+                .into_iter()
+                .enumerate()
+                .map(|(q, s)| LdbaState {
+                    name: s.unwrap_or_else(|| q.to_string()),
+                    accepting_part: false,
+                })
+                .collect(),
+            initial: h.start.iter().map(|&(q, _)| q).collect(),
+            delta,
+        };
+        ldba.initial.sort_unstable();
+        ldba.initial.dedup();
+        if let Err((q, l)) = ldba.check_limit_deterministic() {
+            let to: Vec<String> = ldba.delta[q][l].iter().map(|e| e.to.to_string()).collect();
+            return self.fail(
+                lines[q],
+                format!(
+                    "the automaton is not limit-deterministic: state {q} is reachable from \
+                     an accepting cycle but has {} transitions on the letter {{{}}} (to states \
+                     {})",
+                    to.len(),
+                    ldba.letter_names(l),
+                    to.join(", ")
+                ),
+            );
+        }
+        ldba.mark_accepting_part();
+        Ok(ldba)
+    }
+}
