@@ -79,6 +79,12 @@ enum ComposeMode {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
+    if a.semantics == Some(lpopl::ltl::Semantics::Ltl) {
+        bail!(
+            "--semantics ltl: infinite-trace tasks cannot be learned yet, so no run was \
+             trained under it (decide them with `lpopl ltl check --semantics ltl --loop`)"
+        );
+    }
     if let Some(r) = &a.render {
         if r != "text" {
             bail!("--render takes `text` (got `{r}`)");
@@ -88,12 +94,6 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let run = lpopl::run::Settings::from_file(&path)
         .resolve()
         .with_context(|| format!("{} is not a run configuration", a.load.display()))?;
-    if a.semantics == Some(lpopl::ltl::Semantics::Ltl) {
-        bail!(
-            "--semantics ltl: infinite-trace tasks cannot be learned yet, so no run was \
-             trained under it (decide them with `lpopl ltl check --semantics ltl --loop`)"
-        );
-    }
     if let Some(want) = a.semantics {
         if run.train.semantics != want {
             bail!(

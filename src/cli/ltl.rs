@@ -1,12 +1,13 @@
-//! `lpopl ltl`: parse, progress, check and extract sub-tasks.
+//! `lpopl ltl`: parse, progress, check, extract sub-tasks, and build or read the
+//! limit-deterministic automaton of an infinite-trace formula.
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use serde_json::json;
 
 use lpopl::ltl::{
-    parse_formula, Alphabet, Automaton, FormulaId, Label, Names, Semantics, Store, TaskSet,
-    TraceStatus, Vocab, SAT_BUDGET,
+    lasso_satisfies, parse_formula, Alphabet, Automaton, FormulaId, Label, Lasso, Ldba, Names,
+    Semantics, Store, TaskSet, TraceStatus, Vocab, SAT_BUDGET,
 };
 
 #[derive(Subcommand)]
@@ -28,14 +29,39 @@ pub enum LtlCommand {
         #[command(flatten)]
         opts: FormulaOpts,
     },
-    /// Say whether a finite trace satisfies, falsifies or leaves pending a formula.
+    /// Say whether a finite trace satisfies, falsifies or leaves pending a formula;
+    /// with --semantics ltl, whether the lasso word `trace · loop^ω` satisfies or
+    /// violates it.
     Check {
         /// The formula, in Spot's syntax.
         formula: String,
         /// Steps separated by `;`, each a comma-separated list of true propositions
-        /// (a step may be empty: `a;;b`).
-        #[arg(long)]
+        /// (a step may be empty: `a;;b`). With --semantics ltl, the prefix of the
+        /// lasso (`''`: none).
+        #[arg(long, allow_hyphen_values = true)]
         trace: String,
+        /// With --semantics ltl (and only then): the steps that repeat for ever after
+        /// the trace, written as the trace is (at least one step).
+        #[arg(long = "loop", value_name = "STEPS", allow_hyphen_values = true)]
+        cycle: Option<String>,
+        #[command(flatten)]
+        opts: FormulaOpts,
+    },
+    /// Print the limit-deterministic Büchi automaton of a formula read with
+    /// --semantics ltl (or of an HOA file, with --from-hoa): a summary, its states
+    /// and transitions, or the automaton in the HOA format (v1) with --hoa.
+    Automaton {
+        /// The formula, in Spot's syntax (not with --from-hoa).
+        #[arg(required_unless_present = "from_hoa", conflicts_with = "from_hoa")]
+        formula: Option<String>,
+        /// Read the automaton from this HOA file instead (`-` for stdin); it must be
+        /// a limit-deterministic Büchi automaton; with --props, over those
+        /// propositions only.
+        #[arg(long, value_name = "FILE")]
+        from_hoa: Option<String>,
+        /// Write the automaton in the HOA format (v1).
+        #[arg(long)]
+        hoa: bool,
         #[command(flatten)]
         opts: FormulaOpts,
     },
@@ -50,7 +76,8 @@ pub enum LtlCommand {
         /// Write the automaton in Graphviz DOT to this file (`-` for stdout).
         #[arg(long, value_name = "FILE")]
         dot: Option<String>,
-        /// How the tasks are read: `cosafe` (the paper's) or `ltlf` (finite traces).
+        /// How the tasks are read: `cosafe` (the paper's) or `ltlf` (finite traces);
+        /// `ltl` (infinite traces) has no automaton of sub-tasks.
         #[arg(long, value_enum, default_value_t = Semantics::Cosafe)]
         semantics: Semantics,
     },
@@ -65,7 +92,8 @@ pub struct FormulaOpts {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// How the formula is read: `cosafe` (the paper's) or `ltlf` (finite traces).
+    /// How the formula is read: `cosafe` (the paper's), `ltlf` (finite traces) or
+    /// `ltl` (infinite traces).
     #[arg(long, value_enum, default_value_t = Semantics::Cosafe)]
     semantics: Semantics,
 }
@@ -77,8 +105,9 @@ struct Parsed {
 }
 
 impl FormulaOpts {
-    fn parse(&self, text: &str) -> Result<Parsed> {
-        let mut vocab = match &self.props {
+    /// The vocabulary of --props (empty without).
+    fn vocab(&self) -> Result<Vocab> {
+        Ok(match &self.props {
             Some(list) => Vocab::from_pairs(
                 list.split(',')
                     .map(str::trim)
@@ -87,7 +116,11 @@ impl FormulaOpts {
             )
             .context("bad --props")?,
             None => Vocab::new(),
-        };
+        })
+    }
+
+    fn parse(&self, text: &str) -> Result<Parsed> {
+        let mut vocab = self.vocab()?;
         let mut store = Store::with_semantics(self.semantics);
         let formula = if self.props.is_some() {
             parse_formula(text, &mut Names::Known(&vocab), &mut store)?
@@ -130,8 +163,26 @@ pub fn run(cmd: LtlCommand) -> Result<()> {
         LtlCommand::Check {
             formula,
             trace,
+            cycle,
             opts,
-        } => check(&formula, &trace, &opts),
+        } => match (opts.semantics, cycle) {
+            (Semantics::Ltl, Some(cycle)) => check_lasso(&formula, &trace, &cycle, &opts),
+            (Semantics::Ltl, None) => bail!(
+                "--semantics ltl needs --loop: an infinite trace is the --trace followed by \
+                 the --loop steps repeated for ever"
+            ),
+            (s, Some(_)) => bail!(
+                "--loop is for --semantics ltl (infinite traces); under --semantics {s} a \
+                 trace is finite"
+            ),
+            (_, None) => check(&formula, &trace, &opts),
+        },
+        LtlCommand::Automaton {
+            formula,
+            from_hoa,
+            hoa,
+            opts,
+        } => automaton(formula.as_deref(), from_hoa.as_deref(), hoa, &opts),
         LtlCommand::Subtasks {
             tasks,
             json,
@@ -205,6 +256,124 @@ fn check(formula: &str, trace: &str, opts: &FormulaOpts) -> Result<()> {
         match step {
             Some(s) => outln!("{status} at step {s}"),
             None => outln!("pending: {text}"),
+        }
+    }
+    Ok(())
+}
+
+/// The steps of a `--trace` or `--loop`: none for an empty text when `empty_is_none`
+/// (a lasso's prefix), else one per `;`-separated part.
+fn steps(
+    opts: &FormulaOpts,
+    vocab: &mut Vocab,
+    text: &str,
+    empty_is_none: bool,
+) -> Result<Vec<Label>> {
+    if empty_is_none && text.trim().is_empty() {
+        return Ok(Vec::new());
+    }
+    text.split(';').map(|s| opts.label(vocab, s)).collect()
+}
+
+/// `lpopl ltl check --semantics ltl --loop`: whether the lasso word
+/// `trace · loop^ω` satisfies the formula, by the direct semantics on its
+/// positions.
+fn check_lasso(formula: &str, trace: &str, cycle: &str, opts: &FormulaOpts) -> Result<()> {
+    let mut p = opts.parse(formula)?;
+    if cycle.trim().is_empty() {
+        bail!(
+            "--loop is empty: the loop of a lasso needs at least one step (`--loop ';'` is \
+             two empty steps, `--loop a` one where a holds)"
+        );
+    }
+    let prefix = steps(opts, &mut p.vocab, trace, true)?;
+    let cycle = steps(opts, &mut p.vocab, cycle, false)?;
+    let lasso = Lasso::new(prefix, cycle).expect("the loop has a step");
+    let ast = lpopl::ltl::parse(formula)?;
+    let status = if lasso_satisfies(&ast, &p.vocab, &lasso) {
+        "satisfied"
+    } else {
+        "violated"
+    };
+    if opts.json {
+        outln!("{}", json!({ "status": status }));
+    } else {
+        outln!("{status}");
+    }
+    Ok(())
+}
+
+/// `lpopl ltl automaton`: the limit-deterministic automaton of a formula (or read
+/// from an HOA file), as a summary and its transitions, as JSON, or in HOA.
+fn automaton(
+    formula: Option<&str>,
+    from_hoa: Option<&str>,
+    hoa: bool,
+    opts: &FormulaOpts,
+) -> Result<()> {
+    let (a, name) = match (formula, from_hoa) {
+        (_, Some(path)) => {
+            let text = if path == "-" {
+                std::io::read_to_string(std::io::stdin()).context("cannot read stdin")?
+            } else {
+                std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?
+            };
+            let known = opts.vocab()?;
+            let a = Ldba::from_hoa(&text, opts.props.as_ref().map(|_| &known))
+                .with_context(|| format!("{path} is not a limit-deterministic Büchi automaton"))?;
+            (a, path.to_string())
+        }
+        (Some(f), None) => {
+            if opts.semantics != Semantics::Ltl {
+                bail!(
+                    "`lpopl ltl automaton` builds the limit-deterministic automaton of a formula \
+                     over infinite traces: add --semantics ltl (the automaton of co-safe and \
+                     LTLf tasks is `lpopl ltl subtasks`)"
+                );
+            }
+            let mut p = opts.parse(f)?;
+            let a = Ldba::build(&mut p.store, &p.vocab, p.formula)?;
+            (a, p.store.display(p.formula, &p.vocab).to_string())
+        }
+        (None, None) => unreachable!("clap requires a formula or --from-hoa"),
+    };
+    if hoa {
+        out!("{}", a.to_hoa(&name));
+        return Ok(());
+    }
+    let states = a.states().len();
+    if opts.json {
+        outln!(
+            "{}",
+            json!({
+                "states": states,
+                "accepting_part": a.num_accepting_part(),
+                "transitions": a.num_transitions(),
+                "initial": a.initial(),
+                "props": a.props(),
+                "acceptance": "transition-based Büchi",
+            })
+        );
+        return Ok(());
+    }
+    outln!(
+        "{states} states ({} in the accepting part), {} transitions, initial {:?}",
+        a.num_accepting_part(),
+        a.num_transitions(),
+        a.initial()
+    );
+    for (q, s) in a.states().iter().enumerate() {
+        let part = if s.accepting_part {
+            "accepting"
+        } else {
+            "initial"
+        };
+        outln!("{q:>3} [{part}] {}", s.name);
+        for l in 0..a.num_letters() {
+            for e in a.successors(q, l) {
+                let acc = if e.accepting { "  (accepting)" } else { "" };
+                outln!("      {{{}}} -> {}{acc}", a.letter_names(l), e.to);
+            }
         }
     }
     Ok(())

@@ -16,5 +16,6 @@ mod ltl_props;
 mod ltlf;
 mod ltlf_props;
 mod new_tasks;
+mod omega;
 mod resume;
 mod zones;

@@ -64,29 +64,47 @@ impl Ldba {
         out
     }
 
-    /// A label that holds exactly on `letters`: `t`, or a disjunction of minterms.
+    /// A label that holds exactly on `letters` (sorted): `t`, or a disjunction of
+    /// cubes, each grown greedily from a letter not yet covered by dropping the
+    /// propositions it does not need.
     fn label_text(&self, letters: &[usize]) -> String {
         let k = self.props.len();
         if letters.len() == self.num_letters() {
             return "t".to_string();
         }
-        let minterm = |l: usize| {
-            (0..k)
-                .map(|i| {
-                    if l >> i & 1 == 1 {
-                        i.to_string()
+        let inside = |l: usize| letters.binary_search(&l).is_ok();
+        let mut covered = vec![false; letters.len()];
+        let mut cubes = Vec::new();
+        for (i, &l) in letters.iter().enumerate() {
+            if covered[i] {
+                continue;
+            }
+            // `free`: the propositions the cube leaves open.
+            let mut free = 0usize;
+            for bit in 0..k {
+                let wider = free | 1 << bit;
+                if cube_letters(l, wider).all(inside) {
+                    free = wider;
+                }
+            }
+            for m in cube_letters(l, free) {
+                if let Ok(j) = letters.binary_search(&m) {
+                    covered[j] = true;
+                }
+            }
+            let lits: Vec<String> = (0..k)
+                .filter(|b| free >> b & 1 == 0)
+                .map(|b| {
+                    if l >> b & 1 == 1 {
+                        b.to_string()
                     } else {
-                        format!("!{i}")
+                        format!("!{b}")
                     }
                 })
-                .collect::<Vec<_>>()
-                .join("&")
-        };
-        letters
-            .iter()
-            .map(|&l| minterm(l))
-            .collect::<Vec<_>>()
-            .join(" | ")
+                .collect();
+            cubes.push(lits.join("&"));
+        }
+        cubes.join(" | ")
     }
 
     /// Reads an automaton in the HOA format (v1) with Büchi acceptance; with
@@ -102,6 +120,18 @@ impl Ldba {
         let header = r.header(known)?;
         r.body(header)
     }
+}
+
+/// The letters that agree with `l` outside the bits of `free`.
+fn cube_letters(l: usize, free: usize) -> impl Iterator<Item = usize> {
+    let base = l & !free;
+    // Every subset of `free`, counted down from `free` itself.
+    let mut sub = Some(free);
+    std::iter::from_fn(move || {
+        let s = sub?;
+        sub = (s != 0).then(|| (s - 1) & free);
+        Some(base | s)
+    })
 }
 
 /// `s` as an HOA string.

@@ -1,0 +1,217 @@
+//! `lpopl ltl` over infinite traces: lasso checks, the limit-deterministic
+//! automaton in HOA and back, and the errors of each.
+
+use std::fs;
+
+use crate::common::lpopl;
+
+fn run(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = lpopl(args);
+    (
+        out.status.code(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn ok(args: &[&str]) -> String {
+    let (code, out, err) = run(args);
+    assert_eq!(code, Some(0), "{args:?}: {err}");
+    out
+}
+
+fn fails(args: &[&str]) -> String {
+    let (code, out, err) = run(args);
+    assert_eq!(code, Some(1), "{args:?}: {out}");
+    assert_eq!(out, "", "{args:?}");
+    err
+}
+
+fn lasso(f: &str, trace: &str, cycle: &str) -> String {
+    ok(&[
+        "ltl",
+        "check",
+        f,
+        "--semantics",
+        "ltl",
+        "--trace",
+        trace,
+        "--loop",
+        cycle,
+        "--json",
+    ])
+}
+
+#[test]
+fn check_decides_lasso_words() {
+    let sat = "{\"status\":\"satisfied\"}\n";
+    let vio = "{\"status\":\"violated\"}\n";
+    assert_eq!(lasso("G F a", "a;b", "c;;a"), sat);
+    assert_eq!(lasso("F G a", "a;b", "c;;a"), vio);
+    assert_eq!(lasso("F G a", "", "a"), sat);
+    assert_eq!(lasso("G (a -> F b)", "a;b", "a;;b"), sat);
+    assert_eq!(lasso("G (a -> F b)", "b", "a"), vio);
+    assert_eq!(lasso("a U b", "a,c;a", "b"), sat);
+    assert_eq!(lasso("GF (e & (!a U f))", "", "e,f"), sat);
+    assert_eq!(
+        ok(&[
+            "ltl",
+            "check",
+            "G F a",
+            "--semantics",
+            "ltl",
+            "--trace",
+            "",
+            "--loop",
+            "b"
+        ]),
+        "violated\n"
+    );
+}
+
+#[test]
+fn lasso_errors_are_clear() {
+    let e = fails(&[
+        "ltl",
+        "check",
+        "G F a",
+        "--semantics",
+        "ltl",
+        "--trace",
+        "a",
+        "--loop",
+        "",
+    ]);
+    assert!(
+        e.contains("--loop is empty: the loop of a lasso needs at least one step"),
+        "{e}"
+    );
+    let e = fails(&[
+        "ltl",
+        "check",
+        "G F a",
+        "--semantics",
+        "ltl",
+        "--trace",
+        "a",
+    ]);
+    assert!(e.contains("--semantics ltl needs --loop"), "{e}");
+    let e = fails(&["ltl", "check", "F a", "--trace", "a", "--loop", "a"]);
+    assert!(e.contains("--loop is for --semantics ltl"), "{e}");
+    let e = fails(&[
+        "ltl",
+        "check",
+        "G F zz",
+        "--semantics",
+        "ltl",
+        "--props",
+        "a",
+        "--trace",
+        "",
+        "--loop",
+        "a",
+    ]);
+    assert!(e.contains("unknown proposition `zz`"), "{e}");
+}
+
+#[test]
+fn the_automaton_goes_to_hoa_and_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = "G ((green | yellow) -> F blue) & FG (green | magenta)";
+    let hoa = ok(&["ltl", "automaton", f, "--semantics", "ltl", "--hoa"]);
+    assert!(hoa.starts_with("HOA: v1\n"), "{hoa}");
+    assert!(hoa.contains("Acceptance: 1 Inf(0)\n"), "{hoa}");
+    assert!(hoa.ends_with("--END--\n"), "{hoa}");
+    let path = dir.path().join("a.hoa");
+    fs::write(&path, &hoa).unwrap();
+    let p = path.to_str().unwrap();
+    let summary = ok(&["ltl", "automaton", f, "--semantics", "ltl", "--json"]);
+    assert_eq!(
+        ok(&["ltl", "automaton", "--from-hoa", p, "--json"]),
+        summary
+    );
+    // Read back and written again, the file is the same but for its name.
+    let again = ok(&["ltl", "automaton", "--from-hoa", p, "--hoa"]);
+    let body = |t: &str| t[t.find("tool:").unwrap()..].to_string();
+    assert_eq!(body(&again), body(&hoa));
+    let props = "blue,green,magenta,yellow";
+    assert_eq!(
+        ok(&[
+            "ltl",
+            "automaton",
+            "--from-hoa",
+            p,
+            "--props",
+            props,
+            "--json"
+        ]),
+        summary
+    );
+    let text = ok(&["ltl", "automaton", "F G blue", "--semantics", "ltl"]);
+    assert!(
+        text.starts_with("2 states (1 in the accepting part)"),
+        "{text}"
+    );
+}
+
+const NOT_LIMIT_DETERMINISTIC: &str = r#"HOA: v1
+States: 2
+Start: 0
+AP: 1 "a"
+Acceptance: 1 Inf(0)
+--BODY--
+State: 0
+[t] 0
+[0] 1
+State: 1 {0}
+[0] 1
+[0] 0
+--END--
+"#;
+
+#[test]
+fn bad_automata_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.hoa");
+    fs::write(&path, NOT_LIMIT_DETERMINISTIC).unwrap();
+    let p = path.to_str().unwrap();
+    let e = fails(&["ltl", "automaton", "--from-hoa", p]);
+    assert!(
+        e.contains("is not a limit-deterministic Büchi automaton"),
+        "{e}"
+    );
+    assert!(
+        e.contains("line 7: the automaton is not limit-deterministic"),
+        "{e}"
+    );
+    let e = fails(&["ltl", "automaton", "--from-hoa", p, "--props", "b,c"]);
+    assert!(
+        e.contains("line 4: unknown proposition `a` (the known ones: b, c)"),
+        "{e}"
+    );
+    // Past the limit of states: `a` fifteen steps before `b`.
+    let f = format!("F (a & {}b)", "X ".repeat(15));
+    let e = fails(&["ltl", "automaton", &f, "--semantics", "ltl", "--hoa"]);
+    assert!(e.contains("has more than 20000 states (the limit)"), "{e}");
+    let e = fails(&["ltl", "automaton", "F a"]);
+    assert!(e.contains("add --semantics ltl"), "{e}");
+}
+
+#[test]
+fn infinite_trace_tasks_are_not_learned_yet() {
+    let e = fails(&["train", "--semantics", "ltl", "--steps", "10"]);
+    assert!(
+        e.contains("infinite-trace tasks cannot be learned yet"),
+        "{e}"
+    );
+    let e = fails(&["eval", "--load", "nowhere", "--semantics", "ltl"]);
+    assert!(
+        e.contains("infinite-trace tasks cannot be learned yet"),
+        "{e}"
+    );
+    let e = fails(&["ltl", "subtasks", "sequence", "--semantics", "ltl"]);
+    assert!(
+        e.contains("infinite-trace tasks (--semantics ltl) cannot be learned yet"),
+        "{e}"
+    );
+}
