@@ -6,7 +6,9 @@
 //!
 //! **Initial part.** A state is a formula `ψ` (the task still to do); on letter
 //! `σ` it goes to `progress(ψ, σ)` (nothing on `false`). It is deterministic, and
-//! has no accepting transition.
+//! lies on no accepting cycle. A formula without `G b` (co-safe) goes straight
+//! to the accepting part (below, with the empty guess): jumping at once loses
+//! nothing.
 //!
 //! **Jumps.** Let `𝔾(ψ)` be the operands `b` of the `G b` in `ψ`, counting the
 //! `G b` of every `a R b = (b U (a & b)) | G b`. From `ψ`, on every letter, one
@@ -15,6 +17,12 @@
 //! replaced by `true` when `b ∈ 𝒢` and by `false` otherwise, and every `a R b` by
 //! `(b[𝒢] U (a[𝒢] & b[𝒢])) | G b[𝒢]`: `χ[𝒢]` is co-safe. The guess obliges the
 //! trace to satisfy `ψ[𝒢]` now and `γ = ⋀_{b ∈ 𝒢} b[𝒢]` at every step from now on.
+//!
+//! A state waits in the initial part (progression) only if that can help: not
+//! when every `G b` of `𝔾(ψ)` keeps its truth from now on on every trace that
+//! satisfies `ψ` — when `G b` is a conjunct of `ψ` (true now, so for ever), or `b`
+//! is built of `F c` with `&`, `|`, `X` (`G F c` holds everywhere or nowhere). Such
+//! a state only jumps.
 //!
 //! **Accepting part.** A state `(γ, c, n)` holds the current batch of obligations
 //! `c` and the next batch `n`, progressed as the trace is read; it starts from
@@ -33,7 +41,8 @@
 //! step `i` past that, guessing the `b` whose `G b` holds: then `χ[𝒢]` is `χ` at
 //! every step from `i`, every obligation is a true co-safe formula, which
 //! progression brings to `true` after finitely many steps, and every batch is
-//! discharged in turn.
+//! discharged in turn. A state that only jumps loses nothing: there the `G b`
+//! already keep their truth, so the jump can be made at once.
 //!
 //! The states are then trimmed (those from which no accepting cycle is reachable
 //! go) and bisimilar ones merged (`Ldba::merge`).
@@ -193,6 +202,9 @@ impl Builder<'_> {
                 count: guessed.len(),
             });
         }
+        // Whether waiting before the jump can help: not when every `G b` keeps its
+        // truth from now on.
+        let wait = !guessed.iter().all(|&g| self.settled(psi, g));
         // The accepting states each guess starts from.
         let mut jumps = Vec::new();
         for mask in 0u32..1 << guessed.len() {
@@ -220,7 +232,7 @@ impl Builder<'_> {
             let label = self.letters[l];
             let mut edges = Vec::new();
             let g = self.store.progress(psi, label);
-            if g != Store::FALSE {
+            if wait && g != Store::FALSE {
                 let key = self.initial_key(g);
                 edges.push(LdbaEdge {
                     to: self.state(key)?,
@@ -228,12 +240,14 @@ impl Builder<'_> {
                 });
             }
             for &(always, current) in &jumps {
-                if let Some((key, _)) = self.accepting_step(always, current, Store::TRUE, label) {
-                    // The jump itself is never accepting: accepting transitions
-                    // stay inside the accepting part.
+                if let Some((key, accepting)) =
+                    self.accepting_step(always, current, Store::TRUE, label)
+                {
+                    // A jump is on no cycle (the accepting part never leads back),
+                    // so its acceptance only helps states merge.
                     edges.push(LdbaEdge {
                         to: self.state(key)?,
-                        accepting: false,
+                        accepting,
                     });
                 }
             }
@@ -303,6 +317,32 @@ impl Builder<'_> {
                 false,
             )
         })
+    }
+
+    /// Whether `G b` (for `b` in `𝔾(psi)`) has, on every trace that satisfies
+    /// `psi`, the same truth at every step from now on: when `G b` is a conjunct
+    /// of `psi` (it holds now, so for ever), or when `b` is made of `F c` with `&`,
+    /// `|` and `X` (`G F c` holds at one step exactly when `c` holds infinitely
+    /// often, which does not depend on the step).
+    fn settled(&self, psi: FormulaId, b: FormulaId) -> bool {
+        let conjunct =
+            |x: FormulaId| matches!(self.store.node(x), Node::Release(Store::FALSE, y) if *y == b);
+        let top = match self.store.node(psi) {
+            Node::And(xs) => xs.iter().any(|&x| conjunct(x)),
+            _ => conjunct(psi),
+        };
+        top || self.recurrent(b)
+    }
+
+    /// Whether `G b` is true at every step or at none: `b` is built of `F c` with
+    /// `&`, `|` and `X`.
+    fn recurrent(&self, b: FormulaId) -> bool {
+        match self.store.node(b) {
+            Node::Until(Store::TRUE, _) => true,
+            Node::And(xs) | Node::Or(xs) => xs.iter().all(|&x| self.recurrent(x)),
+            Node::Next(x) => self.recurrent(*x),
+            _ => false,
+        }
     }
 
     /// `𝔾(f)`: the operands `b` of every `a R b` (`G b` being `false R b`) in `f`,

@@ -158,12 +158,12 @@ fn the_direct_semantics_on_known_cases() {
 #[test]
 fn benchmark_formulas_have_small_automata() {
     for (text, states) in [
-        ("G F a", 2),
+        ("G F a", 1),
         ("F G a", 2),
-        ("G (a -> F b)", 4),
-        ("G F a & G F b", 4),
+        ("G (a -> F b)", 2),
+        ("G F a & G F b", 3),
         ("a U b", 2),
-        ("G a", 2),
+        ("G a", 1),
         ("false", 1),
         ("true", 1),
     ] {
