@@ -502,32 +502,16 @@ impl Reader {
     }
 
     fn body(&mut self, h: Header) -> Result<Ldba, HoaError> {
-        let k = h.props.len();
-        let letters = 1usize << k;
-        let mut delta: Vec<Vec<Vec<LdbaEdge>>> = Vec::new();
-        let mut names: Vec<Option<String>> = Vec::new();
-        let mut lines: Vec<usize> = Vec::new();
-        let bound = h.states;
-        let check = |q: usize, line: usize| match bound {
-            Some(n) if q >= n => Err(HoaError {
-                line,
-                message: format!("state {q}, but `States:` says {n}"),
-            }),
-            _ => Ok(()),
-        };
-        let grow = |delta: &mut Vec<Vec<Vec<LdbaEdge>>>,
-                    names: &mut Vec<Option<String>>,
-                    lines: &mut Vec<usize>,
-                    q: usize| {
-            while delta.len() <= q {
-                delta.push(vec![Vec::new(); letters]);
-                names.push(None);
-                lines.push(h.body_line);
-            }
+        let mut b = Body {
+            delta: Vec::new(),
+            names: Vec::new(),
+            lines: Vec::new(),
+            letters: 1usize << h.props.len(),
+            bound: h.states,
+            body_line: h.body_line,
         };
         for &(q, line) in &h.start {
-            check(q, line)?;
-            grow(&mut delta, &mut names, &mut lines, q);
+            b.add(q, line)?;
         }
         let mut current: Option<(usize, bool)> = None;
         loop {
@@ -538,46 +522,14 @@ impl Reader {
                     return self.fail(line, "the automaton was aborted (`--ABORT--`)")
                 }
                 Some(Tok::Header(w)) if w == "State" => {
-                    if self.peek() == Some(&Tok::Punct('[')) {
-                        return self.fail(
-                            line,
-                            "state labels are not supported (label the transitions)",
-                        );
-                    }
-                    let q = self.int("a state number")?;
-                    check(q, line)?;
-                    grow(&mut delta, &mut names, &mut lines, q);
-                    if let Some(Tok::Str(s)) = self.peek() {
-                        names[q] = Some(s.clone());
-                        self.pos += 1;
-                    }
-                    lines[q] = line;
-                    let marked = self.marks()? || h.all_accepting;
-                    current = Some((q, marked));
+                    let (q, marked) = self.state(&mut b, line)?;
+                    current = Some((q, marked || h.all_accepting));
                 }
                 Some(Tok::Punct('[')) => {
-                    let Some((q, marked)) = current else {
+                    let Some(from) = current else {
                         return self.fail(line, "a transition before any `State:`");
                     };
-                    let label = self.label(k)?;
-                    if self.next() != Some(Tok::Punct(']')) {
-                        return self.fail(line, "a label `[` is never closed");
-                    }
-                    let to = self.int("the state a transition leads to")?;
-                    check(to, line)?;
-                    if self.peek() == Some(&Tok::Punct('&')) {
-                        return self.fail(line, "a conjunction of successors is alternation, which an LDBA does not have");
-                    }
-                    grow(&mut delta, &mut names, &mut lines, to);
-                    let accepting = self.marks()? || marked;
-                    for l in (0..letters).filter(|&l| label.eval(l)) {
-                        let es = &mut delta[q][l];
-                        let e = LdbaEdge { to, accepting };
-                        if !es.contains(&e) {
-                            es.push(e);
-                            es.sort_unstable();
-                        }
-                    }
+                    self.transition(&mut b, from, h.props.len(), line)?;
                 }
                 Some(Tok::Int(_)) => {
                     return self.fail(
@@ -589,11 +541,15 @@ impl Reader {
                 None => return self.fail(line, "the file ends before `--END--`"),
             }
         }
-        let n = h.states.unwrap_or(delta.len()).max(1);
-        grow(&mut delta, &mut names, &mut lines, n - 1);
-        let mut ldba = Ldba {
+        let n = h.states.unwrap_or(b.delta.len()).max(1);
+        b.add(n - 1, h.body_line)?;
+        let mut initial: Vec<usize> = h.start.iter().map(|&(q, _)| q).collect();
+        initial.sort_unstable();
+        initial.dedup();
+        let ldba = Ldba {
             props: h.props,
-            states: names
+            states: b
+                .names
                 .into_iter()
                 .enumerate()
                 .map(|(q, s)| LdbaState {
@@ -601,11 +557,66 @@ impl Reader {
                     accepting_part: false,
                 })
                 .collect(),
-            initial: h.start.iter().map(|&(q, _)| q).collect(),
-            delta,
+            initial,
+            delta: b.delta,
         };
-        ldba.initial.sort_unstable();
-        ldba.initial.dedup();
+        self.finish(ldba, &b.lines)
+    }
+
+    /// `State: q ["name"] [{0}]`, after `State:`: the state and whether it is marked.
+    fn state(&mut self, b: &mut Body, line: usize) -> Result<(usize, bool), HoaError> {
+        if self.peek() == Some(&Tok::Punct('[')) {
+            return self.fail(
+                line,
+                "state labels are not supported (label the transitions)",
+            );
+        }
+        let q = self.int("a state number")?;
+        b.add(q, line)?;
+        if let Some(Tok::Str(s)) = self.peek() {
+            b.names[q] = Some(s.clone());
+            self.pos += 1;
+        }
+        b.lines[q] = line;
+        Ok((q, self.marks()?))
+    }
+
+    /// `[label] to [{0}]`, after `[`: the transitions of `from` (a state, and whether
+    /// it is marked) on the letters of the label.
+    fn transition(
+        &mut self,
+        b: &mut Body,
+        (from, marked): (usize, bool),
+        k: usize,
+        line: usize,
+    ) -> Result<(), HoaError> {
+        let label = self.label(k)?;
+        if self.next() != Some(Tok::Punct(']')) {
+            return self.fail(line, "a label `[` is never closed");
+        }
+        let to = self.int("the state a transition leads to")?;
+        if self.peek() == Some(&Tok::Punct('&')) {
+            return self.fail(
+                line,
+                "a conjunction of successors is alternation, which an LDBA does not have",
+            );
+        }
+        b.add(to, line)?;
+        let accepting = self.marks()? || marked;
+        let e = LdbaEdge { to, accepting };
+        for l in (0..b.letters).filter(|&l| label.eval(l)) {
+            let es = &mut b.delta[from][l];
+            if !es.contains(&e) {
+                es.push(e);
+                es.sort_unstable();
+            }
+        }
+        Ok(())
+    }
+
+    /// `ldba`, once checked to be limit-deterministic (`lines[q]`: the line of
+    /// state `q`), with its accepting part marked.
+    fn finish(&self, mut ldba: Ldba, lines: &[usize]) -> Result<Ldba, HoaError> {
         if let Err((q, l)) = ldba.check_limit_deterministic() {
             let to: Vec<String> = ldba.delta[q][l].iter().map(|e| e.to.to_string()).collect();
             return self.fail(
@@ -622,5 +633,35 @@ impl Reader {
         }
         ldba.mark_accepting_part();
         Ok(ldba)
+    }
+}
+
+/// The states of an automaton as its body is read.
+struct Body {
+    delta: Vec<Vec<Vec<LdbaEdge>>>,
+    names: Vec<Option<String>>,
+    /// The line of each state's `State:` (of `--BODY--` until it is met).
+    lines: Vec<usize>,
+    letters: usize,
+    /// `States:`, if the header says.
+    bound: Option<usize>,
+    body_line: usize,
+}
+
+impl Body {
+    /// Makes room for state `q`, met at `line`, checking it against `States:`.
+    fn add(&mut self, q: usize, line: usize) -> Result<(), HoaError> {
+        if let Some(n) = self.bound.filter(|&n| q >= n) {
+            return Err(HoaError {
+                line,
+                message: format!("state {q}, but `States:` says {n}"),
+            });
+        }
+        while self.delta.len() <= q {
+            self.delta.push(vec![Vec::new(); self.letters]);
+            self.names.push(None);
+            self.lines.push(self.body_line);
+        }
+        Ok(())
     }
 }
