@@ -31,6 +31,16 @@
 //! transition is accepting and leads to `(γ, n' & γ, true)` (the next batch becomes
 //! the current one); else it leads to `(γ, c', n' & γ)`. It is deterministic.
 //!
+//! The recurrent obligations, the conjuncts `F x` of `γ`, are not batched (the
+//! batches hold the rest of `γ`): at every step `F x` holds exactly when `x` holds
+//! infinitely often, so they are checked in turn, as the degeneralisation of a
+//! generalised Büchi condition does. A state also holds a turn: turn 0 waits for a
+//! batch to be discharged, turn `k` for the `k`-th `F x` (progressed from the step
+//! its turn began at, which may be the step that ended the turn before) to reach
+//! `true`; the step that ends the last turn is then the accepting one, and turn 0
+//! begins again at the next step, so that rounds end at ever later steps. Every turn ends infinitely often exactly when every batch is
+//! discharged and every `x` holds infinitely often.
+//!
 //! **Why it is right.** If a run jumps at step `i` with guess `𝒢` and is accepting,
 //! every batch is discharged, so every obligation holds: by induction on the size
 //! of `b`, every `b ∈ 𝒢` holds at every step from `i` (replacing `G b'` by `true`
@@ -58,13 +68,42 @@ use crate::ltl::vocab::{Label, Prop, Vocab};
 enum Key {
     /// A state of the initial part: the formula still to do.
     Initial(FormulaId),
-    /// A state of the accepting part: the obligation of every step, the current
-    /// batch and the next one.
-    Accepting {
-        always: FormulaId,
-        current: FormulaId,
-        next: FormulaId,
-    },
+    /// A state of the accepting part.
+    Accepting(Acc),
+}
+
+/// A state of the accepting part: the batches of the obligations of every step,
+/// and the turn of the recurrent ones.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+struct Acc {
+    /// The obligation of every step, but for the recurrent ones.
+    always: FormulaId,
+    /// The current batch.
+    current: FormulaId,
+    /// The next batch.
+    next: FormulaId,
+    /// The recurrent obligations `F x`, as their conjunction (`true`: none).
+    recur: FormulaId,
+    /// 0: waiting for the current batch to be discharged; `k`: for the `k`-th
+    /// recurrent obligation.
+    turn: u32,
+    /// The `k`-th recurrent obligation, progressed since its turn began.
+    waiting: FormulaId,
+}
+
+impl Acc {
+    /// The state a jump starts from: the batch `current`, and the obligations
+    /// `always` and `recur`, from the first turn.
+    fn start(always: FormulaId, current: FormulaId, recur: FormulaId) -> Acc {
+        Acc {
+            always,
+            current,
+            next: Store::TRUE,
+            recur,
+            turn: 0,
+            waiting: Store::TRUE,
+        }
+    }
 }
 
 struct Builder<'a> {
@@ -112,11 +151,7 @@ impl Ldba {
         while delta.len() < b.keys.len() {
             let row = match b.keys[delta.len()] {
                 Key::Initial(psi) => b.initial_row(psi)?,
-                Key::Accepting {
-                    always,
-                    current,
-                    next,
-                } => b.accepting_row(always, current, next)?,
+                Key::Accepting(acc) => b.accepting_row(acc)?,
             };
             delta.push(row);
         }
@@ -161,19 +196,24 @@ impl Builder<'_> {
                 name: self.text(psi),
                 accepting_part: false,
             },
-            Key::Accepting {
-                always,
-                current,
-                next,
-            } => LdbaState {
-                name: format!(
+            Key::Accepting(a) => {
+                let mut name = format!(
                     "{} ; then {} ; always {}",
-                    self.text(current),
-                    self.text(next),
-                    self.text(always)
-                ),
-                accepting_part: true,
-            },
+                    self.text(a.current),
+                    self.text(a.next),
+                    self.text(a.always)
+                );
+                if a.recur != Store::TRUE {
+                    name += &format!(" ; in turn {} ; turn {}", self.text(a.recur), a.turn);
+                    if a.turn > 0 {
+                        name += &format!(" ({})", self.text(a.waiting));
+                    }
+                }
+                LdbaState {
+                    name,
+                    accepting_part: true,
+                }
+            }
         }
     }
 
@@ -183,11 +223,7 @@ impl Builder<'_> {
     /// part the jump would lead to.
     fn initial_key(&self, psi: FormulaId) -> Key {
         if self.guessable(psi).is_empty() {
-            Key::Accepting {
-                always: Store::TRUE,
-                current: psi,
-                next: Store::TRUE,
-            }
+            Key::Accepting(Acc::start(Store::TRUE, psi, Store::TRUE))
         } else {
             Key::Initial(psi)
         }
@@ -217,14 +253,20 @@ impl Builder<'_> {
                 .iter()
                 .map(|&b| self.substitute(b, &guess, &mut memo))
                 .collect();
-            let always = self.store.and(parts);
-            if always == Store::FALSE {
+            // The recurrent obligations `F x` go in turn, the others in batches.
+            let (recur, rest): (Vec<FormulaId>, Vec<FormulaId>) = parts
+                .into_iter()
+                .flat_map(|p| self.conjuncts(p))
+                .partition(|&p| matches!(self.store.node(p), Node::Until(Store::TRUE, _)));
+            let always = self.store.and(rest);
+            let recur = self.store.and(recur);
+            if always == Store::FALSE || recur == Store::FALSE {
                 continue;
             }
             let now = self.substitute(psi, &guess, &mut memo);
             let current = self.store.and2(now, always);
             if current != Store::FALSE {
-                jumps.push((always, current));
+                jumps.push(Acc::start(always, current, recur));
             }
         }
         let mut row = Vec::with_capacity(self.letters.len());
@@ -239,10 +281,8 @@ impl Builder<'_> {
                     accepting: false,
                 });
             }
-            for &(always, current) in &jumps {
-                if let Some((key, accepting)) =
-                    self.accepting_step(always, current, Store::TRUE, label)
-                {
+            for &acc in &jumps {
+                if let Some((key, accepting)) = self.accepting_step(acc, label) {
                     // A jump is on no cycle (the accepting part never leads back),
                     // so its acceptance only helps states merge.
                     edges.push(LdbaEdge {
@@ -259,16 +299,11 @@ impl Builder<'_> {
     }
 
     /// The transitions of an accepting state, one at most per letter.
-    fn accepting_row(
-        &mut self,
-        always: FormulaId,
-        current: FormulaId,
-        next: FormulaId,
-    ) -> Result<Vec<Vec<LdbaEdge>>, LdbaError> {
+    fn accepting_row(&mut self, acc: Acc) -> Result<Vec<Vec<LdbaEdge>>, LdbaError> {
         let mut row = Vec::with_capacity(self.letters.len());
         for l in 0..self.letters.len() {
             let label = self.letters[l];
-            let edges = match self.accepting_step(always, current, next, label) {
+            let edges = match self.accepting_step(acc, label) {
                 Some((key, accepting)) => vec![LdbaEdge {
                     to: self.state(key)?,
                     accepting,
@@ -282,41 +317,66 @@ impl Builder<'_> {
 
     /// One step of the accepting part on `label`: the state it leads to and
     /// whether the step is accepting; `None` when an obligation fails.
-    fn accepting_step(
-        &mut self,
-        always: FormulaId,
-        current: FormulaId,
-        next: FormulaId,
-        label: Label,
-    ) -> Option<(Key, bool)> {
-        let c = self.store.progress(current, label);
-        let n = self.store.progress(next, label);
+    ///
+    /// The batches: `current` and `next` are progressed, the obligations of the
+    /// next step join `next`, and when `current` reaches `true` the next batch takes
+    /// its place. The turns: turn 0 ends when a batch is discharged, turn `k` when
+    /// the `k`-th recurrent obligation `F x`, progressed from the step the turn
+    /// began at (included: a turn may begin and end at one step), reaches `true`;
+    /// the step that ends the last turn is accepting, and turn 0 begins again at
+    /// the next step. Without recurrent obligations, a step that discharges a batch
+    /// is accepting.
+    fn accepting_step(&mut self, a: Acc, label: Label) -> Option<(Key, bool)> {
+        let c = self.store.progress(a.current, label);
+        let n = self.store.progress(a.next, label);
         if c == Store::FALSE || n == Store::FALSE {
             return None;
         }
-        let pending = self.store.and2(n, always);
+        let pending = self.store.and2(n, a.always);
         if pending == Store::FALSE {
             return None;
         }
-        Some(if c == Store::TRUE {
-            (
-                Key::Accepting {
-                    always,
-                    current: pending,
-                    next: Store::TRUE,
-                },
-                true,
-            )
+        let discharged = c == Store::TRUE;
+        let (current, next) = if discharged {
+            (pending, Store::TRUE)
         } else {
-            (
-                Key::Accepting {
-                    always,
-                    current: c,
-                    next: pending,
-                },
-                false,
-            )
-        })
+            (c, pending)
+        };
+        let mut to = Acc { current, next, ..a };
+        if a.recur == Store::TRUE {
+            return Some((Key::Accepting(to), discharged));
+        }
+        let recur = self.conjuncts(a.recur);
+        let mut accepting = false;
+        let mut ended = if a.turn == 0 {
+            discharged
+        } else {
+            to.waiting = self.store.progress(a.waiting, label);
+            to.waiting == Store::TRUE
+        };
+        // A turn that begins may end at the same step; the last one ends the round.
+        while ended {
+            if to.turn as usize == recur.len() {
+                (to.turn, to.waiting, accepting) = (0, Store::TRUE, true);
+                break;
+            }
+            to.turn += 1;
+            to.waiting = self.store.progress(recur[to.turn as usize - 1], label);
+            ended = to.waiting == Store::TRUE;
+        }
+        if to.waiting == Store::FALSE {
+            return None;
+        }
+        Some((Key::Accepting(to), accepting))
+    }
+
+    /// The members of `f` if it is a conjunction, else `f` alone (none for `true`).
+    fn conjuncts(&self, f: FormulaId) -> Vec<FormulaId> {
+        match self.store.node(f) {
+            Node::And(xs) => xs.to_vec(),
+            Node::True => Vec::new(),
+            _ => vec![f],
+        }
     }
 
     /// Whether `G b` (for `b` in `𝔾(psi)`) has, on every trace that satisfies
