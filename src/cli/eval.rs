@@ -54,9 +54,9 @@ pub struct EvalArgs {
     /// option may have to be allowed.
     #[arg(long, default_value_t = 0.0, requires = "tasks")]
     tolerance: f64,
-    /// The semantics the run must have been trained under (`cosafe` or `ltlf`); the
-    /// run's own is used either way, this only checks it (and `--tasks` are read
-    /// under it). [default: the run's]
+    /// The semantics the run must have been trained under (`cosafe` or `ltlf`; no
+    /// run is trained under `ltl`); the run's own is used either way, this only
+    /// checks it (and `--tasks` are read under it). [default: the run's]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty

@@ -25,7 +25,8 @@ pub struct OptimalArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// How the tasks are read: `cosafe` or `ltlf`.
+    /// How the tasks are read: `cosafe` or `ltlf` (`ltl` has no automaton of
+    /// sub-tasks yet).
     #[arg(long, value_enum, default_value_t = Semantics::Cosafe)]
     semantics: Semantics,
 }

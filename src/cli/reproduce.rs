@@ -49,7 +49,8 @@ pub struct ReproduceArgs {
     /// (each can still be overridden by its own flag).
     #[arg(long)]
     quick: bool,
-    /// How every run reads its tasks (`train.semantics`): `cosafe` or `ltlf`.
+    /// How every run reads its tasks (`train.semantics`): `cosafe` or `ltlf`
+    /// (`ltl` cannot be learned yet).
     /// [default: cosafe]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
@@ -140,6 +141,12 @@ impl ReproduceArgs {
 }
 
 pub fn run(args: ReproduceArgs) -> Result<()> {
+    if args.semantics == Some(lpopl::ltl::Semantics::Ltl) {
+        anyhow::bail!(
+            "--semantics ltl: infinite-trace tasks cannot be learned yet, so there is no \
+             grid to run (decide them with `lpopl ltl check --semantics ltl --loop`)"
+        );
+    }
     let spec = args.spec()?;
     if args.slurm.slurm {
         let root = std::path::absolute(&args.out)

@@ -48,7 +48,8 @@ pub struct TrainArgs {
     #[command(flatten)]
     settings: SettingsArgs,
     /// How the tasks are read (`train.semantics`): `cosafe`, the paper's, or
-    /// `ltlf`, over finite traces. [default: cosafe]
+    /// `ltlf`, over finite traces (`ltl`, infinite traces, cannot be learned yet).
+    /// [default: cosafe]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
     /// The algorithm (`algo`). [default: lpopl]

@@ -209,6 +209,18 @@ fn infinite_trace_tasks_are_not_learned_yet() {
         e.contains("infinite-trace tasks cannot be learned yet"),
         "{e}"
     );
+    let e = fails(&[
+        "reproduce",
+        "--semantics",
+        "ltl",
+        "--quick",
+        "--out",
+        "nowhere",
+    ]);
+    assert!(
+        e.contains("infinite-trace tasks cannot be learned yet"),
+        "{e}"
+    );
     let e = fails(&["ltl", "subtasks", "sequence", "--semantics", "ltl"]);
     assert!(
         e.contains("infinite-trace tasks (--semantics ltl) cannot be learned yet"),
