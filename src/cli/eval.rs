@@ -60,9 +60,9 @@ pub struct EvalArgs {
     /// when an option ends (`off`). [default: on for letter runs, off for craft runs]
     #[arg(long, value_name = "on|off", value_parser = on_off, requires = "tasks")]
     interrupt: Option<bool>,
-    /// The semantics the run must have been trained under (`cosafe` or `ltlf`); the
-    /// run's own is used either way, this only checks it (and `--tasks` are read
-    /// under it). [default: the run's]
+    /// The semantics the run must have been trained under (`cosafe` or `ltlf`; no
+    /// run is trained under `ltl`); the run's own is used either way, this only
+    /// checks it (and `--tasks` are read under it). [default: the run's]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
@@ -94,6 +94,12 @@ enum ComposeMode {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
+    if a.semantics == Some(lpopl::ltl::Semantics::Ltl) {
+        bail!(
+            "--semantics ltl: infinite-trace tasks cannot be learned yet, so no run was \
+             trained under it (decide them with `lpopl ltl check --semantics ltl --loop`)"
+        );
+    }
     if let Some(r) = &a.render {
         if r != "text" {
             bail!("--render takes `text` (got `{r}`)");
