@@ -175,7 +175,7 @@ def test_semantics_arguments():
     with pytest.raises(lpopl.LtlError, match="or use --semantics ltlf"):
         lpopl.Formula("G a")
     with pytest.raises(ValueError, match="unknown semantics"):
-        lpopl.Formula("F a", semantics="ltl")
+        lpopl.Formula("F a", semantics="ctl")
     sub = lpopl.subtasks(["G !b & F (a & X true)"], semantics="ltlf")
     assert len(sub) == 2 and all(s.semantics == "ltlf" for s in sub), sub
     import pickle
