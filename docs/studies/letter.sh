@@ -9,6 +9,8 @@
 #                                       # 100000 200000), the benchmark tasks at HELDOUT episodes
 #   sh docs/studies/letter.sh short     # every seed again at SHORT steps (20000), the
 #                                       # benchmark tasks at EPISODES
+#   sh docs/studies/letter.sh pairs     # PAIRS_SEEDS (0) at PAIRS_STEPS (40000) with the larger
+#                                       # family tasks/letter-train-pairs.ltl, evaluated as `eval`
 #   sh docs/studies/letter.sh table     # the tables of docs/benchmarks.md, and its figure
 #
 # A run of fewer steps is the beginning of a longer run of the same seed (the
@@ -25,13 +27,27 @@ EPISODES=${EPISODES:-500}
 HELDOUT=${HELDOUT:-100}
 CURVE_STEPS=${CURVE_STEPS:-5000 10000 20000 40000 100000 200000}
 SHORT=${SHORT:-20000}
+PAIRS_SEEDS=${PAIRS_SEEDS:-0}
+PAIRS_STEPS=${PAIRS_STEPS:-40000}
 SETS="reach avoid disjunction nested"
 T=tasks/letter
 
-# train DIR SEED STEPS: one run, unless DIR holds a finished one.
+# train DIR SEED STEPS [FLAGS...]: one run, unless DIR holds a finished one.
 train() {
     [ -s "$1/summary.json" ] && return
-    $L train --world letter --steps "$3" --test-every 20000 --seed "$2" --save --quiet --out "$1"
+    d=$1 s=$2 n=$3
+    shift 3
+    $L train --world letter --steps "$n" --test-every 20000 --seed "$s" --save --quiet --out "$d" "$@"
+}
+
+# protocol RUN DIR: the benchmark tasks, the held-out and the non-myopic sets.
+protocol() {
+    mkdir -p "$2"
+    evaluate "$1" tasks/letter-bench.ltl "$EPISODES" "$2/bench.json"
+    for set in $SETS; do
+        evaluate "$1" "$T/heldout-$set.ltl" "$HELDOUT" "$2/heldout-$set.json"
+    done
+    evaluate "$1" "$T/nonmyopic.ltl" "$HELDOUT" "$2/heldout-nonmyopic.json"
 }
 
 # evaluate RUN FILE EPISODES OUT.json, unless OUT.json exists.
@@ -44,14 +60,11 @@ case "$1" in
 train)
     for s in $SEEDS; do train "$OUT/runs/seed$s" "$s" "$STEPS"; done ;;
 eval)
-    for s in $SEEDS; do
-        r=$OUT/runs/seed$s e=$OUT/eval/seed$s
-        mkdir -p "$e"
-        evaluate "$r" tasks/letter-bench.ltl "$EPISODES" "$e/bench.json"
-        for set in $SETS; do
-            evaluate "$r" "$T/heldout-$set.ltl" "$HELDOUT" "$e/heldout-$set.json"
-        done
-        evaluate "$r" "$T/nonmyopic.ltl" "$HELDOUT" "$e/heldout-nonmyopic.json"
+    for s in $SEEDS; do protocol "$OUT/runs/seed$s" "$OUT/eval/seed$s"; done ;;
+pairs)
+    for s in $PAIRS_SEEDS; do
+        train "$OUT/runs/pairs$s" "$s" "$PAIRS_STEPS" --tasks tasks/letter-train-pairs.ltl
+        protocol "$OUT/runs/pairs$s" "$OUT/eval/pairs$s"
     done ;;
 curve)
     for n in $CURVE_STEPS; do
@@ -71,7 +84,11 @@ table)
         python3 docs/studies/letter_table.py --runs "$OUT"/runs/short* -- "$OUT"/eval/short*/bench.json
     fi
     python3 docs/studies/letter_heldout.py "$OUT"/eval/seed*/heldout-*.json
+    if [ -d "$OUT/runs/pairs0" ]; then
+        python3 docs/studies/letter_table.py --runs "$OUT"/runs/pairs* -- "$OUT"/eval/pairs*/bench.json
+        python3 docs/studies/letter_heldout.py "$OUT"/eval/pairs*/heldout-*.json
+    fi
     python3 docs/studies/letter_figure.py "$OUT" docs/letter-steps.svg ;;
 *)
-    sed -n '2,17p' "$0"; exit 2 ;;
+    sed -n '2,19p' "$0"; exit 2 ;;
 esac
