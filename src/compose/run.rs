@@ -112,6 +112,29 @@ pub struct EvalOptions {
     pub interrupt: Option<bool>,
 }
 
+impl EvalOptions {
+    /// These options with `interrupt` set to `on` where it is not given (each
+    /// world's default).
+    fn interrupting_by_default(self, on: bool) -> EvalOptions {
+        EvalOptions {
+            interrupt: Some(self.interrupt.unwrap_or(on)),
+            ..self
+        }
+    }
+
+    /// The composition settings of these options, with discount `gamma` and
+    /// options cut off after `option_steps`.
+    fn compose_config(&self, gamma: f64, option_steps: u32) -> ComposeConfig {
+        ComposeConfig {
+            gamma,
+            option_steps,
+            tolerance: self.tolerance,
+            rule: self.rule,
+            interrupt: self.interrupt == Some(true),
+        }
+    }
+}
+
 /// One task of a composed evaluation.
 #[derive(Clone, Debug, Serialize)]
 pub struct TaskOutcome {
@@ -259,21 +282,12 @@ pub fn compose_eval(
 ) -> Result<ComposeReport> {
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
-    let opts = EvalOptions {
-        interrupt: Some(opts.interrupt.unwrap_or(false)),
-        ..opts
-    };
+    let opts = opts.interrupting_by_default(false);
     let (cfg, mut setup, mut agent) = load_agent(dir, map)?;
     let env = with_slip(setup.problem.env.clone(), opts.slip)?;
     let new = match_new_tasks(&cfg, &mut setup, &env, tasks, dir)?;
     let automaton = new.matching.automaton.clone();
-    let ccfg = ComposeConfig {
-        gamma: cfg.train.gamma,
-        option_steps: cfg.train.test_steps as u32,
-        tolerance: opts.tolerance,
-        rule: opts.rule,
-        interrupt: opts.interrupt == Some(true),
-    };
+    let ccfg = opts.compose_config(cfg.train.gamma, cfg.train.test_steps as u32);
     let greedy = AgentGreedy::new(agent.as_mut(), &env);
     let mut composer = Composer::new(&env, &automaton, &new.matching.learned, greedy, ccfg);
     let s0 = Model::start_state(&env);
@@ -562,7 +576,7 @@ fn report(
     ComposeReport {
         rule: opts.rule,
         slip,
-        interrupt: opts.interrupt.unwrap_or(false),
+        interrupt: opts.interrupt == Some(true),
         episodes: opts.episodes,
         satisfied,
         falsified: sum(|t| t.falsified),

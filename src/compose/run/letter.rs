@@ -26,7 +26,7 @@ use super::{
     learned_episode, report, AgentGreedy, EvalOptions, Protocol, TaskOutcome, TaskProtocol, Work,
 };
 use crate::algo::{self, Problem, TrainConfig};
-use crate::compose::{ComposeConfig, Composer, Outcome, Rule};
+use crate::compose::{Composer, Outcome, Rule};
 use crate::env::letter::{
     first_choice, optimal_path, vocab, Layout, LetterWorld, START, TIME_LIMIT,
 };
@@ -68,10 +68,7 @@ pub fn letter_eval(
 ) -> Result<(super::ComposeReport, Vec<LetterEpisode>)> {
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
-    let opts = EvalOptions {
-        interrupt: Some(opts.interrupt.unwrap_or(true)),
-        ..opts
-    };
+    let opts = opts.interrupting_by_default(true);
     ensure!(
         opts.slip.is_none(),
         "--slip is for craft-world runs: the letter world's moves are deterministic"
@@ -86,13 +83,7 @@ pub fn letter_eval(
     let new = match_new_tasks_in(&cfg, &mut setup, &vocab(), &labels, tasks, dir, |_| Ok(()))?;
     let automaton = new.matching.automaton.clone();
     let max_steps = (cfg.train.test_steps as u32).min(TIME_LIMIT);
-    let ccfg = ComposeConfig {
-        gamma: cfg.train.gamma,
-        option_steps: max_steps,
-        tolerance: opts.tolerance,
-        rule: opts.rule,
-        interrupt: opts.interrupt == Some(true),
-    };
+    let ccfg = opts.compose_config(cfg.train.gamma, max_steps);
     let fixed = env0.fixed_layout().then(|| *env0.layout());
     let seeds = eval_seeds(cfg.train.seed, opts.episodes);
     let problem = Problem::new(env0, automaton.clone(), Vec::new());
