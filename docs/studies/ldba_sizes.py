@@ -9,47 +9,24 @@ one (`spot.translate(f, 'Buchi', 'Deterministic')`, which is deterministic when 
 deterministic Büchi automaton exists, and is counted only when it is
 semi-deterministic), then the median and worst ratio of lpopl's size to each.
 
-Run from the repository's root with Spot (PyPI `spottl`) installed:
+Run from the repository's root with Spot (PyPI `spottl`) and pytest installed:
 
     LPOPL_BIN=target/debug/lpopl python docs/studies/ldba_sizes.py
 """
 
 import json
 import os
-import random
 import statistics
 import subprocess
+import sys
 
 import spot
 
+# The formulas are the oracle test's, so the study measures what the test checks.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "python", "tests"))
+from test_omega import BENCHMARKS, random_formulas  # noqa: E402
+
 LPOPL = os.environ.get("LPOPL_BIN", "target/debug/lpopl")
-
-BENCHMARKS = (
-    "GF a & GF b & GF c & GF d & G (!e & !f)",
-    "GF (e & (!a U f))",
-    "GF blue & GF green",
-    "FG blue",
-    "FG blue & F (yellow & F green)",
-    "FG magenta & G !yellow",
-    "G ((green | yellow) -> F blue) & FG (green | magenta)",
-    "G (a -> F b)",
-)
-
-PROPS = ("a", "b", "c", "d")
-UNARY = ("!", "X", "F", "G")
-BINARY = ("&", "|", "->", "<->", "xor", "U", "R", "W", "M")
-
-
-def random_formula(rng, depth):
-    if depth <= 1 or rng.random() < 0.2:
-        if rng.random() < 0.1:
-            return rng.choice(("true", "false"))
-        return rng.choice(PROPS)
-    if rng.random() < 0.4:
-        return f"{rng.choice(UNARY)} ({random_formula(rng, depth - 1)})"
-    left, right = random_formula(rng, depth - 1), random_formula(rng, depth - 1)
-    return f"({left}) {rng.choice(BINARY)} ({right})"
-
 
 def sizes(f):
     out = subprocess.run(
@@ -81,8 +58,7 @@ def main():
         bench.append(r)
         sd = "-" if r[3] is None else r[3]
         print(f"{f:56} {r[0]:>5} {r[1]:>4} {r[2]:>4} {sd:>4}")
-    rng = random.Random(43)
-    rand = [sizes(random_formula(rng, 5)) for _ in range(200)]
+    rand = [sizes(f) for f in random_formulas()]
     not_sd = sum(r[3] is None for r in rand)
     print(f"random: 200 formulas; Spot's SD translation not semi-deterministic on {not_sd}")
     print(f"random: lpopl states: median {statistics.median(r[0] for r in rand)}, "

@@ -59,14 +59,15 @@ def test_benchmark_automata_are_right_and_semi_deterministic(cli, formula):
 
 def test_random_automata_are_right_and_semi_deterministic(cli):
     formulas = random_formulas()
-    wrong = []
-    for f in formulas:
-        aut = ours(cli, f)
-        if not (spot.is_semi_deterministic(aut) and spot.are_equivalent(aut, spot.translate(f))):
-            wrong.append(f)
+    automata = [ours(cli, f) for f in formulas]
+    wrong = [
+        f
+        for f, aut in zip(formulas, automata)
+        if not (spot.is_semi_deterministic(aut) and spot.are_equivalent(aut, spot.translate(f)))
+    ]
     assert wrong == [], wrong
     # The sample is not trivial: most formulas have a nontrivial automaton.
-    assert sum(ours(cli, f).num_states() > 1 for f in formulas[:50]) > 10
+    assert sum(aut.num_states() > 1 for aut in automata[:50]) > 10
 
 
 def test_a_written_automaton_is_read_back_by_spot_and_by_lpopl(cli, tmp_path):
