@@ -317,51 +317,16 @@ fn a_saved_zones_agent_is_evaluated_as_its_last_test_scored_it() {
     );
 }
 
-#[test]
-fn an_interrupted_zones_run_resumes_bit_for_bit() {
-    use crate::common::whole_and_resumed;
-    use lpopl::algo::Algo;
-    use lpopl::experiment::zones::Zones;
+/// A small SAC run of `algo` on the zones world's sequence tasks on `map`, with a
+/// checkpoint every test.
+fn small_sac_run(algo: lpopl::algo::Algo, map: &str) -> lpopl::run::RunConfig {
     use lpopl::run::{Learner, RunConfig, WorldKind};
-
-    for algo in [Algo::Lpopl, Algo::DqnL] {
-        let mut cfg = RunConfig {
-            algo,
-            learner: Learner::Sac,
-            world: WorldKind::Zones,
-            tasks: "zones-sequence".into(),
-            map: "2".into(),
-            ..RunConfig::default()
-        };
-        cfg.train.steps = 900;
-        cfg.train.test_every = 300;
-        cfg.train.checkpoint_every = 300;
-        cfg.sac.hidden = vec![16];
-        cfg.sac.batch = 16;
-        cfg.sac.learning_starts = 100;
-        cfg.sac.threads = 1;
-        let (whole, cut, _) = whole_and_resumed(&Zones, &cfg, 300, |cut| {
-            assert!(cut.join("checkpoint.bin").is_file());
-        });
-        assert_eq!(
-            std::fs::read(whole.path().join("curve.csv")).unwrap(),
-            std::fs::read(cut.path().join("curve.csv")).unwrap(),
-            "{algo:?}"
-        );
-    }
-}
-
-#[test]
-fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
-    use crate::common::whole_and_resumed;
-    use lpopl::experiment::zones::Zones;
-    use lpopl::run::{Learner, RunConfig, WorldKind};
-
     let mut cfg = RunConfig {
+        algo,
         learner: Learner::Sac,
         world: WorldKind::Zones,
         tasks: "zones-sequence".into(),
-        map: "random".into(),
+        map: map.into(),
         ..RunConfig::default()
     };
     cfg.train.steps = 900;
@@ -371,12 +336,37 @@ fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
     cfg.sac.batch = 16;
     cfg.sac.learning_starts = 100;
     cfg.sac.threads = 1;
-    let (whole, cut, _) = whole_and_resumed(&Zones, &cfg, 300, |cut| {
+    cfg
+}
+
+/// Runs `cfg` whole and cut at step 300 then resumed; asserts the two curves are
+/// the same (`what` names the case).
+fn assert_resumes_alike(cfg: &lpopl::run::RunConfig, what: &str) {
+    use crate::common::whole_and_resumed;
+    use lpopl::experiment::zones::Zones;
+    let (whole, cut, _) = whole_and_resumed(&Zones, cfg, 300, |cut| {
         assert!(cut.join("checkpoint.bin").is_file());
     });
     assert_eq!(
         std::fs::read(whole.path().join("curve.csv")).unwrap(),
         std::fs::read(cut.path().join("curve.csv")).unwrap(),
+        "{what}"
+    );
+}
+
+#[test]
+fn an_interrupted_zones_run_resumes_bit_for_bit() {
+    use lpopl::algo::Algo;
+    for algo in [Algo::Lpopl, Algo::DqnL] {
+        assert_resumes_alike(&small_sac_run(algo, "2"), &format!("{algo:?}"));
+    }
+}
+
+#[test]
+fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
+    assert_resumes_alike(
+        &small_sac_run(lpopl::algo::Algo::Lpopl, "random"),
+        "random layouts",
     );
     // A saved agent of random layouts, tested on a layout of its own: it keeps
     // the features it learned on (lidar), where a fixed layout's default is the
