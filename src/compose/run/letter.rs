@@ -222,7 +222,13 @@ impl Episodes<'_> {
             p.steps_sum += u64::from(steps);
             p.optimal_sum += u64::from(optimal.unwrap_or(steps));
         }
-        if let Some(c) = first_choice(&layout, self.automaton, q0, &path) {
+        if let Some(c) = first_choice(
+            &layout,
+            self.automaton,
+            q0,
+            &path,
+            optimal.map(|n| n as usize),
+        ) {
             p.first_choices += 1;
             p.optimal_first_choices += u32::from(c.optimal);
             p.traps += u32::from(c.trap);

@@ -96,8 +96,9 @@ pub struct FirstChoice {
 }
 
 /// The first choice of the episode of `task` that visited `cells` on `layout`
-/// (`(row, col)`, the start first): `None` when the path never progressed the
-/// task, or the task cannot be satisfied. A choice is the letter entered, not the
+/// (`(row, col)`, the start first), where `optimum` is the length of the task's
+/// [`optimal_path`] there (`None`: the task cannot be satisfied). `None` when the
+/// path never progressed the task, or the task cannot be satisfied. A choice is the letter entered, not the
 /// task state reached: in `F (x & F z) | F (y & F z)` both letters lead to the
 /// same state, `F z`, by different paths.
 pub fn first_choice(
@@ -105,6 +106,7 @@ pub fn first_choice(
     automaton: &Automaton,
     task: StateId,
     cells: &[(usize, usize)],
+    optimum: Option<usize>,
 ) -> Option<FirstChoice> {
     let nq = automaton.num_states();
     if task >= nq {
@@ -115,7 +117,7 @@ pub fn first_choice(
     if Automaton::is_terminal(q0) {
         return None;
     }
-    let optimum = optimal_path(layout, automaton, task)?.len();
+    let optimum = optimum?;
     let chosen = cells
         .iter()
         .skip(1)

@@ -358,7 +358,8 @@ fn the_first_choice_is_the_letter_entered_and_a_trap_is_seen() {
     assert_eq!(optimal_path(&l, &a, ts[0]).map(|p| p.len()), Some(3));
     let via_b = [(0, 0), (1, 0), (2, 0), (3, 0)];
     let via_a = [(0, 0), (0, 1), (1, 1), (2, 1), (3, 1), (3, 0)];
-    let chosen = |cells: &[(usize, usize)]| first_choice(&l, &a, ts[0], cells);
+    let optimum = |t| optimal_path(&l, &a, t).map(|p| p.len());
+    let chosen = |cells: &[(usize, usize)]| first_choice(&l, &a, ts[0], cells, optimum(ts[0]));
     let best = FirstChoice {
         optimal: true,
         trap: true,
@@ -374,6 +375,6 @@ fn the_first_choice_is_the_letter_entered_and_a_trap_is_seen() {
     // A path that never progresses the task has no choice.
     assert_eq!(chosen(&[(0, 0), (1, 0)]), None);
     // `F c` alone: the nearest `c` is the optimal choice, no trap.
-    let only = first_choice(&l, &a, ts[1], &via_b).unwrap();
+    let only = first_choice(&l, &a, ts[1], &via_b, optimum(ts[1])).unwrap();
     assert_eq!((only.optimal, only.trap), (true, false));
 }
