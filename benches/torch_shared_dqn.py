@@ -29,6 +29,8 @@ import time
 
 import torch
 
+from torch_bank import time_step  # the same timing as the bank's benchmark
+
 F, ONES, A, K, B, CLASSES, STATES = 637, 26, 4, 150, 32, 16, 2000
 GAMMA = 0.9
 TARGET_EVERY = 100
@@ -108,16 +110,6 @@ def make(torso, sparse):
                     pt.copy_(po)
 
     return step
-
-
-def time_step(step, seconds, clock):
-    """Mean seconds per step (by `clock`) over about `seconds` of wall time."""
-    n, w0, t0 = 0, time.perf_counter(), clock()
-    while True:
-        step()
-        n += 1
-        if time.perf_counter() - w0 >= seconds and n >= 5:
-            return (clock() - t0) / n
 
 
 def main():
