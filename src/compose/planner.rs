@@ -76,8 +76,8 @@ pub struct Composer<'a, W: Model, G: Greedy> {
     /// task state), over all world states.
     relaxed: HashMap<(StateId, StateId), Vec<f64>>,
     /// Per (option, task state) once the task state is solved: the option's
-    /// falsification probabilities and values, for interruption.
-    settled: HashMap<(StateId, StateId), (Vec<f64>, Vec<f64>)>,
+    /// values, for interruption (its falsification probabilities are `falsify`'s).
+    settled: HashMap<(StateId, StateId), Vec<f64>>,
     /// Backward option summaries computed.
     summaries: usize,
     /// Seconds spent building exit models.
@@ -418,11 +418,10 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         if !self.settled.contains_key(&(o, u)) {
             // `u` and the task states after it are solved: the option's values
             // there no longer change.
-            let (falsify, value, _) = self.summary_inner(o, u);
-            self.settled.insert((o, u), (falsify, value));
+            let (_, value, _) = self.summary_inner(o, u);
+            self.settled.insert((o, u), value);
         }
-        let (falsify, value) = &self.settled[&(o, u)];
-        falsify[s] > self.cfg.tolerance || value[s] + 1e-12 < best
+        self.falsify[&(o, u)][s] > self.cfg.tolerance || self.settled[&(o, u)][s] + 1e-12 < best
     }
 
     /// The task's edges (u → v, v not `false`, u ≠ v) reachable from `u0`, by class.
