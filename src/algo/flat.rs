@@ -152,6 +152,10 @@ impl<Q: QFunctions> Agent for FlatAgent<Q> {
         self.q.needs_features()
     }
 
+    fn one_pass_serves_all(&self) -> bool {
+        self.q.one_pass_serves_all()
+    }
+
     fn begin(&mut self, _task: usize, _q: StateId, _obs: &Obs<'_>, _test: bool) {}
 
     fn act(&mut self, task: usize, q: StateId, obs: &Obs<'_>, mode: Mode<'_>, action: &mut usize) {

@@ -227,6 +227,10 @@ impl<Q: QFunctions> Agent for HrlAgent<Q> {
         self.options_q.needs_features()
     }
 
+    fn one_pass_serves_all(&self) -> bool {
+        self.options_q.one_pass_serves_all()
+    }
+
     fn begin(&mut self, _task: usize, _q: StateId, _obs: &Obs<'_>, test: bool) {
         let slot = if test {
             &mut self.test

@@ -221,6 +221,12 @@ pub enum Mode<'a> {
 pub trait Agent<A = usize>: Send {
     /// Whether observations must carry features.
     fn needs_features(&self) -> bool;
+    /// Whether one evaluation at an observation gives every member's values
+    /// ([`QFunctions::one_pass_serves_all`](crate::learn::QFunctions::one_pass_serves_all)).
+    /// [default: no]
+    fn one_pass_serves_all(&self) -> bool {
+        false
+    }
     /// An episode of `task` starts in automaton state `q` at `obs`.
     fn begin(&mut self, task: usize, q: StateId, obs: &Obs<'_>, test: bool);
     /// Writes into `action` the action for `task` in automaton state `q` at `obs`

@@ -84,6 +84,18 @@ impl<W: Placeable> Greedy for AgentGreedy<'_, W> {
             label: self.world.label(),
             features: if want { &self.features } else { &[] },
         };
+        // Where one pass serves every member (the shared torso), every member's
+        // action at `s` while the world stands there: the planner asks for most
+        // members at the states it reaches.
+        let members = match self.agent.one_pass_serves_all() {
+            true => self.cache.len() / self.states.max(1),
+            false => 0,
+        };
+        for m in (0..members).filter(|&m| m != member) {
+            let mut a = 0;
+            self.agent.act(0, m + 2, &obs, Mode::Test, &mut a);
+            self.cache[m * self.states + s] = a as u8;
+        }
         let mut a = 0;
         self.agent.act(0, member + 2, &obs, Mode::Test, &mut a);
         if let Some(c) = self.cache.get_mut(i) {

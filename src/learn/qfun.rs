@@ -121,6 +121,12 @@ pub trait QFunctions: Send {
     fn needs_features(&self) -> bool;
     /// The number of members.
     fn members(&self) -> usize;
+    /// Whether one evaluation at an observation gives every member's values (a
+    /// shared torso), so that asking for all members at one observation costs one
+    /// pass. [default: no]
+    fn one_pass_serves_all(&self) -> bool {
+        false
+    }
     /// The successor table of the members.
     fn successors(&self) -> &Successors;
     /// The action values of `member` at `obs`, one per action (a view into the

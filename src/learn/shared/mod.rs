@@ -508,6 +508,10 @@ impl QFunctions for SharedDqnQ {
         true
     }
 
+    fn one_pass_serves_all(&self) -> bool {
+        true
+    }
+
     fn members(&self) -> usize {
         self.k
     }
