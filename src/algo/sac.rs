@@ -18,6 +18,8 @@ use super::flat::{lpopl_successors, subtask_member, Product};
 use super::{Agent, Mode};
 
 /// The class codes of a SAC-L transition: the task became true, false, or goes on.
+/// The file LPOPL-SAC's weights are written to in a saved run.
+const WEIGHTS_FILE: &str = "weights.safetensors";
 const SAT: u32 = 0;
 const FAIL: u32 = 1;
 const ON: u32 = 2;
@@ -254,6 +256,26 @@ impl Agent<Vec<f32>> for SacAgent {
         match &mut self.kind {
             Kind::Lpopl(l) => l.load(r),
             Kind::SacL(tasks) => tasks.iter_mut().try_for_each(|(l, _)| l.load(r)),
+        }
+    }
+
+    /// LPOPL-SAC's bank, as `weights.safetensors`
+    /// ([`SacBank::export_weights`](crate::learn::sac::SacBank::export_weights));
+    /// SAC-L writes none.
+    fn export_weights(&self, dir: &std::path::Path) -> std::io::Result<()> {
+        match &self.kind {
+            Kind::Lpopl(l) => l.bank().export_weights(&dir.join(WEIGHTS_FILE)),
+            Kind::SacL(_) => Ok(()),
+        }
+    }
+
+    fn import_weights(&mut self, dir: &std::path::Path) -> std::io::Result<()> {
+        match &mut self.kind {
+            Kind::Lpopl(l) => l.bank_mut().import_weights(&dir.join(WEIGHTS_FILE)),
+            Kind::SacL(_) => Err(std::io::Error::new(
+                std::io::ErrorKind::Unsupported,
+                "a SAC-L run is read back from its full state (agent.bin) only",
+            )),
         }
     }
 }

@@ -150,6 +150,11 @@ impl SacLearner {
         &self.bank
     }
 
+    /// The bank, to read weights into ([`SacBank::import_weights`]).
+    pub fn bank_mut(&mut self) -> &mut SacBank {
+        &mut self.bank
+    }
+
     /// The successor table.
     pub fn successors(&self) -> &Successors {
         &self.successors

@@ -61,6 +61,7 @@ mod learner;
 mod member;
 #[cfg(test)]
 mod tests;
+mod weights;
 
 use std::io::{self, Read, Write};
 
