@@ -2,15 +2,14 @@
 # The letter-world benchmark (docs/benchmarks.md): the field's protocol on the
 # runs of `lpopl train --world letter`, one per seed.
 #
-#   sh docs/studies/letter.sh train     # SEEDS (default 0 1 2 3 4), STEPS each (400000)
+#   sh docs/studies/letter.sh train     # SEEDS (default 0 1 2 3 4), STEPS each (100000, the
+#                                       # default), the default family letter-train-pairs
 #   sh docs/studies/letter.sh eval      # each seed: the five benchmark tasks (EPISODES, 500),
 #                                       # the held-out sets and the non-myopic set (HELDOUT, 100)
-#   sh docs/studies/letter.sh curve     # seed 0 again at CURVE_STEPS (5000 10000 20000 40000
-#                                       # 100000 200000), the benchmark tasks at HELDOUT episodes
-#   sh docs/studies/letter.sh short     # every seed again at SHORT steps (20000), the
-#                                       # benchmark tasks at EPISODES
-#   sh docs/studies/letter.sh pairs     # PAIRS_SEEDS (0) at PAIRS_STEPS (40000) with the larger
-#                                       # family tasks/letter-train-pairs.ltl, evaluated as `eval`
+#   sh docs/studies/letter.sh curve     # seed 0 again at CURVE_STEPS (5000 10000 20000 40000),
+#                                       # the benchmark tasks at HELDOUT episodes
+#   sh docs/studies/letter.sh small     # SEEDS at SMALL_STEPS (400000) with the smaller family
+#                                       # letter-train (156 primitives), the benchmark tasks
 #   sh docs/studies/letter.sh table     # the tables of docs/benchmarks.md, and its figure
 #
 # A run of fewer steps is the beginning of a longer run of the same seed (the
@@ -22,13 +21,11 @@ set -e
 L=${LPOPL:-target/release/lpopl}
 OUT=${OUT:-runs-letter}
 SEEDS=${SEEDS:-0 1 2 3 4}
-STEPS=${STEPS:-400000}
+STEPS=${STEPS:-100000}
 EPISODES=${EPISODES:-500}
 HELDOUT=${HELDOUT:-100}
-CURVE_STEPS=${CURVE_STEPS:-5000 10000 20000 40000 100000 200000}
-SHORT=${SHORT:-20000}
-PAIRS_SEEDS=${PAIRS_SEEDS:-0}
-PAIRS_STEPS=${PAIRS_STEPS:-40000}
+CURVE_STEPS=${CURVE_STEPS:-5000 10000 20000 40000}
+SMALL_STEPS=${SMALL_STEPS:-400000}
 SETS="reach avoid disjunction nested"
 T=tasks/letter
 
@@ -61,10 +58,11 @@ train)
     for s in $SEEDS; do train "$OUT/runs/seed$s" "$s" "$STEPS"; done ;;
 eval)
     for s in $SEEDS; do protocol "$OUT/runs/seed$s" "$OUT/eval/seed$s"; done ;;
-pairs)
-    for s in $PAIRS_SEEDS; do
-        train "$OUT/runs/pairs$s" "$s" "$PAIRS_STEPS" --tasks tasks/letter-train-pairs.ltl
-        protocol "$OUT/runs/pairs$s" "$OUT/eval/pairs$s"
+small)
+    for s in $SEEDS; do
+        train "$OUT/runs/f156-seed$s" "$s" "$SMALL_STEPS" --tasks letter-train
+        mkdir -p "$OUT/eval/f156-seed$s"
+        evaluate "$OUT/runs/f156-seed$s" tasks/letter-bench.ltl "$EPISODES" "$OUT/eval/f156-seed$s/bench.json"
     done ;;
 curve)
     for n in $CURVE_STEPS; do
@@ -72,23 +70,13 @@ curve)
         mkdir -p "$OUT/eval/curve"
         evaluate "$OUT/runs/curve$n" tasks/letter-bench.ltl "$HELDOUT" "$OUT/eval/curve/bench$n.json"
     done ;;
-short)
-    for s in $SEEDS; do
-        train "$OUT/runs/short$s" "$s" "$SHORT"
-        mkdir -p "$OUT/eval/short$s"
-        evaluate "$OUT/runs/short$s" tasks/letter-bench.ltl "$EPISODES" "$OUT/eval/short$s/bench.json"
-    done ;;
 table)
     python3 docs/studies/letter_table.py --runs "$OUT"/runs/seed* -- "$OUT"/eval/seed*/bench.json
-    if [ -d "$OUT/runs/short0" ]; then
-        python3 docs/studies/letter_table.py --runs "$OUT"/runs/short* -- "$OUT"/eval/short*/bench.json
-    fi
     python3 docs/studies/letter_heldout.py "$OUT"/eval/seed*/heldout-*.json
-    if [ -d "$OUT/runs/pairs0" ]; then
-        python3 docs/studies/letter_table.py --runs "$OUT"/runs/pairs* -- "$OUT"/eval/pairs*/bench.json
-        python3 docs/studies/letter_heldout.py "$OUT"/eval/pairs*/heldout-*.json
+    if [ -d "$OUT/runs/f156-seed0" ]; then
+        python3 docs/studies/letter_table.py --runs "$OUT"/runs/f156-seed* -- "$OUT"/eval/f156-seed*/bench.json
     fi
     python3 docs/studies/letter_figure.py "$OUT" docs/letter-steps.svg ;;
 *)
-    sed -n '2,19p' "$0"; exit 2 ;;
+    sed -n '2,20p' "$0"; exit 2 ;;
 esac

@@ -59,13 +59,14 @@ impl World for Letter {
 }
 
 /// The other worlds' task sets, which a letter run refuses by name.
-const OTHER_SETS: [&str; 6] = [
+const OTHER_SETS: [&str; 7] = [
     "sequence",
     "interleaving",
     "safety",
     "zones-sequence",
     "zones-interleaving",
     "zones-avoidance",
+    "zones-train",
 ];
 
 /// Every task of a letter run ([`load_run_tasks`] over the letters); another
@@ -75,7 +76,7 @@ pub fn run_tasks(cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
         if OTHER_SETS.contains(&name.as_str()) && !std::path::Path::new(name).exists() {
             bail!(
                 "tasks = \"{name}\" is another world's task set; the letter world's is \
-                 letter-train (or a task file over the letters a-l)"
+                 letter-train-pairs (or letter-train, or a task file over the letters a-l)"
             );
         }
     }

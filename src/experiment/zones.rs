@@ -71,7 +71,7 @@ pub fn run_tasks(cfg: &RunConfig) -> Result<(TaskSet, Vec<usize>)> {
         if CRAFT_SETS.contains(&name.as_str()) && !std::path::Path::new(name).exists() {
             bail!(
                 "tasks = \"{name}\" is a craft-world task set; the zones world's are \
-                 zones-sequence, zones-interleaving and zones-avoidance (or a task file \
+                 zones-train, zones-sequence, zones-interleaving and zones-avoidance (or a task file \
                  over red, green, blue, yellow)"
             );
         }

@@ -26,7 +26,12 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "zones-avoidance",
         include_str!("../../tasks/zones-avoidance.ltl"),
     ),
+    ("zones-train", include_str!("../../tasks/zones-train.ltl")),
     ("letter-train", include_str!("../../tasks/letter-train.ltl")),
+    (
+        "letter-train-pairs",
+        include_str!("../../tasks/letter-train-pairs.ltl"),
+    ),
 ];
 
 /// The names of the built-in task sets, comma-separated.
@@ -364,7 +369,7 @@ mod tests {
             e.to_string(),
             "/no/such/file.ltl: no such file, and not a built-in task set \
              (the built-in sets are sequence, interleaving, safety, zones-sequence, \
-             zones-interleaving, zones-avoidance, letter-train)"
+             zones-interleaving, zones-avoidance, zones-train, letter-train, letter-train-pairs)"
         );
         let e = TaskSet::load(std::env::temp_dir().to_str().unwrap(), None).unwrap_err();
         assert!(e.to_string().starts_with("cannot read task file "), "{e}");

@@ -82,22 +82,22 @@ impl WorldKind {
     /// name none ([`Settings::resolve`]): the craft world's are the paper's
     /// (`sequence`, DQN), the zones world's its own sequence tasks and SAC (its
     /// actions are continuous), the letter world's its training family
-    /// (`letter-train`) and the shared-torso DQN.
+    /// (`letter-train-pairs`) and the shared-torso DQN.
     pub fn defaults(self) -> (&'static str, Learner) {
         match self {
             WorldKind::Craft => ("sequence", Learner::Dqn),
-            WorldKind::Zones => ("zones-sequence", Learner::Sac),
-            WorldKind::Letter => ("letter-train", Learner::SharedDqn),
+            WorldKind::Zones => ("zones-train", Learner::Sac),
+            WorldKind::Letter => ("letter-train-pairs", Learner::SharedDqn),
         }
     }
 
     /// The `map` a run in this world takes where its settings name none
-    /// ([`Settings::resolve`]): map `0` in the craft world, layout `0` in the zones
-    /// world, `random` (a new layout every episode) in the letter world.
+    /// ([`Settings::resolve`]): map `0` in the craft world, `random` (a new layout
+    /// every episode) in the zones and the letter world.
     pub fn default_map(self) -> &'static str {
         match self {
-            WorldKind::Craft | WorldKind::Zones => "0",
-            WorldKind::Letter => "random",
+            WorldKind::Craft => "0",
+            WorldKind::Zones | WorldKind::Letter => "random",
         }
     }
 

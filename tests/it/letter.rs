@@ -55,16 +55,16 @@ fn a_letter_run_from_flags_and_from_a_settings_file_is_the_same_run() {
     let config = fs::read_to_string(flags.join("config.toml")).unwrap();
     for line in [
         "world = \"letter\"",
-        "tasks = \"letter-train\"",
+        "tasks = \"letter-train-pairs\"",
         "learner = \"shared-dqn\"",
         "map = \"random\"",
     ] {
         assert!(config.contains(line), "{line} in\n{config}");
     }
     let curve = fs::read_to_string(flags.join("curve.csv")).unwrap();
-    // The header: the step, the 156 training tasks and their mean; then one
+    // The header: the step, the 288 training tasks and their mean; then one
     // test row.
-    assert_eq!(curve.lines().next().unwrap().split(',').count(), 158);
+    assert_eq!(curve.lines().next().unwrap().split(',').count(), 290);
     assert_eq!(curve.lines().count(), 2);
 
     let settings = dir.path().join("letter.toml");
@@ -90,7 +90,7 @@ fn a_letter_run_from_flags_and_from_a_settings_file_is_the_same_run() {
 
     // The field's protocol: every episode on its own layout.
     let tasks = dir.path().join("new.ltl");
-    fs::write(&tasks, "F (a & F b)\nF c\n").unwrap();
+    fs::write(&tasks, "F (a & F (b & F c))\nF c\n").unwrap();
     let json = stdout(&[
         "eval",
         "--load",

@@ -198,12 +198,14 @@ fn the_zones_world_brings_its_task_set_and_learner_from_the_flags_and_a_file() {
     ];
     let said = stdout(&args);
     assert!(
-        said.starts_with("lpopl sac on zones-sequence layout 0 seed 0: final score "),
+        said.starts_with("lpopl sac on zones-train layout \"random\" seed 0: final score "),
         "{said}"
     );
     let written = std::fs::read_to_string(flags.join("config.toml")).unwrap();
     assert!(
-        written.contains("learner = \"sac\"\ntasks = \"zones-sequence\"\nworld = \"zones\"\n"),
+        written.contains(
+            "learner = \"sac\"\ntasks = \"zones-train\"\nworld = \"zones\"\nmap = \"random\"\n"
+        ),
         "{written}"
     );
     // The same run from a settings file that names the world alone.
@@ -302,6 +304,14 @@ fn a_saved_zones_agent_is_evaluated_as_its_last_test_scored_it() {
         assert!((got - want).abs() < 5e-4, "{line} against {want}\n{out}");
     }
     assert!(out.contains("mean normalised reward"), "{out}");
+    // The weights alone (no agent.bin, whose replay buffer is most of a run's
+    // size) answer as the whole state does.
+    let weights = dir.path().join("weights");
+    std::fs::create_dir(&weights).unwrap();
+    for f in ["config.toml", "subtasks.json", "weights.safetensors"] {
+        std::fs::copy(run.join(f), weights.join(f)).unwrap();
+    }
+    assert_eq!(stdout(&["eval", "--load", weights.to_str().unwrap()]), out);
     // --render text draws the layout with the robot where each test ended.
     let drawn = stdout(&["eval", "--load", run_s, "--render", "text"]);
     let robots = drawn

@@ -9,8 +9,9 @@ pub struct SacConfig {
     /// Widths of the hidden ReLU layers of the actor and of each critic.
     /// [default: `[64, 64]`, the DQN bank's]
     pub hidden: Vec<usize>,
-    /// Adam learning rate of the actor, the critics and log α. [default: 3e-4,
-    /// Stable-Baselines3]
+    /// Adam learning rate of the actor, the critics and log α. [default: 1e-3,
+    /// measured faster on the zones world than Stable-Baselines3's 3e-4;
+    /// docs/continuous.md]
     #[serde(with = "crate::learn::short_f32")]
     pub lr: f32,
     /// Polyak coefficient of the target critics. [default: 0.005]
@@ -55,7 +56,7 @@ impl Default for SacConfig {
     fn default() -> Self {
         SacConfig {
             hidden: vec![64, 64],
-            lr: 3e-4,
+            lr: 1e-3,
             tau: 0.005,
             init_alpha: 0.05,
             entropy_per_dim: -1.0,

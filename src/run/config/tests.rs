@@ -36,7 +36,7 @@ fn the_task_set_and_the_learner_follow_the_world_unless_named() {
     let zones = resolve(Some("world = \"zones\"\n"), &[]).unwrap();
     assert_eq!(
         (zones.tasks, zones.learner),
-        ("zones-sequence".into(), Learner::Sac)
+        ("zones-train".into(), Learner::Sac)
     );
     let named = resolve(
         Some("world = \"zones\"\n"),
@@ -56,12 +56,17 @@ fn the_letter_world_brings_its_tasks_learner_and_random_layouts() {
     let letter = resolve(Some("world = \"letter\"\n"), &[]).unwrap();
     assert_eq!(
         (letter.tasks.clone(), letter.learner, letter.map.as_str()),
-        ("letter-train".into(), Learner::SharedDqn, "random")
+        ("letter-train-pairs".into(), Learner::SharedDqn, "random")
     );
     let fixed = resolve(Some("world = \"letter\"\nmap = \"random:3\"\n"), &[]).unwrap();
     assert_eq!(fixed.map, "random:3");
-    // The other worlds keep map 0.
-    assert_eq!(resolve(Some("world = \"zones\"\n"), &[]).unwrap().map, "0");
+    // The zones world draws a new layout every episode too; the craft world keeps
+    // map 0.
+    assert_eq!(
+        resolve(Some("world = \"zones\"\n"), &[]).unwrap().map,
+        "random"
+    );
+    assert_eq!(resolve(None, &[]).unwrap().map, "0");
     // The written settings read back to the same run.
     let text = letter.to_toml();
     assert!(text.contains("world = \"letter\""), "{text}");
@@ -256,7 +261,7 @@ fn the_zones_observation_is_written_only_when_set_and_checked_against_the_map() 
     assert!(e.contains("use \"sorted\" or \"lidar\""), "{e}");
     // On a fixed layout any observation goes.
     let fixed = resolve(
-        Some("world = \"zones\"\n"),
+        Some("world = \"zones\"\nmap = \"0\"\n"),
         &["zones.observation=\"layout\""],
     );
     assert!(fixed.is_ok());
