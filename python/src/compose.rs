@@ -161,6 +161,7 @@ pub(crate) fn rollout_config(rollouts: u32, depth: u32, seed: u64) -> RolloutCon
         rollouts,
         depth,
         seed,
+        ..RolloutConfig::default()
     }
 }
 

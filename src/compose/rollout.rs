@@ -43,38 +43,50 @@ use std::time::Instant;
 
 use anyhow::Result;
 
-use super::{candidate_options, task_edges, ComposeConfig, ExitModel, NO_CLASS};
+use super::{candidate_options, task_edges, ComposeConfig, Episode, ExitModel, Outcome, NO_CLASS};
 use crate::algo::flat::member_subtask;
 use crate::algo::{Agent, Mode};
+use crate::env::zones::ZonesWorld;
 use crate::env::Env;
 use crate::learn::Obs;
 use crate::ltl::{Automaton, StateId};
 
-/// An environment that can be copied in its current state.
-pub trait Snapshot: Env<Action = usize> + Sized {
+/// An environment that can be copied in its current state, of any action type
+/// (a discrete world, or the zones world's velocity commands).
+pub trait Snapshot: Env + Sized {
     /// A copy in the current state (the episode under way, its label, state index
     /// and features), whose randomness is reseeded from `seed`, so that rollouts
     /// from one state differ in a random world and repeat for the same seeds.
     fn snapshot(&self, seed: u64) -> Result<Self>;
 }
 
+/// The zones world is deterministic (no random generator), so a copy is the
+/// world in its state, whatever the seed: one rollout is the exit.
+impl Snapshot for ZonesWorld {
+    fn snapshot(&self, _seed: u64) -> Result<Self> {
+        Ok(self.fork())
+    }
+}
+
 /// The greedy action of a learned member at an environment's current state.
-pub trait EnvGreedy<E> {
-    /// The greedy action of `member` in `env`'s current state.
-    fn action(&mut self, member: usize, env: &E) -> usize;
+pub trait EnvGreedy<E: Env> {
+    /// The greedy action of `member` in `env`'s current state (a SAC member's:
+    /// the actor's mean).
+    fn action(&mut self, member: usize, env: &E) -> E::Action;
 }
 
 /// The greedy policies of an LPOPL agent's members, read from the environment's
-/// current observation.
-pub struct AgentActs<'a> {
+/// current observation; `A` the action type (`usize` for the discrete learners,
+/// a vector for SAC).
+pub struct AgentActs<'a, A = usize> {
     /// The agent.
-    pub agent: &'a mut dyn Agent,
+    pub agent: &'a mut dyn Agent<A>,
     features: Vec<f32>,
 }
 
-impl<'a> AgentActs<'a> {
+impl<'a, A> AgentActs<'a, A> {
     /// The greedy policies of `agent`'s members.
-    pub fn new(agent: &'a mut dyn Agent) -> Self {
+    pub fn new(agent: &'a mut dyn Agent<A>) -> Self {
         AgentActs {
             agent,
             features: Vec::new(),
@@ -82,8 +94,8 @@ impl<'a> AgentActs<'a> {
     }
 }
 
-impl<E: Env<Action = usize>> EnvGreedy<E> for AgentActs<'_> {
-    fn action(&mut self, member: usize, env: &E) -> usize {
+impl<E: Env> EnvGreedy<E> for AgentActs<'_, E::Action> {
+    fn action(&mut self, member: usize, env: &E) -> E::Action {
         let want = self.agent.needs_features();
         if want {
             self.features.resize(env.num_features(), 0.0);
@@ -94,7 +106,7 @@ impl<E: Env<Action = usize>> EnvGreedy<E> for AgentActs<'_> {
             label: env.label(),
             features: if want { &self.features } else { &[] },
         };
-        let mut action = 0;
+        let mut action = E::Action::default();
         self.agent
             .act(0, member_subtask(member), &obs, Mode::Test, &mut action);
         action
@@ -104,12 +116,23 @@ impl<E: Env<Action = usize>> EnvGreedy<E> for AgentActs<'_> {
 /// Settings of the rollout estimates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RolloutConfig {
-    /// Runs per exit model (N). [default: 20]
+    /// Runs per exit model (N); 1 in a deterministic world with deterministic
+    /// policies, where one run is the exit. [default: 20]
     pub rollouts: u32,
     /// Options planned ahead from the current state. [default: 4]
     pub depth: u32,
     /// The seed of the rollouts' randomness. [default: 0]
     pub seed: u64,
+    /// What a pair at the planning depth is worth: 0, or (`n > 0`) the value of
+    /// satisfying the task after `n` steps for each task edge still between it
+    /// and `true`, `γ^(n·d − 1)` with `d` the fewest edges (not through `false`)
+    /// from its task state to `true`, so that a plan that progresses the task is
+    /// preferred where the task needs more options than the depth. [default: 0]
+    pub leaf_steps: u32,
+    /// In [`RolloutPlanner::run`], the steps after which a running option is
+    /// interrupted and the planner chooses again from the state reached (0:
+    /// only when the option ends). [default: 0]
+    pub interrupt_every: u32,
 }
 
 impl Default for RolloutConfig {
@@ -118,8 +141,38 @@ impl Default for RolloutConfig {
             rollouts: 20,
             depth: 4,
             seed: 0,
+            leaf_steps: 0,
+            interrupt_every: 0,
         }
     }
+}
+
+/// Per automaton state, the fewest edges from it to `true` that avoid `false`
+/// (`u32::MAX`: none).
+fn edges_to_true(automaton: &Automaton) -> Vec<u32> {
+    let n = automaton.num_states();
+    let mut d = vec![u32::MAX; n];
+    d[Automaton::TRUE] = 0;
+    // Bellman–Ford over the (small) automaton: at most n rounds.
+    for _ in 0..n {
+        let mut changed = false;
+        for q in 0..n {
+            if Automaton::is_terminal(q) {
+                continue;
+            }
+            for c in 0..automaton.classes().len() {
+                let v = automaton.next(q, c);
+                if v != q && v != Automaton::FALSE && d[v] != u32::MAX && d[v] + 1 < d[q] {
+                    d[q] = d[v] + 1;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
 }
 
 /// What tells two sampled states apart: dense state index, label bits and a hash
@@ -156,6 +209,9 @@ struct Node {
     options: Vec<(StateId, u32)>,
     value: f64,
     best: Option<StateId>,
+    /// At the planning depth: not expanded, worth [`RolloutConfig::leaf_steps`]'s
+    /// value.
+    leaf: bool,
 }
 
 /// One pair of a plan, for inspection ([`RolloutPlanner::table`]).
@@ -191,6 +247,8 @@ pub struct RolloutPlanner<E: Snapshot> {
     model_index: HashMap<(StateId, StateId, usize), u32>,
     nodes: Vec<Node>,
     node_index: HashMap<(StateId, usize), u32>,
+    /// Per automaton state, the fewest edges to `true` ([`edges_to_true`]).
+    to_true: Vec<u32>,
     buf: Vec<f32>,
     /// Rollouts run so far.
     pub rollouts_run: u64,
@@ -212,9 +270,11 @@ impl<E: Snapshot> RolloutPlanner<E> {
         let options = (0..automaton.num_states())
             .filter(|&q| !Automaton::is_terminal(q) && learned.get(q).copied().flatten().is_some())
             .collect();
+        let to_true = edges_to_true(&automaton);
         RolloutPlanner {
             automaton,
             learned,
+            to_true,
             cfg,
             rcfg,
             options,
@@ -419,6 +479,17 @@ impl<E: Snapshot> RolloutPlanner<E> {
             .sum()
     }
 
+    /// The value of a pair at the planning depth at task state `u`
+    /// ([`RolloutConfig::leaf_steps`]).
+    fn leaf_value(&self, u: StateId) -> f64 {
+        let (n, d) = (self.rcfg.leaf_steps, self.to_true[u]);
+        if n == 0 || d == u32::MAX {
+            return 0.0;
+        }
+        let k = i32::try_from(u64::from(n) * u64::from(d)).unwrap_or(i32::MAX);
+        self.cfg.gamma.powi(k - 1)
+    }
+
     /// Plans from (u, s), `s` a sampled state ([`RolloutPlanner::state_of`]):
     /// the pairs up to [`RolloutConfig::depth`] options ahead, their exit models
     /// (estimated where not cached) and their values; returns the value of
@@ -440,11 +511,19 @@ impl<E: Snapshot> RolloutPlanner<E> {
             options: Vec::new(),
             value: 0.0,
             best: None,
+            leaf: false,
         });
         let mut n = 0;
         while n < self.nodes.len() {
             let (u, s, depth) = (self.nodes[n].u, self.nodes[n].s, self.nodes[n].depth);
-            if depth >= self.rcfg.depth || self.states[s].1 {
+            if self.states[s].1 {
+                n += 1;
+                continue;
+            }
+            if depth >= self.rcfg.depth {
+                let leaf = self.leaf_value(u);
+                let node = &mut self.nodes[n];
+                (node.leaf, node.value) = (true, leaf);
                 n += 1;
                 continue;
             }
@@ -472,6 +551,7 @@ impl<E: Snapshot> RolloutPlanner<E> {
                             options: Vec::new(),
                             value: 0.0,
                             best: None,
+                            leaf: false,
                         });
                     }
                 }
@@ -483,6 +563,9 @@ impl<E: Snapshot> RolloutPlanner<E> {
         for _ in 0..100_000 {
             let mut change = 0f64;
             for n in (0..self.nodes.len()).rev() {
+                if self.nodes[n].leaf {
+                    continue;
+                }
                 let mut best = (0.0, None);
                 for &(o, i) in &self.nodes[n].options {
                     let v = self.option_value(i);
@@ -511,6 +594,95 @@ impl<E: Snapshot> RolloutPlanner<E> {
     ) -> Result<Option<StateId>> {
         self.plan(greedy, u, s)?;
         Ok(self.nodes.first().and_then(|n| n.best))
+    }
+
+    /// Runs one closed-loop episode of the task whose automaton state is `q0`
+    /// (before the start label) in `env`, reset with `seed`, for at most
+    /// `max_steps` steps: at every decision the plan from the state the agent is
+    /// in ([`RolloutPlanner::choice`]) picks the option, which runs until it
+    /// would end in a rollout (the task leaves its state, its own formula ends,
+    /// [`ComposeConfig::option_steps`]), or, with
+    /// [`RolloutConfig::interrupt_every`], until that many steps have passed.
+    /// The episode ends when the task is decided, the steps run out, the
+    /// environment ends it, or no allowed option is left. `on_step` sees the
+    /// environment after every step.
+    pub fn run(
+        &mut self,
+        greedy: &mut impl EnvGreedy<E>,
+        env: &mut E,
+        seed: u64,
+        q0: StateId,
+        max_steps: u32,
+        mut on_step: impl FnMut(&E),
+    ) -> Result<Episode> {
+        env.reset(seed);
+        if let Some(e) = env.take_error() {
+            return Err(e);
+        }
+        let mut u = self.advance(q0, self.class(env));
+        let mut ep = Episode {
+            outcome: Outcome::Timeout,
+            steps: 0,
+            reward: 0.0,
+            options: 0,
+        };
+        let g = self.cfg.gamma;
+        let every = self.rcfg.interrupt_every;
+        let mut ended = false;
+        loop {
+            match u {
+                Automaton::TRUE => {
+                    ep.outcome = Outcome::Satisfied;
+                    ep.reward = if ep.steps == 0 {
+                        1.0
+                    } else {
+                        g.powi(ep.steps as i32 - 1)
+                    };
+                    return Ok(ep);
+                }
+                Automaton::FALSE => {
+                    ep.outcome = Outcome::Falsified;
+                    return Ok(ep);
+                }
+                _ => {}
+            }
+            if ended || ep.steps >= max_steps {
+                return Ok(ep);
+            }
+            let s = self.state_of(env)?;
+            let Some(mut o) = self.choice(greedy, u, s)? else {
+                return Ok(ep);
+            };
+            ep.options += 1;
+            let mut k = 0;
+            while ep.steps < max_steps && k < self.cfg.option_steps {
+                let Some(m) = self.learned.get(o).copied().flatten() else {
+                    break;
+                };
+                let a = greedy.action(m, env);
+                let step = env.step(&a);
+                if let Some(e) = env.take_error() {
+                    return Err(e);
+                }
+                on_step(env);
+                ep.steps += 1;
+                k += 1;
+                ended = step.terminated || step.truncated;
+                let c = self.class(env);
+                let u2 = self.advance(u, c);
+                if u2 != u {
+                    u = u2;
+                    break;
+                }
+                o = self.advance(o, c);
+                if ended || Automaton::is_terminal(o) {
+                    break;
+                }
+                if every > 0 && k % every == 0 {
+                    break;
+                }
+            }
+        }
     }
 
     /// The exit model of option `o` from sampled state `s` at task state `u`, if
@@ -559,3 +731,5 @@ impl<E: Snapshot> RolloutPlanner<E> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod zones_tests;

@@ -245,6 +245,7 @@ fn under_slip_the_estimate_is_near_the_exact_distribution_and_repeats_per_seed()
             rollouts: 4000,
             depth: 2,
             seed,
+            ..RolloutConfig::default()
         };
         let mut p = RolloutPlanner::new(a.clone(), m.learned.clone(), cfg, rcfg);
         let s = p.state_of(&world).unwrap();
