@@ -6,17 +6,19 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 
 use lpopl::algo::{normalise, run_episode};
-use lpopl::compose::run::{compose_eval, letter_eval, ComposeReport, EvalOptions};
+use lpopl::compose::run::{
+    compose_eval, letter_eval, zones_eval, zones_rollouts, ComposeReport, EvalOptions,
+};
 use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::letter::{self, LetterWorld};
-use lpopl::env::zones::{draw_path, Observation, ZonesWorld};
+use lpopl::env::zones::{draw_path, ZonesWorld};
 use lpopl::env::Env;
 use lpopl::experiment::letter::Letter;
 use lpopl::experiment::saved::{load_agent, load_agent_in};
 use lpopl::experiment::transfer::zero_shot;
 use lpopl::experiment::world::{BoxedAgent, Setup};
-use lpopl::experiment::zones::{random_layouts, Zones};
+use lpopl::experiment::zones::{evaluate_on, Zones};
 use lpopl::run::{RunConfig, WorldKind};
 
 #[derive(Args)]
@@ -60,6 +62,19 @@ pub struct EvalArgs {
     /// when an option ends (`off`). [default: on for letter runs, off for craft runs]
     #[arg(long, value_name = "on|off", value_parser = on_off, requires = "tasks")]
     interrupt: Option<bool>,
+    /// With --tasks on a zones run: the options the planner looks ahead from the
+    /// robot's state (each option's exit one rollout in a copy of the world).
+    #[arg(long, default_value_t = 2, requires = "tasks")]
+    depth: u32,
+    /// With --tasks on a zones run: a pair at the planning depth is worth
+    /// satisfying the task after this many steps for each task edge left
+    /// (0: nothing).
+    #[arg(long, default_value_t = 10, requires = "tasks")]
+    leaf_steps: u32,
+    /// With --tasks on a zones run: interrupt a running option every K steps and
+    /// choose again from the state reached (0: only when it ends).
+    #[arg(long, value_name = "K", default_value_t = 0, requires = "tasks")]
+    interrupt_every: u32,
     /// The semantics the run must have been trained under (`cosafe` or `ltlf`; no
     /// run is trained under `ltl`); the run's own is used either way, this only
     /// checks it (and `--tasks` are read under it). [default: the run's]
@@ -120,6 +135,14 @@ pub fn run(a: EvalArgs) -> Result<()> {
         }
     }
     if let Some(tasks) = &a.tasks {
+        let rollouts = a.depth != 2 || a.leaf_steps != 10 || a.interrupt_every != 0;
+        if rollouts && run.world != WorldKind::Zones {
+            bail!(
+                "--depth, --leaf-steps and --interrupt-every set the rollout planner of zones \
+                 runs; {} is not one",
+                a.load.display()
+            );
+        }
         if run.world == WorldKind::Letter {
             return letter_tasks(&a, tasks);
         }
@@ -127,11 +150,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
             bail!("--render is not available with --tasks");
         }
         if run.world == WorldKind::Zones {
-            bail!(
-                "--tasks (new tasks, composed zero-shot) is for craft-world runs; {} is a \
-                 zones run",
-                a.load.display()
-            );
+            return zones_tasks(&a, tasks);
         }
         return new_tasks(&a, tasks);
     }
@@ -139,11 +158,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if run.world == WorldKind::Zones {
         let (cfg, setup, agent) = load_agent_in(&Zones, &a.load, |cfg| {
             if let Some(m) = &a.map {
-                // The features the agent learned on, whichever layout it meets.
-                let fixed = !random_layouts(cfg);
-                let learned = cfg.zones.observation;
-                cfg.zones.observation = Some(learned.unwrap_or(Observation::default_for(fixed)));
-                cfg.map = m.clone();
+                evaluate_on(cfg, m);
             }
         })?;
         return each_task(&cfg, &setup, agent, ZonesWorld::position, |env, path| {
@@ -334,22 +349,7 @@ fn letter_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
         outln!("{}", serde_json::to_string_pretty(&r)?);
     } else {
         print_composed(&r);
-        for (t, p) in r
-            .tasks
-            .iter()
-            .filter_map(|t| Some((t, t.protocol.as_ref()?)))
-        {
-            outln!(
-                "{}: success {:.3}, violation {:.3}, mean steps {} (optimal {}), mean score {:.3}",
-                t.formula,
-                p.success,
-                p.violation,
-                p.mean_steps.map_or("—".into(), |m| format!("{m:.2}")),
-                p.optimal_mean_steps
-                    .map_or("—".into(), |m| format!("{m:.2}")),
-                p.mean_score
-            );
-        }
+        print_protocol(&r);
     }
     if a.render.is_some() {
         for (t, ep) in r.tasks.iter().zip(&first) {
@@ -360,6 +360,49 @@ fn letter_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `eval --tasks` on a zones run: the field's protocol, every episode on its own
+/// layout, the uncovered tasks composed by rollouts.
+fn zones_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
+    let rule = match a.compose {
+        ComposeMode::Safe => Rule::Safe,
+        ComposeMode::Relaxed => Rule::Relaxed,
+        ComposeMode::Off => bail!(
+            "--compose off is for craft-world runs: a zones run is evaluated by the \
+             protocol, every task run (composed where not covered)"
+        ),
+    };
+    let opts = eval_options(a, rule)?;
+    let rcfg = zones_rollouts(a.depth, a.leaf_steps, a.interrupt_every);
+    let r = zones_eval(&a.load, tasks, a.map.as_deref(), opts, rcfg)?;
+    if a.json {
+        outln!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print_composed(&r);
+        print_protocol(&r);
+    }
+    Ok(())
+}
+
+/// Each task's line of the field's protocol.
+fn print_protocol(r: &ComposeReport) {
+    for (t, p) in r
+        .tasks
+        .iter()
+        .filter_map(|t| Some((t, t.protocol.as_ref()?)))
+    {
+        outln!(
+            "{}: success {:.3}, violation {:.3}, mean steps {} (optimal {}), mean score {:.3}",
+            t.formula,
+            p.success,
+            p.violation,
+            p.mean_steps.map_or("—".into(), |m| format!("{m:.2}")),
+            p.optimal_mean_steps
+                .map_or("—".into(), |m| format!("{m:.2}")),
+            p.mean_score
+        );
+    }
 }
 
 /// The short table of a composed evaluation.

@@ -20,7 +20,10 @@ use crate::learn::Obs;
 use crate::ltl::{Automaton, Label, StateId};
 
 mod letter;
+mod protocol;
+mod zones;
 pub use letter::{letter_eval, LetterEpisode};
+pub use zones::{zones_eval, zones_rollouts};
 
 /// A world whose [`Model`] states an agent can be put in, to read its greedy
 /// action there ([`AgentGreedy`]).
@@ -466,9 +469,9 @@ impl Eval<'_> {
 /// matching, in `env` reset with `seed`: how it ended, its steps and its
 /// discounted reward. `on_step` sees the world after every step.
 #[allow(clippy::too_many_arguments)]
-fn learned_episode<W: Env<Action = usize> + Model>(
+fn learned_episode<W: Env>(
     problem: &Problem<W>,
-    through: &mut Through,
+    through: &mut Through<W::Action>,
     train: &TrainConfig,
     env: &mut W,
     features: &mut Vec<f32>,
@@ -477,7 +480,8 @@ fn learned_episode<W: Env<Action = usize> + Model>(
     mut on_step: impl FnMut(&W),
 ) -> Result<(Outcome, u32, f64)> {
     let mut steps = 0u32;
-    let label0 = Model::state_label(env, Model::start_state(env));
+    // The start's label (the episode below resets with the same seed again).
+    let label0 = env.reset(seed);
     let mut q = problem.advance(problem.automaton.tasks()[task], label0);
     let reward = algo::run_episode(
         problem,

@@ -84,6 +84,15 @@ pub fn random_layouts(cfg: &RunConfig) -> bool {
     cfg.map == "random"
 }
 
+/// The run's configuration `cfg` set to evaluate on `map`: the agent keeps the
+/// features it learned on (`zones.observation`, by default the run's layout's),
+/// whichever layout it meets.
+pub fn evaluate_on(cfg: &mut RunConfig, map: &str) {
+    let learned = cfg.zones.observation;
+    cfg.zones.observation = Some(learned.unwrap_or(Observation::default_for(!random_layouts(cfg))));
+    cfg.map = map.to_string();
+}
+
 /// The fixed layout of a run, its `map` key (None for `random`).
 pub fn fixed_layout(cfg: &RunConfig) -> Result<Option<Layout>> {
     if random_layouts(cfg) {

@@ -309,12 +309,25 @@ fn a_saved_zones_agent_is_evaluated_as_its_last_test_scored_it() {
         .filter(|l| l.contains('A') && l.contains('|'))
         .count();
     assert_eq!(robots, scores.len(), "{drawn}");
-    // New tasks (zero-shot) are for craft-world runs: said, not misread.
-    let err = stderr_of_failure(&["eval", "--load", run_s, "--tasks", "zones-sequence"]);
-    assert!(
-        err.contains("craft-world runs") && err.contains("zones run"),
-        "{err}"
-    );
+    // The run's own tasks by the protocol, on its fixed layout: each on its
+    // member, scored as the last test scored it.
+    let out = stdout(&[
+        "eval",
+        "--load",
+        run_s,
+        "--tasks",
+        "zones-sequence",
+        "--json",
+    ]);
+    let r: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(r["layouts"], "fixed", "{r}");
+    let ts = r["tasks"].as_array().unwrap();
+    assert_eq!(ts.len(), scores.len());
+    for (t, &want) in ts.iter().zip(scores) {
+        assert_eq!(t["plan"], "learned", "{t}");
+        let got = t["mean_score"].as_f64().unwrap();
+        assert!((got - want).abs() < 5e-4, "{t} against {want}");
+    }
 }
 
 /// A small SAC run of `algo` on the zones world's sequence tasks on `map`, with a
@@ -406,6 +419,7 @@ fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
         "eval", "--load", run_s, "--map", "field:0", "--render", "text",
     ]);
     assert_eq!(test, named);
+    new_tasks_by_the_protocol(dir.path(), run_s);
     let err = stderr_of_failure(&[
         "train",
         "--world",
@@ -416,4 +430,58 @@ fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
         "zones.observation=layout",
     ]);
     assert!(err.contains("use \"sorted\" or \"lidar\""), "{err}");
+}
+
+/// `eval --tasks` on the random-layout run `run`: the field's protocol, every
+/// episode on a layout of its own, the task outside the run's set composed.
+fn new_tasks_by_the_protocol(dir: &std::path::Path, run: &str) {
+    let tasks = dir.join("new.ltl");
+    // One task of the run's set (covered), one outside it (composed or no plan).
+    std::fs::write(&tasks, "F (red & F green)\nF (green & F (blue & F red))\n").unwrap();
+    let tasks = tasks.to_str().unwrap();
+    let args = [
+        "eval",
+        "--load",
+        run,
+        "--tasks",
+        tasks,
+        "--episodes",
+        "3",
+        "--json",
+    ];
+    let out = stdout(&args);
+    let r: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(r["layouts"], "random", "{r}");
+    assert_eq!(r["episodes"], 3);
+    let ts = r["tasks"].as_array().unwrap();
+    assert_eq!(ts[0]["plan"], "learned", "{r}");
+    assert_ne!(ts[1]["plan"], "learned", "{r}");
+    for t in ts {
+        let n = ["satisfied", "falsified", "timeout"].map(|k| t[k].as_u64().unwrap());
+        assert_eq!(n.iter().sum::<u64>(), 3, "{t}");
+        assert!(t["optimal_steps"].as_u64().is_some(), "{t}");
+        for k in ["success", "violation", "mean_score"] {
+            let x = t[k].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&x), "{k} {t}");
+        }
+        assert_eq!(t["mean_steps"].is_null(), t["satisfied"] == 0, "{t}");
+        assert_eq!(
+            t["optimal_mean_steps"].is_null(),
+            t["satisfied"] == 0,
+            "{t}"
+        );
+    }
+    // Deterministic: the same evaluation again gives the same episodes.
+    let again: serde_json::Value = serde_json::from_str(&stdout(&args)).unwrap();
+    assert_eq!(again["tasks"], r["tasks"]);
+    let err = stderr_of_failure(&[
+        "eval",
+        "--load",
+        run,
+        "--tasks",
+        tasks,
+        "--compose",
+        "relaxed",
+    ]);
+    assert!(err.contains("rollouts under the safe rule"), "{err}");
 }

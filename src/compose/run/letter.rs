@@ -19,12 +19,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{ensure, Result};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
-use super::{
-    learned_episode, report, AgentGreedy, EvalOptions, Protocol, TaskOutcome, TaskProtocol, Work,
-};
+use super::protocol::{blank, count_steps, eval_seeds, finish};
+use super::{learned_episode, AgentGreedy, EvalOptions, TaskOutcome, Work};
 use crate::algo::{self, Problem, TrainConfig};
 use crate::compose::{Composer, Outcome, Rule};
 use crate::env::letter::{
@@ -45,15 +42,6 @@ pub struct LetterEpisode {
     pub layout: Layout,
     /// The cells `(row, col)` visited, the start first.
     pub path: Vec<(usize, usize)>,
-}
-
-/// The layout seeds of `episodes` evaluation episodes of a run of seed `seed`:
-/// stream 1 of the ChaCha8 generator keyed by `seed` (training draws from
-/// stream 0).
-pub fn eval_seeds(seed: u64, episodes: u32) -> Vec<u64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(1);
-    (0..episodes).map(|_| rng.random()).collect()
 }
 
 /// Evaluates the LPOPL agent saved in the letter run `dir` on `tasks` by the
@@ -115,24 +103,6 @@ pub fn letter_eval(
         work.add(Work::of(&composer));
     }
     Ok((finish(opts, out, work, fixed.is_some(), start), first))
-}
-
-/// A task of a letter evaluation before its first episode.
-fn blank(source: &str) -> TaskOutcome {
-    TaskOutcome {
-        formula: source.to_string(),
-        plan: "none",
-        outcome: Outcome::NoPlan,
-        steps: None,
-        score: 0.0,
-        missing: Vec::new(),
-        satisfied: 0,
-        falsified: 0,
-        timeout: 0,
-        optimal_steps: None,
-        planned_score: None,
-        protocol: Some(TaskProtocol::default()),
-    }
 }
 
 /// The planner of one episode's layout.
@@ -217,11 +187,7 @@ impl Episodes<'_> {
             }
         };
         t.record(e, outcome, steps, reward, best, self.opts.episodes);
-        let p = t.protocol.as_mut().expect("a letter task has its protocol");
-        if outcome == Outcome::Satisfied {
-            p.steps_sum += u64::from(steps);
-            p.optimal_sum += u64::from(optimal.unwrap_or(steps));
-        }
+        let p = count_steps(t, outcome, steps, optimal);
         if let Some(c) = first_choice(
             &layout,
             self.automaton,
@@ -262,54 +228,4 @@ fn composed_episode<G: crate::compose::Greedy>(
     path.clear();
     path.extend(cells);
     Ok((ep.outcome, ep.steps, ep.reward))
-}
-
-/// The report of the letter evaluation's tasks `out`, with the protocol's totals.
-fn finish(
-    opts: EvalOptions,
-    mut out: Vec<TaskOutcome>,
-    work: Work,
-    fixed: bool,
-    start: Instant,
-) -> super::ComposeReport {
-    let episodes = f64::from(opts.episodes);
-    let (mut steps, mut optimal, mut satisfied) = (0u64, 0u64, 0u64);
-    let mut choices = [0u32; 4];
-    for t in &mut out {
-        if t.plan != "none" {
-            // The edges missing on some layout: the task was planned for on others.
-            t.missing.clear();
-        }
-        let sat = t.satisfied;
-        let score = t.score;
-        let (falsified, p) = (t.falsified, t.protocol.as_mut().expect("letter"));
-        p.success = f64::from(sat) / episodes;
-        p.violation = f64::from(falsified) / episodes;
-        p.mean_score = score;
-        p.mean_steps = (sat > 0).then(|| p.steps_sum as f64 / f64::from(sat));
-        p.optimal_mean_steps = (sat > 0).then(|| p.optimal_sum as f64 / f64::from(sat));
-        steps += p.steps_sum;
-        optimal += p.optimal_sum;
-        satisfied += u64::from(sat);
-        let these = [
-            p.first_choices,
-            p.optimal_first_choices,
-            p.traps,
-            p.optimal_trap_choices,
-        ];
-        for (sum, x) in choices.iter_mut().zip(these) {
-            *sum += x;
-        }
-    }
-    let mut r = report(opts, 0.0, out, work, start);
-    r.protocol = Some(Protocol {
-        mean_steps: (satisfied > 0).then(|| steps as f64 / satisfied as f64),
-        optimal_mean_steps: (satisfied > 0).then(|| optimal as f64 / satisfied as f64),
-        first_choices: choices[0],
-        optimal_first_choices: choices[1],
-        traps: choices[2],
-        optimal_trap_choices: choices[3],
-        layouts: if fixed { "fixed" } else { "random" },
-    });
-    r
 }

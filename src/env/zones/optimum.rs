@@ -106,17 +106,26 @@ pub fn bounds(layout: &Layout, automaton: &Automaton, max_steps: u32) -> Vec<Bou
     automaton
         .tasks()
         .iter()
-        .map(|&t| {
-            let reference = reference(layout, automaton, t);
-            let pursuit = pursuit(layout, automaton, t, &reference, max_steps);
-            let optimum = optimum(layout, automaton, t, pursuit, max_steps);
-            Bounds {
-                reference,
-                pursuit,
-                optimum,
-            }
-        })
+        .map(|&t| task_bounds(layout, automaton, t, max_steps))
         .collect()
+}
+
+/// The [`Bounds`] of the automaton's `task` (a state) on `layout`, runs of at
+/// most `max_steps` steps.
+pub fn task_bounds(
+    layout: &Layout,
+    automaton: &Automaton,
+    task: StateId,
+    max_steps: u32,
+) -> Bounds {
+    let reference = reference(layout, automaton, task);
+    let pursuit = pursuit(layout, automaton, task, &reference, max_steps);
+    let optimum = optimum(layout, automaton, task, pursuit, max_steps);
+    Bounds {
+        reference,
+        pursuit,
+        optimum,
+    }
 }
 
 /// The most iterations of the descent on one problem.
