@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""The letter world's held-out sets: one row per set, over the `lpopl eval --json`
-outputs given (one per set and training seed, named heldout-SET.json).
+"""The letter world's held-out sets (and the zones world's, heldout.json): one row
+per set, over the `lpopl eval --json` outputs given (one per set and training
+seed, named heldout-SET.json).
 
     python3 docs/studies/letter_heldout.py runs-letter/eval/seed*/heldout-*.json
 
@@ -33,19 +34,25 @@ def main(paths):
         worst = min(t["success"] for r in runs for t in r["tasks"])
         steps = sum(r["mean_steps"] for r in runs) / n
         opt = sum(r["optimal_mean_steps"] for r in runs) / n
+        # A task some seed never satisfied is not within.
         within = sum(
-            sum(r["tasks"][i]["mean_steps"] for r in runs)
+            all(r["tasks"][i]["mean_steps"] is not None for r in runs)
+            and sum(r["tasks"][i]["mean_steps"] for r in runs)
             <= 1.05 * sum(r["tasks"][i]["optimal_mean_steps"] for r in runs)
             for i in range(len(ts))
         )
         print(f"| {name} | {len(ts)} | {n} | {success:.4f} ({worst:.2f}) | {violation:.3f} | "
               f"{steps:.2f} / {opt:.2f} ({100 * (steps / opt - 1):+.1f} %) | {within} |")
     print(f"\n{runs[0]['episodes']} episodes per task and seed.\n")
+    # One first letter per task, or a world without first choices (zones): no
+    # choice to make.
+    chosen = {name: runs for name, runs in sets.items()
+              if "traps" in runs[0] and sum(r["traps"] for r in runs)}
+    if not chosen:
+        return
     print("| set | first choices | optimal | trap layouts | optimal on traps |")
     print("| --- | --- | --- | --- | --- |")
-    for name, runs in sets.items():
-        if "traps" not in runs[0] or not sum(r["traps"] for r in runs):
-            continue  # one first letter per task: no choice to make
+    for name, runs in chosen.items():
         c = sum(r["first_choices"] for r in runs)
         o = sum(r["optimal_first_choices"] for r in runs)
         t = sum(r["traps"] for r in runs)

@@ -64,7 +64,7 @@ pub struct EvalArgs {
     interrupt: Option<bool>,
     /// With --tasks on a zones run: the options the planner looks ahead from the
     /// robot's state (each option's exit one rollout in a copy of the world).
-    #[arg(long, default_value_t = 2, requires = "tasks")]
+    #[arg(long, default_value_t = 3, requires = "tasks")]
     depth: u32,
     /// With --tasks on a zones run: a pair at the planning depth is worth
     /// satisfying the task after this many steps for each task edge left
@@ -73,7 +73,7 @@ pub struct EvalArgs {
     leaf_steps: u32,
     /// With --tasks on a zones run: interrupt a running option every K steps and
     /// choose again from the state reached (0: only when it ends).
-    #[arg(long, value_name = "K", default_value_t = 0, requires = "tasks")]
+    #[arg(long, value_name = "K", default_value_t = 1, requires = "tasks")]
     interrupt_every: u32,
     /// The semantics the run must have been trained under (`cosafe` or `ltlf`; no
     /// run is trained under `ltl`); the run's own is used either way, this only
@@ -135,7 +135,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         }
     }
     if let Some(tasks) = &a.tasks {
-        let rollouts = a.depth != 2 || a.leaf_steps != 10 || a.interrupt_every != 0;
+        let rollouts = a.depth != 3 || a.leaf_steps != 10 || a.interrupt_every != 1;
         if rollouts && run.world != WorldKind::Zones {
             bail!(
                 "--depth, --leaf-steps and --interrupt-every set the rollout planner of zones \

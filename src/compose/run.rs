@@ -234,7 +234,8 @@ pub struct ComposeReport {
     pub rule: Rule,
     /// The slip probability evaluated under.
     pub slip: f64,
-    /// Whether options were interrupted ([`EvalOptions::interrupt`]).
+    /// Whether options were interrupted ([`EvalOptions::interrupt`]; on a zones
+    /// run, whether every K steps, `--interrupt-every`).
     pub interrupt: bool,
     /// Episodes per task.
     pub episodes: u32,
@@ -260,7 +261,8 @@ pub struct ComposeReport {
     pub mean_score_satisfied: Option<f64>,
     /// Exit models built.
     pub exit_models: usize,
-    /// (task state, world state) pairs planned for.
+    /// (task state, world state) pairs planned for (on a zones run, the world
+    /// states the rollouts reached, summed over the episodes' planners).
     pub pairs: usize,
     /// Seconds spent building exit models.
     pub exit_seconds: f64,

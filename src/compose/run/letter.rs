@@ -47,7 +47,8 @@ pub struct LetterEpisode {
 /// Evaluates the LPOPL agent saved in the letter run `dir` on `tasks` by the
 /// protocol of the module doc, on the layouts `map` says if given (`random`,
 /// `random:SEED` or a layout file; else the run's): the report (with its
-/// [`Protocol`] and each task's [`TaskProtocol`]), and each task's first episode.
+/// [`Protocol`](super::Protocol) and each task's
+/// [`TaskProtocol`](super::TaskProtocol)), and each task's first episode.
 pub fn letter_eval(
     dir: &Path,
     tasks: &str,

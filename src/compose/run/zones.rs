@@ -112,7 +112,9 @@ pub fn zones_eval(
         }
     }
     let work = run.work;
-    Ok(finish(opts, out, work, fixed, start))
+    let mut r = finish(opts, out, work, fixed, start);
+    r.interrupt = rcfg.interrupt_every > 0;
+    Ok(r)
 }
 
 /// What the episodes of a zones evaluation share.
