@@ -218,7 +218,7 @@ pub(crate) fn exact_choice(
 }
 
 /// The option the plan runs at (u, s), from rollouts; `s` a sampled state.
-pub(crate) fn rollout_choice<E: Snapshot>(
+pub(crate) fn rollout_choice<E: Snapshot<Action = usize>>(
     planner: &mut RolloutPlanner<E>,
     agent: &mut dyn Agent,
     u: StateId,
@@ -334,7 +334,7 @@ pub(crate) fn exact_plan(
     Ok(view.0)
 }
 
-pub(crate) fn rollout_plan<E: Snapshot>(
+pub(crate) fn rollout_plan<E: Snapshot<Action = usize>>(
     planner: &mut RolloutPlanner<E>,
     agent: &mut dyn Agent,
     u0: StateId,
