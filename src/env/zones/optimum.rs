@@ -103,24 +103,16 @@ impl Bounds {
 /// The [`Bounds`] of every task of `automaton` on `layout`, runs of at most
 /// `max_steps` steps.
 pub fn bounds(layout: &Layout, automaton: &Automaton, max_steps: u32) -> Vec<Bounds> {
-    automaton
-        .tasks()
-        .iter()
-        .map(|&t| task_bounds(layout, automaton, t, max_steps))
-        .collect()
+    let each = |&t: &StateId| task_bounds(layout, automaton, t, max_steps);
+    automaton.tasks().iter().map(each).collect()
 }
 
-/// The [`Bounds`] of the automaton's `task` (a state) on `layout`, runs of at
-/// most `max_steps` steps.
-pub fn task_bounds(
-    layout: &Layout,
-    automaton: &Automaton,
-    task: StateId,
-    max_steps: u32,
-) -> Bounds {
-    let reference = reference(layout, automaton, task);
-    let pursuit = pursuit(layout, automaton, task, &reference, max_steps);
-    let optimum = optimum(layout, automaton, task, pursuit, max_steps);
+/// The [`Bounds`] of the automaton `a`'s `task` (a state) on `layout`, runs of
+/// at most `max_steps` steps.
+pub fn task_bounds(layout: &Layout, a: &Automaton, task: StateId, max_steps: u32) -> Bounds {
+    let reference = reference(layout, a, task);
+    let pursuit = pursuit(layout, a, task, &reference, max_steps);
+    let optimum = optimum(layout, a, task, pursuit, max_steps);
     Bounds {
         reference,
         pursuit,
