@@ -1,9 +1,9 @@
 #!/bin/sh
-# The zones benchmark (docs/zones.md): the field's protocol on LPOPL-SAC runs of
-# `lpopl train --world zones --layout random` on the primitives of
-# tasks/zones-train.ltl, one per seed, the benchmark tasks composed zero-shot.
+# The zones benchmark (docs/benchmarks.md): the field's protocol on LPOPL-SAC runs
+# of `lpopl train --world zones` (a new layout every episode, the primitives of
+# zones-train, one thread), one per seed, the benchmark tasks composed zero-shot.
 #
-#   sh docs/studies/zones.sh train     # SEEDS (default 0 1 2 3 4), STEPS each (200000),
+#   sh docs/studies/zones.sh train     # SEEDS (default 0 1 2 3 4), STEPS each (150000),
 #                                      # SET: settings, `--set` each (e.g. "sac.lr=0.001")
 #   sh docs/studies/zones.sh eval      # each seed: DeepLTL's six tasks (EPISODES, 500) and
 #                                      # the held-out set tasks/zones/heldout.ltl (HELDOUT, 100)
@@ -17,7 +17,7 @@ set -e
 L=${LPOPL:-target/release/lpopl}
 OUT=${OUT:-runs-zones}
 SEEDS=${SEEDS:-0 1 2 3 4}
-STEPS=${STEPS:-200000}
+STEPS=${STEPS:-150000}
 SET=${SET:-}
 EPISODES=${EPISODES:-500}
 HELDOUT=${HELDOUT:-100}
@@ -29,7 +29,7 @@ train() {
     sets=""
     for s in $SET; do sets="$sets --set $s"; done
     # shellcheck disable=SC2086
-    $L train --world zones --layout random --tasks tasks/zones-train.ltl --steps "$STEPS" \
+    $L train --world zones --steps "$STEPS" --test-every 10000 --threads 1 \
         --seed "$2" $sets --save --quiet --out "$1"
 }
 
