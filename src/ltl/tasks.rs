@@ -27,6 +27,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../tasks/zones-avoidance.ltl"),
     ),
     ("letter-train", include_str!("../../tasks/letter-train.ltl")),
+    ("recurrence", include_str!("../../tasks/recurrence.ltl")),
 ];
 
 /// The names of the built-in task sets, comma-separated.
@@ -99,7 +100,8 @@ impl TaskSet {
     /// Reads a co-safe task set: `spec` is a built-in name (`sequence`,
     /// `interleaving`, `safety`; over the zones world's colours `zones-sequence`,
     /// `zones-interleaving`, `zones-avoidance`; over the letter world's letters
-    /// `letter-train`) or a path. With `vocab`, propositions must be known to it; without,
+    /// `letter-train`; over the craft world's, read with [`Semantics::Ltl`],
+    /// `recurrence`) or a path. With `vocab`, propositions must be known to it; without,
     /// the vocabulary is inferred from the formulas.
     pub fn load(spec: &str, vocab: Option<&Vocab>) -> Result<TaskSet, TaskError> {
         TaskSet::load_with(spec, vocab, Semantics::Cosafe)
@@ -349,6 +351,19 @@ mod tests {
     }
 
     #[test]
+    fn the_recurrence_set_is_read_over_infinite_traces_only() {
+        let mut set = TaskSet::load_with("recurrence", None, Semantics::Ltl).unwrap();
+        assert_eq!(set.tasks.len(), 10);
+        let vocab = set.vocab.clone();
+        for (i, f) in set.formulas().into_iter().enumerate() {
+            let ldba = crate::ltl::Ldba::build(&mut set.store, &vocab, f).unwrap();
+            assert!(ldba.num_accepting_part() > 0, "task {i}");
+        }
+        let e = TaskSet::load("recurrence", None).unwrap_err().to_string();
+        assert!(e.contains("not co-safe"), "{e}");
+    }
+
+    #[test]
     fn errors_name_the_line() {
         let e = TaskSet::parse("t", "# c\nF a\nG b\n", None).unwrap_err();
         assert!(
@@ -364,7 +379,7 @@ mod tests {
             e.to_string(),
             "/no/such/file.ltl: no such file, and not a built-in task set \
              (the built-in sets are sequence, interleaving, safety, zones-sequence, \
-             zones-interleaving, zones-avoidance, letter-train)"
+             zones-interleaving, zones-avoidance, letter-train, recurrence)"
         );
         let e = TaskSet::load(std::env::temp_dir().to_str().unwrap(), None).unwrap_err();
         assert!(e.to_string().starts_with("cannot read task file "), "{e}");

@@ -198,7 +198,7 @@ fn missing_task_file_is_a_clear_error() {
         err,
         "error: cannot load tasks `/no/such/tasks.ltl`: /no/such/tasks.ltl: no such file, \
          and not a built-in task set (the built-in sets are sequence, interleaving, safety, \
-         zones-sequence, zones-interleaving, zones-avoidance, letter-train)\n"
+         zones-sequence, zones-interleaving, zones-avoidance, letter-train, recurrence)\n"
     );
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().to_str().unwrap();

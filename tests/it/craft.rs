@@ -341,7 +341,7 @@ fn cli_missing_map_or_task_file_says_its_cause_once_and_names_the_built_ins() {
                   (the built-in maps are 0-9)\n";
     let nosuch = "error: cannot load tasks `nosuch`: nosuch: no such file, and not a \
                   built-in task set (the built-in sets are sequence, interleaving, safety, \
-                  zones-sequence, zones-interleaving, zones-avoidance, letter-train)\n";
+                  zones-sequence, zones-interleaving, zones-avoidance, letter-train, recurrence)\n";
     let cases: &[(&[&str], &str)] = &[
         (&["optimal", "--tasks", "sequence", "--map", "11"], map_11),
         (&["optimal", "--tasks", "nosuch", "--map", "0"], nosuch),
