@@ -12,11 +12,13 @@
 //! [`TrainStats`], [`Hooks`], [`Interrupted`]); `training.rs` the loop itself, its
 //! greedy tests and its checkpoint state ([`train_stage`], [`test()`],
 //! [`Resumed`], [`restore`]); `curriculum.rs` the curriculum ([`Curriculum`]);
-//! [`flat`], [`hrl`] and [`sac`] the agents.
+//! [`flat`], [`hrl`] and [`sac`] the agents; [`omega`] LPOPL over tasks that never
+//! end, with its own loop.
 
 mod curriculum;
 pub mod flat;
 pub mod hrl;
+pub mod omega;
 pub mod sac;
 mod training;
 

@@ -275,7 +275,13 @@ impl DqnQ {
         for m in 0..k {
             let t = &mut self.targets[m * b..(m + 1) * b];
             for (j, tj) in t.iter_mut().enumerate() {
-                *tj = match self.successors.get(m, self.mb.class[j]) {
+                let class = self.mb.class[j];
+                let value = |i: usize| self.maxes[i * b + j];
+                if let Some(v) = self.successors.omega_target(m, class, gamma, value) {
+                    *tj = v;
+                    continue;
+                }
+                *tj = match self.successors.get(m, class) {
                     Next::True => 1.0,
                     Next::False => 0.0,
                     Next::Member(i) => gamma * self.maxes[i * b + j],

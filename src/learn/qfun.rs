@@ -53,6 +53,19 @@ pub struct Successors {
     /// `table[class * members + member]`: class-major, so the successors of all
     /// members on one class (what a transition reads) are contiguous.
     table: Vec<u32>,
+    /// For tasks over infinite traces, the transitions instead of `table`.
+    omega: Option<OmegaTable>,
+}
+
+/// The successors of members whose tasks never end ([`Successors::omega`]):
+/// `edges[start[i]..start[i + 1]]` for `i = class * members + member`, each
+/// `(member, accepting)`, and the discount γ_B of an accepting transition (its
+/// bits, so that the table stays comparable).
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct OmegaTable {
+    start: Vec<u32>,
+    edges: Vec<(u32, bool)>,
+    gamma_b: u32,
 }
 
 impl Successors {
@@ -79,7 +92,91 @@ impl Successors {
             members,
             classes,
             table,
+            omega: None,
         }
+    }
+
+    /// The successors of members over infinite traces: `edges(member, class)`
+    /// lists the transitions `(member, accepting)` the member may take on the
+    /// class (the agent chooses one; none: the task is lost). A target is then the
+    /// best of its transitions: on an accepting one reward `1 − gamma_b` and
+    /// discount `gamma_b` (Bozkurt et al., ICRA 2020), elsewhere reward 0 and the
+    /// learner's discount; no transition, 0.
+    pub fn omega(
+        members: usize,
+        classes: usize,
+        gamma_b: f32,
+        mut edges: impl FnMut(usize, usize) -> Vec<(usize, bool)>,
+    ) -> Successors {
+        let mut start = vec![0u32];
+        let mut all = Vec::new();
+        for c in 0..classes {
+            for m in 0..members {
+                for (j, acc) in edges(m, c) {
+                    assert!(j < members, "successor {j} of member {m} is not a member");
+                    all.push((j as u32, acc));
+                }
+                start.push(all.len() as u32);
+            }
+        }
+        Successors {
+            members,
+            classes,
+            table: vec![FALSE_CODE; members * classes],
+            omega: Some(OmegaTable {
+                start,
+                edges: all,
+                gamma_b: gamma_b.to_bits(),
+            }),
+        }
+    }
+
+    /// Whether the members' tasks never end ([`Successors::omega`]).
+    pub fn is_omega(&self) -> bool {
+        self.omega.is_some()
+    }
+
+    /// The transitions of member `m` on `class` over infinite traces (empty for
+    /// a table of [`Successors::from_fn`]).
+    pub fn edges(&self, m: usize, class: u32) -> &[(u32, bool)] {
+        match &self.omega {
+            Some(o) => {
+                let i = class as usize * self.members + m;
+                &o.edges[o.start[i] as usize..o.start[i + 1] as usize]
+            }
+            None => &[],
+        }
+    }
+
+    /// The accepting discount γ_B of a table of [`Successors::omega`].
+    pub fn accepting_discount(&self) -> Option<f32> {
+        self.omega.as_ref().map(|o| f32::from_bits(o.gamma_b))
+    }
+
+    /// Over infinite traces, the target of member `m` on `class`: the best of its
+    /// transitions (see [`Successors::omega`]), `value(j)` being member `j`'s value
+    /// at s′. None for a table of [`Successors::from_fn`].
+    #[inline]
+    pub fn omega_target(
+        &self,
+        m: usize,
+        class: u32,
+        gamma: f32,
+        value: impl Fn(usize) -> f32,
+    ) -> Option<f32> {
+        let o = self.omega.as_ref()?;
+        let gamma_b = f32::from_bits(o.gamma_b);
+        let i = class as usize * self.members + m;
+        let edges = &o.edges[o.start[i] as usize..o.start[i + 1] as usize];
+        Some(edges.iter().fold(0.0f32, |best, &(j, acc)| {
+            let v = value(j as usize);
+            let t = if acc {
+                (1.0 - gamma_b) + gamma_b * v
+            } else {
+                gamma * v
+            };
+            best.max(t)
+        }))
     }
 
     /// The number of members.
@@ -271,8 +368,12 @@ impl TabularQ {
     }
 
     #[inline]
-    fn target(&self, next: Next, s2: usize) -> f32 {
-        match next {
+    fn target(&self, m: usize, class: u32, s2: usize) -> f32 {
+        let value = |j| self.table.max(j, s2);
+        if let Some(t) = self.successors.omega_target(m, class, self.gamma, value) {
+            return t;
+        }
+        match self.successors.get(m, class) {
             Next::True => 1.0,
             Next::False => 0.0,
             Next::Member(j) => self.gamma * self.table.max(j, s2),
@@ -329,7 +430,7 @@ impl QFunctions for TabularQ {
         match self.learn {
             Members::All => {
                 for m in 0..self.members {
-                    self.targets[m] = self.target(self.successors.get(m, class), s2);
+                    self.targets[m] = self.target(m, class, s2);
                 }
                 for m in 0..self.members {
                     let t = self.targets[m];
@@ -337,7 +438,7 @@ impl QFunctions for TabularQ {
                 }
             }
             Members::Current => {
-                let t = self.target(self.successors.get(current, class), s2);
+                let t = self.target(current, class, s2);
                 self.table.update(current, s, action, t, self.alpha);
             }
         }

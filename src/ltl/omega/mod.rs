@@ -19,10 +19,13 @@
 //! - [`Ldba::to_hoa`] and [`Ldba::from_hoa`]: the automaton in the HOA format (v1),
 //!   written and read back, with the check that what is read is
 //!   limit-deterministic.
+//! - [`TaskLdba`]: the automata of a task set side by side over an environment's
+//!   labels, equal states merged across tasks: the sub-tasks of learning.
 
 mod build;
 mod hoa;
 mod lasso;
+mod tasks;
 
 use std::collections::HashMap;
 
@@ -30,6 +33,7 @@ use thiserror::Error;
 
 pub use hoa::HoaError;
 pub use lasso::{lasso_satisfies, Lasso};
+pub use tasks::TaskLdba;
 
 /// The most states an automaton built by [`Ldba::build`] may have before the
 /// construction stops with [`LdbaError::TooManyStates`].

@@ -1,0 +1,252 @@
+//! The limit-deterministic automata of a task set as one automaton of sub-tasks
+//! over an environment's labels.
+//!
+//! Every task's [`Ldba`] is built, its letters read as the environment's label
+//! classes (a label restricted to the tasks' propositions), and the states of all
+//! tasks put side by side; then states that behave alike on every class (the same
+//! acceptance, letter by letter, into states that behave alike) are merged, as
+//! [`Ldba::build`] merges the states of one automaton. A state equal across tasks
+//! (same formula, same guess) is then one state: one sub-task, learned once.
+
+use std::collections::HashMap;
+
+use super::{Ldba, LdbaEdge, LdbaError};
+use crate::ltl::{FormulaId, Label, Prop, Store, Vocab};
+
+/// The sub-task automaton of tasks over infinite traces (see the module).
+#[derive(Clone, Debug)]
+pub struct TaskLdba {
+    names: Vec<String>,
+    accepting_part: Vec<bool>,
+    tasks: Vec<Vec<usize>>,
+    mask: Label,
+    classes: Vec<Label>,
+    class_of: HashMap<Label, usize>,
+    /// `delta[q][class]`: the transitions of `q` on the class, sorted.
+    delta: Vec<Vec<Vec<LdbaEdge>>>,
+}
+
+impl TaskLdba {
+    /// The automaton of the tasks `formulas` (of a store of
+    /// [`Semantics::Ltl`](crate::ltl::Semantics::Ltl)) over `labels`, the labels
+    /// the environment can show.
+    ///
+    /// # Errors
+    /// Those of [`Ldba::build`].
+    pub fn build(
+        store: &mut Store,
+        vocab: &Vocab,
+        formulas: &[FormulaId],
+        labels: &[Label],
+    ) -> Result<TaskLdba, LdbaError> {
+        let mask = formulas
+            .iter()
+            .fold(Label::EMPTY, |m, &f| Label(m.0 | store.props(f).0));
+        let mut classes: Vec<Label> = labels.iter().map(|l| l.restrict(mask)).collect();
+        classes.sort_unstable();
+        classes.dedup();
+        let mut names = Vec::new();
+        let mut accepting_part = Vec::new();
+        let mut tasks = Vec::new();
+        let mut delta: Vec<Vec<Vec<LdbaEdge>>> = Vec::new();
+        for &f in formulas {
+            let ldba = Ldba::build(store, vocab, f)?;
+            let props: Vec<Option<Prop>> = ldba.props().iter().map(|p| vocab.lookup(p)).collect();
+            let letter = |l: Label| {
+                props
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, p)| p.is_some_and(|p| l.contains(p)))
+                    .fold(0usize, |acc, (i, _)| acc | 1 << i)
+            };
+            let base = names.len();
+            tasks.push(ldba.initial().iter().map(|&q| base + q).collect());
+            for (q, s) in ldba.states().iter().enumerate() {
+                names.push(s.name.clone());
+                accepting_part.push(s.accepting_part);
+                let row = classes
+                    .iter()
+                    .map(|&c| {
+                        let es = ldba.successors(q, letter(c)).iter();
+                        es.map(|e| LdbaEdge {
+                            to: base + e.to,
+                            accepting: e.accepting,
+                        })
+                        .collect()
+                    })
+                    .collect();
+                delta.push(row);
+            }
+        }
+        let class_of = classes.iter().enumerate().map(|(i, &c)| (c, i)).collect();
+        let mut t = TaskLdba {
+            names,
+            accepting_part,
+            tasks,
+            mask,
+            classes,
+            class_of,
+            delta,
+        };
+        t.merge();
+        Ok(t)
+    }
+
+    /// The number of states (sub-tasks).
+    pub fn num_states(&self) -> usize {
+        self.names.len()
+    }
+
+    /// The name of state `q`: its formula, or its obligations.
+    pub fn name(&self, q: usize) -> &str {
+        &self.names[q]
+    }
+
+    /// Whether `q` is in the accepting part of its automaton.
+    pub fn in_accepting_part(&self, q: usize) -> bool {
+        self.accepting_part[q]
+    }
+
+    /// The initial states of each task.
+    pub fn tasks(&self) -> &[Vec<usize>] {
+        &self.tasks
+    }
+
+    /// The label classes (labels restricted to the tasks' propositions).
+    pub fn classes(&self) -> &[Label] {
+        &self.classes
+    }
+
+    /// The class of `label`, if the environment's labels hold it.
+    pub fn class_of(&self, label: Label) -> Option<usize> {
+        self.class_of.get(&label.restrict(self.mask)).copied()
+    }
+
+    /// The transitions of `q` on class `class` (none: the task is lost).
+    pub fn successors(&self, q: usize, class: usize) -> &[LdbaEdge] {
+        &self.delta[q][class]
+    }
+
+    /// Merges the states that behave alike (signature refinement, as
+    /// [`Ldba::build`] merges), keeping each class's first state.
+    fn merge(&mut self) {
+        let n = self.names.len();
+        let mut block = vec![0usize; n];
+        let mut count = 1;
+        loop {
+            let mut ids: HashMap<(usize, Signature), usize> = HashMap::new();
+            let next: Vec<usize> = (0..n)
+                .map(|q| {
+                    let sig = self.delta[q]
+                        .iter()
+                        .map(|es| {
+                            let mut v: Vec<(usize, bool)> =
+                                es.iter().map(|e| (block[e.to], e.accepting)).collect();
+                            v.sort_unstable();
+                            v.dedup();
+                            v
+                        })
+                        .collect();
+                    let k = ids.len();
+                    *ids.entry((block[q], sig)).or_insert(k)
+                })
+                .collect();
+            block = next;
+            if ids.len() == count {
+                break;
+            }
+            count = ids.len();
+        }
+        let mut first: Vec<Option<usize>> = vec![None; count];
+        let mut order = Vec::new();
+        for (q, &b) in block.iter().enumerate() {
+            if first[b].is_none() {
+                first[b] = Some(order.len());
+                order.push(q);
+            }
+        }
+        let new = |q: usize| first[block[q]].expect("every block has a first state");
+        self.delta = order
+            .iter()
+            .map(|&q| {
+                self.delta[q]
+                    .iter()
+                    .map(|es| {
+                        let mut v: Vec<LdbaEdge> = es
+                            .iter()
+                            .map(|e| LdbaEdge {
+                                to: new(e.to),
+                                accepting: e.accepting,
+                            })
+                            .collect();
+                        v.sort_unstable();
+                        v.dedup();
+                        v
+                    })
+                    .collect()
+            })
+            .collect();
+        self.names = order.iter().map(|&q| self.names[q].clone()).collect();
+        self.accepting_part = order.iter().map(|&q| self.accepting_part[q]).collect();
+        for t in &mut self.tasks {
+            for q in t.iter_mut() {
+                *q = new(*q);
+            }
+            t.sort_unstable();
+            t.dedup();
+        }
+    }
+}
+
+/// A state's transitions, class by class, as (block of the successor, accepting).
+type Signature = Vec<Vec<(usize, bool)>>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ltl::{parse_formula, Names, Semantics};
+
+    fn build(tasks: &[&str], labels: &[&str]) -> (TaskLdba, Vocab) {
+        let mut vocab = Vocab::new();
+        for name in ["a", "b"] {
+            vocab.add(name, None).unwrap();
+        }
+        let mut store = Store::with_semantics(Semantics::Ltl);
+        let fs: Vec<FormulaId> = tasks
+            .iter()
+            .map(|t| parse_formula(t, &mut Names::Infer(&mut vocab), &mut store).unwrap())
+            .collect();
+        let ls: Vec<Label> = labels
+            .iter()
+            .map(|l| match *l {
+                "" => Label::EMPTY,
+                l => vocab.parse_label(l).unwrap(),
+            })
+            .collect();
+        (
+            TaskLdba::build(&mut store, &vocab, &fs, &ls).unwrap(),
+            vocab,
+        )
+    }
+
+    #[test]
+    fn equal_states_across_tasks_are_one_sub_task() {
+        let (alone, _) = build(&["GF a & GF b"], &["", "a", "b"]);
+        let (both, v) = build(&["GF a & GF b", "GF b & GF a", "FG a"], &["", "a", "b"]);
+        // The second task is the first (the same formula): no state of its own.
+        assert_eq!(both.tasks()[0], both.tasks()[1]);
+        let fg = build(&["FG a"], &["", "a", "b"]).0.num_states();
+        assert_eq!(both.num_states(), alone.num_states() + fg);
+        // `b` alone is a class; `a` with `b` is not a label of the world.
+        let b = both.class_of(v.parse_label("b").unwrap()).unwrap();
+        assert_eq!(both.classes()[b], v.parse_label("b").unwrap());
+        assert_eq!(both.class_of(v.parse_label("a,b").unwrap()), None);
+        // FG a loses nothing by waiting, and its accepting part dies on `b`.
+        let q = both.tasks()[2][0];
+        assert!(!both.in_accepting_part(q));
+        let jumps = both.successors(q, both.class_of(v.parse_label("a").unwrap()).unwrap());
+        assert_eq!(jumps.len(), 2);
+        let acc = jumps.iter().find(|e| e.to != q).unwrap().to;
+        assert!(both.successors(acc, b).is_empty());
+    }
+}
