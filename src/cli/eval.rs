@@ -34,8 +34,9 @@ pub struct EvalArgs {
     /// (LPOPL only).
     #[arg(long, value_name = "FILE")]
     tasks: Option<String>,
-    /// With --tasks: print the result as JSON.
-    #[arg(long, requires = "tasks")]
+    /// Print the result as JSON (with --tasks, or on a run trained under
+    /// `--semantics ltl`).
+    #[arg(long)]
     json: bool,
     /// With --tasks: how tasks whose sub-tasks are not all learned are run.
     /// `safe`: planned for with the learned sub-tasks as options, never one that
@@ -60,9 +61,9 @@ pub struct EvalArgs {
     /// when an option ends (`off`). [default: on for letter runs, off for craft runs]
     #[arg(long, value_name = "on|off", value_parser = on_off, requires = "tasks")]
     interrupt: Option<bool>,
-    /// The semantics the run must have been trained under (`cosafe` or `ltlf`; no
-    /// run is trained under `ltl`); the run's own is used either way, this only
-    /// checks it (and `--tasks` are read under it). [default: the run's]
+    /// The semantics the run must have been trained under (`cosafe`, `ltlf` or
+    /// `ltl`); the run's own is used either way, this only checks it (and
+    /// `--tasks` are read under it). [default: the run's]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
@@ -94,12 +95,6 @@ enum ComposeMode {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    if a.semantics == Some(lpopl::ltl::Semantics::Ltl) {
-        bail!(
-            "--semantics ltl: infinite-trace tasks cannot be learned yet, so no run was \
-             trained under it (decide them with `lpopl ltl check --semantics ltl --loop`)"
-        );
-    }
     if let Some(r) = &a.render {
         if r != "text" {
             bail!("--render takes `text` (got `{r}`)");
@@ -118,6 +113,12 @@ pub fn run(a: EvalArgs) -> Result<()> {
                 run.train.semantics
             );
         }
+    }
+    if run.train.semantics == lpopl::ltl::Semantics::Ltl {
+        return omega_run(&a, &run);
+    }
+    if a.json && a.tasks.is_none() {
+        bail!("--json goes with --tasks, or with a run trained under --semantics ltl");
     }
     if let Some(tasks) = &a.tasks {
         if run.world == WorldKind::Letter {
@@ -417,4 +418,42 @@ fn print_composed(r: &ComposeReport) {
         "exit models {:.2} s, planning {:.2} s, total {:.2} s",
         r.exit_seconds, r.plan_seconds, r.total_seconds
     );
+}
+
+/// `eval --load` on a run trained under `--semantics ltl`: every task's exact
+/// probability and accepting transitions, the greedy policy's beside the best.
+fn omega_run(a: &EvalArgs, run: &RunConfig) -> Result<()> {
+    if a.tasks.is_some() || a.render.is_some() || a.map.is_some() {
+        bail!(
+            "--tasks, --map and --render are not available on a run trained under \
+             --semantics ltl"
+        );
+    }
+    let results = lpopl::experiment::omega::eval_saved(&a.load, run)?;
+    if a.json {
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "horizon": run.omega.horizon,
+                "tasks": results,
+            }))?
+        );
+        return Ok(());
+    }
+    outln!(
+        "    task              probability (best)     accepting transitions in {} steps (best)  score",
+        run.omega.horizon
+    );
+    for (i, r) in results.iter().enumerate() {
+        outln!(
+            "{i:>2}  {:<17} {:.6} ({:.6})   {:>10.3} ({:.3})  {:.4}",
+            r.task,
+            r.probability,
+            r.optimal_probability,
+            r.accepting_visits,
+            r.optimal_accepting_visits,
+            r.score
+        );
+    }
+    Ok(())
 }

@@ -1,4 +1,6 @@
-//! `lpopl optimal`: the fewest steps and optimal value of every task on a map.
+//! `lpopl optimal`: the fewest steps and optimal value of every task on a map; for
+//! tasks that never end (`--semantics ltl`), the largest probability of satisfying
+//! each and the most accepting transitions in its first `--horizon` steps.
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -25,10 +27,15 @@ pub struct OptimalArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// How the tasks are read: `cosafe` or `ltlf` (`ltl` has no automaton of
-    /// sub-tasks yet).
+    /// How the tasks are read: `cosafe`, `ltlf` or `ltl` (infinite traces: the
+    /// largest probability of satisfying each task, and the most expected
+    /// accepting transitions in the first `--horizon` steps).
     #[arg(long, value_enum, default_value_t = Semantics::Cosafe)]
     semantics: Semantics,
+    /// With --semantics ltl: the steps over which accepting transitions are
+    /// counted.
+    #[arg(long, default_value_t = 1000)]
+    horizon: u64,
 }
 
 pub fn run(args: OptimalArgs) -> Result<()> {
@@ -44,6 +51,9 @@ pub fn run(args: OptimalArgs) -> Result<()> {
     };
     let world = CraftWorld::new(map, config)?;
     let started = std::time::Instant::now();
+    if args.semantics == Semantics::Ltl {
+        return omega(&args, &mut set, &world, started);
+    }
     let rows: Vec<(Option<u32>, f64)> = task_optima(
         &world,
         &mut set.store,
@@ -68,6 +78,48 @@ pub fn run(args: OptimalArgs) -> Result<()> {
         for (i, (steps, value)) in rows.iter().enumerate() {
             let steps = steps.map_or_else(|| "-".to_string(), |s| s.to_string());
             outln!("{i:>2}  {:<8} {steps:>4}  {value:.6}", set.task_name(i));
+        }
+        eprintln!("computed in {:.1} ms", seconds * 1e3);
+    }
+    Ok(())
+}
+
+/// `optimal --semantics ltl`: every task's largest probability of being satisfied
+/// and most expected accepting transitions in `--horizon` steps.
+fn omega(
+    args: &OptimalArgs,
+    set: &mut TaskSet,
+    world: &CraftWorld,
+    started: std::time::Instant,
+) -> Result<()> {
+    use lpopl::eval::omega::{max_probability, max_visits};
+    let fs = set.formulas();
+    let ldba = lpopl::ltl::TaskLdba::build(&mut set.store, &set.vocab, &fs, &world.labels())?;
+    let rows: Vec<(f64, f64)> = (0..fs.len())
+        .map(|t| {
+            let p = max_probability(world, &ldba, t);
+            (p, max_visits(world, &ldba, t, args.horizon))
+        })
+        .collect();
+    let seconds = started.elapsed().as_secs_f64();
+    if args.json {
+        let tasks: Vec<_> = set
+            .tasks
+            .iter()
+            .zip(&rows)
+            .map(|(t, (p, v))| {
+                json!({"formula": t.source, "optimal_probability": p,
+                       "optimal_accepting_visits": v})
+            })
+            .collect();
+        outln!("{}", json!({ "horizon": args.horizon, "tasks": tasks }));
+    } else {
+        outln!(
+            "    task              probability  accepting transitions in {} steps",
+            args.horizon
+        );
+        for (i, (p, v)) in rows.iter().enumerate() {
+            outln!("{i:>2}  {:<17} {p:>11.6}  {v:.3}", set.task_name(i));
         }
         eprintln!("computed in {:.1} ms", seconds * 1e3);
     }

@@ -13,11 +13,13 @@
 //! agent of every algorithm with every learner), [`run_folder`] (the checkpoint
 //! format, the lock, atomic writes), [`saved`] (saving and loading agents),
 //! [`transfer`] (sub-tasks handed from one agent to another), [`train`] (one run,
-//! stage by stage), and [`grid`] (many runs).
+//! stage by stage; [`omega`] a run on tasks that never end), and [`grid`] (many
+//! runs).
 
 pub mod agents;
 pub mod grid;
 pub mod letter;
+pub mod omega;
 pub mod run_folder;
 pub mod saved;
 pub mod train;

@@ -80,6 +80,10 @@ pub fn run_with(
     opts: RunOptions,
     progress: impl FnMut(&TestPoint),
 ) -> Result<Summary> {
+    if cfg.train.semantics == crate::ltl::Semantics::Ltl {
+        cfg.validate()?;
+        return super::omega::run(cfg, out, opts.save, progress);
+    }
     match cfg.world {
         WorldKind::Craft => run_in(&Craft, cfg, out, opts, progress, &mut None),
         // The zones world's actions are continuous: a discrete learner is refused

@@ -178,6 +178,14 @@ pub struct RunConfig {
     /// one is set, as `sac`).
     #[serde(skip_serializing_if = "is_default_zones")]
     pub zones: ZonesConfig,
+    /// Learning tasks that never end (`train.semantics = "ltl"`; written when
+    /// not the defaults).
+    #[serde(skip_serializing_if = "is_default_omega")]
+    pub omega: crate::algo::omega::OmegaConfig,
+}
+
+fn is_default_omega(omega: &crate::algo::omega::OmegaConfig) -> bool {
+    *omega == crate::algo::omega::OmegaConfig::default()
 }
 
 fn is_default_zones(zones: &ZonesConfig) -> bool {
@@ -210,6 +218,7 @@ impl Default for RunConfig {
             sac: SacConfig::default(),
             shared_dqn: SharedDqnConfig::default(),
             zones: ZonesConfig::default(),
+            omega: crate::algo::omega::OmegaConfig::default(),
         }
     }
 }
@@ -251,13 +260,15 @@ impl RunConfig {
         if t.test_every == 0 {
             return bad("train.test_every", "must be at least 1");
         }
-        if t.semantics == crate::ltl::Semantics::Ltl {
-            return bad(
-                "train.semantics",
-                "is `ltl`: infinite-trace tasks cannot be learned yet (lpopl decides \
-                 them on lasso words and builds their limit-deterministic automaton: \
-                 `lpopl ltl check --loop`, `lpopl ltl automaton`)",
-            );
+        let o = &self.omega;
+        if !(o.accepting_discount > 0.0 && o.accepting_discount < 1.0) {
+            return bad("omega.accepting_discount", "must be in (0, 1)");
+        }
+        if o.episode_steps == 0 {
+            return bad("omega.episode_steps", "must be at least 1");
+        }
+        if o.horizon == 0 {
+            return bad("omega.horizon", "must be at least 1");
         }
         if !(t.gamma > 0.0 && t.gamma <= 1.0) {
             return bad("train.gamma", "must be in (0, 1]");
