@@ -50,7 +50,7 @@ pub struct ReproduceArgs {
     #[arg(long)]
     quick: bool,
     /// How every run reads its tasks (`train.semantics`): `cosafe` or `ltlf`
-    /// (`ltl` cannot be learned yet).
+    /// (`ltl`, tasks that never end, is trained one run at a time with `lpopl train`).
     /// [default: cosafe]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
@@ -143,8 +143,8 @@ impl ReproduceArgs {
 pub fn run(args: ReproduceArgs) -> Result<()> {
     if args.semantics == Some(lpopl::ltl::Semantics::Ltl) {
         anyhow::bail!(
-            "--semantics ltl: infinite-trace tasks cannot be learned yet, so there is no \
-             grid to run (decide them with `lpopl ltl check --semantics ltl --loop`)"
+            "--semantics ltl: the paper's grid has no infinite-trace tasks; train them one \
+             run at a time (`lpopl train --semantics ltl --tasks recurrence`)"
         );
     }
     let spec = args.spec()?;

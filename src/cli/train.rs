@@ -48,7 +48,8 @@ pub struct TrainArgs {
     #[command(flatten)]
     settings: SettingsArgs,
     /// How the tasks are read (`train.semantics`): `cosafe`, the paper's, or
-    /// `ltlf`, over finite traces (`ltl`, infinite traces, cannot be learned yet).
+    /// `ltlf`, over finite traces, or `ltl`, infinite traces (tasks that never end:
+    /// LPOPL, tabular or DQN, in the craft world; docs/ltl.md).
     /// [default: cosafe]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,

@@ -450,6 +450,33 @@ mod tests {
     use super::*;
 
     #[test]
+    fn omega_targets_take_the_best_transition() {
+        // Member 0 may stay (not accepting) or move to 1 (accepting); member 1 is
+        // lost on the class.
+        let succ = Successors::omega(2, 1, 0.99, |m, _| match m {
+            0 => vec![(0, false), (1, true)],
+            _ => vec![],
+        });
+        assert!(succ.is_omega());
+        assert_eq!(succ.edges(0, 0), &[(0, false), (1, true)]);
+        let mut q = TabularQ::new(TabularConfig::default(), succ, Members::All, 2, 1, 0.9);
+        let obs = |s| Obs {
+            state: s,
+            label: Label::EMPTY,
+            features: &[],
+        };
+        q.record(&obs(0), 0, &obs(1), 0, Member(0));
+        q.update(Member(0));
+        // The accepting transition is worth 1 − γ_B; staying, γ · 0.
+        assert!((q.table().values(0, 0)[0] - 0.01).abs() < 1e-6);
+        assert_eq!(q.table().values(1, 0), &[0.0]);
+        // Now staying at s′ = 0 is worth γ · 0.01, less than 1 − γ_B + γ_B · 0.
+        q.record(&obs(1), 0, &obs(0), 0, Member(0));
+        q.update(Member(0));
+        assert!((q.table().values(0, 1)[0] - 0.01).abs() < 1e-6);
+    }
+
+    #[test]
     fn targets_follow_the_successor_table() {
         // Member 0 is done on class 1, else stays; member 1 moves to 0 on class 1.
         let succ = Successors::from_fn(2, 2, |m, c| match (m, c) {

@@ -56,9 +56,9 @@ pub enum AutomatonError {
     /// sub-tasks: their automaton is a limit-deterministic one
     /// ([`crate::ltl::Ldba`]).
     #[error(
-        "infinite-trace tasks (--semantics ltl) cannot be learned yet: they have no \
-         automaton of sub-tasks (see their limit-deterministic automaton with \
-         `lpopl ltl automaton FORMULA --semantics ltl`)"
+        "infinite-trace tasks (--semantics ltl) have no automaton of sub-tasks by \
+         progression: their sub-tasks are the states of their limit-deterministic \
+         automata (see one with `lpopl ltl automaton FORMULA --semantics ltl`)"
     )]
     InfiniteTraces,
     /// Extraction found more formulas (or transitions) than the bound.

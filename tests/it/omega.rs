@@ -1,5 +1,6 @@
 //! `lpopl ltl` over infinite traces: lasso checks, the limit-deterministic
-//! automaton in HOA and back, and the errors of each.
+//! automaton in HOA and back, learning tasks that never end and its exact
+//! evaluation, and the errors of each.
 
 use std::fs;
 
@@ -198,17 +199,31 @@ fn bad_automata_are_clear_errors() {
 }
 
 #[test]
-fn infinite_trace_tasks_are_not_learned_yet() {
-    let e = fails(&["train", "--semantics", "ltl", "--steps", "10"]);
-    assert!(
-        e.contains("infinite-trace tasks cannot be learned yet"),
-        "{e}"
-    );
-    let e = fails(&["eval", "--load", "nowhere", "--semantics", "ltl"]);
-    assert!(
-        e.contains("infinite-trace tasks cannot be learned yet"),
-        "{e}"
-    );
+fn what_is_not_learned_over_infinite_traces_is_refused() {
+    let e = fails(&[
+        "train",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        "recurrence",
+        "--algo",
+        "dqn-l",
+        "--steps",
+        "10",
+    ]);
+    assert!(e.contains("only LPOPL learns tasks that never end"), "{e}");
+    let e = fails(&[
+        "train",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        "recurrence",
+        "--world",
+        "zones",
+        "--steps",
+        "10",
+    ]);
+    assert!(e.contains("craft world only"), "{e}");
     let e = fails(&[
         "reproduce",
         "--semantics",
@@ -218,12 +233,78 @@ fn infinite_trace_tasks_are_not_learned_yet() {
         "nowhere",
     ]);
     assert!(
-        e.contains("infinite-trace tasks cannot be learned yet"),
+        e.contains("the paper's grid has no infinite-trace tasks"),
         "{e}"
     );
     let e = fails(&["ltl", "subtasks", "sequence", "--semantics", "ltl"]);
     assert!(
-        e.contains("infinite-trace tasks (--semantics ltl) cannot be learned yet"),
+        e.contains("their sub-tasks are the states of their limit-deterministic"),
         "{e}"
+    );
+}
+
+#[test]
+fn lpopl_learns_a_patrol_to_its_exact_optimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = dir.path().join("t.ltl");
+    fs::write(
+        &tasks,
+        "GF got_wood & GF used_toolshed  # patrol\nF G at_shelter & GF used_toolshed  # never\n",
+    )
+    .unwrap();
+    let tasks = tasks.to_str().unwrap();
+    let out = dir.path().join("run");
+    let out = out.to_str().unwrap();
+    let horizon = "omega.horizon=200";
+    ok(&[
+        "train",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        tasks,
+        "--learner",
+        "tabular",
+        "--steps",
+        "20000",
+        "--test-every",
+        "10000",
+        "--set",
+        horizon,
+        "--out",
+        out,
+        "--save",
+        "--quiet",
+    ]);
+    let curve = fs::read_to_string(format!("{out}/curve.csv")).unwrap();
+    assert!(
+        curve.starts_with("step,patrol,never,mean\n10000,"),
+        "{curve}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["eval", "--load", out, "--json"])).unwrap();
+    assert_eq!(json["horizon"], 200);
+    let t = &json["tasks"];
+    assert_eq!(t[0]["probability"], 1.0);
+    assert_eq!(t[0]["optimal_probability"], 1.0);
+    assert_eq!(t[0]["accepting_visits"], t[0]["optimal_accepting_visits"]);
+    // No toolshed is in the shelter: nothing satisfies the second task.
+    assert_eq!(t[1]["optimal_probability"], 0.0);
+    assert_eq!(t[1]["optimal_accepting_visits"], 0.0);
+    let opt: serde_json::Value = serde_json::from_str(&ok(&[
+        "optimal",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        tasks,
+        "--map",
+        "0",
+        "--horizon",
+        "200",
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(
+        opt["tasks"][0]["optimal_accepting_visits"],
+        t[0]["optimal_accepting_visits"]
     );
 }

@@ -58,7 +58,8 @@ pub enum Semantics {
     /// Full LTL over infinite traces: every operator (`G F a`, `F G a`,
     /// `G (a -> F b)`), `WX` being `X`. No finite trace settles such a task in
     /// general: it is decided on lasso words and built into a limit-deterministic
-    /// Büchi automaton ([`crate::ltl::Ldba`]); it cannot be learned yet.
+    /// Büchi automaton ([`crate::ltl::Ldba`]), whose states are the sub-tasks LPOPL
+    /// learns ([`crate::ltl::TaskLdba`]).
     Ltl,
 }
 
