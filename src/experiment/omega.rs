@@ -1,6 +1,8 @@
 //! One training run on tasks that never end (`--semantics ltl`, the craft world):
 //! LPOPL over the states of the tasks' limit-deterministic automata
-//! ([`crate::algo::omega`]), tested exactly ([`crate::eval::omega`]).
+//! ([`crate::algo::omega`]), tested exactly ([`crate::eval::omega`]); DQN-L
+//! (tabular) over each task's own states, each learning only in its own task's
+//! episodes.
 //!
 //! The run folder holds `config.toml`, `curve.csv` (at every test, each task's
 //! score: the greedy policy's expected accepting transitions in the first
@@ -51,12 +53,18 @@ pub fn check(cfg: &RunConfig) -> Result<()> {
             cfg.world.name()
         );
     }
-    if cfg.algo != Algo::Lpopl {
-        bail!(
-            "--semantics ltl: only LPOPL learns tasks that never end (not `{}`: DQN-L and \
-             HRL over limit-deterministic automata are not there yet)",
-            cfg.algo.name()
-        );
+    match (cfg.algo, cfg.learner) {
+        (Algo::Lpopl, _) | (Algo::DqnL, Learner::Tabular) => {}
+        (Algo::DqnL, _) => bail!(
+            "--semantics ltl: DQN-L learns tasks that never end with the tabular learner \
+             only (`--learner tabular`; its DQN over limit-deterministic automata is not \
+             there yet)"
+        ),
+        (algo, _) => bail!(
+            "--semantics ltl: LPOPL and DQN-L learn tasks that never end (not `{}`: HRL \
+             over limit-deterministic automata is not there yet)",
+            algo.name()
+        ),
     }
     if !matches!(cfg.learner, Learner::Tabular | Learner::Dqn) {
         bail!(
@@ -85,7 +93,12 @@ pub fn setup(cfg: &RunConfig) -> Result<OmegaSetup> {
         ..CraftConfig::for_tasks(all)
     };
     let env = CraftWorld::new(map, world_cfg)?;
-    let ldba = TaskLdba::build(&mut tasks.store, &vocab, &formulas, &env.labels())?;
+    // LPOPL shares the states equal across tasks; DQN-L learns each task's own.
+    let ldba = if cfg.algo == Algo::DqnL {
+        TaskLdba::side_by_side(&mut tasks.store, &vocab, &formulas, &env.labels())?
+    } else {
+        TaskLdba::build(&mut tasks.store, &vocab, &formulas, &env.labels())?
+    };
     let n = formulas.len();
     let optimal_probability = (0..n).map(|t| max_probability(&env, &ldba, t)).collect();
     let h = cfg.omega.horizon;
@@ -184,7 +197,12 @@ fn tabular_agent(cfg: &RunConfig, su: &OmegaSetup) -> OmegaAgent<TabularQ> {
     let gamma = cfg.train.gamma as f32;
     let succ = omega_successors(&su.ldba, cfg.omega.accepting_discount as f32);
     let states = Model::num_states(&su.env);
-    let q = TabularQ::new(cfg.tabular, succ, Members::All, states, 4, gamma);
+    // DQN-L: only the member the behaviour follows learns, in its task's episodes.
+    let learn = match cfg.algo {
+        Algo::DqnL => Members::Current,
+        _ => Members::All,
+    };
+    let q = TabularQ::new(cfg.tabular, succ, learn, states, 4, gamma);
     OmegaAgent::new(q, su.ldba.clone(), gamma)
 }
 

@@ -207,11 +207,23 @@ fn what_is_not_learned_over_infinite_traces_is_refused() {
         "--tasks",
         "recurrence",
         "--algo",
+        "hrl-e",
+        "--steps",
+        "10",
+    ]);
+    assert!(e.contains("HRL over limit-deterministic automata"), "{e}");
+    let e = fails(&[
+        "train",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        "recurrence",
+        "--algo",
         "dqn-l",
         "--steps",
         "10",
     ]);
-    assert!(e.contains("only LPOPL learns tasks that never end"), "{e}");
+    assert!(e.contains("with the tabular learner only"), "{e}");
     let e = fails(&[
         "train",
         "--semantics",

@@ -39,6 +39,22 @@ impl TaskLdba {
         formulas: &[FormulaId],
         labels: &[Label],
     ) -> Result<TaskLdba, LdbaError> {
+        let mut t = TaskLdba::side_by_side(store, vocab, formulas, labels)?;
+        t.merge();
+        Ok(t)
+    }
+
+    /// Like [`TaskLdba::build`], without merging: every task keeps its own states
+    /// (the product of each task, as DQN-L learns it).
+    ///
+    /// # Errors
+    /// Those of [`Ldba::build`].
+    pub fn side_by_side(
+        store: &mut Store,
+        vocab: &Vocab,
+        formulas: &[FormulaId],
+        labels: &[Label],
+    ) -> Result<TaskLdba, LdbaError> {
         let mask = formulas
             .iter()
             .fold(Label::EMPTY, |m, &f| Label(m.0 | store.props(f).0));
@@ -79,7 +95,7 @@ impl TaskLdba {
             }
         }
         let class_of = classes.iter().enumerate().map(|(i, &c)| (c, i)).collect();
-        let mut t = TaskLdba {
+        Ok(TaskLdba {
             names,
             accepting_part,
             tasks,
@@ -87,9 +103,7 @@ impl TaskLdba {
             classes,
             class_of,
             delta,
-        };
-        t.merge();
-        Ok(t)
+        })
     }
 
     /// The number of states (sub-tasks).
@@ -233,6 +247,14 @@ mod tests {
     fn equal_states_across_tasks_are_one_sub_task() {
         let (alone, _) = build(&["GF a & GF b"], &["", "a", "b"]);
         let (both, v) = build(&["GF a & GF b", "GF b & GF a", "FG a"], &["", "a", "b"]);
+        let mut vocab = v.clone();
+        let mut store = Store::with_semantics(Semantics::Ltl);
+        let fs: Vec<FormulaId> = ["GF a & GF b", "GF b & GF a"]
+            .iter()
+            .map(|t| parse_formula(t, &mut Names::Infer(&mut vocab), &mut store).unwrap())
+            .collect();
+        let apart = TaskLdba::side_by_side(&mut store, &vocab, &fs, &[Label::EMPTY]).unwrap();
+        assert_eq!(apart.num_states(), 2 * alone.num_states());
         // The second task is the first (the same formula): no state of its own.
         assert_eq!(both.tasks()[0], both.tasks()[1]);
         let fg = build(&["FG a"], &["", "a", "b"]).0.num_states();
