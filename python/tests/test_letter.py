@@ -281,14 +281,15 @@ def test_deepcopy_is_independent():
 
 
 def test_the_shipped_agent_composes_a_new_task_optimally():
-    # models/letter holds the weights of a training run over the 156 primitives;
-    # `F (a & F b)` is none of them, so every action comes from composition, run
+    # models/letter holds the weights of a training run over the 288 tasks of
+    # letter-train-pairs; `F (a & F (b & F c))` is none of them, so every action
+    # comes from composition, run
     # by rollouts in copies of the environment (exact: the world is deterministic).
     root = pathlib.Path(__file__).resolve().parents[2]
-    task = "F (a & F b)"
+    task = "F (a & F (b & F c))"
     env = lpopl.LetterEnv(task=task)
     model = lpopl.LPOPL.load(root / "models" / "letter", env=env)
-    assert task not in model.tasks and len(model.subtasks) == 156
+    assert task not in model.tasks and len(model.subtasks) == 288
     for seed in range(3):
         obs, info = env.reset(seed=seed)
         optimum = env.unwrapped.optimal_steps()

@@ -234,7 +234,7 @@ fn the_shipped_agent_composes_new_tasks_on_layouts_it_never_saw() {
     // None is a training task: all four are composed from its primitives.
     fs::write(
         &tasks,
-        "F (a & F b)\n!c U (d & F e)\nF f & F g\nF (h & (!i U j))\n",
+        "F (a & F (b & F c))\n!c U (d & F e)\nF f & F g\nF (h & (!i U j))\n",
     )
     .unwrap();
     let eval = |interrupt: &str| {
