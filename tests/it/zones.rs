@@ -495,3 +495,35 @@ fn new_tasks_by_the_protocol(dir: &std::path::Path, run: &str) {
     ]);
     assert!(err.contains("rollouts under the safe rule"), "{err}");
 }
+
+#[test]
+fn the_shipped_zones_agent_composes_a_new_task_on_new_layouts() {
+    // models/zones: the weights of a run over the 20 primitives of zones-train on
+    // random layouts; `F (red & F blue)` is none of them, so it is composed by
+    // rollouts, on layouts of the evaluation stream.
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = dir.path().join("new.ltl");
+    std::fs::write(&tasks, "F (red & F blue)\n").unwrap();
+    let shipped = format!("{}/models/zones", env!("CARGO_MANIFEST_DIR"));
+    let json = stdout(&[
+        "eval",
+        "--load",
+        &shipped,
+        "--tasks",
+        tasks.to_str().unwrap(),
+        "--episodes",
+        "4",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["layouts"], "random", "{json}");
+    assert_eq!(v["violation"], 0.0, "{json}");
+    let t = &v["tasks"][0];
+    assert_eq!(t["plan"], "composed", "{json}");
+    assert_eq!(t["satisfied"], 4, "{json}");
+    // Never faster than the exact optimum of its layouts.
+    assert!(
+        t["mean_steps"].as_f64().unwrap() >= t["optimal_mean_steps"].as_f64().unwrap(),
+        "{json}"
+    );
+}
