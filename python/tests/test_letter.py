@@ -282,11 +282,11 @@ def test_deepcopy_is_independent():
 
 def test_the_shipped_agent_composes_a_new_task_optimally():
     # models/letter holds the weights of a training run over the 288 tasks of
-    # letter-train-pairs; `F (a & F (b & F c))` is none of them, so every action
-    # comes from composition, run
-    # by rollouts in copies of the environment (exact: the world is deterministic).
+    # letter-train-pairs; `!c U (d & F e)` is none of them, so every action comes
+    # from composition, run by rollouts in copies of the environment (exact: the
+    # world is deterministic).
     root = pathlib.Path(__file__).resolve().parents[2]
-    task = "F (a & F (b & F c))"
+    task = "!c U (d & F e)"
     env = lpopl.LetterEnv(task=task)
     model = lpopl.LPOPL.load(root / "models" / "letter", env=env)
     assert task not in model.tasks and len(model.subtasks) == 288

@@ -203,12 +203,16 @@ impl TaskSet {
         self.tasks.iter().map(|t| t.formula).collect()
     }
 
-    /// A short name for task `i`: its comment's first word, else `task<i>`.
+    /// A short name for task `i`: its comment's first word (up to a space, `:` or
+    /// `,`, so that it is one field of `curve.csv`), else `task<i>`.
     pub fn task_name(&self, i: usize) -> String {
         self.tasks[i]
             .comment
             .as_deref()
-            .and_then(|c| c.split(|ch: char| ch == ':' || ch.is_whitespace()).next())
+            .and_then(|c| {
+                c.split(|ch: char| ch == ':' || ch == ',' || ch.is_whitespace())
+                    .next()
+            })
             .filter(|w| !w.is_empty())
             .map_or_else(|| format!("task{i}"), str::to_string)
     }

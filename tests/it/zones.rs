@@ -403,6 +403,8 @@ fn a_random_layout_run_resumes_bit_for_bit_and_its_agent_meets_other_layouts() {
         "train",
         "--world",
         "zones",
+        "--tasks",
+        "zones-sequence",
         "--layout",
         "random",
         "--steps",
