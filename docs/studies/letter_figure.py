@@ -78,7 +78,7 @@ def main(out, figure):
     curve.sort()
     xs = sorted({n for n, _ in curve})
     xs = [x for i, x in enumerate(xs) if i in (0, len(xs) - 1) or x in (20000, 100000)]
-    pub = published()
+    pub = published("letter")
     ref = [float(m["DeepLTL"]["success"]) for m in pub.values() if "success" in m.get("DeepLTL", {})]
     ref_over = None  # the published methods report no optimum
     svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{2 * W}" height="{H}" font-family="sans-serif">',
