@@ -11,6 +11,31 @@ pub fn invalid(msg: impl Into<String>) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidData, msg.into())
 }
 
+/// The tensors of the safetensors file `bytes`, whose metadata must hold every
+/// entry of `ours` (a network's shape); else the error names the first key that
+/// differs, `what` saying what the weights were meant for ("network").
+pub fn read_weights<'a>(
+    bytes: &'a [u8],
+    ours: &std::collections::HashMap<String, String>,
+    what: &str,
+) -> io::Result<safetensors::SafeTensors<'a>> {
+    let (_, md) =
+        safetensors::SafeTensors::read_metadata(bytes).map_err(|e| invalid(e.to_string()))?;
+    let theirs = md.metadata().clone().unwrap_or_default();
+    let mut keys: Vec<&String> = ours.keys().collect();
+    keys.sort();
+    for key in keys {
+        let got = theirs.get(key).map_or("(none)", String::as_str);
+        if got != ours[key] {
+            return Err(invalid(format!(
+                "weights of another {what}: {key} is {got}, this one's is {}",
+                ours[key]
+            )));
+        }
+    }
+    safetensors::SafeTensors::deserialize(bytes).map_err(|e| invalid(e.to_string()))
+}
+
 /// Writes a `u64`.
 pub fn put_u64(w: &mut dyn Write, v: u64) -> io::Result<()> {
     w.write_all(&v.to_le_bytes())

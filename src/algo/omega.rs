@@ -30,6 +30,7 @@ use crate::env::Env;
 use crate::learn::{Member, Obs, QFunctions, Successors};
 use crate::ltl::{Label, LdbaEdge, TaskLdba};
 
+use super::training::{env_error, observe};
 use super::{Mode, TrainConfig};
 
 /// Settings of learning tasks that never end (`[omega]`).
@@ -250,27 +251,6 @@ pub fn train_omega<E: Env<Action = usize>, Q: QFunctions>(
     }
     stats.train_seconds = started.elapsed().as_secs_f64() - stats.test_seconds;
     Ok(stats)
-}
-
-/// What the agent observes of `env` now (its features only if `want`).
-fn observe<'a, E: Env>(env: &E, want: bool, features: &'a mut Vec<f32>) -> Obs<'a> {
-    if want {
-        features.resize(env.num_features(), 0.0);
-        env.features(features);
-    }
-    Obs {
-        state: env.state_index(),
-        label: env.label(),
-        features: if want { features } else { &[] },
-    }
-}
-
-/// The error an environment reported for its last reset or step, if any.
-fn env_error<E: Env>(env: &mut E) -> anyhow::Result<()> {
-    match env.take_error() {
-        Some(e) => Err(e),
-        None => Ok(()),
-    }
 }
 
 /// The greedy policy of an agent as tables over (automaton state, world state),

@@ -445,7 +445,7 @@ pub fn run_episode<E: Env, A: Agent<E::Action> + ?Sized>(
 
 /// What the agent observes of `env` now: its state, its label and (if `want`)
 /// its features, written into `features`.
-fn observe<'a, E: Env>(env: &E, want: bool, features: &'a mut Vec<f32>) -> Obs<'a> {
+pub(super) fn observe<'a, E: Env>(env: &E, want: bool, features: &'a mut Vec<f32>) -> Obs<'a> {
     if want {
         features.resize(env.num_features(), 0.0);
         env.features(features);
@@ -458,7 +458,7 @@ fn observe<'a, E: Env>(env: &E, want: bool, features: &'a mut Vec<f32>) -> Obs<'
 }
 
 /// The error an environment reported for its last reset or step, if any.
-fn env_error<E: Env>(env: &mut E) -> anyhow::Result<()> {
+pub(super) fn env_error<E: Env>(env: &mut E) -> anyhow::Result<()> {
     match env.take_error() {
         Some(e) => Err(e),
         None => Ok(()),

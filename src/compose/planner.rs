@@ -46,6 +46,28 @@ pub struct Episode {
     pub options: u32,
 }
 
+impl Episode {
+    /// Whether the task, now in automaton state `u`, is decided: then the
+    /// outcome and, when satisfied, the reward at discount `gamma` are set.
+    pub(super) fn decided(&mut self, u: StateId, gamma: f64) -> bool {
+        match u {
+            Automaton::TRUE => {
+                self.outcome = Outcome::Satisfied;
+                self.reward = match self.steps {
+                    0 => 1.0,
+                    t => gamma.powi(t as i32 - 1),
+                };
+                true
+            }
+            Automaton::FALSE => {
+                self.outcome = Outcome::Falsified;
+                true
+            }
+            _ => false,
+        }
+    }
+}
+
 /// Options with exit models and a planner over them, for the tasks of one
 /// automaton (see the module doc).
 pub struct Composer<'a, W: Model, G: Greedy> {
@@ -618,21 +640,8 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         };
         let g = self.cfg.gamma;
         loop {
-            match u {
-                Automaton::TRUE => {
-                    ep.outcome = Outcome::Satisfied;
-                    ep.reward = if ep.steps == 0 {
-                        1.0
-                    } else {
-                        g.powi(ep.steps as i32 - 1)
-                    };
-                    return Ok(ep);
-                }
-                Automaton::FALSE => {
-                    ep.outcome = Outcome::Falsified;
-                    return Ok(ep);
-                }
-                _ => {}
+            if ep.decided(u, g) {
+                return Ok(ep);
             }
             if ep.steps >= max_steps {
                 return Ok(ep);

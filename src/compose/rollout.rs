@@ -630,21 +630,8 @@ impl<E: Snapshot> RolloutPlanner<E> {
         let every = self.rcfg.interrupt_every;
         let mut ended = false;
         loop {
-            match u {
-                Automaton::TRUE => {
-                    ep.outcome = Outcome::Satisfied;
-                    ep.reward = if ep.steps == 0 {
-                        1.0
-                    } else {
-                        g.powi(ep.steps as i32 - 1)
-                    };
-                    return Ok(ep);
-                }
-                Automaton::FALSE => {
-                    ep.outcome = Outcome::Falsified;
-                    return Ok(ep);
-                }
-                _ => {}
+            if ep.decided(u, g) {
+                return Ok(ep);
             }
             if ended || ep.steps >= max_steps {
                 return Ok(ep);

@@ -20,7 +20,7 @@ use std::path::Path;
 use safetensors::tensor::{Dtype, TensorView};
 
 use super::SacBank;
-use crate::checkpoint::invalid;
+use crate::checkpoint::{invalid, read_weights};
 
 const FORMAT: &str = "lpopl-sac-v1";
 
@@ -85,19 +85,7 @@ impl SacBank {
     /// temperatures. On an error the bank is left as it was.
     pub fn import_weights(&mut self, path: &Path) -> io::Result<()> {
         let bytes = std::fs::read(path)?;
-        let (_, md) =
-            safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| invalid(e.to_string()))?;
-        let theirs = md.metadata().clone().unwrap_or_default();
-        for (key, ours) in self.weight_metadata() {
-            let got = theirs.get(&key).map_or("(none)", String::as_str);
-            if got != ours {
-                return Err(invalid(format!(
-                    "weights of another SAC bank: {key} is {got}, this one's is {ours}"
-                )));
-            }
-        }
-        let tensors =
-            safetensors::SafeTensors::deserialize(&bytes).map_err(|e| invalid(e.to_string()))?;
+        let tensors = read_weights(&bytes, &self.weight_metadata(), "SAC bank")?;
         let mut members = self.members.clone();
         for (name, i) in TENSORS {
             let t = tensors

@@ -150,19 +150,7 @@ impl SharedDqnQ {
     /// learner is left as it was.
     pub(super) fn import(&mut self, path: &Path) -> io::Result<()> {
         let bytes = std::fs::read(path)?;
-        let (_, md) =
-            safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| invalid(e.to_string()))?;
-        let theirs = md.metadata().clone().unwrap_or_default();
-        for (key, ours) in self.metadata() {
-            let got = theirs.get(&key).map_or("(none)", String::as_str);
-            if got != ours {
-                return Err(invalid(format!(
-                    "weights of another network: {key} is {got}, this learner's is {ours}"
-                )));
-            }
-        }
-        let tensors =
-            safetensors::SafeTensors::deserialize(&bytes).map_err(|e| invalid(e.to_string()))?;
+        let tensors = ck::read_weights(&bytes, &self.metadata(), "network")?;
         let mut online = self.online.clone();
         for (name, shape, input, r) in self.weight_layout() {
             let t = tensors

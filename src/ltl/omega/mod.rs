@@ -359,43 +359,8 @@ impl Ldba {
     /// successors in one class at most. Each class keeps its first state's name;
     /// the accepting part is to be marked again.
     fn merge(&mut self) {
-        let n = self.states.len();
-        let mut block: Vec<usize> = vec![0; n];
-        let mut count = 1;
-        loop {
-            let mut ids: HashMap<(usize, Signature), usize> = HashMap::new();
-            let next: Vec<usize> = (0..n)
-                .map(|q| {
-                    let sig: Signature = self.delta[q]
-                        .iter()
-                        .map(|es| {
-                            let mut v: Vec<(usize, bool)> =
-                                es.iter().map(|e| (block[e.to], e.accepting)).collect();
-                            v.sort_unstable();
-                            v.dedup();
-                            v
-                        })
-                        .collect();
-                    let k = ids.len();
-                    *ids.entry((block[q], sig)).or_insert(k)
-                })
-                .collect();
-            let new_count = ids.len();
-            block = next;
-            if new_count == count {
-                break;
-            }
-            count = new_count;
-        }
-        let mut first: Vec<Option<usize>> = vec![None; count];
-        let mut order = Vec::new();
-        for q in 0..n {
-            if first[block[q]].is_none() {
-                first[block[q]] = Some(order.len());
-                order.push(q);
-            }
-        }
-        let new: Vec<Option<usize>> = (0..n).map(|q| first[block[q]]).collect();
+        let (class, order) = bisimilar_classes(&self.delta);
+        let new: Vec<Option<usize>> = class.into_iter().map(Some).collect();
         self.renumber(&order, &new);
         let mut initial: Vec<usize> = self.initial.iter().map(|&q| new[q].unwrap()).collect();
         initial.sort_unstable();
@@ -407,6 +372,51 @@ impl Ldba {
 /// The transitions of a state, letter by letter, as (class of the successor,
 /// accepting), sorted.
 type Signature = Vec<Vec<(usize, bool)>>;
+
+/// Signature refinement of the states of `delta` (each state's transitions,
+/// letter by letter) to the coarsest partition in which the states of a class
+/// have, on every letter, transitions of the same acceptance into the same
+/// classes: each state's class, the classes numbered in the order of their first
+/// states, and those first states.
+fn bisimilar_classes(delta: &[Vec<Vec<LdbaEdge>>]) -> (Vec<usize>, Vec<usize>) {
+    let n = delta.len();
+    let mut block: Vec<usize> = vec![0; n];
+    let mut count = 1;
+    loop {
+        let mut ids: HashMap<(usize, Signature), usize> = HashMap::new();
+        let next: Vec<usize> = (0..n)
+            .map(|q| {
+                let sig: Signature = delta[q]
+                    .iter()
+                    .map(|es| {
+                        let mut v: Vec<(usize, bool)> =
+                            es.iter().map(|e| (block[e.to], e.accepting)).collect();
+                        v.sort_unstable();
+                        v.dedup();
+                        v
+                    })
+                    .collect();
+                let k = ids.len();
+                *ids.entry((block[q], sig)).or_insert(k)
+            })
+            .collect();
+        let new_count = ids.len();
+        block = next;
+        if new_count == count {
+            break;
+        }
+        count = new_count;
+    }
+    // A class is numbered when its first state is met, so class b's first state
+    // is the b-th one found.
+    let mut order = Vec::with_capacity(count);
+    for (q, &b) in block.iter().enumerate() {
+        if b == order.len() {
+            order.push(q);
+        }
+    }
+    (block, order)
+}
 
 /// The strongly connected components of the graph on `0..n` with successors
 /// `succ`: `comp[v]` numbers the component of `v` (Tarjan's algorithm, without

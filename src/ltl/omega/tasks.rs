@@ -144,42 +144,8 @@ impl TaskLdba {
     /// Merges the states that behave alike (signature refinement, as
     /// [`Ldba::build`] merges), keeping each class's first state.
     fn merge(&mut self) {
-        let n = self.names.len();
-        let mut block = vec![0usize; n];
-        let mut count = 1;
-        loop {
-            let mut ids: HashMap<(usize, Signature), usize> = HashMap::new();
-            let next: Vec<usize> = (0..n)
-                .map(|q| {
-                    let sig = self.delta[q]
-                        .iter()
-                        .map(|es| {
-                            let mut v: Vec<(usize, bool)> =
-                                es.iter().map(|e| (block[e.to], e.accepting)).collect();
-                            v.sort_unstable();
-                            v.dedup();
-                            v
-                        })
-                        .collect();
-                    let k = ids.len();
-                    *ids.entry((block[q], sig)).or_insert(k)
-                })
-                .collect();
-            block = next;
-            if ids.len() == count {
-                break;
-            }
-            count = ids.len();
-        }
-        let mut first: Vec<Option<usize>> = vec![None; count];
-        let mut order = Vec::new();
-        for (q, &b) in block.iter().enumerate() {
-            if first[b].is_none() {
-                first[b] = Some(order.len());
-                order.push(q);
-            }
-        }
-        let new = |q: usize| first[block[q]].expect("every block has a first state");
+        let (class, order) = super::bisimilar_classes(&self.delta);
+        let new = |q: usize| class[q];
         self.delta = order
             .iter()
             .map(|&q| {
@@ -211,9 +177,6 @@ impl TaskLdba {
         }
     }
 }
-
-/// A state's transitions, class by class, as (block of the successor, accepting).
-type Signature = Vec<Vec<(usize, bool)>>;
 
 #[cfg(test)]
 mod tests {
