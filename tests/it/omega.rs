@@ -200,42 +200,18 @@ fn bad_automata_are_clear_errors() {
 
 #[test]
 fn what_is_not_learned_over_infinite_traces_is_refused() {
-    let e = fails(&[
-        "train",
-        "--semantics",
-        "ltl",
-        "--tasks",
-        "recurrence",
-        "--algo",
-        "hrl-e",
-        "--steps",
-        "10",
-    ]);
-    assert!(e.contains("HRL over limit-deterministic automata"), "{e}");
-    let e = fails(&[
-        "train",
-        "--semantics",
-        "ltl",
-        "--tasks",
-        "recurrence",
-        "--algo",
-        "dqn-l",
-        "--steps",
-        "10",
-    ]);
-    assert!(e.contains("with the tabular learner only"), "{e}");
-    let e = fails(&[
-        "train",
-        "--semantics",
-        "ltl",
-        "--tasks",
-        "recurrence",
-        "--world",
-        "zones",
-        "--steps",
-        "10",
-    ]);
-    assert!(e.contains("craft world only"), "{e}");
+    let cases = [
+        (["--algo", "hrl-e"], "HRL over limit-deterministic automata"),
+        (["--algo", "dqn-l"], "with the tabular learner only"),
+        (["--world", "zones"], "craft world only"),
+    ];
+    for (flags, said) in cases {
+        let mut args = vec!["train", "--semantics", "ltl", "--tasks", "recurrence"];
+        args.extend(flags);
+        args.extend(["--steps", "10"]);
+        let e = fails(&args);
+        assert!(e.contains(said), "{args:?}: {e}");
+    }
     let e = fails(&[
         "reproduce",
         "--semantics",
