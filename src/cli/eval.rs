@@ -333,18 +333,23 @@ fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
     Ok(())
 }
 
+/// The composition rule of a protocol evaluation on a `world` run, which runs
+/// every task (`--compose off` is refused).
+fn protocol_rule(a: &EvalArgs, world: &str) -> Result<Rule> {
+    match a.compose {
+        ComposeMode::Safe => Ok(Rule::Safe),
+        ComposeMode::Relaxed => Ok(Rule::Relaxed),
+        ComposeMode::Off => bail!(
+            "--compose off is for craft-world runs: a {world} run is evaluated by the \
+             protocol, every task run (composed where not covered)"
+        ),
+    }
+}
+
 /// `eval --tasks` on a letter-world run: the field's protocol, every episode on
 /// its own layout; with `--render text`, each task's first episode drawn.
 fn letter_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
-    let rule = match a.compose {
-        ComposeMode::Safe => Rule::Safe,
-        ComposeMode::Relaxed => Rule::Relaxed,
-        ComposeMode::Off => bail!(
-            "--compose off is for craft-world runs: a letter run is evaluated by the \
-             protocol, every task run (composed where not covered)"
-        ),
-    };
-    let opts = eval_options(a, rule)?;
+    let opts = eval_options(a, protocol_rule(a, "letter")?)?;
     let (r, first) = letter_eval(&a.load, tasks, a.map.as_deref(), opts)?;
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&r)?);
@@ -366,15 +371,7 @@ fn letter_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
 /// `eval --tasks` on a zones run: the field's protocol, every episode on its own
 /// layout, the uncovered tasks composed by rollouts.
 fn zones_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
-    let rule = match a.compose {
-        ComposeMode::Safe => Rule::Safe,
-        ComposeMode::Relaxed => Rule::Relaxed,
-        ComposeMode::Off => bail!(
-            "--compose off is for craft-world runs: a zones run is evaluated by the \
-             protocol, every task run (composed where not covered)"
-        ),
-    };
-    let opts = eval_options(a, rule)?;
+    let opts = eval_options(a, protocol_rule(a, "zones")?)?;
     let rcfg = zones_rollouts(a.depth, a.leaf_steps, a.interrupt_every);
     let r = zones_eval(&a.load, tasks, a.map.as_deref(), opts, rcfg)?;
     if a.json {

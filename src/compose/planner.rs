@@ -47,6 +47,17 @@ pub struct Episode {
 }
 
 impl Episode {
+    /// An episode before its first step: no step taken, no reward, and a
+    /// timeout unless the task is decided.
+    pub(super) fn start() -> Episode {
+        Episode {
+            outcome: Outcome::Timeout,
+            steps: 0,
+            reward: 0.0,
+            options: 0,
+        }
+    }
+
     /// Whether the task, now in automaton state `u`, is decided: then the
     /// outcome and, when satisfied, the reward at discount `gamma` are set.
     pub(super) fn decided(&mut self, u: StateId, gamma: f64) -> bool {
@@ -632,12 +643,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         }
         let cls = |l| self.automaton.class_of(l).map_or(NO_CLASS, |c| c as u32);
         let mut u = self.advance(u0, cls(label));
-        let mut ep = Episode {
-            outcome: Outcome::Timeout,
-            steps: 0,
-            reward: 0.0,
-            options: 0,
-        };
+        let mut ep = Episode::start();
         let g = self.cfg.gamma;
         loop {
             if ep.decided(u, g) {

@@ -43,7 +43,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 
-use super::{candidate_options, task_edges, ComposeConfig, Episode, ExitModel, Outcome, NO_CLASS};
+use super::{candidate_options, task_edges, ComposeConfig, Episode, ExitModel, NO_CLASS};
 use crate::algo::flat::member_subtask;
 use crate::algo::{Agent, Mode};
 use crate::env::zones::ZonesWorld;
@@ -620,12 +620,7 @@ impl<E: Snapshot> RolloutPlanner<E> {
             return Err(e);
         }
         let mut u = self.advance(q0, self.class(env));
-        let mut ep = Episode {
-            outcome: Outcome::Timeout,
-            steps: 0,
-            reward: 0.0,
-            options: 0,
-        };
+        let mut ep = Episode::start();
         let g = self.cfg.gamma;
         let every = self.rcfg.interrupt_every;
         let mut ended = false;

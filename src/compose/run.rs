@@ -376,18 +376,10 @@ impl Eval<'_> {
             value_of_steps(optimal, gamma)
         };
         let mut t = TaskOutcome {
-            formula: self.new.set.tasks[i].source.clone(),
             plan: "learned",
-            outcome: Outcome::NoPlan,
-            steps: None,
-            score: 0.0,
-            missing: Vec::new(),
-            satisfied: 0,
-            falsified: 0,
-            timeout: 0,
             optimal_steps: optimal,
-            planned_score: None,
             protocol: None,
+            ..protocol::blank(&self.new.set.tasks[i].source)
         };
         if self.new.matching.coverage(q0).covered() {
             self.run_learned(composer, &mut t, i, best)?;

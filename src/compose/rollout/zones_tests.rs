@@ -2,6 +2,7 @@
 //! drives at full command towards the nearest zone of colour `i`.
 
 use super::*;
+use crate::compose::Outcome;
 use crate::env::zones::{label_at, vocab, Colour, ZonesWorld};
 use crate::experiment::transfer::{match_subtasks_in, reparse_in, Matching};
 use crate::ltl::Store;

@@ -19,7 +19,8 @@ pub(super) fn eval_seeds(seed: u64, episodes: u32) -> Vec<u64> {
     (0..episodes).map(|_| rng.random()).collect()
 }
 
-/// A task of a protocol evaluation before its first episode.
+/// A task of an evaluation before its first episode (of the protocol's, which
+/// counts its episodes in `protocol`).
 pub(super) fn blank(source: &str) -> TaskOutcome {
     TaskOutcome {
         formula: source.to_string(),
