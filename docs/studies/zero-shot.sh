@@ -15,7 +15,8 @@
 #
 # Every run and every evaluation is skipped when its result exists, so the script
 # can be stopped and started again. SLIPS and EPISODES (at slip > 0) may be set;
-# EVAL puts the evaluations elsewhere than $OUT/eval (the runs stay read-only).
+# EVAL puts the evaluations elsewhere than $OUT/eval (the runs stay read-only);
+# EVAL_FLAGS passes flags to every composed evaluation (e.g. "--waypoints on").
 set -e
 L=${LPOPL:-target/release/lpopl}
 OUT=${OUT:-runs-zeroshot}
@@ -23,6 +24,7 @@ EVAL=${EVAL:-$OUT/eval}
 T=${TASKS:-tasks/zero-shot}
 SLIPS=${SLIPS:-0 0.2 0.4}
 EPISODES=${EPISODES:-20}
+EVAL_FLAGS=${EVAL_FLAGS:-}
 SHAPES="hard soft soft-strict mixed none"
 [ -f "$T/heldout-none.ltl" ] || python3 tasks/generate.py --zero-shot "$T" --seed 0
 
@@ -38,8 +40,9 @@ evaluate() {
             for rule in ${RULES:-safe relaxed}; do
                 f=$d/$rule-slip$slip-$shape.json
                 [ -s "$f" ] && continue
+                # shellcheck disable=SC2086
                 $L eval --load "$1" --tasks "$T/heldout-$shape.ltl" --compose $rule \
-                    --slip "$slip" --episodes $n --json > "$f.tmp" && mv "$f.tmp" "$f"
+                    --slip "$slip" --episodes $n $EVAL_FLAGS --json > "$f.tmp" && mv "$f.tmp" "$f"
             done
         done
     done

@@ -152,6 +152,7 @@ pub(crate) fn compose_config(gamma: f64, test_steps: u64) -> ComposeConfig {
         tolerance: 0.0,
         rule: Rule::Safe,
         interrupt: false,
+        waypoints: false,
     }
 }
 

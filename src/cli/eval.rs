@@ -63,6 +63,13 @@ pub struct EvalArgs {
     /// when an option ends (`off`). [default: on for letter runs, off for craft runs]
     #[arg(long, value_name = "on|off", value_parser = on_off, requires = "tasks")]
     interrupt: Option<bool>,
+    /// With --compose safe: also try the options that end at a label the task
+    /// ignores (waypoints), so that a plan may go by way of a letter or object the
+    /// task does not mention (`on`; on a zones run only where no plan progresses
+    /// without them), or only those whose exit is the task's progress (`off`).
+    /// [default: on for letter and zones runs, off for craft runs]
+    #[arg(long, value_name = "on|off", value_parser = on_off, requires = "tasks")]
+    waypoints: Option<bool>,
     /// With --tasks on a zones run: the options the planner looks ahead from the
     /// robot's state (each option's exit one rollout in a copy of the world).
     #[arg(long, default_value_t = 3, requires = "tasks")]
@@ -265,12 +272,16 @@ fn eval_options(a: &EvalArgs, rule: Rule) -> Result<EvalOptions> {
             a.tolerance
         );
     }
+    if rule == Rule::Relaxed && a.waypoints == Some(true) {
+        bail!("--waypoints on is for the safe rule's planner; --compose relaxed matches options by their guards");
+    }
     Ok(EvalOptions {
         rule,
         slip: a.slip,
         episodes: a.episodes,
         tolerance: a.tolerance,
         interrupt: a.interrupt,
+        waypoints: a.waypoints,
     })
 }
 
@@ -291,8 +302,16 @@ fn new_tasks(a: &EvalArgs, tasks: &str) -> Result<()> {
         }
         return Ok(());
     }
-    if a.slip.is_some() || a.episodes != 1 || a.tolerance != 0.0 || a.interrupt.is_some() {
-        bail!("--slip, --episodes, --tolerance and --interrupt need composition (--compose safe or relaxed)");
+    if a.slip.is_some()
+        || a.episodes != 1
+        || a.tolerance != 0.0
+        || a.interrupt.is_some()
+        || a.waypoints.is_some()
+    {
+        bail!(
+            "--slip, --episodes, --tolerance, --interrupt and --waypoints need composition \
+             (--compose safe or relaxed)"
+        );
     }
     let z = zero_shot(&a.load, tasks, a.map.as_deref())?;
     if a.json {

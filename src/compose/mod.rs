@@ -115,6 +115,12 @@ pub struct ComposeConfig {
     /// interrupted plan is worth at least what the committed one is.
     /// [default: false]
     pub interrupt: bool,
+    /// Under the safe rule, whether options that end at a label the task ignores
+    /// (waypoints, [`candidate_options`]) are tried beside those whose exit is the
+    /// task's progress: a plan may then go by way of a letter the task does not
+    /// mention. With exact exit models the plan is worth at least what it is
+    /// without them. [default: false]
+    pub waypoints: bool,
 }
 
 impl Default for ComposeConfig {
@@ -125,6 +131,7 @@ impl Default for ComposeConfig {
             tolerance: 0.0,
             rule: Rule::Safe,
             interrupt: false,
+            waypoints: false,
         }
     }
 }

@@ -221,7 +221,7 @@ impl<'a, W: Model, G: Greedy> Composer<'a, W, G> {
         if let Some(c) = self.candidates.get(&u) {
             return c.clone();
         }
-        let c = candidate_options(self.automaton, &self.options, u);
+        let c = candidate_options(self.automaton, &self.options, u, self.cfg.waypoints);
         self.candidates.insert(u, c.clone());
         c
     }

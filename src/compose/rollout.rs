@@ -493,8 +493,26 @@ impl<E: Snapshot> RolloutPlanner<E> {
     /// Plans from (u, s), `s` a sampled state ([`RolloutPlanner::state_of`]):
     /// the pairs up to [`RolloutConfig::depth`] options ahead, their exit models
     /// (estimated where not cached) and their values; returns the value of
-    /// (u, s).
+    /// (u, s). With [`ComposeConfig::waypoints`], the options that end at a
+    /// waypoint are tried only where the others give no plan: each spends one
+    /// option of the lookahead without progressing the task, so among plans that
+    /// progress they would crowd the depth out.
     pub fn plan(&mut self, greedy: &mut impl EnvGreedy<E>, u: StateId, s: usize) -> Result<f64> {
+        let v = self.plan_tree(greedy, u, s, false)?;
+        if v > 0.0 || !self.cfg.waypoints {
+            return Ok(v);
+        }
+        self.plan_tree(greedy, u, s, true)
+    }
+
+    /// [`RolloutPlanner::plan`] with or without the waypoint options.
+    fn plan_tree(
+        &mut self,
+        greedy: &mut impl EnvGreedy<E>,
+        u: StateId,
+        s: usize,
+        waypoints: bool,
+    ) -> Result<f64> {
         if u == Automaton::TRUE {
             return Ok(1.0);
         }
@@ -528,7 +546,7 @@ impl<E: Snapshot> RolloutPlanner<E> {
                 continue;
             }
             let mut options = Vec::new();
-            for o in candidate_options(&self.automaton, &self.options, u) {
+            for o in candidate_options(&self.automaton, &self.options, u, waypoints) {
                 let i = self.model_id(greedy, o, u, s)?;
                 let m = &self.models[i as usize];
                 if m.falsify > self.cfg.tolerance {

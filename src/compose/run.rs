@@ -125,14 +125,21 @@ pub struct EvalOptions {
     /// ([`ComposeConfig::interrupt`]). [default: the world's: on in the letter
     /// world, off in the craft world, where the zero-shot studies ran without]
     pub interrupt: Option<bool>,
+    /// Whether options that end at a label the task ignores are tried too
+    /// ([`ComposeConfig::waypoints`]; the zones world's rollout planner tries
+    /// them only where the others give no plan). [default: the world's: on in the
+    /// letter and zones worlds, off in the craft world, where the zero-shot
+    /// studies ran without]
+    pub waypoints: Option<bool>,
 }
 
 impl EvalOptions {
-    /// These options with `interrupt` set to `on` where it is not given (each
-    /// world's default).
-    fn interrupting_by_default(self, on: bool) -> EvalOptions {
+    /// These options with `interrupt` and `waypoints` set to `on` where they are
+    /// not given (each world's defaults).
+    fn world_defaults(self, interrupt: bool, waypoints: bool) -> EvalOptions {
         EvalOptions {
-            interrupt: Some(self.interrupt.unwrap_or(on)),
+            interrupt: Some(self.interrupt.unwrap_or(interrupt)),
+            waypoints: Some(self.waypoints.unwrap_or(waypoints)),
             ..self
         }
     }
@@ -146,6 +153,7 @@ impl EvalOptions {
             tolerance: self.tolerance,
             rule: self.rule,
             interrupt: self.interrupt == Some(true),
+            waypoints: self.waypoints == Some(true),
         }
     }
 }
@@ -249,6 +257,8 @@ pub struct ComposeReport {
     /// Whether options were interrupted ([`EvalOptions::interrupt`]; on a zones
     /// run, whether every K steps, `--interrupt-every`).
     pub interrupt: bool,
+    /// Whether options could end at waypoints ([`EvalOptions::waypoints`]).
+    pub waypoints: bool,
     /// Episodes per task.
     pub episodes: u32,
     /// Every task, in file order.
@@ -299,7 +309,7 @@ pub fn compose_eval(
 ) -> Result<ComposeReport> {
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
-    let opts = opts.interrupting_by_default(false);
+    let opts = opts.world_defaults(false, false);
     let (cfg, mut setup, mut agent) = load_agent(dir, map)?;
     let env = with_slip(setup.problem.env.clone(), opts.slip)?;
     let new = match_new_tasks(&cfg, &mut setup, &env, tasks, dir)?;
@@ -587,6 +597,7 @@ fn report(
         rule: opts.rule,
         slip,
         interrupt: opts.interrupt == Some(true),
+        waypoints: opts.waypoints == Some(true),
         episodes: opts.episodes,
         satisfied,
         falsified: sum(|t| t.falsified),

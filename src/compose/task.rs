@@ -8,22 +8,48 @@ use crate::ltl::{Automaton, StateId};
 
 /// The options of `options` tried at task state `u` (see [`Composer::candidates`]).
 ///
+/// An option is tried when its own formula changes only on labels that move the
+/// task too, and some label that moves the task on (not to `false`) moves it: its
+/// exit is the task's progress. With `waypoints`, so is an option whose formula
+/// changes only on labels that move the task or on labels the task ignores where
+/// it becomes `true` (at least one such): it ends at a *waypoint*, a place the
+/// task does not care about, from which another option goes on (`F g` before `F
+/// h` when the way to `h` through `g` avoids what the task forbids).
+///
 /// [`Composer::candidates`]: super::Composer::candidates
-pub fn candidate_options(automaton: &Automaton, options: &[StateId], u: StateId) -> Vec<StateId> {
+pub fn candidate_options(
+    automaton: &Automaton,
+    options: &[StateId],
+    u: StateId,
+    waypoints: bool,
+) -> Vec<StateId> {
     let a = automaton;
-    let moving: Vec<usize> = (0..a.classes().len())
+    let classes = 0..a.classes().len();
+    let moving: Vec<usize> = classes
+        .clone()
         .filter(|&c| {
             let v = a.next(u, c);
             v != u && v != Automaton::FALSE
         })
         .collect();
+    let progress = |o: StateId| {
+        moving.iter().any(|&c| a.next(o, c) != o)
+            && classes
+                .clone()
+                .all(|c| a.next(o, c) == o || a.next(u, c) != u)
+    };
+    // Ends true on a label the task ignores.
+    let ends_aside = |o: StateId, c: usize| a.next(o, c) == Automaton::TRUE && a.next(u, c) == u;
+    let waypoint = |o: StateId| {
+        classes.clone().any(|c| ends_aside(o, c))
+            && classes
+                .clone()
+                .all(|c| a.next(o, c) == o || a.next(u, c) != u || ends_aside(o, c))
+    };
     options
         .iter()
         .copied()
-        .filter(|&o| {
-            moving.iter().any(|&c| a.next(o, c) != o)
-                && (0..a.classes().len()).all(|c| a.next(o, c) == o || a.next(u, c) != u)
-        })
+        .filter(|&o| progress(o) || (waypoints && waypoint(o)))
         .collect()
 }
 

@@ -422,3 +422,57 @@ fn plans_agree_with_value_iteration_over_forward_exit_models_on_a_cyclic_task() 
         assert!(positive > 5, "tol {tolerance}: {positive}");
     }
 }
+
+/// From 0, action 0 goes through iron (1) to the toolshed (2), action 1 to grass
+/// (3), then by 4 to the toolshed; every other state has one way on.
+fn through_grass() -> Toy {
+    let labels = vec![
+        Label::EMPTY,
+        label(&[craft::GOT_IRON]),
+        label(&[craft::USED_TOOLSHED]),
+        label(&[craft::GOT_GRASS]),
+        Label::EMPTY,
+    ];
+    let to = |t: usize| vec![vec![(t, 1.0)], vec![(t, 1.0)]];
+    let next = vec![
+        vec![vec![(1, 1.0)], vec![(3, 1.0)]],
+        to(2),
+        to(2),
+        to(4),
+        to(2),
+    ];
+    Toy { labels, next }
+}
+
+#[test]
+fn a_waypoint_the_task_ignores_opens_a_plan_no_progressing_option_has() {
+    let w = through_grass();
+    let old = ["F used_toolshed", "F got_grass"];
+    let new = ["!got_iron U used_toolshed"];
+    let (a, learned, new_q) = automaton(&w.labels, &old, &new);
+    let (toolshed, grass) = (a.tasks()[0], a.tasks()[1]);
+    // The toolshed's member goes the short way, through iron; the grass's to grass.
+    let table = || Table(vec![vec![0; 5], vec![1; 5]]);
+    let u = a.step(new_q[0], w.labels[0]).unwrap();
+    let cfg = ComposeConfig::default();
+    assert_eq!(
+        candidate_options(&a, &[toolshed, grass], u, false),
+        vec![toolshed]
+    );
+    assert_eq!(
+        candidate_options(&a, &[toolshed, grass], u, true),
+        vec![toolshed, grass]
+    );
+    let mut c = Composer::new(&w, &a, &learned, table(), cfg);
+    assert_eq!(c.plan(u, 0), 0.0, "the only progressing option passes iron");
+    let cfg = ComposeConfig {
+        waypoints: true,
+        ..cfg
+    };
+    let mut c = Composer::new(&w, &a, &learned, table(), cfg);
+    // Grass at step 1, then the toolshed at step 3: γ².
+    let v = c.plan(u, 0);
+    assert!((v - 0.9f64.powi(2)).abs() < 1e-12, "{v}");
+    assert_eq!(c.choice(u, 0), Some(grass));
+    assert_eq!(c.choice(u, 3), Some(toolshed));
+}

@@ -284,6 +284,42 @@ fn the_shipped_agent_composes_new_tasks_on_layouts_it_never_saw() {
 }
 
 #[test]
+fn waypoints_never_lengthen_a_plan_and_bring_the_fifth_task_to_its_optimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = dir.path().join("fifth.ltl");
+    // The fifth benchmark task: its shortest paths reach `h` avoiding `a`-`d`,
+    // which no member does alone; by way of a letter the task ignores they do.
+    fs::write(
+        &tasks,
+        "((a | b | c | d) -> F (e & F (f & F g))) U (h & F i)\n",
+    )
+    .unwrap();
+    let agent = shipped();
+    let eval = |waypoints: Option<&str>| {
+        let mut args = vec!["eval", "--load", &agent[..], "--tasks", path(&tasks)];
+        args.extend(["--episodes", "30", "--json"]);
+        if let Some(w) = waypoints {
+            args.extend(["--waypoints", w]);
+        }
+        let v: serde_json::Value = serde_json::from_str(&stdout(&args)).unwrap();
+        v
+    };
+    let (on, off) = (eval(None), eval(Some("off")));
+    assert_eq!(on["waypoints"], true, "the letter world's default");
+    assert_eq!(off["waypoints"], false);
+    let f = |v: &serde_json::Value, key: &str| v["tasks"][0][key].as_f64().unwrap();
+    assert_eq!(f(&on, "success"), 1.0);
+    // More options under exact exit models: a plan worth at least as much from
+    // every cell; on these episodes, runs no longer either.
+    assert!(f(&on, "mean_score") >= f(&off, "mean_score"), "{on} {off}");
+    assert!(f(&on, "mean_steps") <= f(&off, "mean_steps"), "{on} {off}");
+    assert!(
+        f(&on, "mean_steps") <= 1.05 * f(&on, "optimal_mean_steps"),
+        "{on}"
+    );
+}
+
+#[test]
 fn a_run_reads_back_from_its_weights_alone_as_from_its_whole_state() {
     let dir = tempfile::tempdir().unwrap();
     let train = dir.path().join("prim.ltl");

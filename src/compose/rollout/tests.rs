@@ -184,7 +184,7 @@ fn in_a_deterministic_world_the_rollouts_give_the_exact_exit_model() {
     let mut p = RolloutPlanner::new(a.clone(), m.learned.clone(), cfg, rcfg);
     let s = p.state_of(&world).unwrap();
     let u = m.new[0];
-    for o in candidate_options(a, &p.options.clone(), u) {
+    for o in candidate_options(a, &p.options.clone(), u, false) {
         let est = p.model(&mut Walk, o, u, s).unwrap().clone();
         let exact = exit_model(
             &world,
@@ -226,6 +226,7 @@ fn under_slip_the_estimate_is_near_the_exact_distribution_and_repeats_per_seed()
             .filter(|&q| m.learned[q].is_some())
             .collect::<Vec<_>>(),
         u,
+        false,
     )[0];
     let exact = exit_model(
         &world,

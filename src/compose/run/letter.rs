@@ -57,7 +57,7 @@ pub fn letter_eval(
 ) -> Result<(super::ComposeReport, Vec<LetterEpisode>)> {
     let start = Instant::now();
     ensure!(opts.episodes >= 1, "--episodes must be at least 1");
-    let opts = opts.interrupting_by_default(true);
+    let opts = opts.world_defaults(true, true);
     ensure!(
         opts.slip.is_none(),
         "--slip is for craft-world runs: the letter world's moves are deterministic"

@@ -75,6 +75,7 @@ pub fn zones_eval(
         );
     }
     ensure!(rcfg.depth >= 1, "--depth must be at least 1");
+    let opts = opts.world_defaults(false, true);
     let (cfg, mut setup, mut agent) = load_agent_in(&Zones, dir, |cfg| {
         if let Some(m) = map {
             evaluate_on(cfg, m);
