@@ -10,6 +10,7 @@
 #                                       # the benchmark tasks at HELDOUT episodes
 #   sh docs/studies/letter.sh small     # SEEDS at SMALL_STEPS (400000) with the smaller family
 #                                       # letter-train (156 primitives), the benchmark tasks
+#                                       # (planned without waypoints, as first measured)
 #   sh docs/studies/letter.sh table     # the tables of docs/benchmarks.md, and its figure
 #
 # A run of fewer steps is the beginning of a longer run of the same seed (the
@@ -47,10 +48,12 @@ protocol() {
     evaluate "$1" "$T/nonmyopic.ltl" "$HELDOUT" "$2/heldout-nonmyopic.json"
 }
 
-# evaluate RUN FILE EPISODES OUT.json, unless OUT.json exists.
+# evaluate RUN FILE EPISODES OUT.json [FLAGS...], unless OUT.json exists.
 evaluate() {
     [ -s "$4" ] && return
-    $L eval --load "$1" --tasks "$2" --episodes "$3" --json > "$4.tmp" && mv "$4.tmp" "$4"
+    r=$1 t=$2 n=$3 o=$4
+    shift 4
+    $L eval --load "$r" --tasks "$t" --episodes "$n" "$@" --json > "$o.tmp" && mv "$o.tmp" "$o"
 }
 
 case "$1" in
@@ -62,7 +65,8 @@ small)
     for s in $SEEDS; do
         train "$OUT/runs/f156-seed$s" "$s" "$SMALL_STEPS" --tasks letter-train
         mkdir -p "$OUT/eval/f156-seed$s"
-        evaluate "$OUT/runs/f156-seed$s" tasks/letter-bench.ltl "$EPISODES" "$OUT/eval/f156-seed$s/bench.json"
+        evaluate "$OUT/runs/f156-seed$s" tasks/letter-bench.ltl "$EPISODES" "$OUT/eval/f156-seed$s/bench.json" \
+            --waypoints off
     done ;;
 curve)
     for n in $CURVE_STEPS; do
