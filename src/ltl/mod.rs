@@ -42,8 +42,8 @@ pub use cosafe::Names;
 pub use error::{ErrorKind, LtlError};
 pub use formula::{Display, FormulaId, Node, Semantics, Store, TraceStatus};
 pub use omega::{
-    lasso_satisfies, HoaError, Lasso, Ldba, LdbaEdge, LdbaError, LdbaState, TaskLdba, MAX_GUESSED,
-    MAX_LDBA_PROPS, MAX_LDBA_STATES,
+    lasso_satisfies, HoaError, Lasso, Ldba, LdbaEdge, LdbaError, LdbaState, NotCovered, TaskLdba,
+    MAX_GUESSED, MAX_LDBA_PROPS, MAX_LDBA_STATES,
 };
 pub use parse::{parse, Ast, BinOp, Spanned, UnOp, MAX_DEPTH, MAX_PARENS};
 pub use tasks::{Task, TaskError, TaskSet, BUILTIN};

@@ -111,6 +111,13 @@ impl Ldba {
     /// `known`, its propositions must be names of that vocabulary. The automaton
     /// must be limit-deterministic ([`Ldba::check_limit_deterministic`]).
     pub fn from_hoa(text: &str, known: Option<&Vocab>) -> Result<Ldba, HoaError> {
+        let head = text.trim_start();
+        if !(head.starts_with("HOA:") || head.starts_with("/*")) {
+            return Err(HoaError {
+                line: 1 + text[..text.len() - head.len()].matches('\n').count(),
+                message: "not an HOA file: it must start with `HOA: v1`".into(),
+            });
+        }
         let toks = tokenize(text)?;
         let mut r = Reader {
             toks,
@@ -119,6 +126,16 @@ impl Ldba {
         };
         let header = r.header(known)?;
         r.body(header)
+    }
+
+    /// The `name:` of an HOA file's header, if it has one (and its header reads).
+    pub fn hoa_name(text: &str) -> Option<String> {
+        let toks = tokenize(text).ok()?;
+        let body = toks.iter().position(|(t, _)| *t == Tok::Body)?;
+        toks[..body].windows(2).find_map(|w| match w {
+            [(Tok::Header(h), _), (Tok::Str(s), _)] if h == "name" => Some(s.clone()),
+            _ => None,
+        })
     }
 }
 

@@ -33,7 +33,7 @@ use thiserror::Error;
 
 pub use hoa::HoaError;
 pub use lasso::{lasso_satisfies, Lasso};
-pub use tasks::TaskLdba;
+pub use tasks::{NotCovered, TaskLdba};
 
 /// The most states an automaton built by [`Ldba::build`] may have before the
 /// construction stops with [`LdbaError::TooManyStates`].
@@ -214,6 +214,20 @@ impl Ldba {
         Ok(())
     }
 
+    /// Removes the states from which no accepting run starts and merges bisimilar
+    /// states (as [`Ldba::build`] does), for an automaton read from a file: the
+    /// language stays the same. An automaton with neither (one [`Ldba::build`]
+    /// made, written and read back) stays exactly as it is, its states in their
+    /// order.
+    pub fn reduce(&mut self) {
+        let comp = sccs(self.states.len(), |q| self.all_successors(q));
+        if self.live_states(&comp).iter().any(|&l| !l) {
+            self.trim();
+        }
+        self.merge();
+        self.mark_accepting_part();
+    }
+
     /// Marks as the accepting part the states reachable from a cycle through an
     /// accepting transition.
     fn mark_accepting_part(&mut self) {
@@ -273,32 +287,7 @@ impl Ldba {
     fn trim(&mut self) {
         let n = self.states.len();
         let comp = sccs(n, |q| self.all_successors(q));
-        let mut live = vec![false; n];
-        for q in 0..n {
-            if self.delta[q]
-                .iter()
-                .flatten()
-                .any(|e| e.accepting && comp[e.to] == comp[q])
-            {
-                live[q] = true;
-            }
-        }
-        // Backward closure: a state is live when a successor is.
-        let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for q in 0..n {
-            for r in self.all_successors(q) {
-                preds[r].push(q);
-            }
-        }
-        let mut stack: Vec<usize> = (0..n).filter(|&q| live[q]).collect();
-        while let Some(r) = stack.pop() {
-            for &q in &preds[r] {
-                if !live[q] {
-                    live[q] = true;
-                    stack.push(q);
-                }
-            }
-        }
+        let live = self.live_states(&comp);
         let mut order: Vec<usize> = self.initial.iter().copied().filter(|&q| live[q]).collect();
         if order.is_empty() {
             order.push(self.initial[0]);
@@ -320,6 +309,38 @@ impl Ldba {
         }
         self.renumber(&order, &new);
         self.initial = initial.iter().map(|&q| new[q].unwrap()).collect();
+    }
+
+    /// Which states start an accepting run: those from which a cycle through an
+    /// accepting transition is reachable (`comp`: the strongly connected
+    /// components).
+    fn live_states(&self, comp: &[usize]) -> Vec<bool> {
+        let n = self.states.len();
+        let mut live: Vec<bool> = (0..n)
+            .map(|q| {
+                self.delta[q]
+                    .iter()
+                    .flatten()
+                    .any(|e| e.accepting && comp[e.to] == comp[q])
+            })
+            .collect();
+        // Backward closure: a state is live when a successor is.
+        let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for q in 0..n {
+            for r in self.all_successors(q) {
+                preds[r].push(q);
+            }
+        }
+        let mut stack: Vec<usize> = (0..n).filter(|&q| live[q]).collect();
+        while let Some(r) = stack.pop() {
+            for &q in &preds[r] {
+                if !live[q] {
+                    live[q] = true;
+                    stack.push(q);
+                }
+            }
+        }
+        live
     }
 
     /// Keeps the states `order` (old numbers), `new[old]` being their new numbers;

@@ -10,6 +10,8 @@
 
 use std::collections::HashMap;
 
+use thiserror::Error;
+
 use super::{Ldba, LdbaEdge, LdbaError};
 use crate::ltl::{FormulaId, Label, Prop, Store, Vocab};
 
@@ -39,9 +41,8 @@ impl TaskLdba {
         formulas: &[FormulaId],
         labels: &[Label],
     ) -> Result<TaskLdba, LdbaError> {
-        let mut t = TaskLdba::side_by_side(store, vocab, formulas, labels)?;
-        t.merge();
-        Ok(t)
+        let ldbas = build_all(store, vocab, formulas)?;
+        Ok(TaskLdba::merged(&ldbas, vocab, labels))
     }
 
     /// Like [`TaskLdba::build`], without merging: every task keeps its own states
@@ -55,32 +56,66 @@ impl TaskLdba {
         formulas: &[FormulaId],
         labels: &[Label],
     ) -> Result<TaskLdba, LdbaError> {
-        let mask = formulas
-            .iter()
-            .fold(Label::EMPTY, |m, &f| Label(m.0 | store.props(f).0));
+        let ldbas = build_all(store, vocab, formulas)?;
+        Ok(TaskLdba::apart(&ldbas, vocab, labels))
+    }
+
+    /// The automaton of tasks given as automata (one task each, their
+    /// propositions names of `vocab`: those of no proposition of `vocab` never
+    /// hold), states that behave alike merged, as [`TaskLdba::build`] does.
+    pub fn merged(ldbas: &[Ldba], vocab: &Vocab, labels: &[Label]) -> TaskLdba {
+        let mut t = TaskLdba::apart(ldbas, vocab, labels);
+        t.merge();
+        t
+    }
+
+    /// Like [`TaskLdba::merged`], without merging (as [`TaskLdba::side_by_side`]).
+    pub fn apart(ldbas: &[Ldba], vocab: &Vocab, labels: &[Label]) -> TaskLdba {
+        let mask = ldbas.iter().fold(Label::EMPTY, |m, a| {
+            a.props()
+                .iter()
+                .filter_map(|p| vocab.lookup(p))
+                .fold(m, |m, p| m.with(p))
+        });
         let mut classes: Vec<Label> = labels.iter().map(|l| l.restrict(mask)).collect();
         classes.sort_unstable();
         classes.dedup();
-        let mut names = Vec::new();
-        let mut accepting_part = Vec::new();
-        let mut tasks = Vec::new();
-        let mut delta: Vec<Vec<Vec<LdbaEdge>>> = Vec::new();
-        for &f in formulas {
-            let ldba = Ldba::build(store, vocab, f)?;
-            let props: Vec<Option<Prop>> = ldba.props().iter().map(|p| vocab.lookup(p)).collect();
-            let letter = |l: Label| {
-                props
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, p)| p.is_some_and(|p| l.contains(p)))
-                    .fold(0usize, |acc, (i, _)| acc | 1 << i)
-            };
-            let base = names.len();
-            tasks.push(ldba.initial().iter().map(|&q| base + q).collect());
-            for (q, s) in ldba.states().iter().enumerate() {
-                names.push(s.name.clone());
-                accepting_part.push(s.accepting_part);
-                let row = classes
+        let mut t = TaskLdba {
+            names: Vec::new(),
+            accepting_part: Vec::new(),
+            tasks: Vec::new(),
+            mask,
+            class_of: classes.iter().enumerate().map(|(i, &c)| (c, i)).collect(),
+            classes,
+            delta: Vec::new(),
+        };
+        for ldba in ldbas {
+            let base = t.names.len();
+            t.tasks
+                .push(ldba.initial().iter().map(|&q| base + q).collect());
+            t.delta.extend(t.rows(ldba, vocab, base));
+            for s in ldba.states() {
+                t.names.push(s.name.clone());
+                t.accepting_part.push(s.accepting_part);
+            }
+        }
+        t
+    }
+
+    /// The transitions of every state of `ldba` on each class, its states numbered
+    /// from `base`.
+    fn rows(&self, ldba: &Ldba, vocab: &Vocab, base: usize) -> Vec<Vec<Vec<LdbaEdge>>> {
+        let props: Vec<Option<Prop>> = ldba.props().iter().map(|p| vocab.lookup(p)).collect();
+        let letter = |l: Label| {
+            props
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| p.is_some_and(|p| l.contains(p)))
+                .fold(0usize, |acc, (i, _)| acc | 1 << i)
+        };
+        (0..ldba.states().len())
+            .map(|q| {
+                self.classes
                     .iter()
                     .map(|&c| {
                         let es = ldba.successors(q, letter(c)).iter();
@@ -90,20 +125,46 @@ impl TaskLdba {
                         })
                         .collect()
                     })
-                    .collect();
-                delta.push(row);
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The states of this automaton that the task `ldba` starts in, each of its
+    /// initial states matched with one that behaves alike on every class (the
+    /// same acceptance, letter by letter, into states that behave alike: the same
+    /// language over the environment's labels), so that a policy over these states
+    /// runs it as it is. `ldba` is read over this automaton's classes: a
+    /// proposition of none of its tasks is not told apart, and refused.
+    ///
+    /// # Errors
+    /// [`NotCovered`]: a proposition of `ldba` that none of the tasks reads, or an
+    /// initial state that behaves as no state here.
+    pub fn cover(&self, ldba: &Ldba, vocab: &Vocab) -> Result<Vec<usize>, NotCovered> {
+        for p in ldba.props() {
+            if !vocab.lookup(p).is_some_and(|p| self.mask.contains(p)) {
+                return Err(NotCovered::Prop(p.clone()));
             }
         }
-        let class_of = classes.iter().enumerate().map(|(i, &c)| (c, i)).collect();
-        Ok(TaskLdba {
-            names,
-            accepting_part,
-            tasks,
-            mask,
-            classes,
-            class_of,
-            delta,
-        })
+        let n = self.num_states();
+        let mut delta = self.delta.clone();
+        delta.extend(self.rows(ldba, vocab, n));
+        let (class, _) = super::bisimilar_classes(&delta);
+        ldba.initial()
+            .iter()
+            .map(|&q| {
+                (0..n)
+                    .find(|&r| class[r] == class[n + q])
+                    .ok_or_else(|| NotCovered::State(ldba.states()[q].name.clone()))
+            })
+            .collect()
+    }
+
+    /// The automaton with `tasks` (the initial states of each, states of this
+    /// automaton, as [`TaskLdba::cover`] finds them) instead of its own.
+    pub fn with_tasks(mut self, tasks: Vec<Vec<usize>>) -> TaskLdba {
+        self.tasks = tasks;
+        self
     }
 
     /// The number of states (sub-tasks).
@@ -178,6 +239,29 @@ impl TaskLdba {
     }
 }
 
+/// Why a task's automaton is not run over a [`TaskLdba`] ([`TaskLdba::cover`]).
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+pub enum NotCovered {
+    /// A proposition that none of the tasks reads.
+    #[error("it reads `{0}`, which none of the tasks does")]
+    Prop(String),
+    /// An initial state that behaves as none of the states.
+    #[error("its initial state `{0}` behaves as none of the sub-tasks")]
+    State(String),
+}
+
+/// The automaton of each formula.
+fn build_all(
+    store: &mut Store,
+    vocab: &Vocab,
+    formulas: &[FormulaId],
+) -> Result<Vec<Ldba>, LdbaError> {
+    formulas
+        .iter()
+        .map(|&f| Ldba::build(store, vocab, f))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -233,5 +317,31 @@ mod tests {
         assert_eq!(jumps.len(), 2);
         let acc = jumps.iter().find(|e| e.to != q).unwrap().to;
         assert!(both.successors(acc, b).is_empty());
+    }
+
+    #[test]
+    fn an_automaton_that_behaves_as_a_task_is_covered() {
+        let (t, v) = build(&["GF a & GF b", "FG a"], &["", "a", "b"]);
+        let mut store = Store::with_semantics(Semantics::Ltl);
+        let mut vocab = v.clone();
+        let mut ldba = |f: &str| {
+            let f = parse_formula(f, &mut Names::Infer(&mut vocab), &mut store).unwrap();
+            Ldba::build(&mut store, &v, f).unwrap()
+        };
+        // The same formula, and a later state of the first task's: covered.
+        assert_eq!(t.cover(&ldba("GF a & GF b"), &v), Ok(t.tasks()[0].clone()));
+        assert_eq!(t.cover(&ldba("FG a"), &v), Ok(t.tasks()[1].clone()));
+        // `GF a` alone is no state of either.
+        assert!(matches!(
+            t.cover(&ldba("GF a"), &v),
+            Err(NotCovered::State(_))
+        ));
+        let (only_a, _) = build(&["GF a"], &["", "a", "b"]);
+        assert_eq!(
+            only_a.cover(&ldba("GF b"), &v),
+            Err(NotCovered::Prop("b".into()))
+        );
+        let moved = t.clone().with_tasks(vec![t.tasks()[1].clone()]);
+        assert_eq!(moved.tasks(), &t.tasks()[1..]);
     }
 }

@@ -269,3 +269,29 @@ fn hoa_errors_name_the_line() {
     assert_eq!(e.line, 9, "{e}");
     assert!(e.to_string().contains("alternation"), "{e}");
 }
+
+#[test]
+fn reducing_a_written_automaton_keeps_it_and_trims_a_read_one() {
+    let mut rng = Rng(11);
+    for _ in 0..100 {
+        let text = formula(&mut rng, 4);
+        let (a, _) = build(&text).unwrap();
+        let hoa = a.to_hoa(&text);
+        assert_eq!(Ldba::hoa_name(&hoa).as_deref(), Some(text.as_str()));
+        let mut b = Ldba::from_hoa(&hoa, None).unwrap();
+        b.reduce();
+        assert_eq!(b, a, "{text}");
+    }
+    // `G F a` in two copies of one state, after a start that may go to a dead sink.
+    let hoa = "HOA: v1\nStates: 4\nStart: 2\nAP: 1 \"a\"\nAcceptance: 1 Inf(0)\n--BODY--\n\
+               State: 0\n[0] 1 {0}\n[!0] 0\nState: 1\n[0] 0 {0}\n[!0] 1\n\
+               State: 2\n[t] 0\n[t] 3\nState: 3\n[t] 3\n--END--\n";
+    assert_eq!(Ldba::hoa_name(hoa), None);
+    let mut c = Ldba::from_hoa(hoa, None).unwrap();
+    assert_eq!(c.states().len(), 4);
+    c.reduce();
+    assert_eq!(c.states().len(), 2);
+    assert_eq!(c.num_accepting_part(), 1);
+    assert!(c.accepts_lasso(&[0], &[1, 0]));
+    assert!(!c.accepts_lasso(&[1], &[0]));
+}
