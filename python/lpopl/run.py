@@ -71,8 +71,10 @@ def train(**options: Any) -> Run:
       (``"dqn"``, the paper's, or ``"tabular"``), ``tasks`` (a built-in set or a
       task file), ``map`` (0–9 or a map file), ``seed``, ``steps``,
       ``test_every``, ``checkpoint_every``, ``threads``, ``slip``, ``alpha``,
-      ``q_init``, ``semantics`` (``"cosafe"``, the paper's, or ``"ltlf"``,
-      ``train.semantics``): each sets one key of the configuration;
+      ``q_init``, ``semantics`` (``"cosafe"``, the paper's, ``"ltlf"`` or
+      ``"ltl"``, ``train.semantics``), ``automaton`` (with ``semantics="ltl"``:
+      an HOA file or a list of them, tasks given as limit-deterministic Büchi
+      automata, ``automata``): each sets one key of the configuration;
     - ``config``: a settings file (path) in the schema of ``config.toml``, or a
       dict of the same keys (``{"dqn": {"bank": {"hidden": [64, 64, 64]}}}``);
     - ``preset``: ``"paper"`` (the defaults) or ``"public-code"``;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 
+use lpopl::algo::Tasks;
 use lpopl::algo::{normalise, run_episode};
 use lpopl::compose::run::{
     compose_eval, letter_eval, zones_eval, zones_rollouts, ComposeReport, EvalOptions,
@@ -15,11 +16,12 @@ use lpopl::env::letter::{self, LetterWorld};
 use lpopl::env::zones::{draw_path, ZonesWorld};
 use lpopl::env::Env;
 use lpopl::experiment::letter::Letter;
+use lpopl::experiment::omega;
 use lpopl::experiment::saved::{load_agent, load_agent_in};
 use lpopl::experiment::transfer::zero_shot;
 use lpopl::experiment::world::{BoxedAgent, Setup};
 use lpopl::experiment::zones::{evaluate_on, Zones};
-use lpopl::run::{RunConfig, WorldKind};
+use lpopl::run::{read_automata, AutomatonTask, RunConfig, WorldKind};
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -36,6 +38,12 @@ pub struct EvalArgs {
     /// (LPOPL only).
     #[arg(long, value_name = "FILE")]
     tasks: Option<String>,
+    /// On a run trained under `--semantics ltl`: evaluate on this task instead of
+    /// the training ones, a limit-deterministic Büchi automaton in an HOA file
+    /// (repeatable; with --tasks, both), zero-shot: refused unless each initial
+    /// state behaves as a sub-task the run learned.
+    #[arg(long, value_name = "FILE.hoa")]
+    automaton: Vec<PathBuf>,
     /// Print the result as JSON (with --tasks, or on a run trained under
     /// `--semantics ltl`).
     #[arg(long)]
@@ -132,6 +140,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if run.train.semantics == lpopl::ltl::Semantics::Ltl {
         return omega_run(&a, &run);
     }
+    refuse_automaton(&a, &run)?;
     if a.json && a.tasks.is_none() {
         bail!("--json goes with --tasks, or with a run trained under --semantics ltl");
     }
@@ -460,16 +469,36 @@ fn print_composed(r: &ComposeReport) {
     );
 }
 
+/// `--automaton` on a run not trained under `--semantics ltl`: refused.
+fn refuse_automaton(a: &EvalArgs, run: &RunConfig) -> Result<()> {
+    if a.automaton.is_empty() {
+        return Ok(());
+    }
+    bail!(
+        "--automaton evaluates runs trained under --semantics ltl; {} was trained under \
+         --semantics {}",
+        a.load.display(),
+        run.train.semantics
+    )
+}
+
 /// `eval --load` on a run trained under `--semantics ltl`: every task's exact
 /// probability and accepting transitions, the greedy policy's beside the best.
 fn omega_run(a: &EvalArgs, run: &RunConfig) -> Result<()> {
-    if a.tasks.is_some() || a.render.is_some() || a.map.is_some() {
-        bail!(
-            "--tasks, --map and --render are not available on a run trained under \
-             --semantics ltl"
-        );
+    if a.render.is_some() || a.map.is_some() {
+        bail!("--map and --render are not available on a run trained under --semantics ltl");
     }
-    let results = lpopl::experiment::omega::eval_saved(&a.load, run)?;
+    let other = if a.tasks.is_some() || !a.automaton.is_empty() {
+        let mut automata: Vec<AutomatonTask> = (a.automaton.iter())
+            .map(|p| AutomatonTask::File(p.display().to_string()))
+            .collect();
+        read_automata(&mut automata, Some(&lpopl::env::craft::vocab()))?;
+        let tasks = a.tasks.as_deref().map(Tasks::from);
+        Some(omega::other_tasks(tasks.as_ref(), &automata)?)
+    } else {
+        None
+    };
+    let results = omega::eval_saved(&a.load, run, other.as_deref())?;
     if a.json {
         outln!(
             "{}",

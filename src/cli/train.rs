@@ -67,6 +67,12 @@ pub struct TrainArgs {
     /// zones-sequence with --world zones; letter-train with --world letter]
     #[arg(long)]
     tasks: Option<String>,
+    /// A task given as a limit-deterministic Büchi automaton, an HOA file (from
+    /// Spot, Owl, Rabinizer or `lpopl ltl automaton F --semantics ltl --hoa`);
+    /// repeatable; with --semantics ltl (`automata`: the files' text is kept in
+    /// the settings). Alone, the automata are the tasks; with --tasks, both.
+    #[arg(long, value_name = "FILE.hoa")]
+    automaton: Vec<PathBuf>,
     /// The world (`world`): `craft`, the paper's, `zones`, the continuous one
     /// (docs/zones.md), or `letter`, the 7×7 torus of letters (docs/letter.md);
     /// the latter two bring their own task set, learner and layout unless they are
@@ -148,6 +154,11 @@ impl TrainArgs {
         flag("tasks", self.tasks.as_ref().map(|t| name(t)));
         flag("map", self.map.as_ref().map(|m| name(m)));
         flag("semantics", self.semantics.map(|s| name(&s.name())));
+        let files = self.automaton.iter().map(|p| name(&p.display())).collect();
+        flag(
+            "automaton",
+            (!self.automaton.is_empty()).then_some(toml::Value::Array(files)),
+        );
         flag(
             "init_from",
             self.init_from.as_ref().map(|d| name(&d.display())),

@@ -19,13 +19,17 @@ use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
 use crate::algo::omega::{omega_successors, train_omega, OmegaAgent};
+use crate::algo::Tasks;
 use crate::algo::{Algo, TestPoint};
 use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
 use crate::env::{Env, Model};
 use crate::eval::omega::{max_probability, max_visits, policy_probability, policy_visits};
 use crate::learn::{DqnQ, Members, QFunctions, TabularQ};
-use crate::ltl::{Semantics, TaskLdba};
-use crate::run::{Learner, RunConfig, Summary, AGENT_FILE, CONFIG_FILE, CURVE_FILE, SUMMARY_FILE};
+use crate::ltl::{Label, Ldba, Semantics, TaskLdba};
+use crate::run::{
+    parse_automaton, AutomatonTask, Learner, RunConfig, Summary, AGENT_FILE, CONFIG_FILE,
+    CURVE_FILE, SUMMARY_FILE,
+};
 
 use super::agents::auto_threads;
 
@@ -78,15 +82,38 @@ pub fn check(cfg: &RunConfig) -> Result<()> {
     Ok(())
 }
 
-/// The world of `cfg` and the automaton of its tasks, with their optima.
+/// The world of `cfg` and the automaton of its tasks (the formulas of `tasks`,
+/// then the `automata`), with their optima.
 pub fn setup(cfg: &RunConfig) -> Result<OmegaSetup> {
     check(cfg)?;
     let vocab = craft::vocab();
-    let mut tasks = cfg.tasks.load_with("tasks", Some(&vocab), Semantics::Ltl)?;
-    let formulas = tasks.formulas();
-    let all = formulas.iter().fold(crate::ltl::Label::EMPTY, |m, &f| {
-        crate::ltl::Label(m.0 | tasks.store.props(f).0)
-    });
+    let (mut ldbas, mut names) = (Vec::new(), Vec::new());
+    let no_formulas = matches!(&cfg.tasks, Tasks::Formulas(fs) if fs.is_empty());
+    if !no_formulas {
+        let mut tasks = cfg.tasks.load_with("tasks", Some(&vocab), Semantics::Ltl)?;
+        for (i, f) in tasks.formulas().into_iter().enumerate() {
+            ldbas.push(Ldba::build(&mut tasks.store, &vocab, f)?);
+            names.push(tasks.task_name(i));
+        }
+    }
+    for a in &cfg.automata {
+        let AutomatonTask::Text { name, hoa } = a else {
+            bail!("automata: the file `{a:?}` was not read (settings are resolved first)");
+        };
+        let ldba = parse_automaton(hoa, Some(&vocab))
+            .map_err(|e| anyhow::anyhow!("automaton `{name}`: {e}"))?;
+        ldbas.push(ldba);
+        names.push(name.clone());
+    }
+    if ldbas.is_empty() {
+        bail!("no tasks: name formulas (--tasks) or automata (--automaton FILE.hoa)");
+    }
+    let all = ldbas
+        .iter()
+        .flat_map(|a| a.props())
+        .fold(Label::EMPTY, |m, p| {
+            vocab.lookup(p).map_or(m, |p| m.with(p))
+        });
     let map = CraftMap::load(&cfg.map).with_context(|| format!("cannot load map `{}`", cfg.map))?;
     let world_cfg = CraftConfig {
         slip: cfg.slip,
@@ -95,21 +122,26 @@ pub fn setup(cfg: &RunConfig) -> Result<OmegaSetup> {
     let env = CraftWorld::new(map, world_cfg)?;
     // LPOPL shares the states equal across tasks; DQN-L learns each task's own.
     let ldba = if cfg.algo == Algo::DqnL {
-        TaskLdba::side_by_side(&mut tasks.store, &vocab, &formulas, &env.labels())?
+        TaskLdba::apart(&ldbas, &vocab, &env.labels())
     } else {
-        TaskLdba::build(&mut tasks.store, &vocab, &formulas, &env.labels())?
+        TaskLdba::merged(&ldbas, &vocab, &env.labels())
     };
-    let n = formulas.len();
+    Ok(with_optima(cfg, env, ldba, names))
+}
+
+/// The setup of `env` and `ldba`, its tasks named `names`, with their optima.
+fn with_optima(cfg: &RunConfig, env: CraftWorld, ldba: TaskLdba, names: Vec<String>) -> OmegaSetup {
+    let n = names.len();
     let optimal_probability = (0..n).map(|t| max_probability(&env, &ldba, t)).collect();
     let h = cfg.omega.horizon;
     let optimal_visits = (0..n).map(|t| max_visits(&env, &ldba, t, h)).collect();
-    Ok(OmegaSetup {
+    OmegaSetup {
         env,
-        names: (0..n).map(|i| tasks.task_name(i)).collect(),
+        names,
         ldba,
         optimal_probability,
         optimal_visits,
-    })
+    }
 }
 
 /// One task's result: the greedy policy's probability of satisfying it and its
@@ -310,18 +342,47 @@ fn run_agent<Q: QFunctions>(
 /// The name of the run's task set.
 fn su_tasks_name(cfg: &RunConfig) -> String {
     match &cfg.tasks {
-        crate::algo::Tasks::Set(s) => s.clone(),
-        crate::algo::Tasks::Formulas(_) => "formulas".into(),
+        Tasks::Set(s) => s.clone(),
+        Tasks::Formulas(fs) if fs.is_empty() => "automata".into(),
+        Tasks::Formulas(_) => "formulas".into(),
     }
 }
 
 /// Reads the agent saved in the run folder `dir` (an `ltl` run trained with
-/// `--save`) and returns every task's result.
+/// `--save`) and returns every task's result: the run's own tasks, or with
+/// `other`, those (each a name and its automaton), zero-shot.
+///
+/// A task of `other` is run when each of its automaton's initial states behaves
+/// as one of the run's sub-tasks on every label of the world ([`TaskLdba::cover`]):
+/// the agent has learned it, as a state of the run's automaton. Its results are
+/// then exact for its own automaton (the same language over the world's labels).
 ///
 /// # Errors
-/// If the folder holds no such run or agent.
-pub fn eval_saved(dir: &Path, cfg: &RunConfig) -> Result<Vec<TaskResult>> {
-    let su = setup(cfg)?;
+/// If the folder holds no such run or agent, or a task of `other` is not covered
+/// (named, with the reason).
+pub fn eval_saved(
+    dir: &Path,
+    cfg: &RunConfig,
+    other: Option<&[(String, Ldba)]>,
+) -> Result<Vec<TaskResult>> {
+    let mut su = setup(cfg)?;
+    if let Some(other) = other {
+        let vocab = craft::vocab();
+        let mut starts = Vec::new();
+        for (name, ldba) in other {
+            let start = su.ldba.cover(ldba, &vocab).map_err(|why| {
+                anyhow::anyhow!(
+                    "task `{name}` cannot be evaluated zero-shot on {}: {why} (a task runs \
+                     when each of its initial states behaves as a sub-task of the run on \
+                     every label of the world)",
+                    dir.display()
+                )
+            })?;
+            starts.push(start);
+        }
+        let names = other.iter().map(|(n, _)| n.clone()).collect();
+        su = with_optima(cfg, su.env, su.ldba.with_tasks(starts), names);
+    }
     let path = dir.join(AGENT_FILE);
     let bytes = fs::read(&path).with_context(|| {
         format!(
@@ -343,4 +404,32 @@ pub fn eval_saved(dir: &Path, cfg: &RunConfig) -> Result<Vec<TaskResult>> {
             Ok(results(&su, &mut agent, h))
         }
     }
+}
+
+/// The tasks of `tasks` (formulas read under `--semantics ltl`) and of
+/// `automata` (read by [`crate::run::AutomatonTask`]'s rules) as names and
+/// automata over the craft world's propositions, for [`eval_saved`].
+///
+/// # Errors
+/// A task that does not read, or an automaton too large to build.
+pub fn other_tasks(
+    tasks: Option<&Tasks>,
+    automata: &[AutomatonTask],
+) -> Result<Vec<(String, Ldba)>> {
+    let vocab = craft::vocab();
+    let mut out = Vec::new();
+    if let Some(t) = tasks {
+        let mut set = t.load_with("--tasks", Some(&vocab), Semantics::Ltl)?;
+        for (i, f) in set.formulas().into_iter().enumerate() {
+            out.push((set.task_name(i), Ldba::build(&mut set.store, &vocab, f)?));
+        }
+    }
+    for a in automata {
+        if let AutomatonTask::Text { name, hoa } = a {
+            let ldba = parse_automaton(hoa, Some(&vocab))
+                .map_err(|e| anyhow::anyhow!("automaton `{name}`: {e}"))?;
+            out.push((name.clone(), ldba));
+        }
+    }
+    Ok(out)
 }

@@ -22,6 +22,8 @@ use crate::learn::sac::SacConfig;
 use crate::learn::shared::SharedDqnConfig;
 use crate::learn::{DqnConfig, TabularConfig};
 
+use super::automata::{read_automata, AutomatonFileError, AutomatonTask};
+
 /// The function approximator of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -182,6 +184,16 @@ pub struct RunConfig {
     /// not the defaults).
     #[serde(skip_serializing_if = "is_default_omega")]
     pub omega: crate::algo::omega::OmegaConfig,
+    /// Tasks given as limit-deterministic Büchi automata (`train --automaton
+    /// FILE.hoa`, under `train.semantics = "ltl"`): paths of HOA files, which the
+    /// resolved settings hold as tables of each task's `name` and the file's text
+    /// (`hoa`). With `tasks` named too the run has both, the formulas first;
+    /// alone, the automata are the tasks (`tasks = []`). [default: none]
+    #[serde(
+        deserialize_with = "super::automata::one_or_many",
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    pub automata: Vec<AutomatonTask>,
 }
 
 fn is_default_omega(omega: &crate::algo::omega::OmegaConfig) -> bool {
@@ -219,6 +231,7 @@ impl Default for RunConfig {
             shared_dqn: SharedDqnConfig::default(),
             zones: ZonesConfig::default(),
             omega: crate::algo::omega::OmegaConfig::default(),
+            automata: Vec::new(),
         }
     }
 }
@@ -244,6 +257,19 @@ impl RunConfig {
         toml::to_string(self).expect("a run configuration is always TOML")
     }
 
+    /// Refuses `automata` outside `train.semantics = "ltl"`.
+    fn check_automata(&self) -> Result<(), ConfigError> {
+        if self.automata.is_empty() || self.train.semantics == crate::ltl::Semantics::Ltl {
+            return Ok(());
+        }
+        Err(ConfigError::Invalid {
+            key: "automata".into(),
+            why: "(--automaton) are tasks over infinite traces: they need \
+                  train.semantics = \"ltl\" (--semantics ltl)"
+                .into(),
+        })
+    }
+
     /// Checks what the types alone do not: counts that must be positive, rates
     /// that must be probabilities. Each error names its key.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -260,6 +286,7 @@ impl RunConfig {
         if t.test_every == 0 {
             return bad("train.test_every", "must be at least 1");
         }
+        self.check_automata()?;
         let o = &self.omega;
         if !(o.accepting_discount > 0.0 && o.accepting_discount < 1.0) {
             return bad("omega.accepting_discount", "must be in (0, 1)");
@@ -405,7 +432,7 @@ impl fmt::Display for Preset {
 
 /// The options of `lpopl train` (and `lpopl.train` in Python) that stand for one
 /// key each: (option, key).
-pub const OPTION_KEYS: [(&str, &str); 14] = [
+pub const OPTION_KEYS: [(&str, &str); 15] = [
     ("algo", "algo"),
     ("learner", "learner"),
     ("tasks", "tasks"),
@@ -420,6 +447,7 @@ pub const OPTION_KEYS: [(&str, &str); 14] = [
     ("q_init", "tabular.init"),
     ("init_from", "init_from"),
     ("semantics", "train.semantics"),
+    ("automaton", "automata"),
 ];
 
 /// The key an option of [`OPTION_KEYS`] sets.
@@ -550,6 +578,10 @@ pub enum ConfigError {
         /// What is wrong.
         why: String,
     },
+    /// A file of `automata` that cannot be read or is not an automaton lpopl
+    /// learns.
+    #[error(transparent)]
+    Automaton(#[from] AutomatonFileError),
     /// A value of the right type that is out of range.
     #[error("`{key}` {why}")]
     Invalid {
@@ -598,7 +630,10 @@ impl Settings {
         let mut cfg = deserialize(&table, "the settings")?;
         let (tasks, learner) = cfg.world.defaults();
         if !table.contains_key("tasks") {
-            cfg.tasks = tasks.into();
+            cfg.tasks = match cfg.automata.is_empty() {
+                true => tasks.into(),
+                false => Tasks::Formulas(Vec::new()),
+            };
         }
         if !table.contains_key("learner") {
             cfg.learner = learner;
@@ -607,6 +642,8 @@ impl Settings {
             cfg.map = cfg.world.default_map().into();
         }
         cfg.validate()?;
+        let known = cfg.world.is_craft().then(crate::env::craft::vocab);
+        read_automata(&mut cfg.automata, known.as_ref())?;
         Ok(cfg)
     }
 }

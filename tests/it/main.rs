@@ -10,6 +10,7 @@ mod config;
 mod continuous;
 mod craft;
 mod grid;
+mod hoa_tasks;
 mod learn;
 mod letter;
 mod ltl_props;
