@@ -101,3 +101,24 @@ def test_ctrl_c_keeps_a_checkpoint_and_the_same_call_resumes(tmp_path):
     lpopl.train(**long, out=tmp_path / "cut")
     lpopl.train(**long, out=tmp_path / "whole")
     assert read(tmp_path / "cut", "curve.csv") == read(tmp_path / "whole", "curve.csv")
+
+
+def test_a_run_from_an_automaton_is_the_cli_run(cli, tmp_path):
+    hoa = tmp_path / "patrol.hoa"
+    formula = "G F got_wood & G F used_toolshed"
+    hoa.write_text(cli.ok("ltl", "automaton", formula, "--semantics", "ltl", "--hoa"))
+    run = lpopl.train(
+        **TABULAR, semantics="ltl", automaton=str(hoa), test_every=1000, out=tmp_path / "py"
+    )
+    cli.ok(
+        "train", "--learner", "tabular", "--steps", "3000", "--seed", "2",
+        "--semantics", "ltl", "--automaton", str(hoa), "--test-every", "1000",
+        "--quiet", "--out", str(tmp_path / "cli"),
+    )
+    for name in ["curve.csv", "config.toml"]:
+        assert read(tmp_path / "py", name) == read(tmp_path / "cli", name), name
+    assert run.config["tasks"] == []
+    assert run.config["automata"][0]["name"] == formula
+    assert run.config["automata"][0]["hoa"] == hoa.read_text()
+    with pytest.raises(ValueError, match="not an HOA file"):
+        lpopl.train(**TABULAR, semantics="ltl", automaton=__file__, out=tmp_path / "bad")

@@ -35,7 +35,8 @@ pub struct EvalArgs {
     /// Evaluate on these tasks instead of the training ones (a built-in set or a
     /// task file), zero-shot: each task's sub-tasks, which of them the agent has
     /// learned, and a greedy run of every task whose sub-tasks are all learned
-    /// (LPOPL only).
+    /// (LPOPL only). On a run trained under `--semantics ltl`, formulas over
+    /// infinite traces, evaluated as with --automaton.
     #[arg(long, value_name = "FILE")]
     tasks: Option<String>,
     /// On a run trained under `--semantics ltl`: evaluate on this task instead of

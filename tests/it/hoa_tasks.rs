@@ -145,6 +145,37 @@ fn an_automaton_beside_formulas_shares_their_sub_tasks() {
     }
 }
 
+/// `G F got_wood`, state-based and unnamed, as Spot writes it.
+const STATE_BASED: &str = r#"HOA: v1
+States: 2
+Start: 0
+AP: 1 "got_wood"
+acc-name: Buchi
+Acceptance: 1 Inf(0)
+properties: trans-labels explicit-labels state-acc
+--BODY--
+State: 0 {0}
+[0] 0
+[!0] 1
+State: 1
+[0] 0
+[!0] 1
+--END--
+"#;
+
+#[test]
+fn an_unnamed_automaton_takes_its_file_stem() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let wood = d.join("wood.hoa");
+    fs::write(&wood, STATE_BASED).unwrap();
+    let run = train(d, "run", &["--automaton", wood.to_str().unwrap()]);
+    let (head, _) = curve(&run);
+    assert_eq!(head, "step,wood,mean");
+    let json = eval_json(&["--load", &run]);
+    assert_eq!(json["tasks"][0]["probability"], 1.0);
+}
+
 #[test]
 fn an_automaton_no_sub_task_learned_is_refused_zero_shot() {
     let dir = tempfile::tempdir().unwrap();
