@@ -36,10 +36,12 @@ def parse(text):
         f[f"dqn{k}t{t}"] = float(mid) * UNITS[unit]
     for t, k, ms in re.findall(r"^threads (\d)\s+K\s+(\d+):\s+([0-9.]+) ms per step", text, re.M):
         f[f"torch{k}t{t}"] = float(ms)
-    for who, t, ms in re.findall(
-        r"^(lpopl|torch) sac train_step .*threads=(\d): ([0-9.]+) ms wall", text, re.M
+    for who, k, n, t, ms in re.findall(
+        r"^(lpopl|torch) sac train_step k=(\d+) n=(\d+) .*threads=(\d): ([0-9.]+) ms wall",
+        text,
+        re.M,
     ):
-        f[f"sac_{who}_t{t}"] = float(ms)
+        f[f"sac_{who}_k{k}n{n}_t{t}"] = float(ms)
     for name, wall, rate, member in re.findall(
         r"^([\w-]+): \d+ steps, \d+ members, wall ([0-9.]+) s \(([0-9.]+) steps/s\).*?"
         r"([0-9.]+) µs CPU per member",
@@ -91,9 +93,13 @@ def aims(f):
         out.append((f"per sub-task, transfer50 / sequence, {threads(t)} <= 1.15x",
                     times(ratio(f"transfer50-t{t}_member", f"sequence-t{t}_member"),
                           lambda r: r <= 1.15)))
-    for t in (1, 2):
-        out.append((f"SAC step, PyTorch / lpopl, {threads(t)} >= 2x",
-                    times(ratio(f"sac_torch_t{t}", f"sac_lpopl_t{t}"), lambda r: r >= 2.0)))
+    # K = 27 over 20 features (the fixed-layout zones studies), K = 20 over 68 (random
+    # layouts, the lidar).
+    for k, n in ((27, 20), (20, 68)):
+        for t in (1, 2):
+            out.append((f"SAC step at K = {k}, N = {n}, PyTorch / lpopl, {threads(t)} >= 2x",
+                        times(ratio(f"sac_torch_k{k}n{n}_t{t}", f"sac_lpopl_k{k}n{n}_t{t}"),
+                              lambda r: r >= 2.0)))
     return out
 
 

@@ -1,5 +1,7 @@
-//! The SAC bank's training step (`cargo bench --bench sac`), beside the same step
-//! in PyTorch (`benches/torch_sac.py`): K members over N features and D action
+//! The SAC bank's training step (`cargo bench --bench sac [K ...] [n=N]`), beside
+//! the same step in PyTorch (`benches/torch_sac.py --k K --n N`): K members (27
+//! unless given) over N features (20 unless given; the zones world's random
+//! layouts are K = 20, N = 68: `cargo bench --bench sac -- 20 n=68`) and D action
 //! dimensions, hidden layers 64, 64, a minibatch of 64 shared by all members, each
 //! member bootstrapping from its successor (a chain: member m's successor is m + 1
 //! on class 1, its formula becomes true on class 2, stays m on class 0).
@@ -23,7 +25,6 @@ use rand_chacha::ChaCha8Rng;
 #[allow(dead_code)]
 mod common;
 
-const N: usize = 20;
 const D: usize = 2;
 const B: usize = 64;
 const REPEATS: usize = 5;
@@ -47,10 +48,12 @@ fn cpu_ns() -> u64 {
 }
 
 fn main() {
-    let ks: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let ks: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let n_features = args
+        .iter()
+        .find_map(|a| a.strip_prefix("n=")?.parse::<usize>().ok())
+        .unwrap_or(20);
     let ks = if ks.is_empty() { vec![27] } else { ks };
     println!("cpu: {}", common::cpu_model());
     for threads in [1, 2] {
@@ -60,7 +63,7 @@ fn main() {
                 batch: B,
                 ..SacConfig::default()
             };
-            let mut bank = SacBank::new(&cfg, k, N, D, 1).expect("a bank");
+            let mut bank = SacBank::new(&cfg, k, n_features, D, 1).expect("a bank");
             let succ = Successors::from_fn(k, 3, |m, c| match c {
                 0 => Next::Member(m),
                 1 if m + 1 < k => Next::Member(m + 1),
@@ -72,9 +75,9 @@ fn main() {
                 (0..n).map(|_| rng.random_range(lo..hi)).collect()
             };
             let batch = SacBatch {
-                s: v(B * N, -1.0, 1.0),
+                s: v(B * n_features, -1.0, 1.0),
                 a: v(B * D, -1.0, 1.0),
-                s2: v(B * N, -1.0, 1.0),
+                s2: v(B * n_features, -1.0, 1.0),
                 class: (0..B).map(|j| (j % 3) as u32).collect(),
             };
             for _ in 0..20 {
@@ -95,7 +98,7 @@ fn main() {
                 v[v.len() / 2]
             };
             println!(
-                "lpopl sac train_step k={k} n={N} d={D} batch={B} threads={threads}: \
+                "lpopl sac train_step k={k} n={n_features} d={D} batch={B} threads={threads}: \
                  {:.3} ms wall, {:.3} ms cpu (median of {REPEATS})",
                 median(&mut wall),
                 median(&mut cpu)

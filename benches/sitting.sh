@@ -67,10 +67,13 @@ fi
 load
 
 say ""
-say "## The SAC bank's step, K = 27, 1 and 2 threads (cargo bench --bench sac), PyTorch beside it"
+say "## The SAC bank's step, K = 27 over N = 20 and K = 20 over N = 68 (the zones world's"
+say "## random layouts), 1 and 2 threads (cargo bench --bench sac), PyTorch beside it"
 cargo bench --quiet --bench sac 2>&1 | grep -v '^$' | tee -a "$log"
+cargo bench --quiet --bench sac -- 20 n=68 2>&1 | grep -v '^$' | tee -a "$log"
 if "$torch_python" -c 'import torch' 2>/dev/null; then
   "$torch_python" benches/torch_sac.py --k 27 --threads 1 2 2>&1 | tee -a "$log"
+  "$torch_python" benches/torch_sac.py --k 20 --n 68 --threads 1 2 2>&1 | tee -a "$log"
 fi
 load
 

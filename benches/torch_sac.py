@@ -14,8 +14,9 @@ layer is one `torch.baddbmm` over `[K, in, out]` weights, so a step is a few
 dozen large kernels, the way one would write a bank of SACs in PyTorch.
 Flush-to-zero is on, as in lpopl's step.
 
-    python3 benches/torch_sac.py                  # K = 27, 1 and 2 threads
+    python3 benches/torch_sac.py                  # K = 27, N = 20, 1 and 2 threads
     python3 benches/torch_sac.py --k 27 100 --seconds 3
+    python3 benches/torch_sac.py --k 20 --n 68    # the zones world's random layouts
 
 Prints one line per case: ms per step by wall time and by this process's CPU
 time (the median of --repeats timings of about --seconds each), and the CPU.
@@ -27,7 +28,8 @@ import time
 
 import torch
 
-N, D, B = 20, 2, 64
+D, B = 2, 64
+N = 20  # set by --n
 HIDDEN = [64, 64]
 LOG_STD = (-20.0, 2.0)
 GAMMA, TAU, LR = 0.9, 0.005, 3e-4
@@ -126,7 +128,10 @@ def main():
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--n", type=int, default=20, help="features per observation [20]")
     args = ap.parse_args()
+    global N
+    N = args.n
     torch.set_flush_denormal(True)
     print(f"cpu: {cpu_model()}; torch {torch.__version__}")
     for threads in args.threads:
