@@ -320,11 +320,33 @@ pub fn dqn_agent<W: World>(
     })
 }
 
-/// The shared-torso DQN settings of a run: `cfg.shared_dqn` with the run's γ.
+/// The shared-torso DQN settings of a run: `cfg.shared_dqn` with the run's γ
+/// and its threads (`dqn.threads`, 0: [`auto_shared_threads`]).
 pub fn resolved_shared_dqn_config(cfg: &RunConfig) -> SharedDqnConfig {
     let mut shared = cfg.shared_dqn.clone();
     shared.gamma = cfg.train.gamma as f32;
+    shared.threads = match cfg.dqn.threads {
+        0 => auto_shared_threads(),
+        t => t,
+    };
     shared
+}
+
+/// Threads of a shared-torso DQN step when none were asked for: 2 on a machine
+/// with 2 cores or more, else 1.
+///
+/// The step splits into two shares of about equal work whatever the number of
+/// members (the target network's forward pass beside the online one's, each
+/// layer's weight gradient beside its input gradient), so the second thread
+/// pays wherever it has a core of its own: `docs/performance.md` has the
+/// step's time on one and two threads. A grid of runs should ask for one
+/// thread per run, as for [`auto_threads`].
+pub fn auto_shared_threads() -> usize {
+    if cores() >= 2 {
+        2
+    } else {
+        1
+    }
 }
 
 /// The agent of `cfg.algo` over a shared-torso DQN learner: LPOPL's sub-tasks or

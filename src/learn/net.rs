@@ -39,10 +39,11 @@ pub(crate) struct NetScratch {
     /// `acts[l]`: the output of layer l, `[b][widths[l + 1]]` (after ReLU for a
     /// hidden layer).
     pub(crate) acts: Vec<Vec<f32>>,
-    deltas: Vec<Vec<f32>>,
+    pub(crate) deltas: Vec<Vec<f32>>,
     /// One member's gradient, laid out as its parameter block.
     pub(crate) grad: Vec<f32>,
-    wt: Vec<f32>,
+    /// Room for one layer's weights transposed.
+    pub(crate) wt: Vec<f32>,
 }
 
 impl NetScratch {
@@ -118,20 +119,44 @@ impl Net {
     #[inline(always)]
     pub(crate) fn forward(&self, kernel: Kernel, x: &[f32], b: usize, s: &mut NetScratch) {
         let nl = self.widths.len() - 1;
-        let p = &self.params;
         for l in 0..nl {
-            let (inw, outw) = (self.widths[l], self.widths[l + 1]);
             let (done, rest) = s.acts.split_at_mut(l);
-            let a = if l == 0 {
-                &x[..b * inw]
-            } else {
-                &done[l - 1][..b * inw]
-            };
-            let c = &mut rest[0][..b * outw];
-            let w = &p[self.w_off[l]..][..inw * outw];
-            gemm_on(kernel, b, inw, outw, a, inw, 1, w, outw, 1, c, outw);
-            bias_act(c, b, outw, &p[self.b_off[l]..][..outw], l + 1 < nl);
+            let a = if l == 0 { x } else { &done[l - 1][..] };
+            self.layer_forward(kernel, l, b, a, &mut rest[0]);
         }
+    }
+
+    /// Layer l's forward pass on `a` (`[b][widths[l]]`) into `c`
+    /// (`[b][widths[l + 1]]`), ReLU unless it is the last layer.
+    #[inline(always)]
+    pub(crate) fn layer_forward(
+        &self,
+        kernel: Kernel,
+        l: usize,
+        b: usize,
+        a: &[f32],
+        c: &mut [f32],
+    ) {
+        let nl = self.widths.len() - 1;
+        let p = &self.params;
+        let (inw, outw) = (self.widths[l], self.widths[l + 1]);
+        let c = &mut c[..b * outw];
+        let w = &p[self.w_off[l]..][..inw * outw];
+        gemm_on(
+            kernel,
+            b,
+            inw,
+            outw,
+            &a[..b * inw],
+            inw,
+            1,
+            w,
+            outw,
+            1,
+            c,
+            outw,
+        );
+        bias_act(c, b, outw, &p[self.b_off[l]..][..outw], l + 1 < nl);
     }
 
     /// The backward pass after a [`Net::forward`] on `x`: `dout` is
@@ -150,42 +175,74 @@ impl Net {
         mut dx: Option<&mut [f32]>,
     ) {
         let nl = self.widths.len() - 1;
-        let p = &self.params;
         let last = nl - 1;
         s.deltas[last][..b * self.n_out()].copy_from_slice(&dout[..b * self.n_out()]);
         for l in (0..nl).rev() {
-            let (inw, outw) = (self.widths[l], self.widths[l + 1]);
             let (lower, upper) = s.deltas.split_at_mut(l);
-            let dz = &upper[0][..b * outw];
-            let a_prev = if l == 0 {
-                &x[..b * inw]
-            } else {
-                &s.acts[l - 1][..b * inw]
-            };
+            let dz = &upper[0][..];
+            let a_prev = if l == 0 { x } else { &s.acts[l - 1][..] };
             if grads {
-                let (gw_all, gb_all) = s.grad.split_at_mut(self.b_off[l]);
-                let gw = &mut gw_all[self.w_off[l]..][..inw * outw];
-                // dW = A_prevᵀ · dZ
-                gemm_on(kernel, inw, b, outw, a_prev, 1, inw, dz, outw, 1, gw, outw);
-                col_sum(dz, b, outw, &mut gb_all[..outw]);
+                self.layer_grad(kernel, l, b, a_prev, dz, &mut s.grad);
             }
-            let target: &mut [f32] = if l > 0 {
-                &mut lower[l - 1][..b * inw]
+            let (target, relu_of): (&mut [f32], _) = if l > 0 {
+                (&mut lower[l - 1], Some(a_prev))
             } else if let Some(d) = dx.as_deref_mut() {
-                &mut d[..b * inw]
+                (d, None)
             } else {
                 break;
             };
-            // dA_prev = dZ · Wᵀ (Wᵀ copied out so that its rows are contiguous).
-            let w = &p[self.w_off[l]..][..inw * outw];
-            let wt = &mut s.wt[..inw * outw];
-            transpose_on(kernel, w, inw, outw, wt);
-            gemm_on(kernel, b, outw, inw, dz, outw, 1, wt, inw, 1, target, inw);
-            if l > 0 {
-                // A select, not a conditional store, so that it vectorises.
-                for (dv, hv) in target.iter_mut().zip(a_prev) {
-                    *dv = if *hv <= 0.0 { 0.0 } else { *dv };
-                }
+            self.layer_dx(kernel, l, b, dz, &mut s.wt, target, relu_of);
+        }
+    }
+
+    /// Layer l's part of the parameters' gradient `grad` (laid out as the
+    /// parameter block), from its input `a_prev` (`[b][widths[l]]`) and
+    /// `dz` = d loss / d its output before ReLU (`[b][widths[l + 1]]`):
+    /// dW = A_prevᵀ · dZ and the bias's, dZ's column sums.
+    #[inline(always)]
+    pub(crate) fn layer_grad(
+        &self,
+        kernel: Kernel,
+        l: usize,
+        b: usize,
+        a_prev: &[f32],
+        dz: &[f32],
+        grad: &mut [f32],
+    ) {
+        let (inw, outw) = (self.widths[l], self.widths[l + 1]);
+        let (a_prev, dz) = (&a_prev[..b * inw], &dz[..b * outw]);
+        let (gw_all, gb_all) = grad.split_at_mut(self.b_off[l]);
+        let gw = &mut gw_all[self.w_off[l]..][..inw * outw];
+        gemm_on(kernel, inw, b, outw, a_prev, 1, inw, dz, outw, 1, gw, outw);
+        col_sum(dz, b, outw, &mut gb_all[..outw]);
+    }
+
+    /// d loss / d layer l's input, dZ · Wᵀ, into `dx` (`[b][widths[l]]`), from
+    /// `dz` as for [`Net::layer_grad`], Wᵀ copied into `wt` (so that its rows
+    /// are contiguous); with `relu_of`, the layer's input (the output of a ReLU),
+    /// zero where that is, so that `dx` is d loss / d the ReLU's input.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn layer_dx(
+        &self,
+        kernel: Kernel,
+        l: usize,
+        b: usize,
+        dz: &[f32],
+        wt: &mut [f32],
+        dx: &mut [f32],
+        relu_of: Option<&[f32]>,
+    ) {
+        let (inw, outw) = (self.widths[l], self.widths[l + 1]);
+        let (dz, dx) = (&dz[..b * outw], &mut dx[..b * inw]);
+        let w = &self.params[self.w_off[l]..][..inw * outw];
+        let wt = &mut wt[..inw * outw];
+        transpose_on(kernel, w, inw, outw, wt);
+        gemm_on(kernel, b, outw, inw, dz, outw, 1, wt, inw, 1, dx, inw);
+        if let Some(a) = relu_of {
+            // A select, not a conditional store, so that it vectorises.
+            for (dv, hv) in dx.iter_mut().zip(a) {
+                *dv = if *hv <= 0.0 { 0.0 } else { *dv };
             }
         }
     }

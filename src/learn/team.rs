@@ -16,7 +16,7 @@
 use std::any::Any;
 use std::marker::PhantomData;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 
@@ -312,10 +312,92 @@ impl<'a, T, R> Dealt<'a, T, R> {
     }
 }
 
+/// Where the threads of one job meet between its phases: [`Rendezvous::wait`]
+/// returns once every thread has called it, so what each wrote before it is
+/// there for all to read after it. A thread waiting spins (the others are
+/// working on their cores and come soon), then yields its core if they do not.
+///
+/// A thread that panics during the job marks the meeting broken (hold a
+/// [`Rendezvous::guard`] while working): the others then stop waiting, and
+/// [`Rendezvous::wait`] tells them to leave the job, so the panic reaches the
+/// caller instead of leaving threads waiting for ever.
+#[derive(Debug)]
+pub(crate) struct Rendezvous {
+    threads: usize,
+    arrived: AtomicUsize,
+    /// Meetings completed.
+    passed: AtomicUsize,
+    broken: AtomicBool,
+}
+
+/// Breaks its meeting if dropped while its thread panics.
+pub(crate) struct BreakOnPanic<'a>(&'a Rendezvous);
+
+impl Drop for BreakOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.broken.store(true, Ordering::Release);
+        }
+    }
+}
+
+impl Rendezvous {
+    /// Spins before a waiting thread starts yielding its core.
+    const SPINS: u32 = 1 << 14;
+
+    /// A meeting of `threads` threads.
+    pub(crate) fn new(threads: usize) -> Rendezvous {
+        Rendezvous {
+            threads,
+            arrived: AtomicUsize::new(0),
+            passed: AtomicUsize::new(0),
+            broken: AtomicBool::new(false),
+        }
+    }
+
+    /// Ready for a new job (whatever the last one left), while no thread uses it.
+    pub(crate) fn reset(&mut self) {
+        *self = Rendezvous::new(self.threads);
+    }
+
+    /// To hold while working on the job: breaks the meeting if the thread panics.
+    pub(crate) fn guard(&self) -> BreakOnPanic<'_> {
+        BreakOnPanic(self)
+    }
+
+    /// Waits for every thread of the job; `None` if one of them panicked (the
+    /// caller should leave the job).
+    #[inline]
+    pub(crate) fn wait(&self) -> Option<()> {
+        if self.threads > 1 {
+            let passed = self.passed.load(Ordering::Acquire);
+            if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.threads {
+                // The last to arrive: every other thread is waiting for `passed`
+                // to move, so none touches `arrived` before it has.
+                self.arrived.store(0, Ordering::Relaxed);
+                self.passed.fetch_add(1, Ordering::AcqRel);
+            } else {
+                let mut spins = 0u32;
+                while self.passed.load(Ordering::Acquire) == passed {
+                    if self.broken.load(Ordering::Acquire) {
+                        return None;
+                    }
+                    if spins < Self::SPINS {
+                        spins += 1;
+                        std::hint::spin_loop();
+                    } else {
+                        std::thread::yield_now();
+                    }
+                }
+            }
+        }
+        (!self.broken.load(Ordering::Acquire)).then_some(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::atomic::{AtomicUsize, Ordering};
 
     #[test]
     fn every_thread_runs_each_job_on_its_own_state() {
@@ -438,5 +520,40 @@ mod tests {
         team.run(&|_, s: &mut u8| *s += 1);
         assert_eq!(copy.states(), &[10, 20]);
         assert_eq!(team.states(), &[2, 3]);
+    }
+
+    #[test]
+    fn threads_that_meet_see_what_the_others_wrote_before() {
+        let meet = Rendezvous::new(2);
+        let cells: Vec<AtomicUsize> = (0..2).map(|_| AtomicUsize::new(0)).collect();
+        let mut team = Team::new(vec![Vec::new(); 2]);
+        team.run(&|me, seen: &mut Vec<usize>| {
+            for round in 1..=1000 {
+                cells[me].store(round, Ordering::Relaxed);
+                meet.wait().unwrap();
+                seen.push(cells[1 - me].load(Ordering::Relaxed));
+                meet.wait().unwrap();
+            }
+        });
+        let want: Vec<usize> = (1..=1000).collect();
+        assert_eq!(team.states(), &[want.clone(), want]);
+    }
+
+    #[test]
+    fn a_panic_breaks_the_meeting_and_the_waiting_thread_leaves() {
+        let mut meet = Rendezvous::new(2);
+        let mut team = Team::new(vec![None; 2]);
+        let got = catch_unwind(AssertUnwindSafe(|| {
+            team.run(&|me, left: &mut Option<bool>| {
+                let _guard = meet.guard();
+                assert!(me != 1, "thread one fails");
+                *left = Some(meet.wait().is_none());
+            })
+        }));
+        assert!(got.is_err());
+        assert_eq!(team.states(), &[Some(true), None]);
+        meet.reset();
+        team.run(&|_, left: &mut Option<bool>| *left = Some(meet.wait().is_none()));
+        assert_eq!(team.states(), &[Some(false), Some(false)]);
     }
 }

@@ -45,6 +45,7 @@
 
 mod input;
 mod io;
+mod step;
 #[cfg(test)]
 mod tests;
 
@@ -56,9 +57,11 @@ use super::bank::step::AdamStep;
 use super::bank::{BankError, Loss};
 use super::kernels::{vectorized, Kernel, Vectorized};
 use super::net::{Net, NetScratch};
-use super::qfun::{Member, Next, Obs, QFunctions, Successors};
+use super::qfun::{Member, Obs, QFunctions, Successors};
 use super::replay::{Minibatch, Replay};
+use super::team::{Rendezvous, Team};
 use input::Input;
+use step::Step;
 
 /// The file of a run folder that holds the shared network's weights.
 const WEIGHTS_FILE: &str = "weights.safetensors";
@@ -132,6 +135,13 @@ pub struct SharedDqnConfig {
     /// positive. [default: 1, the features raw (a one-hot observation)]
     #[serde(with = "crate::learn::short_f32")]
     pub feature_divisor: f32,
+    /// Threads of a training step, 1 or 2: with 2, the step's phases are split
+    /// between the caller and a thread spawned with the learner (`step.rs`),
+    /// with the same floats as on one. [default: 1] (A run sets it from
+    /// `dqn.threads`, so it is not written; 0 there picks
+    /// `experiment::auto_shared_threads`.)
+    #[serde(skip)]
+    pub threads: usize,
 }
 
 impl Default for SharedDqnConfig {
@@ -151,6 +161,7 @@ impl Default for SharedDqnConfig {
             train_every: 1,
             gamma: 0.9,
             feature_divisor: 1.0,
+            threads: 1,
         }
     }
 }
@@ -166,6 +177,12 @@ impl SharedDqnConfig {
             return Err(BankError::Config(format!(
                 "shared dqn: torso must list at least one positive width (got {:?})",
                 self.torso
+            )));
+        }
+        if !(1..=2).contains(&self.threads) {
+            return Err(BankError::Config(format!(
+                "shared dqn: threads must be 1 or 2 (got {})",
+                self.threads
             )));
         }
         if self.feature_divisor.is_nan() || self.feature_divisor <= 0.0 {
@@ -237,8 +254,12 @@ struct Buffers {
     /// `[b][torso[0]]`: the input layer's output, then d loss / d its input to ReLU.
     h: Vec<f32>,
     dh: Vec<f32>,
-    /// `[b][K·A]`: d loss / d output.
+    /// `[b][K·A]`: d loss / d output, on two threads the second's copy.
     dout: Vec<f32>,
+    /// The target network's activations: the input layer's output, and each
+    /// upper layer's (`[b][width]`).
+    t_h: Vec<f32>,
+    t_acts: Vec<Vec<f32>>,
     /// The input layer's gradient.
     g_in: Vec<f32>,
     /// `[b][K]`: every member's target, and max_a Q̄(s′) of every member.
@@ -271,6 +292,9 @@ pub struct SharedDqnQ {
     q_valid: bool,
     last_loss: f32,
     kernel: Kernel,
+    /// The step's threads, and where they meet between its phases.
+    team: Team<()>,
+    meet: Rendezvous,
 }
 
 impl SharedDqnQ {
@@ -298,6 +322,7 @@ impl SharedDqnQ {
         let mut widths = cfg.torso.clone();
         widths.push(k * n_actions);
         let upper = Net::new(&widths, &mut rng, true);
+        let team = Team::new(vec![(); cfg.threads]);
         let online = Torso { input, upper };
         let b = cfg.batch;
         let buf = Buffers {
@@ -306,6 +331,8 @@ impl SharedDqnQ {
             h: vec![0.0; b * cfg.torso[0]],
             dh: vec![0.0; b * cfg.torso[0]],
             dout: vec![0.0; b * k * n_actions],
+            t_h: vec![0.0; b * cfg.torso[0]],
+            t_acts: widths[1..].iter().map(|&n| vec![0.0; b * n]).collect(),
             g_in: vec![0.0; online.input.stride()],
             targets: vec![0.0; b * k],
             maxes: vec![0.0; b * k],
@@ -327,6 +354,8 @@ impl SharedDqnQ {
             q_valid: false,
             last_loss: 0.0,
             kernel: Kernel::chosen(),
+            meet: Rendezvous::new(cfg.threads),
+            team,
             k,
             n_actions,
             cfg,
@@ -359,109 +388,29 @@ impl SharedDqnQ {
         self.online.input.stride() + self.online.upper.stride
     }
 
-    /// Every member's target on the minibatch in `self.buf.mb`, `[b][K]`, from
-    /// the target network.
-    #[inline(always)]
-    fn compute_targets(&mut self) {
-        let (b, k, a) = (self.cfg.batch, self.k, self.n_actions);
-        let buf = &mut self.buf;
-        let sparse = self.cfg.first_layer.sparse(&buf.mb.s2);
-        self.target.forward(
-            self.kernel,
-            &buf.mb.s2,
-            b,
-            sparse,
-            &mut buf.h,
-            &mut buf.scratch,
-        );
-        let q2 = &buf.scratch.out()[..b * k * a];
-        for (m, row) in buf.maxes.iter_mut().zip(q2.chunks_exact(a)) {
-            *m = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        }
-        let gamma = self.cfg.gamma;
-        for j in 0..b {
-            let class = buf.mb.class[j];
-            let maxes = &buf.maxes[j * k..(j + 1) * k];
-            for (m, t) in buf.targets[j * k..(j + 1) * k].iter_mut().enumerate() {
-                *t = match self.successors.get(m, class) {
-                    Next::True => 1.0,
-                    Next::False => 0.0,
-                    Next::Member(i) => gamma * maxes[i],
-                };
-            }
-        }
-    }
-
-    /// The gradient of the loss at the online network, against the targets in
-    /// `self.buf.targets`, into `self.buf.scratch.grad` (the layers above the
-    /// input layer) and `self.buf.g_in`; returns the sum of the squared errors.
-    #[inline(always)]
-    fn gradient(&mut self) -> f64 {
-        let (b, k, a) = (self.cfg.batch, self.k, self.n_actions);
-        let kernel = self.kernel;
-        let buf = &mut self.buf;
-        let sparse = self.cfg.first_layer.sparse(&buf.mb.s);
-        self.online
-            .forward(kernel, &buf.mb.s, b, sparse, &mut buf.h, &mut buf.scratch);
-        let scale = match self.cfg.loss {
-            Loss::Mean => 2.0 / (b * k) as f32,
-            Loss::Sum => 1.0,
-        };
-        let q = &buf.scratch.out()[..b * k * a];
-        buf.dout.fill(0.0);
-        let mut loss = 0.0f64;
-        for j in 0..b {
-            let act = buf.mb.action[j] as usize;
-            for m in 0..k {
-                let o = (j * k + m) * a + act;
-                let diff = q[o] - buf.targets[j * k + m];
-                loss += f64::from(diff) * f64::from(diff);
-                buf.dout[o] = scale * diff;
-            }
-        }
-        let upper = &self.online.upper;
-        let (h, dh) = (&buf.h, &mut buf.dh);
-        upper.backward(
-            kernel,
-            h,
-            b,
-            &buf.dout,
-            &mut buf.scratch,
-            true,
-            Some(&mut dh[..]),
-        );
-        // Through the input layer's ReLU.
-        for (d, &hv) in dh.iter_mut().zip(h.iter()) {
-            *d = if hv <= 0.0 { 0.0 } else { *d };
-        }
-        let x = &buf.mb.s;
-        self.online
-            .input
-            .backward(kernel, x, b, sparse, &buf.dh, &mut buf.g_in);
-        loss
-    }
-
     /// One training step on a minibatch from the buffer.
-    #[inline(always)]
     fn train_now(&mut self) {
         self.replay.sample(&mut self.rng, &mut self.buf.mb);
-        self.compute_targets();
-        let loss = self.gradient();
+        self.train_on_batch();
+    }
+
+    /// One training step on the minibatch in `self.buf.mb` (`step.rs`).
+    fn train_on_batch(&mut self) {
         self.adam_steps += 1;
         let t = self.adam_steps.min(i32::MAX as u64) as i32;
         let c = &self.cfg;
         let lr_t = f64::from(c.lr) * (1.0 - f64::from(c.beta2).powi(t)).sqrt()
             / (1.0 - f64::from(c.beta1).powi(t));
-        let step = AdamStep {
+        let adam = AdamStep {
             grad_scale: 1.0,
             lr_t: lr_t as f32,
             beta1: c.beta1,
             beta2: c.beta2,
             eps: c.eps,
         };
-        self.online.upper.adam(&self.buf.scratch.grad, step);
-        self.online.input.adam(&self.buf.g_in, step);
-        self.last_loss = (loss / (self.cfg.batch * self.k) as f64) as f32;
+        let (step, team) = Step::new(self, adam);
+        team.run(&|me, _: &mut ()| step.run(me));
+        self.last_loss = step.loss();
         self.q_valid = false;
     }
 
@@ -470,17 +419,6 @@ impl SharedDqnQ {
         for (o, &v) in out.iter_mut().zip(x) {
             *o = v * scale;
         }
-    }
-}
-
-/// A training step as work for [`vectorized`].
-struct TrainStep<'a>(&'a mut SharedDqnQ);
-
-impl Vectorized for TrainStep<'_> {
-    type Out = ();
-    #[inline(always)]
-    fn run(self) {
-        self.0.train_now();
     }
 }
 
@@ -548,7 +486,7 @@ impl QFunctions for SharedDqnQ {
         self.steps += 1;
         let (train, copy) = self.cfg.due(self.steps, self.replay.is_empty());
         if train {
-            vectorized(self.kernel, TrainStep(self));
+            self.train_now();
         }
         if copy {
             self.target.copy_params(&self.online);

@@ -2,6 +2,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::*;
+use crate::learn::qfun::Next;
 use crate::ltl::Label;
 
 fn obs(f: &[f32]) -> Obs<'_> {
@@ -89,11 +90,11 @@ fn the_masked_loss_gradient_matches_finite_differences() {
     ] {
         let mut q = tiny(first_layer, loss);
         fill_batch(&mut q);
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        for t in q.buf.targets.iter_mut() {
-            *t = rng.random_range(-1.0..1.0);
-        }
-        q.gradient();
+        // A step that leaves the parameters as they are, its gradient in the
+        // buffers, against the target network's targets.
+        q.cfg.lr = 0.0;
+        q.target.upper.params.iter_mut().for_each(|p| *p *= -1.5);
+        q.train_on_batch();
         let (g_in, g_up) = (q.buf.g_in.clone(), q.buf.scratch.grad.clone());
         assert!(
             g_in[..6 * 5].iter().any(|&g| g != 0.0),
@@ -126,7 +127,7 @@ fn targets_follow_the_successor_table() {
     // wrong network shows.
     q.target.upper.params.iter_mut().for_each(|p| *p *= -1.5);
     fill_batch(&mut q);
-    q.compute_targets();
+    q.train_on_batch();
     let (b, k, a) = (4, 3, 2);
     let mut scratch = NetScratch::new(&q.target.upper, b);
     let mut h = vec![0.0; b * 5];
@@ -365,4 +366,74 @@ fn export_writes_every_layer_with_the_heads_apart() {
     let md = md.metadata().clone().unwrap();
     assert_eq!(md["torso"], "32,32");
     assert_eq!(md["k"], "2");
+}
+
+/// `steps` steps of [`explore`] on a learner of `cfg` on `threads` threads:
+/// its networks' bits and its last loss's.
+fn explored_on(cfg: &SharedDqnConfig, threads: usize, steps: usize) -> (Vec<u32>, u32) {
+    let cfg = SharedDqnConfig {
+        threads,
+        ..cfg.clone()
+    };
+    let mut q = SharedDqnQ::new(cfg, chain(), CELLS, 2, 3).unwrap();
+    explore(&mut q, &mut ChaCha8Rng::seed_from_u64(9), steps);
+    assert_eq!(
+        q.train_steps() as usize,
+        steps - 100,
+        "training from step 101"
+    );
+    (bits(&q), q.last_loss().to_bits())
+}
+
+#[test]
+fn one_and_two_threads_give_the_same_networks_bit_for_bit() {
+    for (torso, first_layer) in [
+        (vec![32, 32], FirstLayer::Sparse),
+        (vec![32, 32], FirstLayer::Dense),
+        (vec![24, 16, 8], FirstLayer::Sparse),
+    ] {
+        let cfg = SharedDqnConfig {
+            torso,
+            first_layer,
+            ..chain_cfg()
+        };
+        let one = explored_on(&cfg, 1, 400);
+        let two = explored_on(&cfg, 2, 400);
+        assert!(one.1 != 0, "a loss was computed");
+        assert_eq!(one, two, "{:?} {first_layer:?}", cfg.torso);
+    }
+}
+
+#[test]
+fn a_checkpoint_continues_the_same_on_another_thread_count() {
+    for (from, to) in [(1, 2), (2, 1)] {
+        let on = |threads| SharedDqnConfig {
+            threads,
+            ..chain_cfg()
+        };
+        let mut a = SharedDqnQ::new(on(from), chain(), CELLS, 2, 3).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        explore(&mut a, &mut rng, 300);
+        let mut saved = Vec::new();
+        a.save(&mut saved).unwrap();
+        let mut b = SharedDqnQ::new(on(to), chain(), CELLS, 2, 99).unwrap();
+        b.load(&mut saved.as_slice()).unwrap();
+        let mut rng_b = rng.clone();
+        explore(&mut a, &mut rng, 200);
+        explore(&mut b, &mut rng_b, 200);
+        assert_eq!(bits(&a), bits(&b), "{from} then {to} threads");
+        assert_eq!(a.last_loss().to_bits(), b.last_loss().to_bits());
+    }
+}
+
+#[test]
+fn a_thread_count_other_than_one_or_two_is_refused() {
+    for threads in [0, 3] {
+        let cfg = SharedDqnConfig {
+            threads,
+            ..chain_cfg()
+        };
+        let err = SharedDqnQ::new(cfg, chain(), CELLS, 2, 3).unwrap_err();
+        assert!(err.to_string().contains("threads must be 1 or 2"), "{err}");
+    }
 }
