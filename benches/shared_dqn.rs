@@ -2,7 +2,7 @@
 //! (`cargo bench --bench shared_dqn`), beside the same step in PyTorch
 //! (`benches/torch_shared_dqn.py`): K = 150 heads of 4 actions over a 637-float
 //! observation with 26 ones (LetterWorld's agent-centric one-hot), a minibatch of
-//! 32, one thread.
+//! 32, on one thread, and the default case on two as well.
 //!
 //! One iteration is one environment step of a learner that trains every step:
 //! the transition recorded, then a minibatch sampled from the buffer, the target
@@ -11,11 +11,14 @@
 //! (and every 100 steps the target copy). Cases: the torso `[64, 64]`,
 //! `[128, 128]`, `[256, 256]` (the default) and `[512, 512]` with the input layer
 //! as a sum of weight rows (`sparse`), and the default torso with it as a matrix
-//! product (`dense`). Criterion's throughput line is GFLOP/s ("Gelem/s"), the
+//! product (`dense`), all on one thread (`threads1/…`), and the default case
+//! on two (`threads2/256x256/sparse`). Criterion's throughput line is GFLOP/s ("Gelem/s"), the
 //! products counted as dense (the sparse input layer as its dense equivalent).
 //!
 //! On a shared machine wall time counts the time other jobs hold the core; with
-//! `LPOPL_BENCH_CLOCK=cpu` each step is timed by this thread's CPU time instead.
+//! `LPOPL_BENCH_CLOCK=cpu` each step is timed by this thread's CPU time instead
+//! (on two threads, by the process's: the sum of both threads', not the step's
+//! wall time).
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use lpopl::learn::shared::{FirstLayer, SharedDqnConfig, SharedDqnQ};
@@ -70,6 +73,24 @@ fn thread_cpu_ns() -> u64 {
     common::thread_ns()
 }
 
+/// The CPU time of all of this process's threads in nanoseconds.
+#[cfg(target_os = "linux")]
+fn process_cpu_ns() -> u64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid timespec for the call to write.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
+/// Elsewhere, the shared module's clock (this thread's only).
+#[cfg(not(target_os = "linux"))]
+fn process_cpu_ns() -> u64 {
+    common::thread_ns()
+}
+
 /// Observations of `ONES` ones at random places.
 fn observations(rng: &mut ChaCha8Rng) -> Vec<Vec<f32>> {
     (0..STATES)
@@ -114,18 +135,25 @@ fn bench_step(c: &mut Criterion) {
     let succ = successors(&mut rng);
     let mut group = c.benchmark_group("shared_dqn_step");
     let cases = [
-        (vec![64, 64], FirstLayer::Sparse),
-        (vec![128, 128], FirstLayer::Sparse),
-        (vec![256, 256], FirstLayer::Sparse),
-        (vec![256, 256], FirstLayer::Dense),
-        (vec![512, 512], FirstLayer::Sparse),
+        (vec![64, 64], FirstLayer::Sparse, 1),
+        (vec![128, 128], FirstLayer::Sparse, 1),
+        (vec![256, 256], FirstLayer::Sparse, 1),
+        (vec![256, 256], FirstLayer::Sparse, 2),
+        (vec![256, 256], FirstLayer::Dense, 1),
+        (vec![512, 512], FirstLayer::Sparse, 1),
     ];
-    for (torso, first_layer) in cases {
+    for (torso, first_layer, threads) in cases {
         let cfg = SharedDqnConfig {
             torso: torso.clone(),
             first_layer,
             learning_starts: 0,
+            threads,
             ..SharedDqnConfig::default()
+        };
+        let clock = if threads == 1 {
+            thread_cpu_ns
+        } else {
+            process_cpu_ns
         };
         let mut q = SharedDqnQ::new(cfg, succ.clone(), F, A, 1).unwrap();
         let params = q.num_params();
@@ -160,14 +188,15 @@ fn bench_step(c: &mut Criterion) {
             flops_per_step(&torso) as f64 / 1e6
         );
         group.throughput(Throughput::Elements(flops_per_step(&torso)));
-        group.bench_function(BenchmarkId::new("threads1", name), |bch| {
+        let id = BenchmarkId::new(format!("threads{threads}"), name);
+        group.bench_function(id, |bch| {
             if cpu_clock {
                 bch.iter_custom(|iters| {
-                    let t0 = thread_cpu_ns();
+                    let t0 = clock();
                     for _ in 0..iters {
                         step();
                     }
-                    std::time::Duration::from_nanos(thread_cpu_ns() - t0)
+                    std::time::Duration::from_nanos(clock() - t0)
                 })
             } else {
                 bch.iter(&mut step)
