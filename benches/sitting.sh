@@ -33,7 +33,8 @@ load
 say ""
 say "## Build"
 cargo build --release --quiet
-cargo bench --no-run --quiet --bench fma_peak --bench kernels --bench dqn --bench sac 2>/dev/null
+cargo bench --no-run --quiet --bench fma_peak --bench kernels --bench dqn --bench sac \
+  --bench shared_dqn 2>/dev/null
 bin=target/release/lpopl
 
 say ""
@@ -71,6 +72,17 @@ say "## The SAC bank's step, K = 27, 1 and 2 threads (cargo bench --bench sac), 
 cargo bench --quiet --bench sac 2>&1 | grep -v '^$' | tee -a "$log"
 if "$torch_python" -c 'import torch' 2>/dev/null; then
   "$torch_python" benches/torch_sac.py --k 27 --threads 1 2 2>&1 | tee -a "$log"
+fi
+load
+
+say ""
+say "## The shared-torso DQN step, torso 256x256, 1 and 2 threads (cargo bench --bench shared_dqn), PyTorch beside it"
+env "${bench_env[@]}" cargo bench --quiet --bench shared_dqn -- 'threads[12]/256x256/sparse$' \
+  --warm-up-time 1 --measurement-time 4 2>&1 \
+  | grep -E '^shared_dqn_step|time:|thrpt:|MFLOP' | tee -a "$log"
+if "$torch_python" -c 'import torch' 2>/dev/null; then
+  "$torch_python" benches/torch_shared_dqn.py --first-layer dense sparse --threads 1 2 \
+    --seconds 2 --clock "$clock" 2>&1 | tee -a "$log"
 fi
 load
 

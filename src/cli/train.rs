@@ -100,8 +100,9 @@ pub struct TrainArgs {
     /// explores more). [default: 0]
     #[arg(long)]
     q_init: Option<f32>,
-    /// Threads for one DQN run, 1 or 2 (`dqn.threads`). [default: 2 for LPOPL with
-    /// at least 20 sub-tasks on a machine with 2 cores or more, where it pays; else 1]
+    /// Threads for one DQN run, 1 or 2 (`dqn.threads`; the `shared-dqn` learner's
+    /// too). [default: 2 for LPOPL with at least 20 sub-tasks on a machine with 2
+    /// cores or more, where it pays; with `shared-dqn`, 2 on 2 cores or more; else 1]
     #[arg(long)]
     threads: Option<usize>,
     /// Save a checkpoint every this many steps, 0: never (`train.checkpoint_every`);

@@ -337,10 +337,11 @@ pub fn resolved_shared_dqn_config(cfg: &RunConfig) -> SharedDqnConfig {
 ///
 /// The step splits into two shares of about equal work whatever the number of
 /// members (the target network's forward pass beside the online one's, each
-/// layer's weight gradient beside its input gradient), so the second thread
-/// pays wherever it has a core of its own: `docs/performance.md` has the
-/// step's time on one and two threads. A grid of runs should ask for one
-/// thread per run, as for [`auto_threads`].
+/// layer's weight gradient beside its input gradient, Adam in two ranges), so
+/// the second thread pays wherever it has a core of its own. On a machine whose
+/// cores are busy with other work it waits for its turn at each of the step's
+/// meetings instead, and is slower than one: a grid of runs should ask for one
+/// thread per run, as for [`auto_threads`] (`docs/performance.md`).
 pub fn auto_shared_threads() -> usize {
     if cores() >= 2 {
         2
@@ -434,5 +435,22 @@ mod tests {
         for algo in [Algo::DqnL, Algo::HrlE, Algo::HrlL] {
             assert_eq!(auto_threads(algo, 34), 1, "{algo:?}");
         }
+    }
+
+    #[test]
+    fn the_shared_torso_step_takes_the_dqn_threads_or_the_cores() {
+        let mut cfg = RunConfig::default();
+        cfg.train.gamma = 0.5;
+        cfg.dqn.threads = 0;
+        let auto = resolved_shared_dqn_config(&cfg);
+        assert_eq!(auto.threads, cores().min(2));
+        assert_eq!(auto.gamma, 0.5);
+        for t in [1, 2] {
+            cfg.dqn.threads = t;
+            assert_eq!(resolved_shared_dqn_config(&cfg).threads, t);
+        }
+        // Not written: a run's settings read back are the same on any count.
+        let toml = toml::to_string(&resolved_shared_dqn_config(&cfg)).unwrap();
+        assert!(!toml.contains("threads"), "{toml}");
     }
 }

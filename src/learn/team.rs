@@ -1,6 +1,7 @@
 //! A team of threads that run one job at a time together, each on a state of its
 //! own, and the deal that shares a job's items out between them: the DQN bank's
-//! step and the SAC bank's phases.
+//! step and the SAC bank's phases; and the [`Rendezvous`] where a job's threads
+//! meet between its phases (the shared-torso DQN's step).
 //!
 //! The threads other than the caller are spawned once, with the team, and wait
 //! between jobs, so a job costs two channel messages per thread instead of a
@@ -18,7 +19,9 @@ use std::marker::PhantomData;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
-use std::thread::JoinHandle;
+use std::sync::Mutex;
+use std::thread::{JoinHandle, Thread};
+use std::time::{Duration, Instant};
 
 /// Threads `0..n` of a job, thread 0 the caller, with the states `states[i]`.
 pub(crate) struct Team<S> {
@@ -314,8 +317,9 @@ impl<'a, T, R> Dealt<'a, T, R> {
 
 /// Where the threads of one job meet between its phases: [`Rendezvous::wait`]
 /// returns once every thread has called it, so what each wrote before it is
-/// there for all to read after it. A thread waiting spins (the others are
-/// working on their cores and come soon), then yields its core if they do not.
+/// there for all to read after it. A thread waiting spins for a while (the
+/// others are working on their cores and come soon), then sleeps until the
+/// last one arrives, so that on a busy machine it leaves its core to them.
 ///
 /// A thread that panics during the job marks the meeting broken (hold a
 /// [`Rendezvous::guard`] while working): the others then stop waiting, and
@@ -328,6 +332,8 @@ pub(crate) struct Rendezvous {
     /// Meetings completed.
     passed: AtomicUsize,
     broken: AtomicBool,
+    /// Threads that went to sleep waiting (some perhaps woken already).
+    sleepers: Mutex<Vec<Thread>>,
 }
 
 /// Breaks its meeting if dropped while its thread panics.
@@ -337,13 +343,14 @@ impl Drop for BreakOnPanic<'_> {
     fn drop(&mut self) {
         if std::thread::panicking() {
             self.0.broken.store(true, Ordering::Release);
+            self.0.wake();
         }
     }
 }
 
 impl Rendezvous {
-    /// Spins before a waiting thread starts yielding its core.
-    const SPINS: u32 = 1 << 14;
+    /// How long a waiting thread spins before it sleeps.
+    const SPIN: Duration = Duration::from_micros(50);
 
     /// A meeting of `threads` threads.
     pub(crate) fn new(threads: usize) -> Rendezvous {
@@ -352,17 +359,38 @@ impl Rendezvous {
             arrived: AtomicUsize::new(0),
             passed: AtomicUsize::new(0),
             broken: AtomicBool::new(false),
+            sleepers: Mutex::new(Vec::with_capacity(threads)),
         }
     }
 
     /// Ready for a new job (whatever the last one left), while no thread uses it.
     pub(crate) fn reset(&mut self) {
-        *self = Rendezvous::new(self.threads);
+        *self.arrived.get_mut() = 0;
+        *self.broken.get_mut() = false;
+        self.sleepers
+            .get_mut()
+            .unwrap_or_else(|e| e.into_inner())
+            .clear();
     }
 
     /// To hold while working on the job: breaks the meeting if the thread panics.
     pub(crate) fn guard(&self) -> BreakOnPanic<'_> {
         BreakOnPanic(self)
+    }
+
+    /// Wakes every sleeper.
+    fn wake(&self) {
+        let mut sleepers = self.sleepers.lock().unwrap_or_else(|e| e.into_inner());
+        for t in sleepers.drain(..) {
+            t.unpark();
+        }
+    }
+
+    /// Whether the waiting should end: the meeting after `passed` is over, or
+    /// broken.
+    #[inline]
+    fn over(&self, passed: usize) -> bool {
+        self.passed.load(Ordering::Acquire) != passed || self.broken.load(Ordering::Acquire)
     }
 
     /// Waits for every thread of the job; `None` if one of them panicked (the
@@ -376,22 +404,35 @@ impl Rendezvous {
                 // to move, so none touches `arrived` before it has.
                 self.arrived.store(0, Ordering::Relaxed);
                 self.passed.fetch_add(1, Ordering::AcqRel);
+                self.wake();
             } else {
-                let mut spins = 0u32;
-                while self.passed.load(Ordering::Acquire) == passed {
-                    if self.broken.load(Ordering::Acquire) {
-                        return None;
-                    }
-                    if spins < Self::SPINS {
-                        spins += 1;
-                        std::hint::spin_loop();
-                    } else {
-                        std::thread::yield_now();
-                    }
-                }
+                self.wait_for(passed);
             }
         }
         (!self.broken.load(Ordering::Acquire)).then_some(())
+    }
+
+    /// Spins, then sleeps, until the meeting after `passed` is over.
+    fn wait_for(&self, passed: usize) {
+        let start = Instant::now();
+        while !self.over(passed) {
+            for _ in 0..64 {
+                std::hint::spin_loop();
+            }
+            if start.elapsed() > Self::SPIN {
+                // Registered before the last look, so that a last arrival
+                // after that look wakes this thread.
+                let me = std::thread::current();
+                self.sleepers
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push(me);
+                while !self.over(passed) {
+                    std::thread::park();
+                }
+                return;
+            }
+        }
     }
 }
 

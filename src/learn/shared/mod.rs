@@ -31,13 +31,20 @@
 //! by default: [`FirstLayer`]) is instead the sum of the weight rows of the
 //! nonzero inputs, and its gradient is scattered into those rows (faster than
 //! the product on a one-hot observation: `docs/performance.md`); on inputs of
-//! zeros and ones it gives the same floats. The step runs on the
-//! caller's thread.
+//! zeros and ones it gives the same floats.
+//!
+//! With [`SharedDqnConfig::threads`] = 2 the step runs on two threads, the
+//! caller and one spawned with the learner, which waits between steps: the
+//! target network's forward pass beside the online one's, each layer's weight
+//! gradient beside the gradient of its input, and Adam on the input layer
+//! beside Adam on the layers above (`learn/shared/step.rs`).
 //!
 //! # Determinism
 //!
 //! The weights and the minibatches come from the seed alone, so the same seed
-//! and the same transitions give the same networks, bit for bit; a checkpoint
+//! and the same transitions give the same networks, bit for bit, on one thread
+//! or two (each float is computed by the same operations in the same order
+//! either way); a checkpoint
 //! ([`QFunctions::save`], [`QFunctions::load`]) holds everything the next steps
 //! read.
 //!
