@@ -60,7 +60,6 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::bank::step::AdamStep;
 use super::bank::{BankError, Loss};
 use super::kernels::{vectorized, Kernel, Vectorized};
 use super::net::{Net, NetScratch};
@@ -68,7 +67,6 @@ use super::qfun::{Member, Obs, QFunctions, Successors};
 use super::replay::{Minibatch, Replay};
 use super::team::{Rendezvous, Team};
 use input::Input;
-use step::Step;
 
 /// The file of a run folder that holds the shared network's weights.
 const WEIGHTS_FILE: &str = "weights.safetensors";
@@ -399,26 +397,6 @@ impl SharedDqnQ {
     fn train_now(&mut self) {
         self.replay.sample(&mut self.rng, &mut self.buf.mb);
         self.train_on_batch();
-    }
-
-    /// One training step on the minibatch in `self.buf.mb` (`step.rs`).
-    fn train_on_batch(&mut self) {
-        self.adam_steps += 1;
-        let t = self.adam_steps.min(i32::MAX as u64) as i32;
-        let c = &self.cfg;
-        let lr_t = f64::from(c.lr) * (1.0 - f64::from(c.beta2).powi(t)).sqrt()
-            / (1.0 - f64::from(c.beta1).powi(t));
-        let adam = AdamStep {
-            grad_scale: 1.0,
-            lr_t: lr_t as f32,
-            beta1: c.beta1,
-            beta2: c.beta2,
-            eps: c.eps,
-        };
-        let (step, team) = Step::new(self, adam);
-        team.run(&|me, _: &mut ()| step.run(me));
-        self.last_loss = step.loss();
-        self.q_valid = false;
     }
 
     /// Writes `x · scale` into `out`.

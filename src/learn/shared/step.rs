@@ -89,7 +89,7 @@ impl Acts {
 }
 
 /// Everything one step reads and writes, and its settings.
-pub(super) struct Step<'a> {
+struct Step<'a> {
     kernel: Kernel,
     threads: usize,
     b: usize,
@@ -142,7 +142,7 @@ unsafe impl Sync for Step<'_> {}
 impl<'a> Step<'a> {
     /// The step on the minibatch `q.buf.mb` (sampled), with `adam` its update,
     /// and the team of threads to run it on.
-    pub(super) fn new(q: &'a mut SharedDqnQ, adam: AdamStep) -> (Step<'a>, &'a mut Team<()>) {
+    fn new(q: &'a mut SharedDqnQ, adam: AdamStep) -> (Step<'a>, &'a mut Team<()>) {
         let SharedDqnQ {
             cfg,
             buf,
@@ -192,13 +192,13 @@ impl<'a> Step<'a> {
 
     /// The step's loss: the mean over the minibatch and the members of the
     /// squared error.
-    pub(super) fn loss(&self) -> f32 {
+    fn loss(&self) -> f32 {
         f32::from_bits(self.last_loss.load(Ordering::Acquire))
     }
 
     /// Thread `me`'s part of the step (every share on one thread), in the
     /// CPU's vectors.
-    pub(super) fn run(&self, me: usize) {
+    fn run(&self, me: usize) {
         vectorized(self.kernel, OnThread { step: self, me });
     }
 
@@ -367,6 +367,28 @@ impl<'a> Step<'a> {
             }
         }
         Some(())
+    }
+}
+
+impl SharedDqnQ {
+    /// One training step on the minibatch in `self.buf.mb`.
+    pub(super) fn train_on_batch(&mut self) {
+        self.adam_steps += 1;
+        let t = self.adam_steps.min(i32::MAX as u64) as i32;
+        let c = &self.cfg;
+        let lr_t = f64::from(c.lr) * (1.0 - f64::from(c.beta2).powi(t)).sqrt()
+            / (1.0 - f64::from(c.beta1).powi(t));
+        let adam = AdamStep {
+            grad_scale: 1.0,
+            lr_t: lr_t as f32,
+            beta1: c.beta1,
+            beta2: c.beta2,
+            eps: c.eps,
+        };
+        let (step, team) = Step::new(self, adam);
+        team.run(&|me, _: &mut ()| step.run(me));
+        self.last_loss = step.loss();
+        self.q_valid = false;
     }
 }
 
