@@ -65,7 +65,11 @@ pub fn written_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -
         written.sac = resolved_sac_config(cfg, env, automaton);
     }
     if cfg.learner == Learner::SharedDqn {
-        written.shared_dqn = resolved_shared_dqn_config(cfg);
+        // The threads stay as given (not written, so not compared on reading back).
+        written.shared_dqn = SharedDqnConfig {
+            threads: cfg.shared_dqn.threads,
+            ..resolved_shared_dqn_config(cfg)
+        };
     }
     written
 }

@@ -24,7 +24,7 @@
 use std::sync::atomic::{AtomicU32, Ordering};
 
 use super::input::Input;
-use super::{SharedDqnQ, Torso};
+use super::{FirstLayer, SharedDqnQ, Torso};
 use crate::learn::bank::step::AdamStep;
 use crate::learn::bank::Loss;
 use crate::learn::kernels::{vectorized, Kernel, Vectorized};
@@ -97,8 +97,7 @@ struct Step<'a> {
     a: usize,
     gamma: f32,
     loss: Loss,
-    sparse_s: bool,
-    sparse_s2: bool,
+    first_layer: FirstLayer,
     adam: AdamStep,
     mb: &'a Minibatch,
     successors: &'a Successors,
@@ -166,8 +165,7 @@ impl<'a> Step<'a> {
             a: *n_actions,
             gamma: cfg.gamma,
             loss: cfg.loss,
-            sparse_s: cfg.first_layer.sparse(&buf.mb.s),
-            sparse_s2: cfg.first_layer.sparse(&buf.mb.s2),
+            first_layer: cfg.first_layer,
             adam,
             input: &mut online.input,
             upper: &mut online.upper,
@@ -230,13 +228,9 @@ impl<'a> Step<'a> {
         let t = self.target;
         // SAFETY: share 1 alone uses the target's activations, `maxes` and
         // `targets` in phase 1; the target network is never written.
+        let sparse = self.first_layer.sparse(&self.mb.s2);
         let (q2, maxes, targets) = unsafe {
-            self.forward(
-                (&t.input, &t.upper),
-                &self.mb.s2,
-                self.sparse_s2,
-                &self.t_acts,
-            );
+            self.forward((&t.input, &t.upper), &self.mb.s2, sparse, &self.t_acts);
             let out = self.t_acts.upper.last().expect("one layer at least");
             (
                 &out.read()[..b * k * a],
@@ -307,6 +301,9 @@ impl<'a> Step<'a> {
         let (kernel, b) = (self.kernel, self.b);
         let (zero, one) = (me == 0, me == 1 || self.threads == 1);
         let _guard = self.meet.guard();
+        // Decided on this thread, where denormals read as zero as in the rest
+        // of the step.
+        let sparse = zero && self.first_layer.sparse(&self.mb.s);
         // SAFETY (every block below): each share touches the buffers its
         // phase gives it (the module docs and the fields'), and the threads
         // meet between phases; `Step::new` borrowed everything for the step.
@@ -316,7 +313,7 @@ impl<'a> Step<'a> {
         if zero {
             unsafe {
                 let online = (&*self.input, &*self.upper);
-                self.forward(online, &self.mb.s, self.sparse_s, &self.acts);
+                self.forward(online, &self.mb.s, sparse, &self.acts);
             }
         }
         self.meet.wait()?;
@@ -356,7 +353,7 @@ impl<'a> Step<'a> {
             unsafe {
                 let input = &mut *self.input;
                 let g_in = self.g_in.write();
-                input.backward(kernel, &self.mb.s, b, self.sparse_s, self.dh.read(), g_in);
+                input.backward(kernel, &self.mb.s, b, sparse, self.dh.read(), g_in);
                 input.adam(g_in, self.adam);
             }
         }
