@@ -102,7 +102,7 @@ pub struct TrainArgs {
     q_init: Option<f32>,
     /// Threads for one DQN run, 1 or 2 (`dqn.threads`; the `shared-dqn` learner's
     /// too). [default: 2 for LPOPL with at least 20 sub-tasks on a machine with 2
-    /// cores or more, where it pays; with `shared-dqn`, 2 on 2 cores or more; else 1]
+    /// cores or more, where it pays; else 1]
     #[arg(long)]
     threads: Option<usize>,
     /// Save a checkpoint every this many steps, 0: never (`train.checkpoint_every`);
