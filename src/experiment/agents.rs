@@ -65,7 +65,11 @@ pub fn written_config<E: Env>(cfg: &RunConfig, env: &E, automaton: &Automaton) -
         written.sac = resolved_sac_config(cfg, env, automaton);
     }
     if cfg.learner == Learner::SharedDqn {
-        written.shared_dqn = resolved_shared_dqn_config(cfg);
+        // The threads stay as given (not written, so not compared on reading back).
+        written.shared_dqn = SharedDqnConfig {
+            threads: cfg.shared_dqn.threads,
+            ..resolved_shared_dqn_config(cfg)
+        };
     }
     written
 }
@@ -320,11 +324,30 @@ pub fn dqn_agent<W: World>(
     })
 }
 
-/// The shared-torso DQN settings of a run: `cfg.shared_dqn` with the run's γ.
+/// The shared-torso DQN settings of a run: `cfg.shared_dqn` with the run's γ
+/// and its threads (`dqn.threads`, 0: [`auto_shared_threads`]).
 pub fn resolved_shared_dqn_config(cfg: &RunConfig) -> SharedDqnConfig {
     let mut shared = cfg.shared_dqn.clone();
     shared.gamma = cfg.train.gamma as f32;
+    shared.threads = match cfg.dqn.threads {
+        0 => auto_shared_threads(),
+        t => t,
+    };
     shared
+}
+
+/// Threads of a shared-torso DQN step when none were asked for: 1, for now.
+///
+/// The step splits into two shares of about equal work whatever the number of
+/// members (the target network's forward pass beside the online one's, each
+/// layer's weight gradient beside its input gradient, Adam in two ranges), so
+/// a second thread should pay where it has a core of its own. It has not yet
+/// been measured faster: on a 2-core machine busy with other work it waits for
+/// its turn at each of the step's meetings and was slower than one
+/// (`docs/performance.md`), so two threads are for a run that asks for them
+/// (`--threads 2`) until a sitting on a quiet machine shows they pay.
+pub fn auto_shared_threads() -> usize {
+    1
 }
 
 /// The agent of `cfg.algo` over a shared-torso DQN learner: LPOPL's sub-tasks or
@@ -412,5 +435,22 @@ mod tests {
         for algo in [Algo::DqnL, Algo::HrlE, Algo::HrlL] {
             assert_eq!(auto_threads(algo, 34), 1, "{algo:?}");
         }
+    }
+
+    #[test]
+    fn the_shared_torso_step_takes_the_dqn_threads_or_one() {
+        let mut cfg = RunConfig::default();
+        cfg.train.gamma = 0.5;
+        cfg.dqn.threads = 0;
+        let auto = resolved_shared_dqn_config(&cfg);
+        assert_eq!(auto.threads, 1);
+        assert_eq!(auto.gamma, 0.5);
+        for t in [1, 2] {
+            cfg.dqn.threads = t;
+            assert_eq!(resolved_shared_dqn_config(&cfg).threads, t);
+        }
+        // Not written: a run's settings read back are the same on any count.
+        let toml = toml::to_string(&resolved_shared_dqn_config(&cfg)).unwrap();
+        assert!(!toml.contains("threads"), "{toml}");
     }
 }
