@@ -336,18 +336,22 @@ pub fn resolved_shared_dqn_config(cfg: &RunConfig) -> SharedDqnConfig {
     shared
 }
 
-/// Threads of a shared-torso DQN step when none were asked for: 1, for now.
+/// Threads of a shared-torso DQN step when none were asked for: 2 on a machine
+/// with 2 cores or more, else 1.
 ///
 /// The step splits into two shares of about equal work whatever the number of
 /// members (the target network's forward pass beside the online one's, each
-/// layer's weight gradient beside its input gradient, Adam in two ranges), so
-/// a second thread should pay where it has a core of its own. It has not yet
-/// been measured faster: on a 2-core machine busy with other work it waits for
-/// its turn at each of the step's meetings and was slower than one
-/// (`docs/performance.md`), so two threads are for a run that asks for them
-/// (`--threads 2`) until a sitting on a quiet machine shows they pay.
+/// layer's weight gradient beside its input gradient, Adam in two ranges), so a
+/// second thread pays where it has a core of its own: 1.6× at LetterWorld's
+/// shape on a quiet 2-core machine (`docs/performance.md`). On a machine whose
+/// cores are busy with other work it waits for its turn at each of the step's
+/// meetings and is slower than one; `--threads 1` is then the better choice.
 pub fn auto_shared_threads() -> usize {
-    1
+    if cores() >= 2 {
+        2
+    } else {
+        1
+    }
 }
 
 /// The agent of `cfg.algo` over a shared-torso DQN learner: LPOPL's sub-tasks or
@@ -438,12 +442,12 @@ mod tests {
     }
 
     #[test]
-    fn the_shared_torso_step_takes_the_dqn_threads_or_one() {
+    fn the_shared_torso_step_takes_the_dqn_threads_or_the_cores() {
         let mut cfg = RunConfig::default();
         cfg.train.gamma = 0.5;
         cfg.dqn.threads = 0;
         let auto = resolved_shared_dqn_config(&cfg);
-        assert_eq!(auto.threads, 1);
+        assert_eq!(auto.threads, cores().min(2));
         assert_eq!(auto.gamma, 0.5);
         for t in [1, 2] {
             cfg.dqn.threads = t;
