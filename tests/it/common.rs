@@ -50,6 +50,32 @@ pub fn lpopl<S: AsRef<OsStr>>(args: &[S]) -> Output {
         .expect("run lpopl")
 }
 
+/// `lpopl args`: its exit code, standard output and standard error.
+pub fn run_cli(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = lpopl(args);
+    (
+        out.status.code(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+/// `lpopl args`, which must succeed: its standard output.
+pub fn ok(args: &[&str]) -> String {
+    let (code, out, err) = run_cli(args);
+    assert_eq!(code, Some(0), "{args:?}: {err}");
+    out
+}
+
+/// `lpopl args`, which must fail with exit code 1 and print nothing on standard
+/// output: its standard error.
+pub fn fails(args: &[&str]) -> String {
+    let (code, out, err) = run_cli(args);
+    assert_eq!(code, Some(1), "{args:?}: {out}");
+    assert_eq!(out, "", "{args:?}");
+    err
+}
+
 /// Runs `cfg` of `world` whole into one folder, and into another stopped after
 /// `stop` steps (asserting that it says so), `between` called on that folder,
 /// then resumed. Returns both folders and the first step the resumed run

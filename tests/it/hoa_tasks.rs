@@ -5,28 +5,7 @@
 use std::fs;
 use std::path::Path;
 
-use crate::common::lpopl;
-
-fn run(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = lpopl(args);
-    (
-        out.status.code(),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
-}
-
-fn ok(args: &[&str]) -> String {
-    let (code, out, err) = run(args);
-    assert_eq!(code, Some(0), "{args:?}: {err}");
-    out
-}
-
-fn fails(args: &[&str]) -> String {
-    let (code, out, err) = run(args);
-    assert_eq!(code, Some(1), "{args:?}: {out}");
-    err
-}
+use crate::common::{fails, ok};
 
 const PATROL: &str = "G F got_wood & G F used_toolshed";
 

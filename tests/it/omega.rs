@@ -4,29 +4,7 @@
 
 use std::fs;
 
-use crate::common::lpopl;
-
-fn run(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = lpopl(args);
-    (
-        out.status.code(),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
-}
-
-fn ok(args: &[&str]) -> String {
-    let (code, out, err) = run(args);
-    assert_eq!(code, Some(0), "{args:?}: {err}");
-    out
-}
-
-fn fails(args: &[&str]) -> String {
-    let (code, out, err) = run(args);
-    assert_eq!(code, Some(1), "{args:?}: {out}");
-    assert_eq!(out, "", "{args:?}");
-    err
-}
+use crate::common::{fails, ok};
 
 fn lasso(f: &str, trace: &str, cycle: &str) -> String {
     ok(&[
