@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""The letter benchmark's figure: the five benchmark tasks' mean success and mean
-steps over the exact optimum against the training steps.
+"""A benchmark's figure: the benchmark tasks' mean success and mean steps over the
+exact optimum against the training steps.
 
-    python3 docs/studies/letter_figure.py OUT FIGURE.svg
+    python3 docs/studies/letter_figure.py [--world zones] OUT FIGURE.svg
 
 OUT as docs/studies/letter.sh writes it: the line is seed 0 at the steps of
 OUT/eval/curve/benchN.json (the agent of seed 0's run after N steps) and at its
 full run (OUT/eval/seed0/bench.json); the dots are every seed's full run
 (OUT/eval/seedS/bench.json), on a log scale of steps. The dashed line is DeepLTL's mean over the same
-tasks (docs/data/published-letter.csv), after 15 M steps, off the scale. No
+tasks (docs/data/published-WORLD.csv), after 15 M steps, off the scale. No
 dependencies: the SVG is written directly.
 """
 import glob
@@ -65,7 +65,11 @@ def panel(x0, title, ylo, yhi, ticks, line, dots, ref, xs):
     return p
 
 
-def main(out, figure):
+# Per world: the tasks' count in words, and the scale of the steps over the optimum.
+WORLDS = {"letter": ("five", 25), "zones": ("six", 100)}
+
+
+def main(out, figure, world="letter"):
     curve = []
     for f in glob.glob(os.path.join(out, "eval", "curve", "bench*.json")):
         n = int(re.search(r"bench(\d+)\.json$", f).group(1))
@@ -78,15 +82,16 @@ def main(out, figure):
     curve.sort()
     xs = sorted({n for n, _ in curve})
     xs = [x for i, x in enumerate(xs) if i in (0, len(xs) - 1) or x in (20000, 100000)]
-    pub = published("letter")
+    count, top = WORLDS[world]
+    pub = published(world)
     ref = [float(m["DeepLTL"]["success"]) for m in pub.values() if "success" in m.get("DeepLTL", {})]
     ref_over = None  # the published methods report no optimum
     svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{2 * W}" height="{H}" font-family="sans-serif">',
            f'<rect width="{2 * W}" height="{H}" fill="white"/>']
-    svg += panel(0, "success (mean of the five tasks)", 0.7, 1.0, (0.7, 0.8, 0.9, 1.0),
+    svg += panel(0, f"success (mean of the {count} tasks)", 0.7, 1.0, (0.7, 0.8, 0.9, 1.0),
                  [(n, p[0]) for n, p in curve], [(n, p[0]) for _, n, p in seeds],
                  sum(ref) / len(ref), xs)
-    svg += panel(W, "mean steps over the optimum (%)", 0, 25, (0, 5, 10, 15, 20, 25),
+    svg += panel(W, "mean steps over the optimum (%)", 0, top, tuple(range(0, top + 1, top // 5)),
                  [(n, p[1]) for n, p in curve], [(n, p[1]) for _, n, p in seeds], ref_over, xs)
     svg.append("</svg>")
     open(figure, "w").write("\n".join(svg) + "\n")
@@ -95,6 +100,10 @@ def main(out, figure):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
+    args = sys.argv[1:]
+    world = "letter"
+    if args[:1] == ["--world"] and len(args) > 1:
+        world, args = args[1], args[2:]
+    if len(args) != 2 or world not in WORLDS:
         sys.exit(__doc__)
-    main(*sys.argv[1:])
+    main(*args, world=world)

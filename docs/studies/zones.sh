@@ -7,7 +7,9 @@
 #                                      # SET: settings, `--set` each (e.g. "sac.lr=0.001")
 #   sh docs/studies/zones.sh eval      # each seed: DeepLTL's six tasks (EPISODES, 500) and
 #                                      # the held-out set tasks/zones/heldout.ltl (HELDOUT, 100)
-#   sh docs/studies/zones.sh table     # the table beside the published numbers
+#   sh docs/studies/zones.sh curve     # seed 0 again at CURVE_STEPS (20000 50000 100000),
+#                                      # the benchmark tasks at HELDOUT episodes
+#   sh docs/studies/zones.sh table     # the table beside the published numbers, the figure
 #
 # EVAL_FLAGS passes flags to every evaluation (e.g. "--depth 2"). Every run and
 # every evaluation is skipped when its result exists, so the script can be
@@ -21,6 +23,7 @@ STEPS=${STEPS:-150000}
 SET=${SET:-}
 EPISODES=${EPISODES:-500}
 HELDOUT=${HELDOUT:-100}
+CURVE_STEPS=${CURVE_STEPS:-20000 50000 100000}
 EVAL_FLAGS=${EVAL_FLAGS:-}
 
 # train DIR SEED: one run, unless DIR holds a finished one.
@@ -49,9 +52,16 @@ eval)
         evaluate "$OUT/runs/seed$s" tasks/zones-bench.ltl "$EPISODES" "$OUT/eval/seed$s/bench.json"
         evaluate "$OUT/runs/seed$s" tasks/zones/heldout.ltl "$HELDOUT" "$OUT/eval/seed$s/heldout.json"
     done ;;
+curve)
+    for n in $CURVE_STEPS; do
+        train "$OUT/runs/curve$n" 0 "$n"
+        mkdir -p "$OUT/eval/curve"
+        evaluate "$OUT/runs/curve$n" tasks/zones-bench.ltl "$HELDOUT" "$OUT/eval/curve/bench$n.json"
+    done ;;
 table)
     python3 docs/studies/letter_table.py --world zones --runs "$OUT"/runs/seed* -- "$OUT"/eval/seed*/bench.json
-    python3 docs/studies/letter_heldout.py "$OUT"/eval/seed*/heldout.json ;;
+    python3 docs/studies/letter_heldout.py "$OUT"/eval/seed*/heldout.json
+    python3 docs/studies/letter_figure.py --world zones "$OUT" docs/zones-steps.svg ;;
 *)
-    sed -n '2,16p' "$0"; exit 2 ;;
+    sed -n '2,17p' "$0"; exit 2 ;;
 esac
