@@ -124,3 +124,25 @@ pub fn whole_and_resumed<W: World>(
     .unwrap();
     (whole, cut, first)
 }
+
+/// An HOA automaton over the one proposition `prop` that is not limit-deterministic:
+/// state 0 reaches the accepting cycle of state 1, and state 1 has two
+/// transitions on `prop`.
+pub fn not_limit_deterministic(prop: &str) -> String {
+    format!(
+        r#"HOA: v1
+States: 2
+Start: 0
+AP: 1 "{prop}"
+Acceptance: 1 Inf(0)
+--BODY--
+State: 0
+[t] 0
+[0] 1
+State: 1 {{0}}
+[0] 1
+[0] 0
+--END--
+"#
+    )
+}

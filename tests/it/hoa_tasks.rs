@@ -5,7 +5,7 @@
 use std::fs;
 use std::path::Path;
 
-use crate::common::{fails, ok};
+use crate::common::{fails, not_limit_deterministic, ok};
 
 const PATROL: &str = "G F got_wood & G F used_toolshed";
 
@@ -202,23 +202,6 @@ fn an_automaton_no_sub_task_learned_is_refused_zero_shot() {
     );
 }
 
-/// Not limit-deterministic: state 0 reaches the accepting cycle of state 1 and
-/// has two transitions on `got_wood`.
-const NONDETERMINISTIC: &str = r#"HOA: v1
-States: 2
-Start: 0
-AP: 1 "got_wood"
-Acceptance: 1 Inf(0)
---BODY--
-State: 0
-[t] 0
-[0] 1
-State: 1 {0}
-[0] 1
-[0] 0
---END--
-"#;
-
 #[test]
 fn bad_automata_are_refused_at_their_cause() {
     let dir = tempfile::tempdir().unwrap();
@@ -249,13 +232,13 @@ fn bad_automata_are_refused_at_their_cause() {
         e.contains("formula.hoa: line 1: not an HOA file: it must start with `HOA: v1`"),
         "{e}"
     );
-    let nd = file("nd.hoa", NONDETERMINISTIC);
+    let nd = file("nd.hoa", &not_limit_deterministic("got_wood"));
     let e = train(&nd, &ltl);
     assert!(
         e.contains("nd.hoa: line 7: the automaton is not limit-deterministic"),
         "{e}"
     );
-    let unknown = file("u.hoa", &NONDETERMINISTIC.replace("got_wood", "got_gold"));
+    let unknown = file("u.hoa", &not_limit_deterministic("got_gold"));
     let e = train(&unknown, &ltl);
     assert!(
         e.contains("u.hoa: line 4: unknown proposition `got_gold` (the known ones: got_wood,"),

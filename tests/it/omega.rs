@@ -4,7 +4,7 @@
 
 use std::fs;
 
-use crate::common::{fails, ok};
+use crate::common::{fails, not_limit_deterministic, ok};
 
 fn lasso(f: &str, trace: &str, cycle: &str) -> String {
     ok(&[
@@ -133,26 +133,11 @@ fn the_automaton_goes_to_hoa_and_back() {
     );
 }
 
-const NOT_LIMIT_DETERMINISTIC: &str = r#"HOA: v1
-States: 2
-Start: 0
-AP: 1 "a"
-Acceptance: 1 Inf(0)
---BODY--
-State: 0
-[t] 0
-[0] 1
-State: 1 {0}
-[0] 1
-[0] 0
---END--
-"#;
-
 #[test]
 fn bad_automata_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.hoa");
-    fs::write(&path, NOT_LIMIT_DETERMINISTIC).unwrap();
+    fs::write(&path, not_limit_deterministic("a")).unwrap();
     let p = path.to_str().unwrap();
     let e = fails(&["ltl", "automaton", "--from-hoa", p]);
     assert!(
