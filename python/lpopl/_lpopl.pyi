@@ -298,7 +298,7 @@ class Model:
         here: Any = None,
         rollouts: int = 20,
         depth: int = 4,
-    ) -> int: ...
+    ) -> Union[int, npt.NDArray[np.float32]]: ...
     def compose_plan(
         self,
         features: Optional[npt.NDArray[np.float32]],

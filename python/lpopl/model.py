@@ -383,9 +383,9 @@ class LPOPL:
         model's ``env``), planning ``depth`` options ahead. ``compose=False``:
         a formula without a Q-function raises ``KeyError``, as does one no plan
         satisfies without risk; a formula over other propositions, or not
-        co-safe, raises :class:`lpopl.LtlError`. Composition takes discrete actions:
-        a model with a ``Box`` action space raises ``KeyError`` on a formula it has
-        not learned."""
+        co-safe, raises :class:`lpopl.LtlError`. A model with a ``Box`` action
+        space (SAC) composes the same way, each option's policy its actor's mean:
+        a composed action is an array as above."""
         a = self._adapter
         # Without info, the default labels (info["labels"]) are empty: only HRL reads them.
         bits = a.bits(obs, info) if info is not None or a.custom_labels else 0
@@ -393,21 +393,22 @@ class LPOPL:
         try:
             action = self._core.predict(features, index, bits, str(formula))
         except KeyError:
-            if not compose or a._action_shape is not None:
+            if not compose:
                 raise
-        else:
-            if a._action_shape is not None:
-                return np.asarray(action, dtype=a._action_dtype).reshape(a._action_shape)
-            return action
-        if info is None and not a.custom_labels:
-            raise ValueError(
-                "composition reads the labels of every step: pass info (info['labels']) "
-                "or build the model with labels="
+            action = None
+        if action is None:
+            if info is None and not a.custom_labels:
+                raise ValueError(
+                    "composition reads the labels of every step: pass info "
+                    "(info['labels']) or build the model with labels="
+                )
+            action = self._core.compose_predict(
+                features, index, bits, str(formula), *self._compose_args(info, env),
+                int(rollouts), int(depth),
             )
-        return self._core.compose_predict(
-            features, index, bits, str(formula), *self._compose_args(info, env),
-            int(rollouts), int(depth),
-        )
+        if a._action_shape is not None:
+            return np.asarray(action, dtype=a._action_dtype).reshape(a._action_shape)
+        return action
 
     def new_episode(self) -> None:
         """Forgets the option that a composed :meth:`predict` has under way: call it

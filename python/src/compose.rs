@@ -10,6 +10,10 @@
 //! the option chosen at a (task state, world state) runs until the task leaves the
 //! state, its own formula ends or the step limit passes; then the next is chosen
 //! from where the agent is.
+//!
+//! The actions are the model's: discrete ones (the Q-functions' greedy actions),
+//! or a box (SAC, each option's policy its actor's mean); exact exit models are
+//! the craft world's, for discrete actions only ([`ComposeAction`]).
 
 use std::collections::HashMap;
 
@@ -26,6 +30,37 @@ use lpopl::env::Env;
 use lpopl::experiment::transfer::Matching;
 use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, Label, StateId};
+
+/// The actions of a model that composes: exact exit models (the craft world's)
+/// need discrete ones; rollouts take any.
+pub(crate) trait ComposeAction: Sized {
+    /// Whether the actions are discrete (the craft world's kind).
+    const DISCRETE: bool;
+    /// `agent` as a learner of discrete actions (None for a box).
+    fn discrete_agent(agent: &mut dyn Agent<Self>) -> Option<&mut dyn Agent>;
+    /// The action as a discrete one (None for a box).
+    fn index(&self) -> Option<usize>;
+}
+
+impl ComposeAction for usize {
+    const DISCRETE: bool = true;
+    fn discrete_agent(agent: &mut dyn Agent<usize>) -> Option<&mut dyn Agent> {
+        Some(agent)
+    }
+    fn index(&self) -> Option<usize> {
+        Some(*self)
+    }
+}
+
+impl ComposeAction for Vec<f32> {
+    const DISCRETE: bool = false;
+    fn discrete_agent(_: &mut dyn Agent<Vec<f32>>) -> Option<&mut dyn Agent> {
+        None
+    }
+    fn index(&self) -> Option<usize> {
+        None
+    }
+}
 
 /// Where a composition's exit models come from (`E`: the environment copied for
 /// rollouts, the model's `PyEnv`).
@@ -71,7 +106,8 @@ pub(crate) struct Running {
     pub(crate) u: StateId,
     pub(crate) o: StateId,
     pub(crate) k: u32,
-    /// On the craft world: the world state and the action of the last call.
+    /// On the craft world: the world state and the (discrete) action of the last
+    /// call.
     pub(crate) last: Option<(usize, usize)>,
 }
 
@@ -219,9 +255,9 @@ pub(crate) fn exact_choice(
 }
 
 /// The option the plan runs at (u, s), from rollouts; `s` a sampled state.
-pub(crate) fn rollout_choice<E: Snapshot<Action = usize>>(
+pub(crate) fn rollout_choice<E: Snapshot>(
     planner: &mut RolloutPlanner<E>,
-    agent: &mut dyn Agent,
+    agent: &mut dyn Agent<E::Action>,
     u: StateId,
     s: usize,
 ) -> anyhow::Result<Option<StateId>> {
@@ -335,9 +371,9 @@ pub(crate) fn exact_plan(
     Ok(view.0)
 }
 
-pub(crate) fn rollout_plan<E: Snapshot<Action = usize>>(
+pub(crate) fn rollout_plan<E: Snapshot>(
     planner: &mut RolloutPlanner<E>,
-    agent: &mut dyn Agent,
+    agent: &mut dyn Agent<E::Action>,
     u0: StateId,
     s0: usize,
 ) -> anyhow::Result<PlanView> {

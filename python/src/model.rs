@@ -101,23 +101,10 @@ fn settings(
     s.resolve().map_err(|e| crate::errors::settings_error(&e))
 }
 
-impl Model {
-    /// The discrete core, for composition (a model with box actions has no
-    /// greedy policies to run as options).
-    fn discrete(&mut self) -> PyResult<&mut Core<usize>> {
-        match &mut self.core {
-            Cores::Discrete(c) => Ok(c),
-            Cores::Box(_) => Err(PyValueError::new_err(
-                "composition takes discrete actions: this model's actions are a box (SAC), \
-                 and it predicts only the formulas it learned (pass compose=False)",
-            )),
-        }
-    }
-}
-
 /// `Model`'s Python methods: each composition call in `compose { ... }` (a
-/// method of the same name of [`Core<usize>`] taking a [`Query`]), with the
-/// composition arguments, then the methods that follow as written.
+/// method of the same name of [`Core`], of either kind of action, taking a
+/// [`Query`]), with the composition arguments, then the methods that follow as
+/// written.
 macro_rules! model_methods {
     (
         compose {
@@ -159,7 +146,7 @@ macro_rules! model_methods {
                         rollouts,
                         depth,
                     };
-                    self.discrete()?.$name(py, query)
+                    with_core!(&mut self.core, c => c.$name(py, query))
                 }
             )*
 
@@ -170,8 +157,9 @@ macro_rules! model_methods {
 
 model_methods! {
     compose {
-        /// The greedy action for `formula` by composition (see `Core::compose_predict`).
-        fn compose_predict() -> usize;
+        /// The greedy action for `formula` by composition (see `Core::compose_predict`):
+        /// an int, or a float32 array for a box.
+        fn compose_predict() -> Bound<'py, PyAny>;
         /// The plan for `formula` from the observation given (see `model.plan`).
         fn compose_plan() -> Bound<'py, PyDict>;
     }

@@ -188,9 +188,7 @@ impl<A: PyAction> PyEnv<A> {
             }
         })
     }
-}
 
-impl PyEnv {
     /// `adapter` (around an environment in its current state), bound to `vocab`,
     /// at the observation given as `features`, dense `state` and label `bits`.
     pub(crate) fn at(
@@ -200,7 +198,7 @@ impl PyEnv {
         features: Vec<f32>,
         state: usize,
         bits: u64,
-    ) -> anyhow::Result<PyEnv> {
+    ) -> anyhow::Result<PyEnv<A>> {
         let mut e = PyEnv::bind(py, adapter, vocab).map_err(|err| EnvFailed {
             during: "the setup of the environment to plan in".into(),
             err,
@@ -213,9 +211,10 @@ impl PyEnv {
 }
 
 /// A copy for a rollout: the adapter's `snapshot(seed)` deep-copies the
-/// environment in its current state and reseeds its `np_random`.
-impl Snapshot for PyEnv {
-    fn snapshot(&self, seed: u64) -> anyhow::Result<PyEnv> {
+/// environment in its current state and reseeds its `np_random`; the actions are
+/// the model's, discrete or a box.
+impl<A: PyAction> Snapshot for PyEnv<A> {
+    fn snapshot(&self, seed: u64) -> anyhow::Result<PyEnv<A>> {
         Python::attach(|py| {
             let a = self
                 .adapter

@@ -1,7 +1,8 @@
-//! Composition from a `Model` (discrete actions only: the options are the greedy
-//! policies of Q-functions; see `compose.rs`): the arguments of `compose_predict`
-//! and `compose_plan` ([`Query`]), and the [`Core`] methods behind them, which
-//! build or find the composition of a formula and run or show its plan.
+//! Composition from a `Model` (see `compose.rs`; the options are the members'
+//! greedy policies: a Q-function's greedy action, or a SAC actor's mean): the
+//! arguments of `compose_predict` and `compose_plan` ([`Query`]), and the
+//! [`Core`] methods behind them, for either kind of action, which build or find
+//! the composition of a formula and run or show its plan.
 
 use numpy::PyReadonlyArray1;
 use pyo3::exceptions::{PyKeyError, PyValueError};
@@ -9,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use lpopl::algo::flat::member_subtask;
-use lpopl::algo::{Algo, Mode};
+use lpopl::algo::{Agent, Algo, Mode};
 use lpopl::compose::rollout::{RolloutConfig, RolloutPlanner};
 use lpopl::env::craft::CraftWorld;
 use lpopl::env::Env;
@@ -17,9 +18,9 @@ use lpopl::experiment::transfer::match_subtasks_in;
 use lpopl::learn::Obs;
 use lpopl::ltl::{Automaton, FormulaId, Label, Names, StateId};
 
-use super::adapter::{py_error, PyEnv};
+use super::adapter::{py_error, PyAction, PyEnv};
 use super::core::Core;
-use crate::compose::{self as comp, Composition, Exact, Running, Source};
+use crate::compose::{self as comp, ComposeAction, Composition, Exact, Running, Source};
 use crate::craft::CraftCore;
 
 /// The arguments of a composition call (`Model.compose_predict` and
@@ -39,7 +40,15 @@ pub(crate) struct Query<'a, 'py> {
     pub(crate) depth: u32,
 }
 
-impl Core<usize> {
+/// `agent` as the exact source takes it (an exact composition is built for
+/// discrete actions only).
+fn discrete_agent<A: ComposeAction>(agent: &mut dyn Agent<A>) -> PyResult<&mut dyn Agent> {
+    A::discrete_agent(agent).ok_or_else(|| {
+        PyValueError::new_err("exact composition on the craft world takes discrete actions")
+    })
+}
+
+impl<A: PyAction + ComposeAction> Core<A> {
     /// Composition needs LPOPL's one Q-function per sub-task.
     fn check_composable(&self) -> PyResult<()> {
         if self.cfg.algo != Algo::Lpopl {
@@ -119,11 +128,11 @@ impl Core<usize> {
         Ok((self.comps.len() - 1, q))
     }
 
-    /// The craft world to compose exactly on, when `craft` is given and the
-    /// model's propositions are the world's.
+    /// The craft world to compose exactly on, when `craft` is given, the
+    /// model's actions are discrete and its propositions the world's.
     fn exact_world(&self, craft: Option<PyRef<'_, CraftCore>>) -> Option<CraftWorld> {
         craft
-            .filter(|_| self.craft_vocab())
+            .filter(|_| A::DISCRETE && self.craft_vocab())
             .map(|c| c.world().clone())
     }
 
@@ -141,7 +150,7 @@ impl Core<usize> {
         let here = here.ok_or_else(|| {
             PyValueError::new_err("composition by rollouts needs the environment to copy (env=)")
         })?;
-        let env = PyEnv::at(py, here, &self.setup.tasks.vocab, features, state, bits)
+        let env = PyEnv::<A>::at(py, here, &self.setup.tasks.vocab, features, state, bits)
             .map_err(|e| py_error(py, &e))?;
         let Source::Rollout(r) = &mut self.comps[ci].source else {
             unreachable!("a rollout composition")
@@ -150,12 +159,13 @@ impl Core<usize> {
     }
 
     /// The greedy action for `q.formula` by composition (see `compose.rs`): the
-    /// running option's, or the plan's choice from here.
-    pub(crate) fn compose_predict(
+    /// running option's, or the plan's choice from here; an int, or a float32
+    /// array for a box.
+    pub(crate) fn compose_predict<'py>(
         &mut self,
-        py: Python<'_>,
+        py: Python<'py>,
         mut q: Query<'_, '_>,
-    ) -> PyResult<usize> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.check_composable()?;
         let fs = comp::features_of(q.features.take());
         let nf = self.setup.problem.env.num_features();
@@ -194,17 +204,17 @@ impl Core<usize> {
         let m = &self.comps[ci].matching;
         if let Some(member) = m.learned[u].filter(|_| m.coverage(u).covered()) {
             self.running = None;
-            let mut action = 0;
+            let mut action = A::default();
             self.agent
                 .act(0, member_subtask(member), &obs, Mode::Test, &mut action);
-            return Ok(action);
+            return action.to_py(py);
         }
         let (o, k) = match self.continued_option(ci, u, q.bits, q.craft_state) {
             Some(pick) => pick,
             None => (self.chosen_option(py, ci, u, &q, &fs)?, 0),
         };
         let m = self.comps[ci].matching.learned[o].expect("an option is learned");
-        let mut action = 0;
+        let mut action = A::default();
         self.agent
             .act(0, member_subtask(m), &obs, Mode::Test, &mut action);
         self.running = Some(Running {
@@ -212,9 +222,9 @@ impl Core<usize> {
             u,
             o,
             k,
-            last: q.craft_state.map(|s| (s, action)),
+            last: q.craft_state.zip(action.index()),
         });
-        Ok(action)
+        action.to_py(py)
     }
 
     /// The option under way and its steps, when it goes on: while the task stays
@@ -272,7 +282,8 @@ impl Core<usize> {
                     unreachable!()
                 };
                 let adapter = self.world.adapter();
-                comp::exact_choice(ex, &c.matching, self.agent.as_mut(), adapter, ccfg, u, s)?
+                let agent = discrete_agent(self.agent.as_mut())?;
+                comp::exact_choice(ex, &c.matching, agent, adapter, ccfg, u, s)?
             }
             _ => {
                 let s =
@@ -325,7 +336,7 @@ impl Core<usize> {
                 let v = comp::exact_plan(
                     ex,
                     &c.matching,
-                    self.agent.as_mut(),
+                    discrete_agent(self.agent.as_mut())?,
                     self.world.adapter(),
                     ccfg,
                     u,

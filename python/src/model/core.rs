@@ -38,7 +38,7 @@ pub(crate) struct Core<A: PyAction> {
     /// while they stay).
     last: Option<(StateId, usize)>,
     /// The compositions built so far, one per formula (see `compose.rs`).
-    pub(crate) comps: Vec<Composition<PyEnv>>,
+    pub(crate) comps: Vec<Composition<PyEnv<A>>>,
     /// The option under way in a composed `predict`.
     pub(crate) running: Option<Running>,
 }
