@@ -202,6 +202,7 @@ class ZonesCore:
     position: tuple[float, float]
     velocity: tuple[float, float]
     start: tuple[float, float]
+    possible_labels: list[list[str]]
     zones: list[tuple[str, float, float, float]]
     steps: int
     max_episode_steps: Optional[int]
@@ -298,6 +299,7 @@ class Model:
         here: Any = None,
         rollouts: int = 20,
         depth: int = 4,
+        labels: Optional[list[int]] = None,
     ) -> Union[int, npt.NDArray[np.float32]]: ...
     def compose_plan(
         self,
@@ -310,6 +312,7 @@ class Model:
         here: Any = None,
         rollouts: int = 20,
         depth: int = 4,
+        labels: Optional[list[int]] = None,
     ) -> dict[str, Any]: ...
     def new_episode(self) -> None: ...
     def save(self, dir: str) -> None: ...

@@ -190,6 +190,11 @@ class _Adapter:
                 f"labels(obs, info) returned the string {names!r}: return an iterable "
                 "of proposition names"
             )
+        return self.names_bits(names)
+
+    def names_bits(self, names: Iterable[str]) -> int:
+        """The label bit set of the proposition ``names`` (a name of no
+        proposition: an error with ``strict``, else left out)."""
         b = 0
         for n in names:
             bit = self._bits.get(n)
@@ -402,9 +407,10 @@ class LPOPL:
                     "composition reads the labels of every step: pass info "
                     "(info['labels']) or build the model with labels="
                 )
+            craft, state, here, labels = self._compose_args(info, env)
             action = self._core.compose_predict(
-                features, index, bits, str(formula), *self._compose_args(info, env),
-                int(rollouts), int(depth),
+                features, index, bits, str(formula), craft, state, here,
+                int(rollouts), int(depth), labels,
             )
         if a._action_shape is not None:
             return np.asarray(action, dtype=a._action_dtype).reshape(a._action_shape)
@@ -444,23 +450,28 @@ class LPOPL:
             obs, info = base.reset(seed=self._core.seed if seed is None else int(seed))
         features, index = a.features(obs), a.index(obs, info)
         bits = a.bits(obs, info) if info is not None or a.custom_labels else 0
+        craft, state, here, labels = self._compose_args(info, base)
         d = self._core.compose_plan(
-            features, index, bits, str(formula), *self._compose_args(info, base),
-            int(rollouts), int(depth),
+            features, index, bits, str(formula), craft, state, here,
+            int(rollouts), int(depth), labels,
         )
         d["states"] = [PlanState(**s) for s in d["states"]]
         return Plan(**d)
 
     def _compose_args(self, info: Optional[dict], env: Optional[gymnasium.Env]):
-        """The craft core and world state (exact composition), and the adapter
-        around the environment to copy (rollouts)."""
+        """The craft core and world state (exact composition), the adapter
+        around the environment to copy (rollouts), and the label bits its states
+        can have when it says (its ``possible_labels``, as :class:`lpopl.ZonesEnv`
+        has)."""
         base = self.env if env is None else env
         u = base.unwrapped
         craft = u._core if isinstance(u, CraftEnv) else None
         state = None
         if craft is not None and info is not None:
             state = info.get("state")
-        return craft, state, self._adapter.around(base)
+        possible = getattr(u, "possible_labels", None)
+        labels = None if possible is None else [self._adapter.names_bits(n) for n in possible]
+        return craft, state, self._adapter.around(base), labels
 
 
     def save(self, path: Union[str, os.PathLike]) -> None:

@@ -152,6 +152,14 @@ class ZonesEnv(TaskEnv):
         return self._core.zones
 
     @property
+    def possible_labels(self) -> list[frozenset[str]]:
+        """Every label a state of the current layout can have: the empty label
+        and each colour of the layout alone, or, where zones overlap, every set
+        of its colours. Composition by rollouts (:meth:`lpopl.LPOPL.predict`)
+        plans over these labels only."""
+        return [frozenset(names) for names in self._core.possible_labels]
+
+    @property
     def layout_text(self) -> str:
         """The current layout in the file syntax (with a random layout, the last
         reset's)."""

@@ -97,6 +97,10 @@ impl Exact {
 pub(crate) struct Composition<E: Snapshot> {
     pub(crate) matching: Matching,
     pub(crate) source: Source<E>,
+    /// The labels the matching is over (None: every label of the
+    /// propositions): the craft world's, or those the environment says its
+    /// states can have.
+    pub(crate) labels: Option<Vec<Label>>,
 }
 
 /// The option under way in `predict`.

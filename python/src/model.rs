@@ -120,7 +120,7 @@ macro_rules! model_methods {
             $(
                 $(#[doc = $doc])*
                 #[pyo3(signature = (features, state, bits, formula, craft=None, craft_state=None,
-                                    here=None, rollouts=20, depth=4))]
+                                    here=None, rollouts=20, depth=4, labels=None))]
                 #[allow(clippy::too_many_arguments)]
                 fn $name<'py>(
                     &mut self,
@@ -134,6 +134,7 @@ macro_rules! model_methods {
                     here: Option<Py<PyAny>>,
                     rollouts: u32,
                     depth: u32,
+                    labels: Option<Vec<u64>>,
                 ) -> PyResult<$ret> {
                     let query = Query {
                         features,
@@ -145,6 +146,7 @@ macro_rules! model_methods {
                         here,
                         rollouts,
                         depth,
+                        labels,
                     };
                     with_core!(&mut self.core, c => c.$name(py, query))
                 }

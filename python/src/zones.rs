@@ -227,6 +227,20 @@ impl ZonesCore {
             .collect()
     }
 
+    /// Every label a state of the current layout can have, as its colours'
+    /// names: the empty label and each colour alone, or with overlapping zones
+    /// every subset of the layout's colours.
+    #[getter]
+    fn possible_labels(&self) -> Vec<Vec<String>> {
+        let v = self.play.world.vocab();
+        self.play
+            .world
+            .labels()
+            .into_iter()
+            .map(|l| l.props().map(|p| v.name(p).to_string()).collect())
+            .collect()
+    }
+
     /// The robot's start `(x, y)`.
     #[getter]
     fn start(&self) -> (f64, f64) {

@@ -15,6 +15,7 @@ ZONES = Path(__file__).resolve().parents[2] / "models" / "zones"
 # Tasks of DeepLTL's six (tasks/zones-bench.ltl), none of the agent's 20 training
 # tasks: every action of theirs is composed.
 HELD_OUT = [
+    "F (green & (!blue U yellow)) & F red",
     "F (blue | green) & F yellow & F red",
     "!(red | yellow) U (blue & F green)",
     "F blue & (!blue U (green & F yellow))",
@@ -68,13 +69,16 @@ def test_a_composed_action_is_a_float32_array_of_the_action_shape(zones_model):
     a = zones_model.predict(obs, info["formula"], info=info, env=env, rollouts=1)
     assert isinstance(a, np.ndarray) and a.dtype == np.float32
     assert a.shape == env.action_space.shape and env.action_space.contains(a)
-    # The native call gives the flat vector; the same for a learned formula.
+    # The native call gives the flat vector (the same option, at the same state);
+    # a learned formula an array too.
     adapter = zones_model._adapter
+    craft, state, here, labels = zones_model._compose_args(info, env)
     raw = zones_model._core.compose_predict(
         adapter.features(obs), adapter.index(obs, info), adapter.bits(obs, info),
-        str(info["formula"]), None, None, adapter.around(env), 1, 3,
+        str(info["formula"]), craft, state, here, 1, 4, labels,
     )
     assert isinstance(raw, np.ndarray) and raw.dtype == np.float32 and raw.shape == (2,)
+    assert np.array_equal(raw, a.reshape(-1))
     learned = zones_model.predict(obs, "F red", info=info)
     assert learned.dtype == np.float32 and learned.shape == (2,)
 
@@ -86,6 +90,39 @@ def test_the_plan_of_a_held_out_zones_task(zones_model):
     assert plan.kind == "composed" and 0.0 < plan.value < 1.0 and not plan.exact
     assert plan.states[0].chosen and set(plan.states[0].chosen) <= set(zones_model.subtasks)
     assert plan.exit_models > 0 and plan.rollouts_run >= plan.exit_models
+
+
+class Unsaid(lpopl.ZonesEnv):
+    """The zones world without its list of the labels its states can have."""
+
+    possible_labels = None
+
+
+class Wrong(lpopl.ZonesEnv):
+    """The zones world with a wrong list of the labels its states can have."""
+
+    @property
+    def possible_labels(self):
+        return [frozenset({"red"}), frozenset({"green"})]
+
+
+def test_composition_plans_over_the_labels_the_environment_can_have(zones_model):
+    env = zones_env(LAYOUTS[0], HELD_OUT[0])
+    labels = env.possible_labels
+    assert frozenset() in labels and {frozenset({c}) for c in lpopl.zones.COLOURS} <= set(labels)
+    obs, info = env.reset(seed=0)
+    plan = zones_model.plan(HELD_OUT[0], obs, info, env=env, rollouts=1, depth=3)
+    assert plan.kind == "composed" and plan.value > 0
+    # Over every set of colours, `F green` may end in blue as well, where the task
+    # does not move: no option takes the task's first edge.
+    unsaid = Unsaid(layout=LAYOUTS[0], task=HELD_OUT[0], observation="lidar")
+    obs, info = unsaid.reset(seed=0)
+    plan = zones_model.plan(HELD_OUT[0], obs, info, env=unsaid, rollouts=1, depth=3)
+    assert plan.kind == "none" and plan.missing
+    wrong = Wrong(layout=LAYOUTS[0], task=HELD_OUT[0], observation="lidar")
+    obs, info = wrong.reset(seed=0)
+    with pytest.raises(ValueError, match="possible_labels lack the label of the observation"):
+        zones_model.predict(obs, info["formula"], info=info, env=wrong)
 
 
 class NoisyPoint(Point):

@@ -27,7 +27,8 @@ use crate::craft::CraftCore;
 /// `Model.compose_plan`): the observation as `features`, dense `state` and label
 /// `bits`; the `formula`; `craft`, the craft world's core for exact exit models
 /// (with `craft_state`, the world state); `here`, an adapter around the
-/// environment to copy for rollouts; and the rollouts' count and depth.
+/// environment to copy for rollouts; the rollouts' count and depth; and
+/// `labels`, the label bits the environment's states can have, if it says so.
 pub(crate) struct Query<'a, 'py> {
     pub(crate) features: Option<PyReadonlyArray1<'py, f32>>,
     pub(crate) state: usize,
@@ -38,6 +39,28 @@ pub(crate) struct Query<'a, 'py> {
     pub(crate) here: Option<Py<PyAny>>,
     pub(crate) rollouts: u32,
     pub(crate) depth: u32,
+    pub(crate) labels: Option<Vec<u64>>,
+}
+
+impl Query<'_, '_> {
+    /// The labels the environment's states can have (sorted), if it says: they
+    /// must hold the observation's.
+    fn label_set(&self) -> PyResult<Option<Vec<Label>>> {
+        let Some(bits) = &self.labels else {
+            return Ok(None);
+        };
+        let mut ls: Vec<Label> = bits.iter().map(|&b| Label(b)).collect();
+        ls.sort_unstable();
+        ls.dedup();
+        if ls.binary_search(&Label(self.bits)).is_err() {
+            return Err(PyValueError::new_err(format!(
+                "the environment's possible_labels lack the label of the observation \
+                 (bits {:#b}): they must list every label its states can have",
+                self.bits
+            )));
+        }
+        Ok(Some(ls))
+    }
 }
 
 /// `agent` as the exact source takes it (an exact composition is built for
@@ -74,13 +97,15 @@ impl<A: PyAction + ComposeAction> Core<A> {
 
     /// The composition that holds `formula` (parsed in the model's store) as a
     /// state, built with the model's sub-tasks if there is none yet: exact on
-    /// `craft`, else from rollouts (`rcfg`). Returns it and the formula's state.
+    /// `craft`, else from rollouts (`rcfg`), over the `labels` the environment
+    /// can have if known. Returns it and the formula's state.
     fn composition(
         &mut self,
         py: Python<'_>,
         formula: &str,
         craft: Option<CraftWorld>,
         rcfg: RolloutConfig,
+        labels: Option<Vec<Label>>,
     ) -> PyResult<(usize, StateId)> {
         let p = &mut self.setup;
         let f: FormulaId = lpopl::ltl::parse_formula(
@@ -90,10 +115,14 @@ impl<A: PyAction + ComposeAction> Core<A> {
         )
         .map_err(|e| crate::errors::ltl_error(py, &e, None))?;
         let exact = craft.is_some();
+        let labels = match &craft {
+            Some(w) => Some(w.labels()),
+            None => labels,
+        };
         for (i, c) in self.comps.iter().enumerate() {
             let same = match &c.source {
                 Source::Exact(_) => exact,
-                Source::Rollout(r) => !exact && r.rollout_config() == rcfg,
+                Source::Rollout(r) => !exact && r.rollout_config() == rcfg && c.labels == labels,
             };
             if let (true, Some(q)) = (same, c.matching.automaton.state_of(f)) {
                 return Ok((i, q));
@@ -104,7 +133,6 @@ impl<A: PyAction + ComposeAction> Core<A> {
             .subtasks()
             .map(|q| old_auto.states()[q].formula)
             .collect();
-        let labels = craft.as_ref().map(|w| w.labels());
         let matching = match_subtasks_in(
             &mut p.tasks.store,
             &p.tasks.vocab,
@@ -124,7 +152,11 @@ impl<A: PyAction + ComposeAction> Core<A> {
                 rcfg,
             ))),
         };
-        self.comps.push(Composition { matching, source });
+        self.comps.push(Composition {
+            matching,
+            source,
+            labels,
+        });
         Ok((self.comps.len() - 1, q))
     }
 
@@ -183,7 +215,7 @@ impl<A: PyAction + ComposeAction> Core<A> {
             ));
         }
         let rcfg = comp::rollout_config(q.rollouts.max(1), q.depth.max(1), self.cfg.train.seed);
-        let (ci, u) = self.composition(py, q.formula, world, rcfg)?;
+        let (ci, u) = self.composition(py, q.formula, world, rcfg, q.label_set()?)?;
         if Automaton::is_terminal(u) {
             return Err(PyValueError::new_err(format!(
                 "`{}` is already {}: there is no action to choose",
@@ -318,7 +350,7 @@ impl<A: PyAction + ComposeAction> Core<A> {
                 .unwrap_or_else(|| lpopl::env::Model::start_state(w))
         });
         let rcfg = comp::rollout_config(q.rollouts.max(1), q.depth.max(1), self.cfg.train.seed);
-        let (ci, u) = self.composition(py, q.formula, world, rcfg)?;
+        let (ci, u) = self.composition(py, q.formula, world, rcfg, q.label_set()?)?;
         let covered = {
             let m = &self.comps[ci].matching;
             !Automaton::is_terminal(u) && m.learned[u].is_some() && m.coverage(u).covered()
