@@ -385,7 +385,9 @@ class LPOPL:
         hold ``info["state"]``); on any other environment they are estimated
         from ``rollouts`` runs per option in deep copies of ``env`` (the
         environment the agent acts in, in its current state; default: the
-        model's ``env``), planning ``depth`` options ahead. ``compose=False``:
+        model's ``env``), planning ``depth`` options ahead, over the labels
+        its ``possible_labels`` lists if it has them (:class:`lpopl.ZonesEnv`
+        does; else every set of the propositions). ``compose=False``:
         a formula without a Q-function raises ``KeyError``, as does one no plan
         satisfies without risk; a formula over other propositions, or not
         co-safe, raises :class:`lpopl.LtlError`. A model with a ``Box`` action
