@@ -8,7 +8,8 @@
 //! score: the greedy policy's expected accepting transitions in the first
 //! `omega.horizon` steps over the most any policy has), `summary.json` and, with
 //! `--save`, `agent.bin`, which [`eval_saved`] reads back. Such a run has no
-//! checkpoints: started again, it starts afresh.
+//! checkpoints: started again before it finished, it starts afresh; a finished
+//! run is left as it is unless `--fresh` ([`run`]).
 
 use std::fs;
 use std::io::Write as _;
@@ -32,6 +33,7 @@ use crate::run::{
 };
 
 use super::agents::auto_threads;
+use super::run_folder::{existing_run, lock_run_folder};
 
 /// The world, the tasks' automaton and what is best there.
 pub struct OmegaSetup {
@@ -257,12 +259,26 @@ fn dqn_agent(cfg: &RunConfig, su: &OmegaSetup) -> Result<OmegaAgent<DqnQ>> {
 
 /// Trains as `cfg` says (its semantics `ltl`) and writes the run folder `out`
 /// (see the module); `save` keeps the agent. `progress` sees every test point.
+///
+/// A run already in `out` is never lost by accident: unless `fresh`, a finished
+/// run with these settings is left as it is (its summary returned, with a note on
+/// stderr), and a run with other settings is an error that names them.
 pub fn run(
     cfg: &RunConfig,
     out: &Path,
     save: bool,
+    fresh: bool,
     progress: impl FnMut(&TestPoint),
 ) -> Result<Summary> {
+    if !fresh {
+        if let Some(done) = existing_run(out, cfg)? {
+            eprintln!(
+                "{}: this run is done already (summary.json, same settings); nothing to do",
+                out.display()
+            );
+            return Ok(done);
+        }
+    }
     let su = setup(cfg)?;
     match cfg.learner {
         Learner::Tabular => run_agent(cfg, out, save, &su, tabular_agent(cfg, &su), progress),
@@ -280,6 +296,7 @@ fn run_agent<Q: QFunctions>(
 ) -> Result<Summary> {
     let started = Instant::now();
     fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let _lock = lock_run_folder(out)?;
     fs::write(out.join(CONFIG_FILE), cfg.to_toml())?;
     let _ = fs::remove_file(out.join(SUMMARY_FILE));
     let mut curve = fs::File::create(out.join(CURVE_FILE))?;

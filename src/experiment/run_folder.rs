@@ -331,7 +331,7 @@ impl<P: FnMut(&TestPoint)> algo::Hooks for RunHooks<P> {
 /// Takes the run folder's lock file, held until the returned file is dropped (or
 /// the process ends, however it ends), so that two processes never train into one
 /// folder: a second `lpopl train` or `lpopl reproduce` on it fails at once.
-fn lock_run_folder(out: &Path) -> Result<fs::File> {
+pub(crate) fn lock_run_folder(out: &Path) -> Result<fs::File> {
     let path = out.join(LOCK_FILE);
     let file = fs::OpenOptions::new()
         .create(true)
@@ -355,7 +355,7 @@ fn lock_run_folder(out: &Path) -> Result<fs::File> {
 /// the settings `written`, `Ok(None)` for no run or an unfinished one with these
 /// settings (to resume), and an error naming the differences for a run with other
 /// settings.
-fn existing_run(out: &Path, written: &RunConfig) -> Result<Option<Summary>> {
+pub(crate) fn existing_run(out: &Path, written: &RunConfig) -> Result<Option<Summary>> {
     let finished = out.join(SUMMARY_FILE);
     if let Some(clash) = other_settings(out, written) {
         let what = if finished.exists() {

@@ -82,7 +82,7 @@ pub fn run_with(
 ) -> Result<Summary> {
     if cfg.train.semantics == crate::ltl::Semantics::Ltl {
         cfg.validate()?;
-        return super::omega::run(cfg, out, opts.save, progress);
+        return super::omega::run(cfg, out, opts.save, opts.fresh, progress);
     }
     match cfg.world {
         WorldKind::Craft => run_in(&Craft, cfg, out, opts, progress, &mut None),

@@ -259,3 +259,42 @@ fn lpopl_learns_a_patrol_to_its_exact_optimum() {
         t[0]["optimal_accepting_visits"]
     );
 }
+
+#[test]
+fn a_finished_run_is_never_overwritten_by_accident() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let out = out.to_str().unwrap();
+    let curve = || fs::read_to_string(format!("{out}/curve.csv")).unwrap();
+    let mut args = vec![
+        "train",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        "recurrence",
+        "--learner",
+        "tabular",
+        "--test-every",
+        "1000",
+        "--out",
+        out,
+        "--quiet",
+        "--steps",
+        "2000",
+    ];
+    ok(&args);
+    let first = curve();
+    // Again with the same settings: nothing to do, nothing rewritten.
+    ok(&args);
+    assert_eq!(curve(), first);
+    *args.last_mut().unwrap() = "3000";
+    let e = fails(&args);
+    assert!(
+        e.contains("holds a finished run with other settings") && e.contains("--fresh"),
+        "{e}"
+    );
+    assert_eq!(curve(), first);
+    args.push("--fresh");
+    ok(&args);
+    assert_ne!(curve(), first);
+}
