@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use lpopl::algo::Tasks;
 use lpopl::algo::{normalise, run_episode};
 use lpopl::compose::run::{
-    compose_eval, letter_eval, zones_eval, zones_rollouts, ComposeReport, EvalOptions,
+    compose_eval, letter_eval, omega_eval, zones_eval, zones_rollouts, ComposeReport, EvalOptions,
 };
 use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
@@ -24,6 +24,7 @@ use lpopl::experiment::zones::{evaluate_on, Zones};
 use lpopl::run::{read_automata, AutomatonTask, RunConfig, WorldKind};
 
 #[derive(Args)]
+#[command(group(clap::ArgGroup::new("new").args(["tasks", "automaton"]).multiple(true)))]
 pub struct EvalArgs {
     /// A run folder trained with `--save`.
     #[arg(long)]
@@ -49,11 +50,13 @@ pub struct EvalArgs {
     /// `--semantics ltl`).
     #[arg(long)]
     json: bool,
-    /// With --tasks: how tasks whose sub-tasks are not all learned are run.
-    /// `safe`: planned for with the learned sub-tasks as options, never one that
-    /// may falsify the task (see docs/zero-shot.md); `relaxed`: LTL-Transfer's
-    /// relaxed option matching, for comparison; `off`: not run (coverage only).
-    #[arg(long, value_enum, default_value = "safe", requires = "tasks")]
+    /// With --tasks (or --automaton): how tasks whose sub-tasks are not all
+    /// learned are run. `safe`: planned for with the learned sub-tasks as options,
+    /// never one that may falsify the task (see docs/zero-shot.md; on a run trained
+    /// under `--semantics ltl`, the plan that maximises the discounted accepting
+    /// transitions, see docs/ltl.md); `relaxed`: LTL-Transfer's relaxed option
+    /// matching, for comparison; `off`: not run (coverage only).
+    #[arg(long, value_enum, default_value = "safe", requires = "new")]
     compose: ComposeMode,
     /// With --tasks and composition: evaluate under this slip probability
     /// [default: the run's].
@@ -518,7 +521,33 @@ fn omega_run(a: &EvalArgs, run: &RunConfig) -> Result<()> {
     } else {
         None
     };
-    let results = omega::eval_saved(&a.load, run, other.as_deref())?;
+    let compose = match a.compose {
+        ComposeMode::Safe => true,
+        ComposeMode::Off => false,
+        ComposeMode::Relaxed => bail!(
+            "--compose relaxed matches the options of co-safe tasks; tasks that never end \
+             are composed with --compose safe"
+        ),
+    };
+    let only_cosafe = a.tolerance != 0.0
+        || a.interrupt.is_some()
+        || a.waypoints.is_some()
+        || a.episodes != 1
+        || a.depth != 3
+        || a.leaf_steps != 10
+        || a.interrupt_every != 1;
+    if only_cosafe {
+        bail!(
+            "--tolerance, --interrupt, --waypoints, --episodes, --depth, --leaf-steps and \
+             --interrupt-every set the composition of co-safe tasks; on a run trained under \
+             --semantics ltl the evaluation is exact and the plan chooses at every step"
+        );
+    }
+    let mut run = run.clone();
+    if let Some(slip) = a.slip {
+        run.slip = slip;
+    }
+    let results = omega_eval(&a.load, &run, other.as_deref(), compose)?;
     if a.json {
         outln!(
             "{}",
@@ -535,13 +564,14 @@ fn omega_run(a: &EvalArgs, run: &RunConfig) -> Result<()> {
     );
     for (i, r) in results.iter().enumerate() {
         outln!(
-            "{i:>2}  {:<17} {:.6} ({:.6})   {:>10.3} ({:.3})  {:.4}",
+            "{i:>2}  {:<17} {:.6} ({:.6})   {:>10.3} ({:.3})  {:.4}{}",
             r.task,
             r.probability,
             r.optimal_probability,
             r.accepting_visits,
             r.optimal_accepting_visits,
-            r.score
+            r.score,
+            if r.composed { "  composed" } else { "" }
         );
     }
     Ok(())

@@ -57,8 +57,11 @@
 //! connected components) in `task.rs`. These four files are private: their
 //! public items are used from here, as `compose::Composer` and the like. The
 //! estimated exit models are in [`rollout`], and `lpopl eval --tasks` in [`run`].
+//! Tasks that never end are composed by [`omega`], over a limit-deterministic
+//! automaton instead.
 
 mod exit;
+pub mod omega;
 mod planner;
 mod relaxed;
 pub mod rollout;

@@ -20,9 +20,11 @@ use crate::learn::Obs;
 use crate::ltl::{Automaton, Label, StateId};
 
 mod letter;
+mod omega;
 mod protocol;
 mod zones;
 pub use letter::{letter_eval, LetterEpisode};
+pub use omega::omega_eval;
 pub use zones::{zones_eval, zones_rollouts};
 
 /// A world whose [`Model`] states an agent can be put in, to read its greedy

@@ -7,7 +7,7 @@
 //! The run folder holds `config.toml`, `curve.csv` (at every test, each task's
 //! score: the greedy policy's expected accepting transitions in the first
 //! `omega.horizon` steps over the most any policy has), `summary.json` and, with
-//! `--save`, `agent.bin`, which [`eval_saved`] reads back. Such a run has no
+//! `--save`, `agent.bin`, which [`load_saved`] reads back. Such a run has no
 //! checkpoints: started again before it finished, it starts afresh; a finished
 //! run is left as it is unless `--fresh` ([`run`]).
 
@@ -19,7 +19,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
-use crate::algo::omega::{omega_successors, train_omega, OmegaAgent};
+use crate::algo::omega::{omega_successors, train_omega, GreedyTable, OmegaAgent};
 use crate::algo::Tasks;
 use crate::algo::{Algo, TestPoint};
 use crate::env::craft::{self, CraftConfig, CraftMap, CraftWorld};
@@ -164,6 +164,9 @@ pub struct TaskResult {
     pub optimal_accepting_visits: f64,
     /// `accepting_visits / optimal_accepting_visits`.
     pub score: f64,
+    /// Whether the task was composed from the run's sub-tasks
+    /// ([`crate::compose::omega`]) rather than run as one of them.
+    pub composed: bool,
 }
 
 /// `visits / best`, 1 where the best is 0.
@@ -176,10 +179,7 @@ fn score(visits: f64, best: f64) -> f64 {
 }
 
 /// The greedy policy of `agent` over every world state of `env`.
-fn table<Q: QFunctions>(
-    agent: &mut OmegaAgent<Q>,
-    env: &CraftWorld,
-) -> crate::algo::omega::GreedyTable {
+fn table<Q: QFunctions>(agent: &mut OmegaAgent<Q>, env: &CraftWorld) -> GreedyTable {
     let mut world = env.clone();
     let want = agent.q.needs_features();
     agent.greedy_table(Model::num_states(env), |s, features| {
@@ -209,17 +209,22 @@ pub fn results<Q: QFunctions>(
     agent: &mut OmegaAgent<Q>,
     horizon: u64,
 ) -> Vec<TaskResult> {
-    let t = table(agent, &su.env);
+    results_of(su, &table(agent, &su.env), horizon)
+}
+
+/// Every task's result for the greedy policy `t`.
+pub fn results_of(su: &OmegaSetup, t: &GreedyTable, horizon: u64) -> Vec<TaskResult> {
     (0..su.names.len())
         .map(|i| {
-            let visits = policy_visits(&su.env, &su.ldba, i, &t, horizon);
+            let visits = policy_visits(&su.env, &su.ldba, i, t, horizon);
             TaskResult {
                 task: su.names[i].clone(),
-                probability: policy_probability(&su.env, &su.ldba, i, &t),
+                probability: policy_probability(&su.env, &su.ldba, i, t),
                 optimal_probability: su.optimal_probability[i],
                 accepting_visits: visits,
                 optimal_accepting_visits: su.optimal_visits[i],
                 score: score(visits, su.optimal_visits[i]),
+                composed: false,
             }
         })
         .collect()
@@ -366,40 +371,12 @@ fn su_tasks_name(cfg: &RunConfig) -> String {
 }
 
 /// Reads the agent saved in the run folder `dir` (an `ltl` run trained with
-/// `--save`) and returns every task's result: the run's own tasks, or with
-/// `other`, those (each a name and its automaton), zero-shot.
-///
-/// A task of `other` is run when each of its automaton's initial states behaves
-/// as one of the run's sub-tasks on every label of the world ([`TaskLdba::cover`]):
-/// the agent has learned it, as a state of the run's automaton. Its results are
-/// then exact for its own automaton (the same language over the world's labels).
+/// `--save`): the run's setup and the agent's greedy policy over it.
 ///
 /// # Errors
-/// If the folder holds no such run or agent, or a task of `other` is not covered
-/// (named, with the reason).
-pub fn eval_saved(
-    dir: &Path,
-    cfg: &RunConfig,
-    other: Option<&[(String, Ldba)]>,
-) -> Result<Vec<TaskResult>> {
-    let mut su = setup(cfg)?;
-    if let Some(other) = other {
-        let vocab = craft::vocab();
-        let mut starts = Vec::new();
-        for (name, ldba) in other {
-            let start = su.ldba.cover(ldba, &vocab).map_err(|why| {
-                anyhow::anyhow!(
-                    "task `{name}` cannot be evaluated zero-shot on {}: {why} (a task runs \
-                     when each of its initial states behaves as a sub-task of the run on \
-                     every label of the world)",
-                    dir.display()
-                )
-            })?;
-            starts.push(start);
-        }
-        let names = other.iter().map(|(n, _)| n.clone()).collect();
-        su = with_optima(cfg, su.env, su.ldba.with_tasks(starts), names);
-    }
+/// If the folder holds no such run or agent.
+pub fn load_saved(dir: &Path, cfg: &RunConfig) -> Result<(OmegaSetup, GreedyTable)> {
+    let su = setup(cfg)?;
     let path = dir.join(AGENT_FILE);
     let bytes = fs::read(&path).with_context(|| {
         format!(
@@ -407,25 +384,49 @@ pub fn eval_saved(
             path.display()
         )
     })?;
-    let h = cfg.omega.horizon;
     let bad = || format!("{} is not an agent of this run", path.display());
-    match cfg.learner {
+    let table = match cfg.learner {
         Learner::Tabular => {
             let mut agent = tabular_agent(cfg, &su);
             agent.q.load(&mut &bytes[..]).with_context(bad)?;
-            Ok(results(&su, &mut agent, h))
+            table(&mut agent, &su.env)
         }
         _ => {
             let mut agent = dqn_agent(cfg, &su)?;
             agent.q.load(&mut &bytes[..]).with_context(bad)?;
-            Ok(results(&su, &mut agent, h))
+            table(&mut agent, &su.env)
         }
+    };
+    Ok((su, table))
+}
+
+/// Task 0 of `ldba` under the greedy policy `table`, beside the best there is;
+/// `composed` says whether the policy is a plan over the run's sub-tasks.
+pub fn evaluate(
+    env: &CraftWorld,
+    ldba: &TaskLdba,
+    table: &GreedyTable,
+    name: &str,
+    horizon: u64,
+    composed: bool,
+) -> TaskResult {
+    let visits = policy_visits(env, ldba, 0, table, horizon);
+    let best = max_visits(env, ldba, 0, horizon);
+    TaskResult {
+        task: name.to_string(),
+        probability: policy_probability(env, ldba, 0, table),
+        optimal_probability: max_probability(env, ldba, 0),
+        accepting_visits: visits,
+        optimal_accepting_visits: best,
+        score: score(visits, best),
+        composed,
     }
 }
 
 /// The tasks of `tasks` (formulas read under `--semantics ltl`) and of
 /// `automata` (read by [`crate::run::AutomatonTask`]'s rules) as names and
-/// automata over the craft world's propositions, for [`eval_saved`].
+/// automata over the craft world's propositions, for
+/// [`crate::compose::run::omega_eval`].
 ///
 /// # Errors
 /// A task that does not read, or an automaton too large to build.

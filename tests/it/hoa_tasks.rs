@@ -156,7 +156,7 @@ fn an_unnamed_automaton_takes_its_file_stem() {
 }
 
 #[test]
-fn an_automaton_no_sub_task_learned_is_refused_zero_shot() {
+fn an_automaton_no_sub_task_learned_is_composed_or_refused() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let hoa = hoa_of(d, PATROL, "patrol.hoa");
@@ -168,8 +168,22 @@ fn an_automaton_no_sub_task_learned_is_refused_zero_shot() {
             && e.contains("it reads `at_shelter`, which none of the tasks does"),
         "{e}"
     );
+    // A task of the run's propositions that is none of its sub-tasks is composed
+    // from them, unless composition is off.
     let wood = hoa_of(d, "G F got_wood", "wood.hoa");
-    let e = fails(&["eval", "--load", &run, "--automaton", &wood]);
+    let json = eval_json(&["--load", &run, "--automaton", &wood]);
+    assert_eq!(json["tasks"][0]["composed"], true);
+    assert_eq!(json["tasks"][0]["probability"], 1.0);
+    let off = [
+        "eval",
+        "--load",
+        &run,
+        "--automaton",
+        &wood,
+        "--compose",
+        "off",
+    ];
+    let e = fails(&off);
     assert!(
         e.contains("its initial state `G F got_wood` behaves as none of the sub-tasks"),
         "{e}"
@@ -177,11 +191,14 @@ fn an_automaton_no_sub_task_learned_is_refused_zero_shot() {
     // A formula task (`--tasks`) is evaluated the same way.
     let t = d.join("w.ltl");
     fs::write(&t, "G F got_wood  # wood\n").unwrap();
-    let e = fails(&["eval", "--load", &run, "--tasks", t.to_str().unwrap()]);
+    let t = t.to_str().unwrap();
+    let e = fails(&["eval", "--load", &run, "--tasks", t, "--compose", "off"]);
     assert!(
         e.contains("task `wood` cannot be evaluated zero-shot"),
         "{e}"
     );
+    let e = fails(&["eval", "--load", &run, "--tasks", t, "--compose", "relaxed"]);
+    assert!(e.contains("composed with --compose safe"), "{e}");
     let cosafe = d.join("cosafe");
     let cosafe = cosafe.to_str().unwrap();
     ok(&[

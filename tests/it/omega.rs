@@ -261,6 +261,43 @@ fn lpopl_learns_a_patrol_to_its_exact_optimum() {
 }
 
 #[test]
+fn a_patrol_no_task_of_the_run_holds_is_composed_near_its_optimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let out = out.to_str().unwrap();
+    ok(&[
+        "train",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        "recurrence",
+        "--learner",
+        "tabular",
+        "--steps",
+        "200000",
+        "--test-every",
+        "200000",
+        "--out",
+        out,
+        "--save",
+        "--quiet",
+    ]);
+    let new = "tasks/recurrence-new.ltl";
+    for slip in ["0", "0.1"] {
+        let args = [
+            "eval", "--load", out, "--tasks", new, "--slip", slip, "--json",
+        ];
+        let json: serde_json::Value = serde_json::from_str(&ok(&args)).unwrap();
+        let t = &json["tasks"][0];
+        assert_eq!(t["task"], "patrol-acb");
+        assert_eq!(t["composed"], true);
+        assert_eq!(t["probability"], 1.0, "slip {slip}");
+        let score = t["score"].as_f64().unwrap();
+        assert!((0.95..=1.0 + 1e-9).contains(&score), "slip {slip}: {t}");
+    }
+}
+
+#[test]
 fn a_finished_run_is_never_overwritten_by_accident() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");

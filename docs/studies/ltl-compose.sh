@@ -1,0 +1,54 @@
+#!/bin/sh
+# Zero-shot composition of tasks that never end (docs/ltl.md, "Composing tasks
+# that never end"): agents trained on `recurrence` (map 0, tabular, seed 0) plan
+# for the tasks of tasks/recurrence-new.ltl, none of which they were trained on,
+# with their sub-tasks as options; each plan evaluated exactly.
+#
+#   sh docs/studies/ltl-compose.sh          # trains (seconds) and evaluates
+#
+# RUNS (default runs/ltl-compose) holds the runs, OUT (default
+# docs/data/ltl/compose) the evaluations: OPTIONS-at-SLIP.json, OPTIONS the run
+# (options learned at slip 0 or 0.1) and SLIP the world's slip at evaluation.
+# A finished run or evaluation is kept; the table is printed from OUT.
+set -e
+L=${LPOPL:-target/release/lpopl}
+RUNS=${RUNS:-runs/ltl-compose}
+OUT=${OUT:-docs/data/ltl/compose}
+NEW=tasks/recurrence-new.ltl
+mkdir -p "$OUT"
+
+train() { # NAME FLAGS...
+    name=$1; shift
+    [ -s "$RUNS/$name/summary.json" ] || $L train --semantics ltl --tasks recurrence \
+        --learner tabular --out "$RUNS/$name" --save --quiet "$@"
+    cp "$RUNS/$name/config.toml" "$OUT/$name.config.toml"
+    cp "$RUNS/$name/summary.json" "$OUT/$name.summary.json"
+}
+evaluate() { # NAME SLIP
+    f=$OUT/$1-at-$2.json
+    [ -s "$f" ] || { $L eval --load "$RUNS/$1" --tasks $NEW --slip "$2" --json > "$f.tmp" && mv "$f.tmp" "$f"; }
+}
+
+train slip0 --steps 200000 --test-every 10000
+train slip0.1 --steps 5000000 --test-every 250000 --slip 0.1 --alpha 0.1
+evaluate slip0 0
+evaluate slip0 0.1
+evaluate slip0.1 0.1
+
+python3 - "$OUT" <<'PY'
+import json, sys
+out = sys.argv[1]
+cols = ["slip0-at-0", "slip0-at-0.1", "slip0.1-at-0.1"]
+runs = {c: json.load(open(f"{out}/{c}.json"))["tasks"] for c in cols}
+print("| task | " + " | ".join(cols) + " |")
+print("|---|" + "---|" * len(cols))
+for i, t in enumerate(runs[cols[0]]):
+    cells = []
+    for c in cols:
+        r = runs[c][i]
+        cells.append(f"{r['probability']:.0f} / {r['optimal_probability']:.0f}, "
+                     f"{r['accepting_visits']:.1f} / {r['optimal_accepting_visits']:.1f} ({r['score']:.3f})")
+    print(f"| {t['task']} | " + " | ".join(cells) + " |")
+print("| mean score | " + " | ".join(
+    f"{sum(r['score'] for r in runs[c]) / len(runs[c]):.3f}" for c in cols) + " |")
+PY
