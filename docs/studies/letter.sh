@@ -11,6 +11,8 @@
 #   sh docs/studies/letter.sh small     # SEEDS at SMALL_STEPS (400000) with the smaller family
 #                                       # letter-train (156 primitives), the benchmark tasks
 #                                       # (planned without waypoints, as first measured)
+#   sh docs/studies/letter.sh omega     # each seed: the tasks that never end
+#                                       # (tasks/letter-omega.ltl, EPISODES), composed
 #   sh docs/studies/letter.sh table     # the tables of docs/benchmarks.md, and its figure
 #
 # A run of fewer steps is the beginning of a longer run of the same seed (the
@@ -74,7 +76,16 @@ curve)
         mkdir -p "$OUT/eval/curve"
         evaluate "$OUT/runs/curve$n" tasks/letter-bench.ltl "$HELDOUT" "$OUT/eval/curve/bench$n.json"
     done ;;
+omega)
+    for s in $SEEDS; do
+        mkdir -p "$OUT/eval/seed$s"
+        evaluate "$OUT/runs/seed$s" tasks/letter-omega.ltl "$EPISODES" "$OUT/eval/seed$s/omega.json" \
+            --semantics ltl
+    done ;;
 table)
+    if [ -s "$OUT/eval/seed0/omega.json" ]; then
+        python3 docs/studies/letter_omega_table.py "$OUT"/eval/seed*/omega.json
+    fi
     python3 docs/studies/letter_table.py --runs "$OUT"/runs/seed* -- "$OUT"/eval/seed*/bench.json
     python3 docs/studies/letter_heldout.py "$OUT"/eval/seed*/heldout-*.json
     if [ -d "$OUT/runs/f156-seed0" ]; then
@@ -82,5 +93,5 @@ table)
     fi
     python3 docs/studies/letter_figure.py "$OUT" docs/letter-steps.svg ;;
 *)
-    sed -n '2,20p' "$0"; exit 2 ;;
+    sed -n '2,22p' "$0"; exit 2 ;;
 esac

@@ -8,7 +8,8 @@ use clap::{Args, ValueEnum};
 use lpopl::algo::Tasks;
 use lpopl::algo::{normalise, run_episode};
 use lpopl::compose::run::{
-    compose_eval, letter_eval, omega_eval, zones_eval, zones_rollouts, ComposeReport, EvalOptions,
+    compose_eval, letter_eval, letter_omega_eval, omega_eval, zones_eval, zones_rollouts,
+    ComposeReport, EvalOptions,
 };
 use lpopl::compose::Rule;
 use lpopl::env::craft::CraftWorld;
@@ -97,7 +98,9 @@ pub struct EvalArgs {
     interrupt_every: u32,
     /// The semantics the run must have been trained under (`cosafe`, `ltlf` or
     /// `ltl`); the run's own is used either way, this only checks it (and
-    /// `--tasks` are read under it). [default: the run's]
+    /// `--tasks` are read under it). On a letter-world run, `ltl` reads `--tasks`
+    /// as tasks that never end, composed from its co-safe sub-tasks on every
+    /// episode's layout (see docs/ltl.md). [default: the run's]
     #[arg(long, value_enum)]
     semantics: Option<lpopl::ltl::Semantics>,
     /// Show each task's trajectory: `text` draws the map with the path (`*` empty
@@ -129,24 +132,24 @@ enum ComposeMode {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    if let Some(r) = &a.render {
-        if r != "text" {
-            bail!("--render takes `text` (got `{r}`)");
-        }
+    if let Some(r) = a.render.as_deref().filter(|&r| r != "text") {
+        bail!("--render takes `text` (got `{r}`)");
     }
     let path = a.load.join(lpopl::run::CONFIG_FILE);
     let run = lpopl::run::Settings::from_file(&path)
         .resolve()
         .with_context(|| format!("{} is not a run configuration", a.load.display()))?;
-    if let Some(want) = a.semantics {
-        if run.train.semantics != want {
-            bail!(
-                "{} was trained under --semantics {}, not {want}: an agent's sub-tasks \
-                 are formulas of its own semantics",
-                a.load.display(),
-                run.train.semantics
-            );
+    if let Some(want) = a.semantics.filter(|&w| w != run.train.semantics) {
+        if want == lpopl::ltl::Semantics::Ltl && run.world == WorldKind::Letter {
+            return letter_omega(&a);
         }
+        bail!(
+            "{} was trained under --semantics {}, not {want}: an agent's sub-tasks are \
+             formulas of its own semantics (only a letter-world run composes tasks that \
+             never end from co-safe ones)",
+            a.load.display(),
+            run.train.semantics
+        );
     }
     if run.train.semantics == lpopl::ltl::Semantics::Ltl {
         return omega_run(&a, &run);
@@ -492,6 +495,71 @@ fn print_composed(r: &ComposeReport) {
     );
 }
 
+/// `eval --tasks FILE --semantics ltl` on a letter-world run: tasks that never
+/// end, composed on every episode's layout, evaluated exactly.
+fn letter_omega(a: &EvalArgs) -> Result<()> {
+    let Some(tasks) = &a.tasks else {
+        bail!("--semantics ltl on a letter-world run goes with --tasks (the tasks that never end)");
+    };
+    let co_safe_only = a.tolerance != 0.0
+        || a.interrupt.is_some()
+        || a.waypoints.is_some()
+        || a.compose != ComposeMode::Safe
+        || a.render.is_some()
+        || !a.automaton.is_empty();
+    if co_safe_only {
+        bail!(
+            "--compose, --tolerance, --interrupt, --waypoints, --render and --automaton are \
+             not for tasks that never end on a letter-world run: each is planned for exactly \
+             on every layout"
+        );
+    }
+    let r = letter_omega_eval(&a.load, tasks, a.map.as_deref(), a.episodes)?;
+    if a.json {
+        outln!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    let rows = r.tasks.iter().map(|t| OmegaRow {
+        task: &t.task,
+        probability: (t.probability, t.optimal_probability),
+        visits: (t.accepting_visits, t.optimal_accepting_visits),
+        score: t.score,
+        note: "",
+    });
+    print_omega(r.horizon, rows);
+    eprintln!("{} episodes a task, {:.1} s", r.episodes, r.seconds);
+    Ok(())
+}
+
+/// One line of the table of tasks that never end: the plan's or the agent's
+/// probability and accepting transitions, each beside the best.
+struct OmegaRow<'a> {
+    task: &'a str,
+    probability: (f64, f64),
+    visits: (f64, f64),
+    score: f64,
+    note: &'a str,
+}
+
+/// Prints the table of tasks that never end over `horizon` steps.
+fn print_omega<'a>(horizon: u64, rows: impl Iterator<Item = OmegaRow<'a>>) {
+    outln!(
+        "    task              probability (best)     accepting transitions in {horizon} steps (best)  score"
+    );
+    for (i, r) in rows.enumerate() {
+        outln!(
+            "{i:>2}  {:<17} {:.6} ({:.6})   {:>10.3} ({:.3})  {:.4}{}",
+            r.task,
+            r.probability.0,
+            r.probability.1,
+            r.visits.0,
+            r.visits.1,
+            r.score,
+            r.note
+        );
+    }
+}
+
 /// `--automaton` on a run not trained under `--semantics ltl`: refused.
 fn refuse_automaton(a: &EvalArgs, run: &RunConfig) -> Result<()> {
     if a.automaton.is_empty() {
@@ -558,21 +626,13 @@ fn omega_run(a: &EvalArgs, run: &RunConfig) -> Result<()> {
         );
         return Ok(());
     }
-    outln!(
-        "    task              probability (best)     accepting transitions in {} steps (best)  score",
-        run.omega.horizon
-    );
-    for (i, r) in results.iter().enumerate() {
-        outln!(
-            "{i:>2}  {:<17} {:.6} ({:.6})   {:>10.3} ({:.3})  {:.4}{}",
-            r.task,
-            r.probability,
-            r.optimal_probability,
-            r.accepting_visits,
-            r.optimal_accepting_visits,
-            r.score,
-            if r.composed { "  composed" } else { "" }
-        );
-    }
+    let rows = results.iter().map(|r| OmegaRow {
+        task: &r.task,
+        probability: (r.probability, r.optimal_probability),
+        visits: (r.accepting_visits, r.optimal_accepting_visits),
+        score: r.score,
+        note: if r.composed { "  composed" } else { "" },
+    });
+    print_omega(run.omega.horizon, rows);
     Ok(())
 }

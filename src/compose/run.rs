@@ -20,10 +20,12 @@ use crate::learn::Obs;
 use crate::ltl::{Automaton, Label, StateId};
 
 mod letter;
+mod letter_omega;
 mod omega;
 mod protocol;
 mod zones;
 pub use letter::{letter_eval, LetterEpisode};
+pub use letter_omega::{letter_omega_eval, OmegaProtocol, OmegaTask};
 pub use omega::omega_eval;
 pub use zones::{zones_eval, zones_rollouts};
 

@@ -376,3 +376,43 @@ fn a_run_reads_back_from_its_weights_alone_as_from_its_whole_state() {
         "{err}"
     );
 }
+
+#[test]
+fn the_shipped_agent_composes_tasks_that_never_end_near_the_best() {
+    let tasks = format!("{}/tasks/letter-omega.ltl", env!("CARGO_MANIFEST_DIR"));
+    let args = [
+        "eval",
+        "--load",
+        &shipped(),
+        "--tasks",
+        &tasks,
+        "--semantics",
+        "ltl",
+        "--episodes",
+        "4",
+        "--json",
+    ];
+    let json: serde_json::Value = serde_json::from_str(&stdout(&args)).unwrap();
+    assert_eq!(json["horizon"], 75);
+    assert_eq!(json["episodes"], 4);
+    let t = json["tasks"].as_array().unwrap();
+    assert_eq!(t.len(), 2);
+    for t in t {
+        // Every layout of the world lets both tasks be satisfied for ever.
+        assert_eq!(t["optimal_probability"], 1.0, "{t}");
+        assert_eq!(t["probability"], 1.0, "{t}");
+        let score = t["score"].as_f64().unwrap();
+        assert!((0.95..=1.0 + 1e-9).contains(&score), "{t}");
+        assert!(t["accepting_visits"].as_f64().unwrap() > 2.0, "{t}");
+    }
+    // The same seeds, the same layouts: the same numbers but for the seconds.
+    let again: serde_json::Value = serde_json::from_str(&stdout(&args)).unwrap();
+    assert_eq!(again["tasks"], json["tasks"]);
+    // What belongs to co-safe composition is refused, with the reason.
+    let out = lpopl(&[&args[..9], &["--compose", "off"]].concat());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("not for tasks that never end"),
+        "{err}"
+    );
+}
