@@ -6,10 +6,15 @@
 #
 #   sh docs/studies/ltl-compose.sh          # trains (seconds) and evaluates
 #
+# Then the same tasks and the recurrence set itself from two runs of co-safe
+# tasks only (the paper's `sequence` and `interleaving` sets, tabular, 300 000
+# steps), with `eval --semantics ltl`.
+#
 # RUNS (default runs/ltl-compose) holds the runs, OUT (default
 # docs/data/ltl/compose) the evaluations: OPTIONS-at-SLIP.json, OPTIONS the run
-# (options learned at slip 0 or 0.1) and SLIP the world's slip at evaluation.
-# A finished run or evaluation is kept; the table is printed from OUT.
+# (options learned at slip 0 or 0.1) and SLIP the world's slip at evaluation;
+# cosafe-SET-TASKS-at-SLIP.json for the co-safe runs. A finished run or
+# evaluation is kept; the tables are printed from OUT.
 set -e
 L=${LPOPL:-target/release/lpopl}
 RUNS=${RUNS:-runs/ltl-compose}
@@ -35,6 +40,20 @@ evaluate slip0 0
 evaluate slip0 0.1
 evaluate slip0.1 0.1
 
+for set in sequence interleaving; do
+    [ -s "$RUNS/cosafe-$set/summary.json" ] || $L train --tasks $set --learner tabular \
+        --steps 300000 --out "$RUNS/cosafe-$set" --save --quiet
+    cp "$RUNS/cosafe-$set/config.toml" "$OUT/cosafe-$set.config.toml"
+    cp "$RUNS/cosafe-$set/summary.json" "$OUT/cosafe-$set.summary.json"
+    for tasks in recurrence recurrence-new; do
+        for slip in 0 0.1; do
+            f=$OUT/cosafe-$set-$tasks-at-$slip.json
+            [ -s "$f" ] || { $L eval --load "$RUNS/cosafe-$set" --tasks tasks/$tasks.ltl \
+                --semantics ltl --slip "$slip" --json > "$f.tmp" && mv "$f.tmp" "$f"; }
+        done
+    done
+done
+
 python3 - "$OUT" <<'PY'
 import json, sys
 out = sys.argv[1]
@@ -51,4 +70,15 @@ for i, t in enumerate(runs[cols[0]]):
     print(f"| {t['task']} | " + " | ".join(cells) + " |")
 print("| mean score | " + " | ".join(
     f"{sum(r['score'] for r in runs[c]) / len(runs[c]):.3f}" for c in cols) + " |")
+print()
+for tasks in ["recurrence", "recurrence-new"]:
+    cols = [f"cosafe-{s}-{tasks}-at-{p}" for s in ["sequence", "interleaving"] for p in ["0", "0.1"]]
+    runs = {c: json.load(open(f"{out}/{c}.json"))["tasks"] for c in cols}
+    print("| task | " + " | ".join(c.replace(f"-{tasks}", "") for c in cols) + " |")
+    print("|---|" + "---|" * len(cols))
+    for i, t in enumerate(runs[cols[0]]):
+        cells = [f"{runs[c][i]['probability']:.0f} / {runs[c][i]['optimal_probability']:.0f} "
+                 f"({runs[c][i]['score']:.3f})" for c in cols]
+        print(f"| {t['task']} | " + " | ".join(cells) + " |")
+    print()
 PY

@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use lpopl::algo::Tasks;
 use lpopl::algo::{normalise, run_episode};
 use lpopl::compose::run::{
-    compose_eval, letter_eval, letter_omega_eval, omega_eval, zones_eval, zones_rollouts,
+    compose_eval, cosafe_omega_eval, letter_eval, omega_eval, zones_eval, zones_rollouts,
     ComposeReport, EvalOptions,
 };
 use lpopl::compose::Rule;
@@ -140,13 +140,14 @@ pub fn run(a: EvalArgs) -> Result<()> {
         .resolve()
         .with_context(|| format!("{} is not a run configuration", a.load.display()))?;
     if let Some(want) = a.semantics.filter(|&w| w != run.train.semantics) {
-        if want == lpopl::ltl::Semantics::Ltl && run.world == WorldKind::Letter {
-            return letter_omega(&a);
+        let cosafe = run.train.semantics == lpopl::ltl::Semantics::Cosafe;
+        if want == lpopl::ltl::Semantics::Ltl && cosafe && run.world != WorldKind::Zones {
+            return cosafe_omega(&a);
         }
         bail!(
             "{} was trained under --semantics {}, not {want}: an agent's sub-tasks are \
-             formulas of its own semantics (only a letter-world run composes tasks that \
-             never end from co-safe ones)",
+             formulas of its own semantics (a co-safe run of the craft or the letter world \
+             composes tasks that never end from its sub-tasks)",
             a.load.display(),
             run.train.semantics
         );
@@ -495,11 +496,11 @@ fn print_composed(r: &ComposeReport) {
     );
 }
 
-/// `eval --tasks FILE --semantics ltl` on a letter-world run: tasks that never
-/// end, composed on every episode's layout, evaluated exactly.
-fn letter_omega(a: &EvalArgs) -> Result<()> {
+/// `eval --tasks FILE --semantics ltl` on a co-safe run (craft or letter world):
+/// tasks that never end, composed from its sub-tasks, evaluated exactly.
+fn cosafe_omega(a: &EvalArgs) -> Result<()> {
     let Some(tasks) = &a.tasks else {
-        bail!("--semantics ltl on a letter-world run goes with --tasks (the tasks that never end)");
+        bail!("--semantics ltl on a co-safe run goes with --tasks (the tasks that never end)");
     };
     let co_safe_only = a.tolerance != 0.0
         || a.interrupt.is_some()
@@ -510,11 +511,11 @@ fn letter_omega(a: &EvalArgs) -> Result<()> {
     if co_safe_only {
         bail!(
             "--compose, --tolerance, --interrupt, --waypoints, --render and --automaton are \
-             not for tasks that never end on a letter-world run: each is planned for exactly \
-             on every layout"
+             not for tasks that never end composed from co-safe sub-tasks: each is planned \
+             for exactly"
         );
     }
-    let r = letter_omega_eval(&a.load, tasks, a.map.as_deref(), a.episodes)?;
+    let r = cosafe_omega_eval(&a.load, tasks, a.map.as_deref(), a.slip, a.episodes)?;
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());

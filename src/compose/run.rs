@@ -19,13 +19,13 @@ use crate::experiment::transfer::{match_new_tasks, NewTasks, Through};
 use crate::learn::Obs;
 use crate::ltl::{Automaton, Label, StateId};
 
+mod cosafe_omega;
 mod letter;
-mod letter_omega;
 mod omega;
 mod protocol;
 mod zones;
+pub use cosafe_omega::{cosafe_omega_eval, OmegaProtocol, OmegaTask};
 pub use letter::{letter_eval, LetterEpisode};
-pub use letter_omega::{letter_omega_eval, OmegaProtocol, OmegaTask};
 pub use omega::omega_eval;
 pub use zones::{zones_eval, zones_rollouts};
 
@@ -35,17 +35,25 @@ pub trait Placeable: Env<Action = usize> + Model + Clone {
     /// Puts the agent in the state [`Model`] numbers `s`, as if it had walked
     /// there; false (and nothing changed) when `s` is out of range.
     fn place(&mut self, s: usize) -> bool;
+    /// The labels the world's states can show.
+    fn labels(&self) -> Vec<Label>;
 }
 
 impl Placeable for CraftWorld {
     fn place(&mut self, s: usize) -> bool {
         self.set_state(s)
     }
+    fn labels(&self) -> Vec<Label> {
+        CraftWorld::labels(self)
+    }
 }
 
 impl Placeable for LetterWorld {
     fn place(&mut self, s: usize) -> bool {
         self.set_state(s)
+    }
+    fn labels(&self) -> Vec<Label> {
+        LetterWorld::labels(self)
     }
 }
 

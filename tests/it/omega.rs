@@ -335,3 +335,67 @@ fn a_finished_run_is_never_overwritten_by_accident() {
     ok(&args);
     assert_ne!(curve(), first);
 }
+
+#[test]
+fn a_run_of_co_safe_tasks_composes_patrols_at_their_optimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let out = out.to_str().unwrap();
+    ok(&[
+        "train",
+        "--tasks",
+        "sequence",
+        "--learner",
+        "tabular",
+        "--steps",
+        "100000",
+        "--out",
+        out,
+        "--save",
+        "--quiet",
+    ]);
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--load",
+            out,
+            "--tasks",
+            "recurrence",
+            "--semantics",
+            "ltl",
+        ];
+        args.extend(extra);
+        args.push("--json");
+        serde_json::from_str::<serde_json::Value>(&ok(&args)).unwrap()
+    };
+    let json = eval(&[]);
+    assert_eq!(json["horizon"], 1000);
+    let t = json["tasks"].as_array().unwrap();
+    // The paper's sequences teach reaching each object: every patrol and
+    // response is planned to the best visits.
+    for t in &t[..5] {
+        assert_eq!(t["probability"], 1.0, "{t}");
+        assert_eq!(t["score"], 1.0, "{t}");
+    }
+    // None of them stays anywhere: persistence fails.
+    assert_eq!(t[5]["task"], "persist-s");
+    assert_eq!(t[5]["probability"], 0.0);
+    assert_eq!(t[5]["optimal_probability"], 1.0);
+    // Under slip the patrols keep most of the best.
+    let slip = eval(&["--slip", "0.1"]);
+    let score = slip["tasks"][0]["score"].as_f64().unwrap();
+    assert!((0.9..1.0).contains(&score), "{score}");
+    // A craft evaluation is exact: one episode.
+    let e = fails(&[
+        "eval",
+        "--load",
+        out,
+        "--tasks",
+        "recurrence",
+        "--semantics",
+        "ltl",
+        "--episodes",
+        "3",
+    ]);
+    assert!(e.contains("--episodes is for letter-world runs"), "{e}");
+}
