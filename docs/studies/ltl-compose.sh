@@ -26,8 +26,10 @@ train() { # NAME FLAGS...
     name=$1; shift
     [ -s "$RUNS/$name/summary.json" ] || $L train --semantics ltl --tasks recurrence \
         --learner tabular --out "$RUNS/$name" --save --quiet "$@"
-    cp "$RUNS/$name/config.toml" "$OUT/$name.config.toml"
-    cp "$RUNS/$name/summary.json" "$OUT/$name.summary.json"
+    [ -s "$OUT/$name.summary.json" ] || {
+        cp "$RUNS/$name/config.toml" "$OUT/$name.config.toml"
+        cp "$RUNS/$name/summary.json" "$OUT/$name.summary.json"
+    }
 }
 evaluate() { # NAME SLIP
     f=$OUT/$1-at-$2.json
@@ -43,8 +45,10 @@ evaluate slip0.1 0.1
 for set in sequence interleaving; do
     [ -s "$RUNS/cosafe-$set/summary.json" ] || $L train --tasks $set --learner tabular \
         --steps 300000 --out "$RUNS/cosafe-$set" --save --quiet
-    cp "$RUNS/cosafe-$set/config.toml" "$OUT/cosafe-$set.config.toml"
-    cp "$RUNS/cosafe-$set/summary.json" "$OUT/cosafe-$set.summary.json"
+    [ -s "$OUT/cosafe-$set.summary.json" ] || {
+        cp "$RUNS/cosafe-$set/config.toml" "$OUT/cosafe-$set.config.toml"
+        cp "$RUNS/cosafe-$set/summary.json" "$OUT/cosafe-$set.summary.json"
+    }
     for tasks in recurrence recurrence-new; do
         for slip in 0 0.1; do
             f=$OUT/cosafe-$set-$tasks-at-$slip.json
