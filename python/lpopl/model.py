@@ -374,7 +374,9 @@ class LPOPL:
         the labels and the state where those read it). Progress the task as you step
         (``formula = formula.progress(labels)``) and ask again.
 
-        A task or sub-task the model has learned runs on its own Q-function. Any
+        A task or sub-task the model has learned runs on its own Q-function (once
+        an episode is composed, it stays composed: a learned formula it reaches
+        is planned for too, until :meth:`new_episode`). Any
         other co-safe formula over the model's propositions is run by
         **composition** (LPOPL models): the learned sub-tasks are options, and
         the plan (see :meth:`plan`) chooses one; it runs until the task moves,
@@ -397,12 +399,15 @@ class LPOPL:
         # Without info, the default labels (info["labels"]) are empty: only HRL reads them.
         bits = a.bits(obs, info) if info is not None or a.custom_labels else 0
         features, index = a.features(obs), a.index(obs, info)
-        try:
-            action = self._core.predict(features, index, bits, str(formula))
-        except KeyError:
-            if not compose:
-                raise
-            action = None
+        action = None
+        # An episode under composition goes on being planned when the task
+        # reaches a formula the model has learned, as `lpopl eval --tasks` runs it.
+        if not (compose and self._core.composing):
+            try:
+                action = self._core.predict(features, index, bits, str(formula))
+            except KeyError:
+                if not compose:
+                    raise
         if action is None:
             if info is None and not a.custom_labels:
                 raise ValueError(
@@ -425,6 +430,13 @@ class LPOPL:
         by itself; elsewhere the option would go on from the new start while the
         task state is the same)."""
         self._core.new_episode()
+
+    @property
+    def composing(self) -> bool:
+        """Whether a composed :meth:`predict` has an option under way: the
+        episode is then planned for until :meth:`new_episode`, formulas the model
+        has learned included."""
+        return self._core.composing
 
     def plan(
         self,

@@ -327,6 +327,13 @@ model_methods! {
         with_core!(&mut self.core, c => c.running = None)
     }
 
+    /// Whether a composed `predict` has an option under way (the episode is
+    /// composed: it goes on being planned, learned formulas included).
+    #[getter]
+    fn composing(&self) -> bool {
+        with_core!(&self.core, c => c.running.is_some())
+    }
+
     /// The run's seed.
     #[getter]
     fn seed(&self) -> u64 {

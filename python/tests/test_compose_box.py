@@ -62,6 +62,35 @@ def test_the_shipped_zones_agent_composes_held_out_tasks_on_new_layouts(zones_mo
             assert len(actions) < 100, (task, layout)
 
 
+def test_a_composed_episode_stays_composed_past_a_learned_formula(zones_model):
+    # The task becomes `!green U yellow`, a training task: the episode goes on
+    # being planned (no member run unchecked across green), as the CLI runs it.
+    task = "!green U ((blue | red) & (!green U yellow))"
+    falsified, satisfied, through = 0, 0, 0
+    for k in range(100, 130):
+        env = zones_env(f"field:{k}", task)
+        obs, info = env.reset(seed=0)
+        zones_model.new_episode()
+        reached, done, reward = False, False, 0.0
+        try:
+            while not done:
+                learned = str(info["formula"]) in zones_model.tasks
+                action = zones_model.predict(obs, info["formula"], info=info, env=env,
+                                             rollouts=1, depth=3)
+                if learned and zones_model.composing:
+                    reached = True
+                obs, reward, terminated, truncated, info = env.step(action)
+                done = terminated or truncated
+        except KeyError:
+            continue  # no plan from the start on this layout
+        falsified += bool(info["formula"].is_false)
+        satisfied += reward > 0
+        through += reached
+    # Most episodes pass through the learned formula, and none is lost there.
+    assert through >= 20, through
+    assert falsified == 0 and satisfied >= 28, (falsified, satisfied)
+
+
 def test_a_composed_action_is_a_float32_array_of_the_action_shape(zones_model):
     env = zones_env(LAYOUTS[0], HELD_OUT[0])
     obs, info = env.reset(seed=0)

@@ -119,7 +119,11 @@ impl<A: PyAction + ComposeAction> Core<A> {
             Some(w) => Some(w.labels()),
             None => labels,
         };
-        for (i, c) in self.comps.iter().enumerate() {
+        // The composition of the episode under way first: the task's later
+        // formulas are its states, and may be another composition's too.
+        let running = self.running.as_ref().map(|r| r.comp);
+        let order = running.into_iter().chain(0..self.comps.len());
+        for (i, c) in order.map(|i| (i, &self.comps[i])) {
             let same = match &c.source {
                 Source::Exact(_) => exact,
                 Source::Rollout(r) => !exact && r.rollout_config() == rcfg && c.labels == labels,
@@ -232,9 +236,12 @@ impl<A: PyAction + ComposeAction> Core<A> {
             label: Label(q.bits),
             features: &fs,
         };
-        // Covered from here: the task's own sub-tasks, as without composition.
+        // Covered from here: the task's own sub-tasks, as without composition —
+        // unless the episode is composed already: then the plan goes on (the
+        // member of `u` is one of its options), as `lpopl eval --tasks` runs it.
         let m = &self.comps[ci].matching;
-        if let Some(member) = m.learned[u].filter(|_| m.coverage(u).covered()) {
+        let composing = self.running.as_ref().is_some_and(|r| r.comp == ci);
+        if let Some(member) = m.learned[u].filter(|_| !composing && m.coverage(u).covered()) {
             self.running = None;
             let mut action = A::default();
             self.agent
