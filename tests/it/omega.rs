@@ -260,28 +260,34 @@ fn lpopl_learns_a_patrol_to_its_exact_optimum() {
     );
 }
 
+/// Trains a tabular LPOPL run with `args` into `dir/run`, saving the agent, and
+/// returns the folder.
+fn saved_run(dir: &std::path::Path, args: &[&str]) -> String {
+    let out = dir.join("run").to_str().unwrap().to_string();
+    let mut all = vec!["train", "--learner", "tabular"];
+    all.extend(args);
+    all.extend(["--out", &out, "--save", "--quiet"]);
+    ok(&all);
+    out
+}
+
 #[test]
 fn a_patrol_no_task_of_the_run_holds_is_composed_near_its_optimum() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    let out = out.to_str().unwrap();
-    ok(&[
-        "train",
-        "--semantics",
-        "ltl",
-        "--tasks",
-        "recurrence",
-        "--learner",
-        "tabular",
-        "--steps",
-        "200000",
-        "--test-every",
-        "200000",
-        "--out",
-        out,
-        "--save",
-        "--quiet",
-    ]);
+    let run = saved_run(
+        dir.path(),
+        &[
+            "--semantics",
+            "ltl",
+            "--tasks",
+            "recurrence",
+            "--steps",
+            "200000",
+            "--test-every",
+            "200000",
+        ],
+    );
+    let out = run.as_str();
     let new = "tasks/recurrence-new.ltl";
     for slip in ["0", "0.1"] {
         let args = [
@@ -339,33 +345,19 @@ fn a_finished_run_is_never_overwritten_by_accident() {
 #[test]
 fn a_run_of_co_safe_tasks_composes_patrols_at_their_optimum() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    let out = out.to_str().unwrap();
-    ok(&[
-        "train",
-        "--tasks",
-        "sequence",
-        "--learner",
-        "tabular",
-        "--steps",
-        "100000",
-        "--out",
+    let run = saved_run(dir.path(), &["--tasks", "sequence", "--steps", "100000"]);
+    let out = run.as_str();
+    let base = [
+        "eval",
+        "--load",
         out,
-        "--save",
-        "--quiet",
-    ]);
+        "--tasks",
+        "recurrence",
+        "--semantics",
+        "ltl",
+    ];
     let eval = |extra: &[&str]| {
-        let mut args = vec![
-            "eval",
-            "--load",
-            out,
-            "--tasks",
-            "recurrence",
-            "--semantics",
-            "ltl",
-        ];
-        args.extend(extra);
-        args.push("--json");
+        let args = [&base[..], extra, &["--json"]].concat();
         serde_json::from_str::<serde_json::Value>(&ok(&args)).unwrap()
     };
     let json = eval(&[]);
@@ -386,16 +378,6 @@ fn a_run_of_co_safe_tasks_composes_patrols_at_their_optimum() {
     let score = slip["tasks"][0]["score"].as_f64().unwrap();
     assert!((0.9..1.0).contains(&score), "{score}");
     // A craft evaluation is exact: one episode.
-    let e = fails(&[
-        "eval",
-        "--load",
-        out,
-        "--tasks",
-        "recurrence",
-        "--semantics",
-        "ltl",
-        "--episodes",
-        "3",
-    ]);
+    let e = fails(&[&base[..], &["--episodes", "3"]].concat());
     assert!(e.contains("--episodes is for letter-world runs"), "{e}");
 }
