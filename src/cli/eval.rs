@@ -43,8 +43,9 @@ pub struct EvalArgs {
     tasks: Option<String>,
     /// On a run trained under `--semantics ltl`: evaluate on this task instead of
     /// the training ones, a limit-deterministic Büchi automaton in an HOA file
-    /// (repeatable; with --tasks, both), zero-shot: refused unless each initial
-    /// state behaves as a sub-task the run learned.
+    /// (repeatable; with --tasks, both), zero-shot: run by the agent where each
+    /// initial state behaves as a sub-task the run learned, else composed from
+    /// them (`--compose safe`; `off` refuses it).
     #[arg(long, value_name = "FILE.hoa")]
     automaton: Vec<PathBuf>,
     /// Print the result as JSON (with --tasks, or on a run trained under
