@@ -7,6 +7,7 @@
 //! - **Reward and discount** (Bozkurt, Wang, Zavlanos and Pajic, ICRA 2020): on an
 //!   accepting transition reward `1 − γ_B` and discount `γ_B`
 //!   ([`OmegaConfig::accepting_discount`]); elsewhere reward 0 and the run's γ.
+//!   [`OmegaConfig::reward_scale`] scales the reward (and every value with it).
 //! - **Jumps.** The automaton's jumps are transitions on letters (a state of the
 //!   initial part has, on a letter, its progression and one transition per guess),
 //!   so a member's target is the best of its transitions on the label
@@ -46,6 +47,10 @@ pub struct OmegaConfig {
     /// The steps H over which the tests count accepting transitions.
     /// [default: 1 000]
     pub horizon: u64,
+    /// A scale of the reward of an accepting transition: it is
+    /// `reward_scale · (1 − γ_B)`, and every value scales with it (the greedy
+    /// policy stays); `1 / (1 − γ_B)` makes it 1. [default: 1]
+    pub reward_scale: f64,
 }
 
 impl Default for OmegaConfig {
@@ -54,18 +59,53 @@ impl Default for OmegaConfig {
             accepting_discount: 0.99,
             episode_steps: 1_000,
             horizon: 1_000,
+            reward_scale: 1.0,
         }
     }
 }
 
-/// The members of LPOPL over `ldba`: one per state, with its transitions.
-pub fn omega_successors(ldba: &TaskLdba, gamma_b: f32) -> Successors {
+impl OmegaConfig {
+    /// The reward of an accepting transition, `reward_scale · (1 − γ_B)`.
+    pub fn accepting_reward(&self) -> f32 {
+        let gamma_b = self.accepting_discount as f32;
+        (1.0 - gamma_b) * self.reward_scale as f32
+    }
+}
+
+/// The members of LPOPL over `ldba`: one per state, with its transitions, under
+/// the discount and reward of `omega`.
+pub fn omega_successors(ldba: &TaskLdba, omega: &OmegaConfig) -> Successors {
+    let gamma_b = omega.accepting_discount as f32;
     Successors::omega(ldba.num_states(), ldba.classes().len(), gamma_b, |m, c| {
         ldba.successors(m, c)
             .iter()
             .map(|e| (e.to, e.accepting))
             .collect()
     })
+    .with_accepting_reward(omega.accepting_reward())
+}
+
+/// How a transition is worth: discount `gamma` and no reward, or, accepting,
+/// discount `gamma_b` and reward `reward`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Discounts {
+    /// The discount of a transition that does not accept (the run's γ).
+    pub gamma: f32,
+    /// The discount γ_B of an accepting transition.
+    pub gamma_b: f32,
+    /// The reward of an accepting transition.
+    pub reward: f32,
+}
+
+impl Discounts {
+    /// Bozkurt et al.'s: reward `1 − gamma_b` on an accepting transition.
+    pub fn new(gamma: f32, gamma_b: f32) -> Discounts {
+        Discounts {
+            gamma,
+            gamma_b,
+            reward: 1.0 - gamma_b,
+        }
+    }
 }
 
 /// The transition of `edges` the greedy policy takes, `value(u)` being state
@@ -75,17 +115,16 @@ pub fn omega_successors(ldba: &TaskLdba, gamma_b: f32) -> Successors {
 pub fn best_edge(
     edges: &[LdbaEdge],
     ldba: &TaskLdba,
-    gamma: f32,
-    gamma_b: f32,
+    d: Discounts,
     mut value: impl FnMut(usize) -> f32,
 ) -> Option<LdbaEdge> {
     let mut best: Option<(LdbaEdge, f32)> = None;
     for &e in edges {
         let v = value(e.to);
         let t = if e.accepting {
-            (1.0 - gamma_b) + gamma_b * v
+            d.reward + d.gamma_b * v
         } else {
-            gamma * v
+            d.gamma * v
         };
         let better = match best {
             None => true,
@@ -107,28 +146,31 @@ pub struct OmegaAgent<Q> {
     pub q: Q,
     /// The automaton of the tasks.
     pub ldba: TaskLdba,
-    gamma: f32,
-    gamma_b: f32,
+    discounts: Discounts,
 }
 
 impl<Q: QFunctions> OmegaAgent<Q> {
     /// The agent; `q` must be built with [`omega_successors`] of `ldba`.
     pub fn new(q: Q, ldba: TaskLdba, gamma: f32) -> OmegaAgent<Q> {
-        let gamma_b = q
-            .successors()
+        let succ = q.successors();
+        let (gamma_b, reward) = succ
             .accepting_discount()
+            .zip(succ.accepting_reward())
             .expect("a learner built with omega_successors");
         OmegaAgent {
             q,
             ldba,
-            gamma,
-            gamma_b,
+            discounts: Discounts {
+                gamma,
+                gamma_b,
+                reward,
+            },
         }
     }
 
-    /// The discounts γ and γ_B.
-    pub fn discounts(&self) -> (f32, f32) {
-        (self.gamma, self.gamma_b)
+    /// How the agent's transitions are worth.
+    pub fn discounts(&self) -> Discounts {
+        self.discounts
     }
 
     /// State `u`'s value at `obs`: its best action value.
@@ -146,7 +188,7 @@ impl<Q: QFunctions> OmegaAgent<Q> {
             .flat_map(|&u| self.ldba.successors(u, class).iter().copied())
             .collect();
         let (ldba, q) = (&self.ldba, &mut self.q);
-        best_edge(&edges, ldba, self.gamma, self.gamma_b, |u| {
+        best_edge(&edges, ldba, self.discounts, |u| {
             let v = q.values(Member(u), obs);
             v.iter().copied().fold(f32::NEG_INFINITY, f32::max)
         })
@@ -263,8 +305,8 @@ pub struct GreedyTable {
     pub action: Vec<u8>,
     /// The best action value.
     pub value: Vec<f32>,
-    /// The discounts γ and γ_B the transitions are chosen with.
-    pub discounts: (f32, f32),
+    /// How the transitions are worth, as they are chosen.
+    pub discounts: Discounts,
 }
 
 impl<Q: QFunctions> OmegaAgent<Q> {
@@ -296,7 +338,7 @@ impl<Q: QFunctions> OmegaAgent<Q> {
             states,
             action,
             value,
-            discounts: (self.gamma, self.gamma_b),
+            discounts: self.discounts,
         }
     }
 }

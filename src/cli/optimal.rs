@@ -1,6 +1,8 @@
 //! `lpopl optimal`: the fewest steps and optimal value of every task on a map; for
 //! tasks that never end (`--semantics ltl`), the largest probability of satisfying
-//! each and the most accepting transitions in its first `--horizon` steps.
+//! each and the most accepting transitions in its first `--horizon` steps (and,
+//! with `--discounted G,GB`, those of the exact optimum of the learners'
+//! discounted objective).
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -36,9 +38,18 @@ pub struct OptimalArgs {
     /// counted.
     #[arg(long, default_value_t = 1000)]
     horizon: u64,
+    /// With --semantics ltl: `GAMMA,GAMMA_B`, the discounts of a learner
+    /// (`train.gamma`, `omega.accepting_discount`); also prints the probability
+    /// and accepting transitions of the exact optimum of its discounted
+    /// objective, what a learner with these discounts reaches at best.
+    #[arg(long, value_delimiter = ',', num_args = 1)]
+    discounted: Option<Vec<f64>>,
 }
 
 pub fn run(args: OptimalArgs) -> Result<()> {
+    if args.discounted.is_some() && args.semantics != Semantics::Ltl {
+        anyhow::bail!("--discounted is for tasks that never end (--semantics ltl)");
+    }
     let mut set = TaskSet::load_with(&args.tasks, Some(&vocab()), args.semantics)
         .with_context(|| format!("cannot load tasks `{}`", args.tasks))?;
     let map =
@@ -92,13 +103,23 @@ fn omega(
     world: &CraftWorld,
     started: std::time::Instant,
 ) -> Result<()> {
-    use lpopl::eval::omega::{max_probability, max_visits};
+    use lpopl::eval::omega::{discounted_table, max_probability, max_visits};
+    use lpopl::eval::omega::{policy_probability, policy_visits};
+    let discounts = args.discounted.as_deref().map(discounts).transpose()?;
     let fs = set.formulas();
     let ldba = lpopl::ltl::TaskLdba::build(&mut set.store, &set.vocab, &fs, &world.labels())?;
-    let rows: Vec<(f64, f64)> = (0..fs.len())
+    let table = discounts.map(|d| discounted_table(world, &ldba, d));
+    let h = args.horizon;
+    // Per task: the best probability and visits, and the discounted optimum's.
+    type Row = (f64, f64, Option<(f64, f64)>);
+    let rows: Vec<Row> = (0..fs.len())
         .map(|t| {
             let p = max_probability(world, &ldba, t);
-            (p, max_visits(world, &ldba, t, args.horizon))
+            let d = table.as_ref().map(|tb| {
+                let dp = policy_probability(world, &ldba, t, tb);
+                (dp, policy_visits(world, &ldba, t, tb, h))
+            });
+            (p, max_visits(world, &ldba, t, h), d)
         })
         .collect();
     let seconds = started.elapsed().as_secs_f64();
@@ -107,21 +128,45 @@ fn omega(
             .tasks
             .iter()
             .zip(&rows)
-            .map(|(t, (p, v))| {
-                json!({"formula": t.source, "optimal_probability": p,
-                       "optimal_accepting_visits": v})
+            .map(|(t, (p, v, d))| {
+                let mut row = json!({"formula": t.source, "optimal_probability": p,
+                       "optimal_accepting_visits": v});
+                if let Some((dp, dv)) = d {
+                    row["discounted_probability"] = json!(dp);
+                    row["discounted_accepting_visits"] = json!(dv);
+                }
+                row
             })
             .collect();
-        outln!("{}", json!({ "horizon": args.horizon, "tasks": tasks }));
+        outln!("{}", json!({ "horizon": h, "tasks": tasks }));
     } else {
-        outln!(
-            "    task              probability  accepting transitions in {} steps",
-            args.horizon
-        );
-        for (i, (p, v)) in rows.iter().enumerate() {
-            outln!("{i:>2}  {:<17} {p:>11.6}  {v:.3}", set.task_name(i));
+        let extra = match discounts {
+            Some(_) => "  discounted optimum: probability, transitions (score)",
+            None => "",
+        };
+        outln!("    task              probability  accepting transitions in {h} steps{extra}");
+        for (i, (p, v, d)) in rows.iter().enumerate() {
+            let d = d.map_or_else(String::new, |(dp, dv)| {
+                let score = if *v > 0.0 { dv / v } else { 1.0 };
+                format!("  {dp:.6}  {dv:.3} ({score:.4})")
+            });
+            outln!("{i:>2}  {:<17} {p:>11.6}  {v:.3}{d}", set.task_name(i));
         }
         eprintln!("computed in {:.1} ms", seconds * 1e3);
     }
     Ok(())
+}
+
+/// The discounts of `--discounted GAMMA,GAMMA_B`, with Bozkurt et al.'s reward.
+fn discounts(v: &[f64]) -> Result<lpopl::algo::omega::Discounts> {
+    let [g, gb] = v else {
+        anyhow::bail!(
+            "--discounted takes two numbers, GAMMA,GAMMA_B (got {})",
+            v.len()
+        );
+    };
+    if !(*g > 0.0 && *g < 1.0 && *gb > 0.0 && *gb < 1.0) {
+        anyhow::bail!("--discounted {g},{gb}: both discounts must be in (0, 1)");
+    }
+    Ok(lpopl::algo::omega::Discounts::new(*g as f32, *gb as f32))
 }

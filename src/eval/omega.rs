@@ -19,7 +19,7 @@
 
 use std::collections::HashMap;
 
-use crate::algo::omega::{best_edge, GreedyTable};
+use crate::algo::omega::{best_edge, Discounts, GreedyTable};
 use crate::env::Model;
 use crate::ltl::{LdbaEdge, TaskLdba};
 
@@ -132,9 +132,10 @@ fn choices<M: Model + ?Sized>(
     match policy {
         None => edges,
         Some(p) => {
-            let (g, gb) = p.discounts;
             let value = |q: usize| p.value[q * p.states + s];
-            best_edge(&edges, ldba, g, gb, value).into_iter().collect()
+            best_edge(&edges, ldba, p.discounts, value)
+                .into_iter()
+                .collect()
         }
     }
 }
@@ -171,6 +172,80 @@ pub fn policy_visits<M: Model + ?Sized>(
     horizon: u64,
 ) -> f64 {
     visits(&product(model, ldba, task, Some(policy)), horizon)
+}
+
+/// The greedy policy of the exact optimum of the discounted objective the
+/// learners of [`crate::algo::omega`] approximate: value iteration over
+/// (automaton state, world state) on their targets (the rewards and discounts of
+/// `d`; no transition is worth 0), to a change under 1e-12 or 100 000 sweeps.
+/// What a learner with these discounts reaches at best.
+pub fn discounted_table<M: Model + ?Sized>(
+    model: &M,
+    ldba: &TaskLdba,
+    d: Discounts,
+) -> GreedyTable {
+    let (gamma, gamma_b) = (f64::from(d.gamma), f64::from(d.gamma_b));
+    let reward = f64::from(d.reward);
+    let (k, n, na) = (ldba.num_states(), model.num_states(), model.num_actions());
+    let class: Vec<Option<usize>> = (0..n)
+        .map(|s| ldba.class_of(model.state_label(s)))
+        .collect();
+    let mut succ: Vec<Vec<(usize, f64)>> = Vec::with_capacity(n * na);
+    for s in 0..n {
+        for a in 0..na {
+            let mut out = Vec::new();
+            model.successors(s, a, &mut out);
+            succ.push(out);
+        }
+    }
+    let mut value = vec![0.0f64; k * n];
+    let mut action = vec![0u8; k * n];
+    // target[u * n + s′]: the best transition's worth from u on s′'s label.
+    let mut target = vec![0.0f64; k * n];
+    for _ in 0..100_000 {
+        for u in 0..k {
+            for s in 0..n {
+                target[u * n + s] = class[s].map_or(0.0, |c| {
+                    ldba.successors(u, c).iter().fold(0.0f64, |best, e| {
+                        let v = value[e.to * n + s];
+                        let t = if e.accepting {
+                            reward + gamma_b * v
+                        } else {
+                            gamma * v
+                        };
+                        best.max(t)
+                    })
+                });
+            }
+        }
+        let mut change = 0.0f64;
+        for u in 0..k {
+            for s in 0..n {
+                let (mut best, mut arg) = (f64::NEG_INFINITY, 0);
+                for a in 0..na {
+                    let q: f64 = succ[s * na + a]
+                        .iter()
+                        .map(|&(s2, p)| p * target[u * n + s2])
+                        .sum();
+                    if q > best {
+                        (best, arg) = (q, a);
+                    }
+                }
+                change = change.max((best - value[u * n + s]).abs());
+                value[u * n + s] = best;
+                action[u * n + s] = arg as u8;
+            }
+        }
+        if change < 1e-12 {
+            break;
+        }
+    }
+    GreedyTable {
+        states: n,
+        action,
+        value: value.iter().map(|&v| v as f32).collect(),
+        discounts: d,
+    }
 }
 
 /// The largest probability of reaching, from the start, an end component with an

@@ -227,7 +227,7 @@ pub fn results<Q: QFunctions>(
 /// every transition.
 fn tabular_agent(cfg: &RunConfig, su: &OmegaSetup) -> OmegaAgent<TabularQ> {
     let gamma = cfg.train.gamma as f32;
-    let succ = omega_successors(&su.ldba, cfg.omega.accepting_discount as f32);
+    let succ = omega_successors(&su.ldba, &cfg.omega);
     let states = Model::num_states(&su.env);
     // DQN-L: only the member the behaviour follows learns, in its task's episodes.
     let learn = match cfg.algo {
@@ -249,7 +249,7 @@ fn dqn_agent(cfg: &RunConfig, su: &OmegaSetup) -> Result<OmegaAgent<DqnQ>> {
     if dqn.threads == 0 {
         dqn.threads = auto_threads(Algo::Lpopl, su.ldba.num_states());
     }
-    let succ = omega_successors(&su.ldba, cfg.omega.accepting_discount as f32);
+    let succ = omega_successors(&su.ldba, &cfg.omega);
     let n_features = su.env.num_features();
     let q = DqnQ::new(dqn, succ, n_features, 4, cfg.train.seed)?;
     Ok(OmegaAgent::new(q, su.ldba.clone(), gamma))

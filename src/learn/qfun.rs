@@ -59,13 +59,14 @@ pub struct Successors {
 
 /// The successors of members whose tasks never end ([`Successors::omega`]):
 /// `edges[start[i]..start[i + 1]]` for `i = class * members + member`, each
-/// `(member, accepting)`, and the discount γ_B of an accepting transition (its
-/// bits, so that the table stays comparable).
+/// `(member, accepting)`, the discount γ_B of an accepting transition and its
+/// reward (their bits, so that the table stays comparable).
 #[derive(Clone, Debug, PartialEq, Eq)]
 struct OmegaTable {
     start: Vec<u32>,
     edges: Vec<(u32, bool)>,
     gamma_b: u32,
+    reward: u32,
 }
 
 impl Successors {
@@ -127,8 +128,19 @@ impl Successors {
                 start,
                 edges: all,
                 gamma_b: gamma_b.to_bits(),
+                reward: (1.0 - gamma_b).to_bits(),
             }),
         }
+    }
+
+    /// The table with `reward` on an accepting transition instead of `1 − γ_B`
+    /// (a scale of every value: the greedy choices stay). Unchanged for a table
+    /// of [`Successors::from_fn`].
+    pub fn with_accepting_reward(mut self, reward: f32) -> Successors {
+        if let Some(o) = &mut self.omega {
+            o.reward = reward.to_bits();
+        }
+        self
     }
 
     /// Whether the members' tasks never end ([`Successors::omega`]).
@@ -153,6 +165,11 @@ impl Successors {
         self.omega.as_ref().map(|o| f32::from_bits(o.gamma_b))
     }
 
+    /// The reward of an accepting transition of a table of [`Successors::omega`].
+    pub fn accepting_reward(&self) -> Option<f32> {
+        self.omega.as_ref().map(|o| f32::from_bits(o.reward))
+    }
+
     /// Over infinite traces, the target of member `m` on `class`: the best of its
     /// transitions (see [`Successors::omega`]), `value(j)` being member `j`'s value
     /// at s′. None for a table of [`Successors::from_fn`].
@@ -166,15 +183,12 @@ impl Successors {
     ) -> Option<f32> {
         let o = self.omega.as_ref()?;
         let gamma_b = f32::from_bits(o.gamma_b);
+        let reward = f32::from_bits(o.reward);
         let i = class as usize * self.members + m;
         let edges = &o.edges[o.start[i] as usize..o.start[i + 1] as usize];
         Some(edges.iter().fold(0.0f32, |best, &(j, acc)| {
             let v = value(j as usize);
-            let t = if acc {
-                (1.0 - gamma_b) + gamma_b * v
-            } else {
-                gamma * v
-            };
+            let t = if acc { reward + gamma_b * v } else { gamma * v };
             best.max(t)
         }))
     }
@@ -480,6 +494,28 @@ mod tests {
         q.record(&obs(1), 0, &obs(0), 0, Member(0));
         q.update(Member(0));
         assert!((q.table().values(0, 1)[0] - 0.01).abs() < 1e-6);
+    }
+
+    #[test]
+    fn an_accepting_reward_replaces_one_minus_gamma_b() {
+        let edges = |m: usize, _| match m {
+            0 => vec![(0, false), (1, true)],
+            _ => vec![(1, true)],
+        };
+        let plain = Successors::omega(2, 1, 0.99, edges);
+        assert_eq!(plain.accepting_reward(), Some(1.0 - 0.99f32));
+        let one = plain.clone().with_accepting_reward(1.0);
+        assert_eq!(one.accepting_reward(), Some(1.0));
+        assert_eq!(one.accepting_discount(), Some(0.99));
+        // Member 1 worth 2 at s′: the accepting transition, r + 0.99 · 2.
+        let value = |j: usize| [0.5f32, 2.0][j];
+        let t = one.omega_target(0, 0, 0.9, value).unwrap();
+        assert!((t - (1.0 + 0.99 * 2.0)).abs() < 1e-6, "{t}");
+        let t = plain.omega_target(0, 0, 0.9, value).unwrap();
+        assert!((t - (0.01 + 0.99 * 2.0)).abs() < 1e-6, "{t}");
+        // A co-safe table has no accepting reward to set.
+        let cosafe = Successors::from_fn(1, 1, |_, _| Next::True).with_accepting_reward(1.0);
+        assert_eq!(cosafe.accepting_reward(), None);
     }
 
     #[test]

@@ -297,6 +297,9 @@ impl RunConfig {
         if o.horizon == 0 {
             return bad("omega.horizon", "must be at least 1");
         }
+        if !(o.reward_scale > 0.0 && o.reward_scale.is_finite()) {
+            return bad("omega.reward_scale", "must be positive and finite");
+        }
         if !(t.gamma > 0.0 && t.gamma <= 1.0) {
             return bad("train.gamma", "must be in (0, 1]");
         }

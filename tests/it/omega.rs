@@ -259,3 +259,55 @@ fn lpopl_learns_a_patrol_to_its_exact_optimum() {
         t[0]["optimal_accepting_visits"]
     );
 }
+
+#[test]
+fn optimal_gives_the_discounted_optimum_beside_the_best() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = dir.path().join("t.ltl");
+    let three = "F G got_grass\nF used_axe & F G at_shelter & G !used_factory\nGF got_wood\n";
+    fs::write(&tasks, three).unwrap();
+    let t = tasks.to_str().unwrap();
+    let args = |d: &'static str| {
+        let base = ["optimal", "--semantics", "ltl", "--tasks", t, "--map", "0"];
+        let mut v: Vec<&str> = base.to_vec();
+        v.extend(["--slip", "0.1", "--json", "--discounted", d]);
+        v
+    };
+    let at = |d: &'static str| -> Vec<(f64, f64)> {
+        let out: serde_json::Value = serde_json::from_str(&ok(&args(d))).unwrap();
+        let tasks = out["tasks"].as_array().unwrap().clone();
+        tasks
+            .iter()
+            .map(|r| {
+                let best = r["optimal_accepting_visits"].as_f64().unwrap();
+                (r["discounted_accepting_visits"].as_f64().unwrap(), best)
+            })
+            .collect()
+    };
+    let (low, high) = (at("0.9,0.99"), at("0.99,0.995"));
+    for (v, best) in low.iter().chain(&high) {
+        assert!(*v <= best + 1e-6, "{v} {best}");
+    }
+    // At γ = 0.9 the discounted optimum takes a riskier way to the shelter.
+    assert!(
+        low[1].0 < 0.95 * low[1].1 && high[1].0 > 0.99 * high[1].1,
+        "{low:?} {high:?}"
+    );
+    assert!((low[0].0 - low[0].1).abs() < 1e-3, "{low:?}");
+    let e = fails(&args("0.9"));
+    assert!(e.contains("takes two numbers"), "{e}");
+    let e = fails(&args("1.5,0.9"));
+    assert!(e.contains("must be in (0, 1)"), "{e}");
+    let e = fails(&[
+        "train",
+        "--semantics",
+        "ltl",
+        "--tasks",
+        t,
+        "--steps",
+        "10",
+        "--set",
+        "omega.reward_scale=0",
+    ]);
+    assert!(e.contains("omega.reward_scale"), "{e}");
+}
