@@ -1,7 +1,8 @@
 #!/bin/sh
 # Zero-shot composition of tasks that never end (docs/ltl.md, "Composing tasks
 # that never end"): agents trained on `recurrence` (map 0, tabular, seed 0) plan
-# for the tasks of tasks/recurrence-new.ltl, none of which they were trained on,
+# for the tasks of tasks/recurrence-new.ltl, none of which they were trained on
+# (the two tabular runs of docs/ltl.md's "Measured", slip 0 and slip 0.1),
 # with their sub-tasks as options; each plan evaluated exactly.
 #
 #   sh docs/studies/ltl-compose.sh          # trains (seconds) and evaluates
@@ -25,7 +26,7 @@ mkdir -p "$OUT"
 train() { # NAME FLAGS...
     name=$1; shift
     [ -s "$RUNS/$name/summary.json" ] || $L train --semantics ltl --tasks recurrence \
-        --learner tabular --out "$RUNS/$name" --save --quiet "$@"
+        --out "$RUNS/$name" --save --quiet "$@"
     [ -s "$OUT/$name.summary.json" ] || {
         cp "$RUNS/$name/config.toml" "$OUT/$name.config.toml"
         cp "$RUNS/$name/summary.json" "$OUT/$name.summary.json"
@@ -36,11 +37,20 @@ evaluate() { # NAME SLIP
     [ -s "$f" ] || { $L eval --load "$RUNS/$1" --tasks $NEW --slip "$2" --json > "$f.tmp" && mv "$f.tmp" "$f"; }
 }
 
-train slip0 --steps 200000 --test-every 10000
-train slip0.1 --steps 5000000 --test-every 250000 --slip 0.1 --alpha 0.1
+train slip0 --learner tabular --steps 200000 --test-every 10000
+train slip0.1 --learner tabular --steps 20000000 --test-every 1000000 --slip 0.1 --alpha 0.02 \
+    --set train.gamma=0.99 --set omega.accepting_discount=0.995 \
+    --set train.epsilon.steps=10000000 --set train.epsilon.end=0.1
+# The two DQN runs of "Measured" (300 000 steps each, minutes).
+dqn="--learner dqn --steps 300000 --test-every 20000 --set dqn.threads=1 \
+    --set omega.reward_scale=100 --set train.epsilon.steps=150000 --set train.epsilon.end=0.1"
+train dqn-slip0 $dqn
+train dqn-slip0.1 $dqn --slip 0.1
 evaluate slip0 0
 evaluate slip0 0.1
 evaluate slip0.1 0.1
+evaluate dqn-slip0 0
+evaluate dqn-slip0.1 0.1
 
 for set in sequence interleaving; do
     [ -s "$RUNS/cosafe-$set/summary.json" ] || $L train --tasks $set --learner tabular \
@@ -61,7 +71,7 @@ done
 python3 - "$OUT" <<'PY'
 import json, sys
 out = sys.argv[1]
-cols = ["slip0-at-0", "slip0-at-0.1", "slip0.1-at-0.1"]
+cols = ["slip0-at-0", "slip0-at-0.1", "slip0.1-at-0.1", "dqn-slip0-at-0", "dqn-slip0.1-at-0.1"]
 runs = {c: json.load(open(f"{out}/{c}.json"))["tasks"] for c in cols}
 print("| task | " + " | ".join(cols) + " |")
 print("|---|" + "---|" * len(cols))

@@ -16,7 +16,8 @@
 //! ([`candidates`]): an option about nothing the task needs cannot serve it.
 //! The planner values every (task state, world state) by value iteration over
 //! the product, with the reward and discounts the options learned under (Bozkurt
-//! et al.: `1 − γ_B` and `γ_B` on an accepting transition, 0 and `γ` elsewhere):
+//! et al.: `1 − γ_B` and `γ_B` on an accepting transition, 0 and `γ` elsewhere;
+//! [`Discounts`]), the actions at each pair those of its candidates:
 //!
 //! ```text
 //! V(u, s)  = max over candidate options o of Σ_s′ P(s′ | s, o(s)) · W(u, s′)
@@ -32,8 +33,9 @@
 //! measures them: the probability of satisfying the task and the accepting
 //! transitions in H steps, beside the best any policy reaches.
 
-use crate::algo::omega::GreedyTable;
+use crate::algo::omega::{Discounts, GreedyTable};
 use crate::env::Model;
+use crate::eval::omega::discounted_policy;
 use crate::ltl::{Label, LdbaEdge, TaskLdba};
 
 /// A learned sub-task as an option (see the module).
@@ -95,101 +97,38 @@ pub struct OmegaPlan {
     pub sweeps: usize,
 }
 
-/// An action and the world states it leads to, with their probabilities.
-type Move = (u8, Vec<(usize, f64)>);
-
-/// The largest change of a value between two sweeps at which value iteration
-/// stops.
-const TOLERANCE: f64 = 1e-10;
-
-/// The most sweeps of value iteration.
-const MAX_SWEEPS: usize = 100_000;
-
 /// Plans for every state of `task` over `model`'s states with `options`
 /// (`labels`: the world's labels, in the order of [`OmegaOption::reacts`]), at
-/// discounts `gamma` and `gamma_b` (see the module).
+/// the rewards and discounts `d` (see the module): the discounted optimum over
+/// the candidates' actions ([`discounted_policy`]).
 pub fn plan<M: Model + ?Sized>(
     model: &M,
     task: &TaskLdba,
     options: &[OmegaOption],
     labels: &[Label],
-    gamma: f32,
-    gamma_b: f32,
+    d: Discounts,
 ) -> OmegaPlan {
     let ns = model.num_states();
-    let nu = task.num_states();
-    let candidates: Vec<Vec<usize>> = (0..nu)
+    let candidates: Vec<Vec<usize>> = (0..task.num_states())
         .map(|u| candidates(task, u, options, labels))
         .collect();
-    let class: Vec<Option<usize>> = (0..ns)
-        .map(|s| task.class_of(model.state_label(s)))
-        .collect();
-    // Per (u, s): the distinct actions of the candidates, each with its
-    // successors.
-    let mut moves: Vec<Vec<Move>> = Vec::with_capacity(nu * ns);
-    let mut out = Vec::new();
+    // Per (u, s): the distinct actions of the candidates, in their order.
+    let mut allowed: Vec<Vec<u8>> = Vec::with_capacity(candidates.len() * ns);
     for cands in &candidates {
         for s in 0..ns {
-            let mut row: Vec<Move> = Vec::new();
+            let mut row: Vec<u8> = Vec::new();
             for &o in cands {
                 let a = options[o].action[s];
-                if row.iter().all(|r| r.0 != a) {
-                    out.clear();
-                    model.successors(s, a as usize, &mut out);
-                    row.push((a, out.clone()));
+                if !row.contains(&a) {
+                    row.push(a);
                 }
             }
-            moves.push(row);
+            allowed.push(row);
         }
     }
-    let (g, gb) = (f64::from(gamma), f64::from(gamma_b));
-    let mut v = vec![0f64; nu * ns];
-    let mut action = vec![0u8; nu * ns];
-    let after = |v: &[f64], u: usize, s2: usize| -> f64 {
-        let Some(c) = class[s2] else { return 0.0 };
-        task.successors(u, c)
-            .iter()
-            .map(|e| {
-                let x = v[e.to * ns + s2];
-                if e.accepting {
-                    (1.0 - gb) + gb * x
-                } else {
-                    g * x
-                }
-            })
-            .fold(0.0, f64::max)
-    };
-    let mut sweeps = 0;
-    while sweeps < MAX_SWEEPS {
-        sweeps += 1;
-        let mut change = 0f64;
-        for u in 0..nu {
-            for s in 0..ns {
-                let i = u * ns + s;
-                let mut best: Option<(u8, f64)> = None;
-                for (a, succ) in &moves[i] {
-                    let q: f64 = succ.iter().map(|&(s2, p)| p * after(&v, u, s2)).sum();
-                    if best.is_none_or(|b| q > b.1 + 1e-15) {
-                        best = Some((*a, q));
-                    }
-                }
-                let (a, q) = best.unwrap_or((0, 0.0));
-                change = change.max((q - v[i]).abs());
-                v[i] = q;
-                action[i] = a;
-            }
-        }
-        if change < TOLERANCE {
-            break;
-        }
-    }
+    let (table, sweeps) = discounted_policy(model, task, d, Some(&allowed));
     OmegaPlan {
-        table: GreedyTable {
-            states: ns,
-            action,
-            value: v.iter().map(|&x| x as f32).collect(),
-            discounts: (gamma, gamma_b),
-        },
+        table,
         candidates,
         sweeps,
     }

@@ -76,7 +76,13 @@ fn with_every_action_as_an_option_the_plan_is_the_optimum() {
     for slip in [0.0, 0.1] {
         let w = world(slip);
         let t = task(&w, "GF got_wood & GF used_workbench & GF used_toolshed");
-        let plan = plan(&w, &t, &every_action(&w), &w.labels(), 0.9, 0.99);
+        let plan = plan(
+            &w,
+            &t,
+            &every_action(&w),
+            &w.labels(),
+            Discounts::new(0.9, 0.99),
+        );
         assert_eq!(policy_probability(&w, &t, 0, &plan.table), 1.0);
         let best = max_visits(&w, &t, 0, 1000);
         let got = policy_visits(&w, &t, 0, &plan.table, 1000);
@@ -84,7 +90,7 @@ fn with_every_action_as_an_option_the_plan_is_the_optimum() {
             got >= 0.99 * best && got <= best + 1e-9,
             "slip {slip}: {got} of {best}"
         );
-        assert!(plan.sweeps > 1 && plan.sweeps < MAX_SWEEPS);
+        assert!(plan.sweeps > 1 && plan.sweeps < 100_000);
     }
 }
 
@@ -96,7 +102,7 @@ fn a_patrol_over_options_learned_apart_is_satisfied() {
         .iter()
         .map(|p| go_to(&w, p))
         .collect();
-    let plan = plan(&w, &t, &options, &w.labels(), 0.9, 0.99);
+    let plan = plan(&w, &t, &options, &w.labels(), Discounts::new(0.9, 0.99));
     assert_eq!(policy_probability(&w, &t, 0, &plan.table), 1.0);
     // Each option goes to the nearest object of its kind, which is not always
     // the one on the shortest round: most of the best visits, not all.
@@ -119,7 +125,13 @@ fn an_option_is_tried_only_where_the_task_needs_what_it_reacts_to() {
 fn without_an_option_for_an_object_a_patrol_has_no_plan() {
     let w = world(0.0);
     let t = task(&w, "GF got_wood & GF used_toolshed");
-    let plan = plan(&w, &t, &[go_to(&w, "got_wood")], &w.labels(), 0.9, 0.99);
+    let plan = plan(
+        &w,
+        &t,
+        &[go_to(&w, "got_wood")],
+        &w.labels(),
+        Discounts::new(0.9, 0.99),
+    );
     assert_eq!(max_probability(&w, &t, 0), 1.0);
     assert_eq!(policy_probability(&w, &t, 0, &plan.table), 0.0);
     assert_eq!(policy_visits(&w, &t, 0, &plan.table, 200), 0.0);

@@ -24,6 +24,7 @@ use serde::Serialize;
 use super::protocol::eval_seeds;
 use super::{AgentGreedy, Placeable};
 use crate::algo::flat::member_subtask;
+use crate::algo::omega::Discounts;
 use crate::algo::{Agent, Algo};
 use crate::compose::omega::{plan, OmegaOption};
 use crate::compose::Greedy;
@@ -152,7 +153,7 @@ struct Tasks {
     automata: Vec<TaskLdba>,
     labels: Vec<Label>,
     reacts: Vec<Vec<bool>>,
-    discounts: (f32, f32),
+    discounts: Discounts,
 }
 
 impl Tasks {
@@ -196,7 +197,11 @@ impl Tasks {
             automata,
             labels,
             reacts,
-            discounts: (cfg.train.gamma as f32, cfg.omega.accepting_discount as f32),
+            discounts: Discounts {
+                gamma: cfg.train.gamma as f32,
+                gamma_b: cfg.omega.accepting_discount as f32,
+                reward: cfg.omega.accepting_reward(),
+            },
         })
     }
 
@@ -223,9 +228,8 @@ impl Tasks {
                 reacts: r.clone(),
             })
             .collect();
-        let (g, gb) = self.discounts;
         for (t, task) in out.iter_mut().zip(&self.automata) {
-            let p = plan(world, task, &options, &self.labels, g, gb);
+            let p = plan(world, task, &options, &self.labels, self.discounts);
             let visits = policy_visits(world, task, 0, &p.table, h);
             let best = max_visits(world, task, 0, h);
             t.accepting_visits += visits;

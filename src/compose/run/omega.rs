@@ -41,7 +41,6 @@ pub fn omega_eval(
     let vocab = craft::vocab();
     let labels = su.env.labels();
     let options = options(&su.ldba, &table, &labels);
-    let (g, gb) = table.discounts;
     let mut out = Vec::new();
     for (name, ldba) in other {
         let r = match su.ldba.cover(ldba, &vocab) {
@@ -51,7 +50,7 @@ pub fn omega_eval(
             }
             Err(NotCovered::State(_)) if compose => {
                 let task = TaskLdba::merged(std::slice::from_ref(ldba), &vocab, &labels);
-                let plan = plan(&su.env, &task, &options, &labels, g, gb);
+                let plan = plan(&su.env, &task, &options, &labels, table.discounts);
                 evaluate(&su.env, &task, &plan.table, name, h, true)
             }
             Err(why) => {
