@@ -58,7 +58,7 @@ pub struct OmegaTask {
     pub optimal_episodes: u32,
 }
 
-/// The evaluation of a letter run on tasks that never end.
+/// The evaluation of a co-safe run on tasks that never end.
 #[derive(Clone, Debug, Serialize)]
 pub struct OmegaProtocol {
     /// The steps H over which accepting transitions are counted (an episode's).
