@@ -46,6 +46,11 @@ dqn="--learner dqn --steps 300000 --test-every 20000 --set dqn.threads=1 \
     --set omega.reward_scale=100 --set train.epsilon.steps=150000 --set train.epsilon.end=0.1"
 train dqn-slip0 $dqn
 train dqn-slip0.1 $dqn --slip 0.1
+# Seeds 1 and 2 of the tabular slip-0 run.
+for seed in 1 2; do
+    train slip0-seed$seed --learner tabular --steps 200000 --test-every 10000 --seed $seed
+    evaluate slip0-seed$seed 0
+done
 evaluate slip0 0
 evaluate slip0 0.1
 evaluate slip0.1 0.1
@@ -84,6 +89,12 @@ for i, t in enumerate(runs[cols[0]]):
     print(f"| {t['task']} | " + " | ".join(cells) + " |")
 print("| mean score | " + " | ".join(
     f"{sum(r['score'] for r in runs[c]) / len(runs[c]):.3f}" for c in cols) + " |")
+print()
+for seed in [1, 2]:
+    rows = json.load(open(f"{out}/slip0-seed{seed}-at-0.json"))["tasks"]
+    print(f"tabular slip 0, seed {seed}: " + ", ".join(
+        f"{r['task']} {r['probability']:.0f}/{r['optimal_probability']:.0f} ({r['score']:.3f})"
+        for r in rows))
 print()
 for tasks in ["recurrence", "recurrence-new"]:
     cols = [f"cosafe-{s}-{tasks}-at-{p}" for s in ["sequence", "interleaving"] for p in ["0", "0.1"]]
