@@ -1,11 +1,13 @@
 #!/bin/sh
 # Zero-shot composition of tasks that never end (docs/ltl.md, "Composing tasks
-# that never end"): agents trained on `recurrence` (map 0, tabular, seed 0) plan
-# for the tasks of tasks/recurrence-new.ltl, none of which they were trained on
-# (the two tabular runs of docs/ltl.md's "Measured", slip 0 and slip 0.1),
-# with their sub-tasks as options; each plan evaluated exactly.
+# that never end"): agents trained on `recurrence` (map 0, seed 0: the four runs
+# of docs/ltl.md's "Measured", tabular and DQN at slip 0 and 0.1, and tabular
+# seeds 1 and 2 at slip 0) plan for the tasks of tasks/recurrence-new.ltl, none
+# of which they were trained on, with their sub-tasks as options; each plan
+# evaluated exactly.
 #
-#   sh docs/studies/ltl-compose.sh          # trains (seconds) and evaluates
+#   sh docs/studies/ltl-compose.sh          # trains (the tabular runs in seconds,
+#                                           # the DQN ones in minutes) and evaluates
 #
 # Then the same tasks and the recurrence set itself from two runs of co-safe
 # tasks only (the paper's `sequence` and `interleaving` sets, tabular, 300 000
