@@ -143,7 +143,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if let Some(want) = a.semantics.filter(|&w| w != run.train.semantics) {
         let cosafe = run.train.semantics == lpopl::ltl::Semantics::Cosafe;
         if want == lpopl::ltl::Semantics::Ltl && cosafe && run.world != WorldKind::Zones {
-            return cosafe_omega(&a);
+            return cosafe_omega(&a, run.world);
         }
         bail!(
             "{} was trained under --semantics {}, not {want}: an agent's sub-tasks are \
@@ -497,26 +497,46 @@ fn print_composed(r: &ComposeReport) {
     );
 }
 
+/// The flags given that set the planners of co-safe tasks (exit models or
+/// rollouts), which tasks that never end do not take.
+fn cosafe_planner_flags(a: &EvalArgs) -> Vec<&'static str> {
+    [
+        (a.tolerance != 0.0, "--tolerance"),
+        (a.interrupt.is_some(), "--interrupt"),
+        (a.waypoints.is_some(), "--waypoints"),
+        (a.depth != 3, "--depth"),
+        (a.leaf_steps != 10, "--leaf-steps"),
+        (a.interrupt_every != 1, "--interrupt-every"),
+    ]
+    .into_iter()
+    .filter_map(|(on, flag)| on.then_some(flag))
+    .collect()
+}
+
 /// `eval --tasks FILE --semantics ltl` on a co-safe run (craft or letter world):
 /// tasks that never end, composed from its sub-tasks, evaluated exactly.
-fn cosafe_omega(a: &EvalArgs) -> Result<()> {
+fn cosafe_omega(a: &EvalArgs, world: WorldKind) -> Result<()> {
     let Some(tasks) = &a.tasks else {
         bail!("--semantics ltl on a co-safe run goes with --tasks (the tasks that never end)");
     };
-    let co_safe_only = a.tolerance != 0.0
-        || a.interrupt.is_some()
-        || a.waypoints.is_some()
-        || a.compose != ComposeMode::Safe
-        || a.render.is_some()
-        || !a.automaton.is_empty();
-    if co_safe_only {
+    let mut given = cosafe_planner_flags(a);
+    given.extend(
+        [
+            (a.compose != ComposeMode::Safe, "--compose"),
+            (a.render.is_some(), "--render"),
+            (!a.automaton.is_empty(), "--automaton"),
+        ]
+        .into_iter()
+        .filter_map(|(on, flag)| on.then_some(flag)),
+    );
+    if !given.is_empty() {
         bail!(
-            "--compose, --tolerance, --interrupt, --waypoints, --render and --automaton are \
-             not for tasks that never end composed from co-safe sub-tasks: each is planned \
-             for exactly"
+            "{}: not for tasks that never end composed from co-safe sub-tasks (each is \
+             planned for exactly)",
+            given.join(", ")
         );
     }
-    let r = cosafe_omega_eval(&a.load, tasks, a.map.as_deref(), a.slip, a.episodes)?;
+    let r = cosafe_omega_eval(&a.load, world, tasks, a.map.as_deref(), a.slip, a.episodes)?;
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());
@@ -599,18 +619,15 @@ fn omega_run(a: &EvalArgs, run: &RunConfig) -> Result<()> {
              are composed with --compose safe"
         ),
     };
-    let only_cosafe = a.tolerance != 0.0
-        || a.interrupt.is_some()
-        || a.waypoints.is_some()
-        || a.episodes != 1
-        || a.depth != 3
-        || a.leaf_steps != 10
-        || a.interrupt_every != 1;
-    if only_cosafe {
+    let mut given = cosafe_planner_flags(a);
+    if a.episodes != 1 {
+        given.push("--episodes");
+    }
+    if !given.is_empty() {
         bail!(
-            "--tolerance, --interrupt, --waypoints, --episodes, --depth, --leaf-steps and \
-             --interrupt-every set the composition of co-safe tasks; on a run trained under \
-             --semantics ltl the evaluation is exact and the plan chooses at every step"
+            "{}: for the composition of co-safe tasks only; on a run trained under \
+             --semantics ltl the evaluation is exact and the plan chooses at every step",
+            given.join(", ")
         );
     }
     let mut run = run.clone();

@@ -73,7 +73,7 @@ pub struct OmegaProtocol {
 }
 
 /// Evaluates the LPOPL agent saved in the run folder `dir` (of co-safe tasks, in
-/// the craft or the letter world) on the tasks that never end of `tasks` (read
+/// `world`, the craft or the letter world, as its settings say) on the tasks that never end of `tasks` (read
 /// under `--semantics ltl`), on `map` if given (else the run's): see the module.
 /// `slip` (craft only) replaces the run's; `episodes` is the letter world's
 /// number of layouts.
@@ -83,6 +83,7 @@ pub struct OmegaProtocol {
 /// automaton too large, or a setting of the other world.
 pub fn cosafe_omega_eval(
     dir: &Path,
+    world: WorldKind,
     tasks: &str,
     map: Option<&str>,
     slip: Option<f64>,
@@ -90,11 +91,7 @@ pub fn cosafe_omega_eval(
 ) -> Result<OmegaProtocol> {
     let start = Instant::now();
     ensure!(episodes >= 1, "--episodes must be at least 1");
-    let kind = crate::run::Settings::from_file(&dir.join(crate::run::CONFIG_FILE))
-        .resolve()
-        .with_context(|| format!("{} is not a run configuration", dir.display()))?
-        .world;
-    let mut r = match kind {
+    let mut r = match world {
         WorldKind::Letter => {
             ensure!(
                 slip.is_none(),
