@@ -415,4 +415,11 @@ fn the_shipped_agent_composes_tasks_that_never_end_near_the_best() {
         !out.status.success() && err.contains("not for tasks that never end"),
         "{err}"
     );
+    // So are the rollout planner's, which these tasks would otherwise ignore.
+    let out = lpopl(&[&args[..9], &["--depth", "5"]].concat());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--depth: not for tasks"),
+        "{err}"
+    );
 }
